@@ -1,0 +1,92 @@
+#pragma once
+// SPDX-License-Identifier: GPL-3.0-or-later
+// A thin RAII layer over the HDF5 C API, shared by every file photoinj writes (datasets, particle files, models).
+// Strings are written fixed-length (ASCII, null-padded) because h5py and openPMD-beamphysics read those plainly.
+// Every failure throws photoinj::Error naming the file/object and the HDF5 function.
+
+#include <hdf5.h>
+
+#include <cstdint>
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace photoinj::h5 {
+
+/// Owns one hid_t; closes it with the right H5*close.
+class Handle {
+ public:
+  Handle() = default;
+  explicit Handle(hid_t id) : id_(id) {}
+  Handle(const Handle&) = delete;
+  Handle& operator=(const Handle&) = delete;
+  Handle(Handle&& o) noexcept : id_(std::exchange(o.id_, H5I_INVALID_HID)) {}
+  Handle& operator=(Handle&& o) noexcept {
+    if (this != &o) {
+      reset();
+      id_ = std::exchange(o.id_, H5I_INVALID_HID);
+    }
+    return *this;
+  }
+  ~Handle() { reset(); }
+  hid_t get() const { return id_; }
+  operator hid_t() const { return id_; }  // NOLINT: used directly with the C API
+  bool valid() const { return id_ >= 0; }
+  void reset();
+
+ private:
+  hid_t id_ = H5I_INVALID_HID;
+};
+
+/// Throws photoinj::Error("<what>: <function> failed") if `status` < 0.
+hid_t check(hid_t status, const char* function, const std::string& what);
+
+/// Creates (truncating) or opens an HDF5 file.
+Handle create_file(const std::string& path);
+Handle open_file(const std::string& path, bool writable = false);
+/// Flushes a file's buffers to disk (H5Fflush, global scope): what has been written survives a kill.
+void flush(hid_t file);
+
+bool exists(hid_t loc, const std::string& path);
+/// Opens a group, creating it and its parents when `create`.
+Handle group(hid_t loc, const std::string& path, bool create = true);
+Handle open_dataset(hid_t loc, const std::string& path);
+
+/// Shape of a dataset.
+std::vector<hsize_t> shape(hid_t loc, const std::string& path);
+
+template <class T>
+hid_t native_type();
+
+/// Writes a dataset of `dims` (row-major) from `data`; parent groups are created. `chunked` makes a chunked,
+/// resizable-free dataset that can be overwritten in place later with write_elements.
+template <class T>
+void write(hid_t loc, const std::string& path, const T* data, const std::vector<hsize_t>& dims);
+template <class T>
+void write(hid_t loc, const std::string& path, const std::vector<T>& data) {
+  write(loc, path, data.data(), {static_cast<hsize_t>(data.size())});
+}
+/// Overwrites elements [offset, offset+count) of an existing 1-D dataset.
+template <class T>
+void write_range(hid_t loc, const std::string& path, hsize_t offset, const T* data, hsize_t count);
+/// Reads a whole dataset (any rank) into a flat row-major vector; `dims` receives its shape.
+template <class T>
+std::vector<T> read(hid_t loc, const std::string& path, std::vector<hsize_t>* dims = nullptr);
+
+/// Fixed-length string datasets and attributes.
+void write_strings(hid_t loc, const std::string& path, const std::vector<std::string>& values);
+std::vector<std::string> read_strings(hid_t loc, const std::string& path);
+void set_attr(hid_t obj, const std::string& name, const std::string& value);
+void set_attr(hid_t obj, const std::string& name, double value);
+void set_attr(hid_t obj, const std::string& name, std::int64_t value);
+void set_attr(hid_t obj, const std::string& name, const std::vector<double>& values);
+bool has_attr(hid_t obj, const std::string& name);
+std::string get_attr_string(hid_t obj, const std::string& name);
+double get_attr_double(hid_t obj, const std::string& name);
+std::int64_t get_attr_int(hid_t obj, const std::string& name);
+std::vector<double> get_attr_doubles(hid_t obj, const std::string& name);
+
+/// Name of a file/object for error messages.
+std::string name_of(hid_t obj);
+
+}  // namespace photoinj::h5

@@ -1,0 +1,82 @@
+#pragma once
+// SPDX-License-Identifier: GPL-3.0-or-later
+// A beamline: field sources summed by the tracker, an aperture profile and named screens.
+// Elements are small value structs held in a std::variant and dispatched with std::visit (no virtual calls in the
+// tracker's hot loop), as in ImpactX. Each element is a *field source*: field(x, y, z, t) -> (E, B), lab frame, SI.
+//
+// PUBLIC CONTRACT used by physics/ and tools/: keep these names; add freely.
+
+#include <string>
+#include <variant>
+#include <vector>
+
+#include "photoinj/fieldmaps/field.hpp"
+#include "photoinj/fieldmaps/rf_cavity.hpp"
+#include "photoinj/fieldmaps/solenoid.hpp"
+#include "photoinj/fieldmaps/uniform_field.hpp"
+
+namespace photoinj::fieldmaps {
+
+using Element = std::variant<RFCavity, Solenoid, BuckedSolenoid, UniformField>;
+
+/// A screen: beam parameters are taken where the particles cross the plane z = z_m.
+struct Screen {
+  std::string name;
+  double z_m = 0.0;  ///< position from the cathode, m
+};
+
+/// Beam-pipe radius against z, piecewise linear between the given nodes; constant beyond the ends.
+/// No nodes: no aperture anywhere (infinite radius).
+struct Aperture {
+  std::vector<double> z_m;       ///< node positions, m, strictly increasing
+  std::vector<double> radius_m;  ///< radius at each node, m, > 0
+  std::vector<std::string> label;  ///< what each node is (e.g. "gun iris 1"), for loss reports; may be empty
+  double radius_at(double z) const;  ///< m; +infinity when there are no nodes
+};
+
+struct Beamline {
+  std::string name;    ///< "fast", "drift" or the file's stem
+  std::string source;  ///< the resolved configuration as TOML text (recorded in every output file)
+  std::vector<Element> elements;
+  Aperture aperture;
+  std::vector<Screen> screens;
+  double z_end_m = 8.0;  ///< end of the beamline, m
+
+  /// Sum of every element's field at (x, y, z) in m and t in s.
+  FieldEB field(double x, double y, double z, double t) const;
+
+  /// Relative solenoid strength (1 = the beamline's nominal) applied to every solenoid; bucking coils follow.
+  void set_solenoid_scale(double scale);
+  double solenoid_scale() const { return solenoid_scale_; }
+
+  /// The screen of that name; throws InputError listing the known names.
+  const Screen& screen(const std::string& name) const;
+
+  /// Elements of one type, e.g. beamline.all<RFCavity>().
+  template <class T>
+  std::vector<T*> all() {
+    std::vector<T*> out;
+    for (auto& e : elements)
+      if (auto* p = std::get_if<T>(&e)) out.push_back(p);
+    return out;
+  }
+  template <class T>
+  std::vector<const T*> all() const {
+    std::vector<const T*> out;
+    for (const auto& e : elements)
+      if (const auto* p = std::get_if<T>(&e)) out.push_back(p);
+    return out;
+  }
+
+ private:
+  double solenoid_scale_ = 1.0;
+};
+
+/// The FAST injector (cathode to z = 8 m) from the embedded models: no external file needed.
+Beamline make_fast_beamline();
+/// Free space: no fields, no apertures, screen "end" at 1 m, z_end 10 m.
+Beamline make_drift_beamline();
+/// "fast", "drift", or a path to a beamline TOML file. Errors name the file, line and key.
+Beamline load_beamline(const std::string& name_or_path);
+
+}  // namespace photoinj::fieldmaps

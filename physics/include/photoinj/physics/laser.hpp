@@ -1,0 +1,62 @@
+#pragma once
+// SPDX-License-Identifier: GPL-3.0-or-later
+// The cathode laser's transverse distribution: one 2-D density that is the single source both of the emitted
+// particles' positions (physics/emission) and of the rendered virtual-cathode image (scans/render).
+//
+// PUBLIC CONTRACT used by physics/, scans/ and tools/: keep these names; add freely.
+
+#include <cstdint>
+#include <random>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace photoinj::physics {
+
+/// A parsed `--laser` spec (../shared/interface.md):
+///   tophat:r=0.6mm | gaussian:sx=0.6mm,sy=1.2mm[,cut=3] | image:PATH[,pixel=20um] | image:FILE.h5:/path[,pixel=..]
+/// Measured-like images may add background=<level in the image's units> and threshold=<fraction of max>.
+struct LaserSpec {
+  enum class Kind { TopHat, Gaussian, Image };
+  Kind kind = Kind::TopHat;
+  std::string text;          ///< the spec as given (recorded in outputs)
+  double radius_m = 0.6e-3;  ///< tophat hard-edge radius, m
+  double sigma_x_m = 0.0;    ///< gaussian rms width in x, m
+  double sigma_y_m = 0.0;    ///< gaussian rms width in y, m
+  double cut_sigmas = 3.0;   ///< gaussian truncation, in sigmas
+  std::string image_path;    ///< image file (PNG/TIFF/... via OpenCV, or HDF5)
+  std::string image_h5_path; ///< dataset inside an HDF5 image file ("" when not HDF5)
+  double pixel_m = 20e-6;    ///< size of one image pixel on the cathode, m
+  double background = 0.0;   ///< subtracted from every pixel (image units), result clipped at 0
+  double threshold = 0.0;    ///< pixels below threshold * max (after background) are set to 0
+
+  /// Parses a spec; a malformed spec throws InputError naming the offending part.
+  static LaserSpec parse(std::string_view spec);
+};
+
+/// A normalized 2-D density rho(x, y) on the cathode (integral 1, per m^2), centred on the axis.
+class LaserDensity {
+ public:
+  /// Builds the density; an image that cannot be read or has no signal throws InputError naming the file.
+  static LaserDensity from_spec(const LaserSpec& spec);
+
+  const LaserSpec& spec() const { return spec_; }
+  /// Density at (x, y), 1/m^2.
+  double density(double x_m, double y_m) const;
+  /// Half-width of a square that contains the whole support, m.
+  double extent_m() const;
+  /// Draws n positions (x, y interleaved: out[2i], out[2i+1]), m, from exactly this density.
+  void sample(std::mt19937_64& rng, std::size_t n, std::vector<double>& xy_out) const;
+  /// The image of this density on a size_px x size_px grid of full width fov_m (pixel-averaged density,
+  /// row-major, row 0 at +y top as an image is displayed, normalized to max 1). What the CNN sees.
+  std::vector<float> render(int size_px, double fov_m) const;
+
+ private:
+  LaserSpec spec_;
+  // Image kind: the density on its pixel grid (row-major), with a cumulative table for sampling.
+  int width_ = 0, height_ = 0;
+  std::vector<double> pixels_;  // normalized so that sum * pixel^2 = 1
+  std::vector<double> cdf_;     // cumulative over pixels
+};
+
+}  // namespace photoinj::physics

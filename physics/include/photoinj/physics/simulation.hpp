@@ -1,0 +1,71 @@
+#pragma once
+// SPDX-License-Identifier: GPL-3.0-or-later
+// One tracker run, end to end: auto-phasing, emission (or a beam file), tracking with space charge, screens.
+// This is what `photoinj track` prints and what every scan point calls.
+//
+// PUBLIC CONTRACT used by scans/ and tools/: keep these names; add freely.
+
+#include <cstdint>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "photoinj/fieldmaps/beamline.hpp"
+
+namespace photoinj::physics {
+
+/// Beam parameters at one screen; names as in ../shared/interface.md (openPMD-beamphysics definitions).
+struct BeamParameters {
+  std::string name;
+  double z_m = 0.0;
+  double n_particles = 0;  ///< transmitted macroparticles
+  double emit_nx_m = 0.0, emit_ny_m = 0.0;  ///< normalized rms emittance, m rad
+  double alpha_x = 0.0, alpha_y = 0.0;      ///< Twiss alpha from second moments, x' = px/pz
+  double beta_x_m = 0.0, beta_y_m = 0.0;    ///< Twiss beta, m
+  double energy_MeV = 0.0;                  ///< mean kinetic energy, MeV
+  double sigma_x_m = 0.0, sigma_y_m = 0.0;  ///< rms sizes, m
+  double sigma_t_s = 0.0;                   ///< rms time spread at the screen, s
+  double charge_C = 0.0;                    ///< transmitted charge, C (magnitude)
+};
+
+/// The eight parameters the surrogate learns, in the order of ../shared/interface.md.
+inline const std::vector<std::string>& surrogate_keys() {
+  static const std::vector<std::string> k{"n_particles", "emit_nx_m", "emit_ny_m", "alpha_x",
+                                          "alpha_y",     "beta_x_m",  "beta_y_m",  "energy_MeV"};
+  return k;
+}
+/// Every beam-parameter key, in output order.
+inline const std::vector<std::string>& beam_parameter_keys() {
+  static const std::vector<std::string> k{"n_particles", "emit_nx_m", "emit_ny_m", "alpha_x",   "alpha_y",
+                                          "beta_x_m",    "beta_y_m",  "energy_MeV", "sigma_x_m", "sigma_y_m",
+                                          "sigma_t_s",   "charge_C"};
+  return k;
+}
+/// Value of a parameter by its key (throws for an unknown key).
+double parameter(const BeamParameters& p, const std::string& key);
+
+struct TrackSettings {
+  double phase_deg = 0.0;       ///< gun phase relative to crest, deg, in [-180, 180]
+  double solenoid = 1.0;        ///< relative solenoid strength, > 0
+  std::string laser = "tophat:r=0.6mm";
+  std::size_t particles = 5000;
+  double charge_C = 1e-9;       ///< bunch charge magnitude, C
+  std::uint64_t seed = 1;
+  bool space_charge = true;
+  std::vector<std::string> screens;  ///< names or NAME@Z; empty: all of the beamline's screens
+  std::string beam_file;             ///< openPMD-beamphysics file to start from instead of emission ("" = emit)
+  std::string dump_dir;              ///< write DIR/<screen>.h5 when not empty
+  bool verbose = false;              ///< solver statistics to stderr
+};
+
+struct TrackResult {
+  double crest_phase_deg = 0.0;                      ///< the gun's crest (absolute RF phase), deg
+  std::map<std::string, double> reference_energy_MeV;  ///< reference particle at each screen, MeV
+  std::vector<BeamParameters> screens;
+  double wall_s = 0.0;
+};
+
+/// Runs one setting. Bad settings throw InputError naming the setting.
+TrackResult simulate(const fieldmaps::Beamline& beamline, const TrackSettings& settings);
+
+}  // namespace photoinj::physics
