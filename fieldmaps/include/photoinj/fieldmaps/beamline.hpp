@@ -8,6 +8,8 @@
 
 #include <string>
 #include <variant>
+
+#include <toml++/toml.h>
 #include <vector>
 
 #include "photoinj/fieldmaps/field.hpp"
@@ -41,6 +43,11 @@ struct Beamline {
   Aperture aperture;
   std::vector<Screen> screens;
   double z_end_m = 8.0;  ///< end of the beamline, m
+  /// The file the beamline came from ("" for built-ins), for error messages about its tables.
+  std::string source_file;
+  /// Tables of the beamline file that belong to physics/ ([tracking], [space_charge]): kept unparsed here and
+  /// parsed (unknown keys rejected) by physics/'s own config structs.
+  toml::table physics_tables;
 
   /// Sum of every element's field at (x, y, z) in m and t in s.
   FieldEB field(double x, double y, double z, double t) const;
