@@ -8,13 +8,16 @@ set(PHOTOINJ_TEST_ENV
   "PHOTOINJ_EXE=$<TARGET_FILE:photoinj>"
   "OMP_NUM_THREADS=2")
 
-# photoinj_add_test(NAME <target> SOURCES ... LIBS ... LABELS ... [TIMEOUT s])
+# photoinj_add_test(NAME <target> SOURCES ... LIBS ... LABELS ... [TIMEOUT s] [NEEDS_EXE])
+# NEEDS_EXE: the test runs the `photoinj` executable (found through $PHOTOINJ_EXE), so build it first.
 function(photoinj_add_test)
-  cmake_parse_arguments(T "" "NAME;TIMEOUT" "SOURCES;LIBS;LABELS" ${ARGN})
+  cmake_parse_arguments(T "NEEDS_EXE" "NAME;TIMEOUT" "SOURCES;LIBS;LABELS" ${ARGN})
   add_executable(${T_NAME} ${T_SOURCES})
   target_link_libraries(${T_NAME} PRIVATE ${T_LIBS} GTest::gtest GTest::gtest_main photoinj::options)
   target_include_directories(${T_NAME} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/../common)
-  add_dependencies(${T_NAME} photoinj)
+  if(T_NEEDS_EXE)
+    add_dependencies(${T_NAME} photoinj)
+  endif()
   if(NOT T_TIMEOUT)
     set(T_TIMEOUT 600)
   endif()
