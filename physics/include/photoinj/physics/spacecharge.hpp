@@ -7,8 +7,10 @@
 // PUBLIC CONTRACT used by the tracker: keep these names; add freely.
 
 #include <cstddef>
+#include <cstdint>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "photoinj/common/config.hpp"
 
@@ -20,6 +22,12 @@ struct SpaceChargeConfig {
   double image_charge_until_z_m = 0.1;  ///< image charge switched off once the bunch's mean z exceeds this, m
   int energy_bins = 1;                  ///< solve per energy bin when the spread demands it
   double interval_s = 0.0;              ///< solve interval for split kicks, s (0: tracker's default)
+  /// Grid spacing is kept (and the Green's function's FFT reused) while the bunch still fits and fills at least
+  /// 1/(1+2 slack) of the grid; a new spacing is the bunch's extent times (1 + slack). 0: fit exactly every solve.
+  double grid_slack = 0.05;
+  /// Largest relative spread (gamma_max - gamma_min)/mean gamma held by one energy bin; more bins (up to
+  /// energy_bins) are used when the spread is larger.
+  double max_bin_spread = 0.02;
   /// Parses a [space_charge] table; unknown keys are errors.
   static SpaceChargeConfig parse(ConfigTable& table);
 };
@@ -47,6 +55,37 @@ struct SpaceChargeOutput {
   double* Bz = nullptr;
 };
 
+/// What the last solve did (diagnostics for tests, benchmarks and --verbose).
+struct SpaceChargeStats {
+  std::size_t solves = 0;
+  std::size_t green_computed = 0;  ///< Green's function FFTs computed (not taken from the cache), bunch only
+  std::size_t image_solves = 0;    ///< solves that included the cathode's image
+  int bins_used = 0;               ///< energy bins in the last solve
+  double deposited_charge_C = 0.0; ///< charge on the grids in the last solve (sum over bins), C
+  // Wall time accumulated over all solves, s, by phase.
+  double deposit_s = 0.0, green_s = 0.0, fft_s = 0.0, field_s = 0.0, interpolate_s = 0.0;
+};
+
+/// The rest-frame grid of one energy bin: node (i, j, k) sits at (x0 + i hx, y0 + j hy, s0 + k hs) where
+/// s = gamma_frame * z_lab is the boosted longitudinal coordinate.
+struct SpaceChargeGrid {
+  int nx = 0, ny = 0, nz = 0;
+  double x0_m = 0, y0_m = 0, s0_m = 0;
+  double hx_m = 0, hy_m = 0, hs_m = 0;
+  double gamma_frame = 1.0;  ///< Lorentz factor of the frame, 1/sqrt(1 - beta_z^2)
+  double beta_z = 0.0;       ///< frame velocity / c (mean uz / mean gamma of the bin)
+};
+
+/// The charge deposit of one bin, exposed for tests: integer charge quanta per node (exact sums, so the deposit is
+/// identical for any thread count), charge_C[node] = quanta[node] / quanta_per_C. Index (i * ny + j) * nz + k.
+struct SpaceChargeDeposit {
+  SpaceChargeGrid grid;
+  std::vector<std::int64_t> quanta;
+  std::vector<double> charge_C;
+  double quanta_per_C = 0.0;
+  std::int64_t particle_quanta = 0;  ///< sum over particles of their rounded charge quanta
+};
+
 class SpaceChargeSolver {
  public:
   explicit SpaceChargeSolver(const SpaceChargeConfig& config);
@@ -60,6 +99,10 @@ class SpaceChargeSolver {
 
   const SpaceChargeConfig& config() const;
   std::size_t solves() const;  ///< number of solve() calls so far
+  const SpaceChargeStats& stats() const;
+
+  /// Deposits all active particles as one bin on the grid solve() would choose (tests and diagnostics).
+  SpaceChargeDeposit deposit(const SpaceChargeInput& in) const;
 
  private:
   struct Impl;

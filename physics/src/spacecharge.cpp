@@ -1,0 +1,543 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// Space charge by a quasi-static 3-D Poisson solve in the bunch rest frame (method and sources: docs/spacecharge.md).
+//
+// For each energy bin (one unless the energy spread demands more):
+//  1. Frame: beta_f = sum(uz) / sum(gamma) of the bin (velocity of its centre of energy), gamma_f = 1/sqrt(1 -
+//     beta_f^2). At one lab time the rest-frame longitudinal coordinate is s = gamma_f z (Lorentz contraction).
+//  2. Grid over all active particles in (x, y, s), following the bunch; nx * ny * nz nodes with one empty cell of
+//     margin on each side (so the centred differences of step 5 never reach outside the grid).
+//  3. Deposit (cloud in cell, CIC) of the bin's charge in integer quanta: integer sums are exact, so the charge is
+//     conserved exactly and the deposit is identical for any thread count and any order.
+//  4. Potential phi' = (1/4 pi eps0) Gbar * q by FFT convolution on Hockney's doubled grid with the integrated
+//     Green's function Gbar (spacecharge_green.cpp); its FFT is cached while the spacing is unchanged.
+//  5. E' = -grad phi' by centred differences at the nodes; CIC interpolation back to every active particle.
+//  6. Lab frame: E_perp = gamma_f E'_perp, E_z = E'_z, B = v x E / c^2 with v the bin's mean velocity.
+// The cathode's image (the mirror bunch of opposite charge at -z moving with (vx, vy, -vz)) while the mean z of
+// the bunch is below image_charge_until_z_m: the image grid is the mirror of the bunch grid, so the image potential
+// at the bunch nodes is a convolution with the Green's function shifted by the distance between the two grids
+// (IMPACT-T's approach, Qiang 2006 sec. III); its charge spectrum follows from the bunch's by a phase and a
+// conjugation (no second deposit or forward FFT).
+
+#include "photoinj/physics/spacecharge.hpp"
+
+#include <omp.h>
+
+#include <algorithm>
+#include <array>
+#include <chrono>
+#include <cmath>
+#include <complex>
+#include <limits>
+#include <vector>
+
+#include "photoinj/common/error.hpp"
+#include "photoinj/common/units.hpp"
+#include "spacecharge_detail.hpp"
+
+namespace photoinj::physics {
+
+namespace {
+
+constexpr double kCoulomb = 1.0 / (4.0 * constants::pi * constants::epsilon0_F_per_m);  // V m / C
+constexpr double kC = constants::c_m_per_s;
+/// Total |charge| of a bin maps to 2^52 quanta: one quantum is 2e-16 of the bin's charge, and integer sums of up
+/// to 2^63 cannot overflow.
+constexpr double kQuantaTotal = 4503599627370496.0;  // 2^52
+
+using Clock = std::chrono::steady_clock;
+double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+struct Frame {
+  double gamma = 1.0, beta_z = 0.0;  // boost along z
+  double beta_x = 0.0, beta_y = 0.0; // mean transverse velocity / c (for B only)
+};
+
+/// Cell index and fraction along one axis; the index is clamped so that i and i + 1 are nodes.
+inline void locate(double u, double u0, double h, int n, int& i, double& t) {
+  const double f = (u - u0) / h;
+  int k = static_cast<int>(std::floor(f));
+  k = std::clamp(k, 0, n - 2);
+  i = k;
+  t = std::clamp(f - k, 0.0, 1.0);
+}
+
+struct Cic {
+  std::size_t base;  // index of node (i, j, k)
+  double w[8];       // weights, order (di, dj, dk) = 000, 001, 010, 011, 100, 101, 110, 111
+};
+
+inline Cic cic(const SpaceChargeGrid& g, double x, double y, double s) {
+  int i, j, k;
+  double tx, ty, tz;
+  locate(x, g.x0_m, g.hx_m, g.nx, i, tx);
+  locate(y, g.y0_m, g.hy_m, g.ny, j, ty);
+  locate(s, g.s0_m, g.hs_m, g.nz, k, tz);
+  Cic c;
+  c.base = (static_cast<std::size_t>(i) * g.ny + j) * g.nz + k;
+  const double wx[2] = {1.0 - tx, tx}, wy[2] = {1.0 - ty, ty}, wz[2] = {1.0 - tz, tz};
+  for (int a = 0; a < 2; ++a)
+    for (int b = 0; b < 2; ++b)
+      for (int d = 0; d < 2; ++d) c.w[a * 4 + b * 2 + d] = wx[a] * wy[b] * wz[d];
+  return c;
+}
+
+inline std::size_t offset(const SpaceChargeGrid& g, int corner) {
+  const int a = corner >> 2, b = (corner >> 1) & 1, d = corner & 1;
+  return (static_cast<std::size_t>(a) * g.ny + b) * g.nz + d;
+}
+
+inline double gamma_of(const SpaceChargeInput& in, std::size_t p) {
+  return std::sqrt(1.0 + in.ux[p] * in.ux[p] + in.uy[p] * in.uy[p] + in.uz[p] * in.uz[p]);
+}
+
+/// Frame of a set of particles: beta_z = sum(uz) / sum(gamma) (centre-of-energy velocity).
+Frame frame_of(const SpaceChargeInput& in, const std::vector<std::size_t>& members) {
+  double su[3] = {0, 0, 0}, sg = 0;
+  for (std::size_t p : members) {
+    su[0] += in.ux[p];
+    su[1] += in.uy[p];
+    su[2] += in.uz[p];
+    sg += gamma_of(in, p);
+  }
+  Frame f;
+  if (sg <= 0) return f;
+  f.beta_x = su[0] / sg;
+  f.beta_y = su[1] / sg;
+  f.beta_z = su[2] / sg;
+  const double b2 = std::min(f.beta_z * f.beta_z, 1.0 - 1e-15);
+  f.gamma = 1.0 / std::sqrt(1.0 - b2);
+  return f;
+}
+
+/// Extents of all active particles in (x, y, s = gamma z); a degenerate extent is widened to a floor (1e-3 of the
+/// largest extent, at least 1 nm) so that the grid has a finite spacing.
+std::array<double, 6> extents(const SpaceChargeInput& in, const std::vector<std::size_t>& active, double gamma) {
+  const double inf = std::numeric_limits<double>::infinity();
+  double lo[3] = {inf, inf, inf}, hi[3] = {-inf, -inf, -inf};
+  for (std::size_t p : active) {
+    const double u[3] = {in.x[p], in.y[p], gamma * in.z[p]};
+    for (int a = 0; a < 3; ++a) {
+      lo[a] = std::min(lo[a], u[a]);
+      hi[a] = std::max(hi[a], u[a]);
+    }
+  }
+  const double largest = std::max({hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]});
+  const double floor_m = std::max(1e-3 * largest, 1e-9);
+  std::array<double, 6> e{};
+  for (int a = 0; a < 3; ++a) {
+    double c = 0.5 * (lo[a] + hi[a]), w = std::max(hi[a] - lo[a], floor_m);
+    e[2 * a] = c;
+    e[2 * a + 1] = w;
+  }
+  return e;
+}
+
+/// Grid for given extents and spacings (bunch centred, so one empty cell of margin on each side).
+SpaceChargeGrid make_grid(const SpaceChargeConfig& cfg, const std::array<double, 6>& e, const double h[3],
+                          const Frame& f) {
+  SpaceChargeGrid g;
+  g.nx = cfg.nx;
+  g.ny = cfg.ny;
+  g.nz = cfg.nz;
+  g.hx_m = h[0];
+  g.hy_m = h[1];
+  g.hs_m = h[2];
+  g.x0_m = e[0] - 0.5 * (g.nx - 1) * h[0];
+  g.y0_m = e[2] - 0.5 * (g.ny - 1) * h[1];
+  g.s0_m = e[4] - 0.5 * (g.nz - 1) * h[2];
+  g.gamma_frame = f.gamma;
+  g.beta_z = f.beta_z;
+  return g;
+}
+
+/// Spacing that fits the extents exactly in n - 3 cells (nodes 1 .. n-2).
+void fitting_spacing(const SpaceChargeConfig& cfg, const std::array<double, 6>& e, double h[3]) {
+  const int n[3] = {cfg.nx, cfg.ny, cfg.nz};
+  for (int a = 0; a < 3; ++a) h[a] = e[2 * a + 1] / (n[a] - 3);
+}
+
+/// CIC deposit in integer quanta; per-thread grids summed (integer addition is exact, hence order-independent).
+void deposit_quanta(const SpaceChargeInput& in, const std::vector<std::size_t>& members, const SpaceChargeGrid& g,
+                    double quanta_per_C, std::vector<std::vector<std::int64_t>>& thread_grids,
+                    std::vector<std::int64_t>& quanta, std::int64_t& particle_quanta) {
+  const std::size_t nodes = static_cast<std::size_t>(g.nx) * g.ny * g.nz;
+  const int nthreads = omp_get_max_threads();
+  if (static_cast<int>(thread_grids.size()) < nthreads) thread_grids.resize(static_cast<std::size_t>(nthreads));
+  for (int t = 0; t < nthreads; ++t) thread_grids[static_cast<std::size_t>(t)].assign(nodes, 0);
+  quanta.assign(nodes, 0);
+  const long m = static_cast<long>(members.size());
+  std::int64_t total = 0;
+#pragma omp parallel reduction(+ : total)
+  {
+    std::int64_t* grid = thread_grids[static_cast<std::size_t>(omp_get_thread_num())].data();
+#pragma omp for schedule(static)
+    for (long q = 0; q < m; ++q) {
+      const std::size_t p = members[static_cast<std::size_t>(q)];
+      const Cic c = cic(g, in.x[p], in.y[p], g.gamma_frame * in.z[p]);
+      const std::int64_t Q = std::llround(in.charge_C[p] * quanta_per_C);
+      std::int64_t given = 0;
+      for (int corner = 0; corner < 7; ++corner) {
+        const std::int64_t part = std::llround(static_cast<double>(Q) * c.w[corner]);
+        grid[c.base + offset(g, corner)] += part;
+        given += part;
+      }
+      grid[c.base + offset(g, 7)] += Q - given;  // the eight parts sum to Q exactly
+      total += Q;
+    }
+  }
+  const long nn = static_cast<long>(nodes);
+#pragma omp parallel for schedule(static)
+  for (long i = 0; i < nn; ++i) {
+    std::int64_t s = 0;
+    for (int t = 0; t < nthreads; ++t) s += thread_grids[static_cast<std::size_t>(t)][static_cast<std::size_t>(i)];
+    quanta[static_cast<std::size_t>(i)] = s;
+  }
+  particle_quanta = total;
+}
+
+double total_abs_charge(const SpaceChargeInput& in, const std::vector<std::size_t>& members) {
+  double s = 0;
+  for (std::size_t p : members) s += std::abs(in.charge_C[p]);
+  return s;
+}
+
+/// E = -grad phi by centred differences (one-sided on the outermost nodes, which hold no charge and are never
+/// interpolated with a non-zero weight... except at clamped particles on the grid edge).
+void gradient(const SpaceChargeGrid& g, const std::vector<double>& phi, std::vector<double>& ex,
+              std::vector<double>& ey, std::vector<double>& ez) {
+  const int nx = g.nx, ny = g.ny, nz = g.nz;
+  const std::size_t nodes = static_cast<std::size_t>(nx) * ny * nz;
+  ex.resize(nodes);
+  ey.resize(nodes);
+  ez.resize(nodes);
+  auto at = [&](int i, int j, int k) { return phi[(static_cast<std::size_t>(i) * ny + j) * nz + k]; };
+  auto diff = [](double lo, double hi, double span) { return -(hi - lo) / span; };
+#pragma omp parallel for schedule(static)
+  for (int i = 0; i < nx; ++i)
+    for (int j = 0; j < ny; ++j)
+      for (int k = 0; k < nz; ++k) {
+        const std::size_t id = (static_cast<std::size_t>(i) * ny + j) * nz + k;
+        const int il = std::max(i - 1, 0), ih = std::min(i + 1, nx - 1);
+        const int jl = std::max(j - 1, 0), jh = std::min(j + 1, ny - 1);
+        const int kl = std::max(k - 1, 0), kh = std::min(k + 1, nz - 1);
+        ex[id] = diff(at(il, j, k), at(ih, j, k), (ih - il) * g.hx_m);
+        ey[id] = diff(at(i, jl, k), at(i, jh, k), (jh - jl) * g.hy_m);
+        ez[id] = diff(at(i, j, kl), at(i, j, kh), (kh - kl) * g.hs_m);
+      }
+}
+
+struct GreenEntry {
+  double hx = 0, hy = 0, hs = 0;
+  std::vector<double> ghat;  // real spectrum (even Green's function), layout of DoubledFft, normalization included
+  std::size_t last_use = 0;
+};
+
+}  // namespace
+
+// ---------------------------------------------------------------------------------------------------------------
+
+SpaceChargeConfig SpaceChargeConfig::parse(ConfigTable& table) {
+  SpaceChargeConfig c;
+  auto cells = [&](const char* key, int fallback) {
+    const std::int64_t v = table.get<std::int64_t>(key, fallback);
+    if (v < 8 || v > 512) table.fail(key, "grid cells must lie in [8, 512], got " + std::to_string(v));
+    return static_cast<int>(v);
+  };
+  c.nx = cells("nx", c.nx);
+  c.ny = cells("ny", c.ny);
+  c.nz = cells("nz", c.nz);
+  c.image_charge = table.get<bool>("image_charge", c.image_charge);
+  c.image_charge_until_z_m = table.get<double>("image_charge_until_z_m", c.image_charge_until_z_m);
+  if (c.image_charge_until_z_m < 0)
+    table.fail("image_charge_until_z_m", "must be >= 0 m, got " + std::to_string(c.image_charge_until_z_m));
+  const std::int64_t bins = table.get<std::int64_t>("energy_bins", c.energy_bins);
+  if (bins < 1 || bins > 64) table.fail("energy_bins", "must lie in [1, 64], got " + std::to_string(bins));
+  c.energy_bins = static_cast<int>(bins);
+  c.interval_s = table.get<double>("interval_s", c.interval_s);
+  if (c.interval_s < 0) table.fail("interval_s", "must be >= 0 s, got " + std::to_string(c.interval_s));
+  c.grid_slack = table.get<double>("grid_slack", c.grid_slack);
+  if (c.grid_slack < 0 || c.grid_slack > 1)
+    table.fail("grid_slack", "must lie in [0, 1], got " + std::to_string(c.grid_slack));
+  c.max_bin_spread = table.get<double>("max_bin_spread", c.max_bin_spread);
+  if (!(c.max_bin_spread > 0))
+    table.fail("max_bin_spread", "must be > 0, got " + std::to_string(c.max_bin_spread));
+  table.finish();
+  return c;
+}
+
+struct SpaceChargeSolver::Impl {
+  explicit Impl(const SpaceChargeConfig& c) : cfg(c), fft(c.nx, c.ny, c.nz) {
+    spec = fft.alloc_spectrum();
+    spec_img = fft.alloc_spectrum();
+    ghat_img = fft.alloc_spectrum();
+  }
+  ~Impl() {
+    sc_detail::DoubledFft::free_spectrum(spec);
+    sc_detail::DoubledFft::free_spectrum(spec_img);
+    sc_detail::DoubledFft::free_spectrum(ghat_img);
+  }
+
+  const std::vector<double>& green(const SpaceChargeGrid& g);
+  void solve(const SpaceChargeInput& in, const SpaceChargeOutput& out);
+
+  SpaceChargeConfig cfg;
+  SpaceChargeStats stats;
+  sc_detail::DoubledFft fft;
+  std::complex<double>* spec = nullptr;
+  std::complex<double>* spec_img = nullptr;
+  std::complex<double>* ghat_img = nullptr;
+  std::vector<GreenEntry> cache;
+  std::size_t use_counter = 0;
+  std::vector<std::array<double, 3>> last_h;  // spacing per bin, for the slack rule
+  std::vector<std::vector<std::int64_t>> thread_grids;
+  std::vector<std::int64_t> quanta;
+  std::vector<double> rho, phi, phi_img, gtmp, ex, ey, ez, exi, eyi, ezi;
+  std::vector<std::size_t> active;
+  std::vector<std::vector<std::size_t>> bins;
+};
+
+const std::vector<double>& SpaceChargeSolver::Impl::green(const SpaceChargeGrid& g) {
+  ++use_counter;
+  for (auto& e : cache)
+    if (e.hx == g.hx_m && e.hy == g.hy_m && e.hs == g.hs_m) {
+      e.last_use = use_counter;
+      return e.ghat;
+    }
+  const auto t0 = Clock::now();
+  const std::size_t cap = static_cast<std::size_t>(std::max(2, cfg.energy_bins + 1));
+  GreenEntry* slot;
+  if (cache.size() < cap) {
+    cache.emplace_back();
+    slot = &cache.back();
+  } else {
+    slot = &*std::min_element(cache.begin(), cache.end(),
+                              [](const GreenEntry& a, const GreenEntry& b) { return a.last_use < b.last_use; });
+  }
+  slot->hx = g.hx_m;
+  slot->hy = g.hy_m;
+  slot->hs = g.hs_m;
+  slot->last_use = use_counter;
+  gtmp.resize(static_cast<std::size_t>(fft.mx()) * fft.my() * fft.mz());
+  sc_detail::integrated_green(g.nx, g.ny, g.nz, g.hx_m, g.hy_m, g.hs_m, 0.0, gtmp.data());
+  fft.forward_full(gtmp.data(), spec);  // spec is scratch here
+  const double norm = kCoulomb / (static_cast<double>(fft.mx()) * fft.my() * fft.mz());
+  slot->ghat.resize(fft.spectrum_size());
+  for (std::size_t i = 0; i < fft.spectrum_size(); ++i) slot->ghat[i] = spec[i].real() * norm;
+  ++stats.green_computed;
+  stats.green_s += seconds_since(t0);
+  return slot->ghat;
+}
+
+void SpaceChargeSolver::Impl::solve(const SpaceChargeInput& in, const SpaceChargeOutput& out) {
+  ++stats.solves;
+  const std::size_t n = in.n;
+  for (std::size_t p = 0; p < n; ++p) {
+    out.Ex[p] = out.Ey[p] = out.Ez[p] = 0.0;
+    out.Bx[p] = out.By[p] = out.Bz[p] = 0.0;
+  }
+  active.clear();
+  for (std::size_t p = 0; p < n; ++p)
+    if (!in.active || in.active[p] == 1) active.push_back(p);
+  stats.bins_used = 0;
+  stats.deposited_charge_C = 0.0;
+  if (active.empty()) return;
+
+  // Energy bins: equal widths in gamma, as many as the spread needs (up to energy_bins).
+  double gmin = std::numeric_limits<double>::infinity(), gmax = 0, gsum = 0, zsum = 0;
+  for (std::size_t p : active) {
+    const double gm = gamma_of(in, p);
+    gmin = std::min(gmin, gm);
+    gmax = std::max(gmax, gm);
+    gsum += gm;
+    zsum += in.z[p];
+  }
+  const double gmean = gsum / static_cast<double>(active.size());
+  const double zmean = zsum / static_cast<double>(active.size());
+  int nb = 1;
+  if (cfg.energy_bins > 1) {
+    const double spread = (gmax - gmin) / gmean;
+    nb = std::clamp(static_cast<int>(std::ceil(spread / cfg.max_bin_spread)), 1, cfg.energy_bins);
+  }
+  bins.assign(static_cast<std::size_t>(nb), {});
+  for (std::size_t p : active) {
+    int b = 0;
+    if (nb > 1) b = std::min(nb - 1, static_cast<int>((gamma_of(in, p) - gmin) / (gmax - gmin) * nb));
+    bins[static_cast<std::size_t>(b)].push_back(p);
+  }
+  if (last_h.size() < bins.size()) last_h.resize(bins.size(), {0.0, 0.0, 0.0});
+  const bool image = cfg.image_charge && zmean <= cfg.image_charge_until_z_m;
+  if (image) ++stats.image_solves;
+
+  const int kz = fft.kz(), kzp = fft.kzp(), mx = fft.mx(), my = fft.my(), mz = fft.mz();
+  for (std::size_t b = 0; b < bins.size(); ++b) {
+    const auto& members = bins[b];
+    if (members.empty()) continue;
+    const double qabs = total_abs_charge(in, members);
+    if (qabs == 0.0) continue;
+    ++stats.bins_used;
+    const Frame f = frame_of(in, members);
+
+    // Grid: spacing kept while it still fits and is not too coarse (slack rule), else refitted.
+    auto t0 = Clock::now();
+    const auto e = extents(in, active, f.gamma);
+    double h[3];
+    fitting_spacing(cfg, e, h);
+    bool keep = last_h[b][0] > 0;
+    for (int a = 0; a < 3 && keep; ++a)
+      keep = h[a] <= last_h[b][static_cast<std::size_t>(a)] &&
+             h[a] * (1.0 + 2.0 * cfg.grid_slack) >= last_h[b][static_cast<std::size_t>(a)];
+    if (keep) {
+      for (int a = 0; a < 3; ++a) h[a] = last_h[b][static_cast<std::size_t>(a)];
+    } else {
+      for (int a = 0; a < 3; ++a) h[a] *= 1.0 + cfg.grid_slack;
+      last_h[b] = {h[0], h[1], h[2]};
+    }
+    const SpaceChargeGrid g = make_grid(cfg, e, h, f);
+    const std::size_t nodes = static_cast<std::size_t>(g.nx) * g.ny * g.nz;
+
+    // Deposit.
+    const double quanta_per_C = kQuantaTotal / qabs;
+    std::int64_t pq = 0;
+    deposit_quanta(in, members, g, quanta_per_C, thread_grids, quanta, pq);
+    rho.resize(nodes);
+    double deposited = 0;
+    for (std::size_t i = 0; i < nodes; ++i) {
+      rho[i] = static_cast<double>(quanta[i]) / quanta_per_C;
+      deposited += rho[i];
+    }
+    stats.deposited_charge_C += deposited;
+    stats.deposit_s += seconds_since(t0);
+
+    const std::vector<double>& ghat = green(g);
+
+    // Bunch and image potentials.
+    t0 = Clock::now();
+    fft.forward_compact(rho.data(), spec);
+    if (image) {
+      // Shifted Green's function between the bunch grid (s0 + k hs) and the image grid (si0 + k hs),
+      // si0 = -(s0 + (nz - 1) hs): z_shift = s0 - si0.
+      const auto tg = Clock::now();
+      const double z_shift = 2.0 * g.s0_m + (g.nz - 1) * g.hs_m;
+      gtmp.resize(static_cast<std::size_t>(mx) * my * mz);
+      sc_detail::integrated_green(g.nx, g.ny, g.nz, g.hx_m, g.hy_m, g.hs_m, z_shift, gtmp.data());
+      fft.forward_full(gtmp.data(), ghat_img);
+      stats.green_s += seconds_since(tg);
+      // Image charge on its grid: rho_img(i, j, k) = -rho(i, j, nz - 1 - k). Its spectrum:
+      // R_img(p, q, r) = -exp(-2 pi i r (nz - 1) / mz) conj(R((-p) mod mx, (-q) mod my, r)).
+      const double norm = kCoulomb / (static_cast<double>(mx) * my * mz);
+#pragma omp parallel for schedule(static)
+      for (int p = 0; p < mx; ++p) {
+        const int pm = (mx - p) % mx;
+        for (int q = 0; q < my; ++q) {
+          const int qm = (my - q) % my;
+          const std::complex<double>* src = spec + (static_cast<std::size_t>(pm) * my + qm) * kzp;
+          std::complex<double>* dst = spec_img + (static_cast<std::size_t>(p) * my + q) * kzp;
+          const std::complex<double>* gi = ghat_img + (static_cast<std::size_t>(p) * my + q) * kzp;
+          for (int r = 0; r < kz; ++r) {
+            const double arg = -2.0 * constants::pi * r * (g.nz - 1) / mz;
+            const std::complex<double> phase(std::cos(arg), std::sin(arg));
+            dst[r] = -phase * std::conj(src[r]) * gi[r] * norm;
+          }
+        }
+      }
+    }
+    {
+      const long total = static_cast<long>(fft.spectrum_size());
+#pragma omp parallel for schedule(static)
+      for (long i = 0; i < total; ++i) spec[i] *= ghat[static_cast<std::size_t>(i)];
+    }
+    phi.resize(nodes);
+    fft.inverse_compact(spec, phi.data());
+    if (image) {
+      phi_img.resize(nodes);
+      fft.inverse_compact(spec_img, phi_img.data());
+    }
+    stats.fft_s += seconds_since(t0);
+
+    t0 = Clock::now();
+    gradient(g, phi, ex, ey, ez);
+    if (image) gradient(g, phi_img, exi, eyi, ezi);
+    stats.field_s += seconds_since(t0);
+
+    // Interpolation to every active particle and the lab-frame transformation.
+    t0 = Clock::now();
+    const long na = static_cast<long>(active.size());
+    const double bx = f.beta_x, by = f.beta_y, bz = f.beta_z, gf = f.gamma;
+#pragma omp parallel for schedule(static)
+    for (long a = 0; a < na; ++a) {
+      const std::size_t p = active[static_cast<std::size_t>(a)];
+      const Cic c = cic(g, in.x[p], in.y[p], gf * in.z[p]);
+      double E[3] = {0, 0, 0}, Ei[3] = {0, 0, 0};
+      for (int corner = 0; corner < 8; ++corner) {
+        const std::size_t id = c.base + offset(g, corner);
+        E[0] += c.w[corner] * ex[id];
+        E[1] += c.w[corner] * ey[id];
+        E[2] += c.w[corner] * ez[id];
+        if (image) {
+          Ei[0] += c.w[corner] * exi[id];
+          Ei[1] += c.w[corner] * eyi[id];
+          Ei[2] += c.w[corner] * ezi[id];
+        }
+      }
+      // Bunch: moves with (bx, by, bz) c. E_perp = gamma E'_perp, E_z = E'_z, B = beta x E / c.
+      const double Ex = gf * E[0], Ey = gf * E[1], Ez = E[2];
+      double ox = Ex, oy = Ey, oz = Ez;
+      double Bx = (by * Ez - bz * Ey) / kC, By = (bz * Ex - bx * Ez) / kC, Bz = (bx * Ey - by * Ex) / kC;
+      if (image) {
+        // Image: moves with (bx, by, -bz) c.
+        const double Ix = gf * Ei[0], Iy = gf * Ei[1], Iz = Ei[2];
+        ox += Ix;
+        oy += Iy;
+        oz += Iz;
+        Bx += (by * Iz + bz * Iy) / kC;
+        By += (-bz * Ix - bx * Iz) / kC;
+        Bz += (bx * Iy - by * Ix) / kC;
+      }
+      out.Ex[p] += ox;
+      out.Ey[p] += oy;
+      out.Ez[p] += oz;
+      out.Bx[p] += Bx;
+      out.By[p] += By;
+      out.Bz[p] += Bz;
+    }
+    stats.interpolate_s += seconds_since(t0);
+  }
+}
+
+SpaceChargeSolver::SpaceChargeSolver(const SpaceChargeConfig& config) {
+  if (config.nx < 8 || config.ny < 8 || config.nz < 8)
+    throw InputError("space charge: the grid needs at least 8 cells per axis");
+  if (config.energy_bins < 1) throw InputError("space charge: energy_bins must be >= 1");
+  impl_ = std::make_unique<Impl>(config);
+}
+
+SpaceChargeSolver::~SpaceChargeSolver() = default;
+
+void SpaceChargeSolver::solve(const SpaceChargeInput& in, const SpaceChargeOutput& out) { impl_->solve(in, out); }
+
+const SpaceChargeConfig& SpaceChargeSolver::config() const { return impl_->cfg; }
+std::size_t SpaceChargeSolver::solves() const { return impl_->stats.solves; }
+const SpaceChargeStats& SpaceChargeSolver::stats() const { return impl_->stats; }
+
+SpaceChargeDeposit SpaceChargeSolver::deposit(const SpaceChargeInput& in) const {
+  SpaceChargeDeposit d;
+  std::vector<std::size_t> active;
+  for (std::size_t p = 0; p < in.n; ++p)
+    if (!in.active || in.active[p] == 1) active.push_back(p);
+  if (active.empty()) return d;
+  const Frame f = frame_of(in, active);
+  const auto e = extents(in, active, f.gamma);
+  double h[3];
+  fitting_spacing(impl_->cfg, e, h);
+  d.grid = make_grid(impl_->cfg, e, h, f);
+  const double qabs = total_abs_charge(in, active);
+  if (qabs == 0.0) return d;
+  d.quanta_per_C = kQuantaTotal / qabs;
+  std::vector<std::vector<std::int64_t>> thread_grids;
+  deposit_quanta(in, active, d.grid, d.quanta_per_C, thread_grids, d.quanta, d.particle_quanta);
+  d.charge_C.resize(d.quanta.size());
+  for (std::size_t i = 0; i < d.quanta.size(); ++i) d.charge_C[i] = static_cast<double>(d.quanta[i]) / d.quanta_per_C;
+  return d;
+}
+
+}  // namespace photoinj::physics

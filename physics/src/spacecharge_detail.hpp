@@ -1,0 +1,77 @@
+#pragma once
+// SPDX-License-Identifier: GPL-3.0-or-later
+// Internals of the space-charge solver (physics/src/spacecharge*.cpp only): the integrated Green's function and the
+// zero-padded (Hockney) FFT convolution on the doubled grid.
+
+#include <complex>
+#include <cstddef>
+#include <vector>
+
+namespace photoinj::physics::sc_detail {
+
+/// Cell average of 1/r, (1/V) * integral over the box |x - X| <= hx/2, |y - Y| <= hy/2, |z - Z| <= hz/2 of
+/// dV / sqrt(x^2 + y^2 + z^2), 1/m. Closed form of the triple antiderivative (Qiang et al., PRST-AB 9, 044204
+/// (2006), eq. 4; the same integral as Abell/Mayes' OpenSpaceCharge) at the 8 corners.
+double cell_average_inverse_r(double X, double Y, double Z, double hx, double hy, double hz);
+
+/// The same average from the midpoint rule with its second-order correction,
+/// 1/R + sum_i h_i^2 (3 X_i^2 - R^2) / (24 R^5); the next term is O((h/R)^4) relative.
+double cell_average_inverse_r_far(double X, double Y, double Z, double hx, double hy, double hz);
+
+/// Fills g (2nx * 2ny * 2nz values, z fastest) with the integrated Green's function on Hockney's doubled grid:
+/// entry (i, j, m) is the cell average of 1/r at offset (dx hx, dy hy, dz hz + z_shift) where d = index for
+/// index <= n and index - 2n above (the slot index == n is never used by the convolution). Cells whose centre is
+/// closer than `near_cells` times the largest spacing use the exact corner formula, the others the far formula.
+/// z_shift = 0 gives the bunch's own (even) Green's function; z_shift != 0 the shifted one for the image bunch.
+void integrated_green(int nx, int ny, int nz, double hx, double hy, double hz, double z_shift, double* g);
+
+/// Distance (in units of the largest cell size) from which the far formula replaces the exact one.
+inline constexpr double kNearCells = 8.0;
+
+/// Open-boundary convolution on the doubled grid by FFTW with one-dimensional single-threaded plans executed over
+/// lines by OpenMP: every line is transformed by the same plan whatever the thread count, so results are bitwise
+/// identical for any number of threads. The zero padding is pruned: only lines that hold data are transformed.
+/// Spectrum layout: (ix * 2ny + iy) * kzp + kz, kz < nz + 1, kzp = nz + 1 rounded up to even (alignment).
+class DoubledFft {
+ public:
+  DoubledFft(int nx, int ny, int nz);
+  ~DoubledFft();
+  DoubledFft(const DoubledFft&) = delete;
+  DoubledFft& operator=(const DoubledFft&) = delete;
+
+  std::size_t spectrum_size() const { return static_cast<std::size_t>(mx_) * my_ * kzp_; }
+  int kz() const { return nz_ + 1; }
+  int kzp() const { return kzp_; }
+  int mx() const { return mx_; }
+  int my() const { return my_; }
+  int mz() const { return mz_; }
+
+  /// Forward transform of a compact nx * ny * nz real grid (zero-padded to the doubled grid).
+  void forward_compact(const double* rho, std::complex<double>* spec);
+  /// Forward transform of a full doubled real grid (2nx * 2ny * 2nz).
+  void forward_full(const double* g, std::complex<double>* spec);
+  /// Inverse transform (unnormalized); writes the compact nx * ny * nz corner; spec is destroyed.
+  void inverse_compact(std::complex<double>* spec, double* out);
+
+  /// Allocates a spectrum with FFTW's alignment.
+  std::complex<double>* alloc_spectrum() const;
+  static void free_spectrum(std::complex<double>* p);
+
+ private:
+  void pass_z_forward(const double* src, int lines_x, int lines_y, int src_ny, int src_nz,
+                      std::complex<double>* spec);
+  void pass_y(std::complex<double>* spec, int lines_x, bool forward);
+  void pass_x(std::complex<double>* spec, bool forward);
+  double* thread_buffer(int thread);
+
+  int nx_, ny_, nz_, mx_, my_, mz_, kzp_;
+  void* plan_r2c_ = nullptr;
+  void* plan_c2r_ = nullptr;
+  void* plan_y_fwd_ = nullptr;
+  void* plan_y_bwd_ = nullptr;
+  void* plan_x_fwd_ = nullptr;
+  void* plan_x_bwd_ = nullptr;
+  std::vector<double*> buffers_;
+};
+
+}  // namespace photoinj::physics::sc_detail
