@@ -7,10 +7,11 @@
 // PUBLIC CONTRACT used by physics/ and tools/: keep these names; add freely.
 
 #include <string>
+#include <string_view>
 #include <variant>
+#include <vector>
 
 #include <toml++/toml.h>
-#include <vector>
 
 #include "photoinj/fieldmaps/field.hpp"
 #include "photoinj/fieldmaps/rf_cavity.hpp"
@@ -84,6 +85,14 @@ Beamline make_fast_beamline();
 /// Free space: no fields, no apertures, screen "end" at 1 m, z_end 10 m.
 Beamline make_drift_beamline();
 /// "fast", "drift", or a path to a beamline TOML file. Errors name the file, line and key.
+/// Schema: docs/physics.md, "Beamline files"; examples: beamlines/fast.toml, beamlines/drift.toml.
 Beamline load_beamline(const std::string& name_or_path);
+/// A beamline from TOML text; `source_name` names it in errors, relative field-file paths are taken from
+/// `base_dir`, and `default_name` is used when the text has no `name`.
+Beamline parse_beamline_toml(std::string_view text, const std::string& source_name, const std::string& base_dir = "",
+                             const std::string& default_name = "beamline");
+/// A beamline from a parsed TOML table (the one place the beamline schema is read; unknown keys rejected).
+Beamline build_beamline(const toml::table& table, const std::string& file, const std::string& base_dir,
+                        const std::string& default_name);
 
 }  // namespace photoinj::fieldmaps

@@ -34,6 +34,8 @@ struct ThickCoil {
 
   /// On-axis Bz and its first three z-derivatives from the closed form (docs/physics.md), T, T/m, ...
   AxisDerivs on_axis(double z) const;
+  /// Throws InputError naming `what` unless 0 < r_inner < r_outer, length > 0, all finite.
+  void validate(const std::string& what) const;
 };
 
 /// The FAST main solenoid with its bucking coil. The bucking current is solved so that Bz(z = 0) = 0 exactly for
@@ -45,10 +47,22 @@ struct BuckedSolenoid {
   double peak_T = 0.18;    ///< nominal peak |Bz| on axis, T (FAST: 1.8 kG)
   double scale = 1.0;      ///< relative strength, 1 = nominal
   double z_cathode_m = 0.0;  ///< where Bz is bucked to zero, m
-  double z_begin_m = -1.0;   ///< field taken as zero outside [z_begin, z_end], m (the tails are below 1e-6 of peak)
-  double z_end_m = 1.5;
+  double z_begin_m = -0.5;   ///< field taken as zero outside [z_begin, z_end], m (FAST: the reference map's
+  double z_end_m = 1.5;      ///< range; the truncated tails are below 2e-3 of the peak, see docs/physics.md)
+  /// Knot spacing of the cached on-axis spline, m (the closed form is exact; the spline makes field() cheap).
+  double cache_spacing_m = 1e-3;
 
-  /// Solves the currents for the present `peak_T` and `scale`; call after changing either.
+  /// Filled by update_currents(): the pair's on-axis shape normalized to peak |Bz| = 1, as a quintic spline
+  /// interpolating the closed form at nodes that include z_cathode_m (so Bz there is zero to rounding).
+  /// field() multiplies it by scale * peak_T; while empty, field() evaluates the closed form (slow, exact).
+  AxisProfile shape;
+  /// Bucking current per unit main current (solved by update_currents()), and z of the peak |Bz|, m.
+  double bucking_ratio = 0.0;
+  double z_peak_m = 0.0;
+
+  /// Solves the currents for the present `peak_T` and `scale`, and rebuilds `shape`; call after changing the
+  /// geometry, `peak_T` or `scale`. (field() reads scale and peak_T directly, so only on_axis() and the currents
+  /// go stale if a geometry change is not followed by this call.) Throws InputError for a non-physical geometry.
   void update_currents();
   double z_min() const { return z_begin_m; }
   double z_max() const { return z_end_m; }

@@ -1,0 +1,76 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+#include "photoinj/fieldmaps/astra_io.hpp"
+
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <sstream>
+
+#include "photoinj/common/error.hpp"
+
+namespace photoinj::fieldmaps {
+
+namespace {
+/// Parses one token as a finite double; false otherwise (strtod accepts the Fortran-style "1.0E+00" too).
+bool parse_number(const std::string& tok, double& out) {
+  const char* b = tok.c_str();
+  char* e = nullptr;
+  errno = 0;
+  out = std::strtod(b, &e);
+  return e != b && *e == '\0' && errno != ERANGE && std::isfinite(out);
+}
+}  // namespace
+
+AxisSamples read_astra_1d(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw InputError(path + ": cannot open the ASTRA field file");
+  AxisSamples s;
+  std::string line;
+  std::size_t lineno = 0;
+  while (std::getline(in, line)) {
+    ++lineno;
+    const auto first = line.find_first_not_of(" \t\r");
+    if (first == std::string::npos || line[first] == '#' || line[first] == '!') continue;
+    std::istringstream ls(line);
+    std::string tz, tf, extra;
+    ls >> tz >> tf;
+    const std::string where = path + ":" + std::to_string(lineno);
+    if (tf.empty())
+      throw InputError(where + ": expected two columns 'z[m] field', found one ('" + tz + "')");
+    if (ls >> extra)
+      throw InputError(where + ": expected two columns 'z[m] field', found a third ('" + extra + "')");
+    double z = 0.0, f = 0.0;
+    if (!parse_number(tz, z)) throw InputError(where + ": z '" + tz + "' is not a finite number");
+    if (!parse_number(tf, f)) throw InputError(where + ": field '" + tf + "' is not a finite number");
+    if (!s.z_m.empty() && !(z > s.z_m.back())) {
+      std::ostringstream os;
+      os.precision(9);
+      os << where << ": z = " << z << " m does not increase (previous row z = " << s.z_m.back()
+         << " m); z must increase strictly";
+      throw InputError(os.str());
+    }
+    s.z_m.push_back(z);
+    s.value.push_back(f);
+  }
+  if (s.z_m.empty()) throw InputError(path + ": the ASTRA field file has no rows");
+  return s;
+}
+
+void write_astra_1d(const std::string& path, const std::vector<double>& z_m, const std::vector<double>& value) {
+  if (z_m.size() != value.size()) throw Error("write_astra_1d: z and value differ in length");
+  std::FILE* f = std::fopen(path.c_str(), "w");
+  if (!f) throw InputError(path + ": cannot open for writing");
+  for (std::size_t i = 0; i < z_m.size(); ++i) std::fprintf(f, "%.17g\t%.17g\n", z_m[i], value[i]);
+  if (std::fclose(f) != 0) throw Error(path + ": write failed");
+}
+
+AxisProfile load_astra_profile(const std::string& path, double knot_spacing_m) {
+  const AxisSamples s = read_astra_1d(path);
+  if (s.z_m.size() < 8)
+    throw InputError(path + ": an on-axis profile needs at least 8 rows, got " + std::to_string(s.z_m.size()));
+  return AxisProfile::from_samples(s.z_m, s.value, path, knot_spacing_m);
+}
+
+}  // namespace photoinj::fieldmaps
