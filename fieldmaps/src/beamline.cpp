@@ -317,7 +317,12 @@ Beamline build_beamline(const toml::table& table, const std::string& file, const
   if (!rs.empty()) resolved.insert_or_assign("screen", std::move(rs));
 
   toml::array ra;
-  for (ConfigTable& a : root.tables("aperture")) {
+  std::vector<ConfigTable> nodes;
+  if (auto ap = root.table("aperture")) {
+    nodes = ap->tables("nodes");
+    ap->finish();
+  }
+  for (ConfigTable& a : nodes) {
     const double z = a.required<double>("z_m");
     const double r = positive(a, "radius_m", a.required<double>("radius_m"));
     const std::string label = a.get<std::string>("label", "");
@@ -332,7 +337,7 @@ Beamline build_beamline(const toml::table& table, const std::string& file, const
     if (!label.empty()) t.insert("label", label);
     ra.push_back(std::move(t));
   }
-  if (!ra.empty()) resolved.insert_or_assign("aperture", std::move(ra));
+  if (!ra.empty()) resolved.insert_or_assign("aperture", toml::table{{"nodes", std::move(ra)}});
 
   for (const char* key : {"tracking", "space_charge"}) {
     if (root.contains(key)) {

@@ -77,7 +77,8 @@ z_m = 6.20
 # at half its 143.556 cm length). Rounded iris noses are represented by their end points and 45-degree points;
 # near-vertical walls by two nodes 0.01 mm apart. Where the reference has no geometry (drifts), the adjacent
 # documented bore is continued; these are assumptions, labelled as such.
-aperture = [
+[aperture]
+nodes = [
   # gun (pitz.am): cathode plane, half cell, iris 1 (25 mm), full cell, iris 2 (30 mm), coaxial coupler
   { z_m = 0.000000, radius_m = 0.085000, label = "gun cathode plane edge" },
   { z_m = 0.005000, radius_m = 0.090148, label = "gun half-cell wall" },
