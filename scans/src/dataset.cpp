@@ -1,0 +1,290 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// The scan dataset in memory and on disk. On disk it is only ever replaced whole (write to a temporary file, fsync,
+// rename): HDF5 1.10 has no journaling, and a process killed in the middle of an in-place H5Dwrite or H5Fflush can
+// leave a file h5py cannot open. A rename is atomic in POSIX, so readers see either the old or the new snapshot.
+#include "photoinj/scans/dataset.hpp"
+
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <filesystem>
+#include <limits>
+
+#include "photoinj/common/error.hpp"
+#include "photoinj/common/h5.hpp"
+#include "photoinj/common/version.hpp"
+
+namespace photoinj::scans {
+
+namespace fs = std::filesystem;
+namespace {
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+void fsync_path(const std::string& path, bool directory) {
+  const int fd = ::open(path.c_str(), directory ? (O_RDONLY | O_DIRECTORY) : O_RDONLY);
+  if (fd < 0) throw Error(path + ": cannot open to fsync");
+  const int rc = ::fsync(fd);
+  ::close(fd);
+  if (rc != 0 && !directory) throw Error(path + ": fsync failed");
+}
+}  // namespace
+
+std::size_t values_per_screen() { return 2 + physics::beam_parameter_keys().size(); }
+
+std::size_t Dataset::count(std::int8_t s) const {
+  std::size_t n = 0;
+  for (auto v : status) n += (v == s);
+  return n;
+}
+
+PointRecord record_of(const ScanConfig& config, std::size_t index, const physics::TrackResult& result) {
+  PointRecord r;
+  r.index = index;
+  r.status = kDone;
+  r.wall_s = result.wall_s;
+  r.crest_phase_deg = result.crest_phase_deg;
+  const auto& keys = physics::beam_parameter_keys();
+  r.values.assign(config.screens.size() * values_per_screen(), kNaN);
+  for (std::size_t s = 0; s < config.screens.size(); ++s) {
+    const std::string name = config.screen_name(s);
+    double* v = &r.values[s * values_per_screen()];
+    if (auto it = result.reference_energy_MeV.find(name); it != result.reference_energy_MeV.end()) v[0] = it->second;
+    for (const auto& p : result.screens) {
+      if (p.name != name) continue;
+      v[1] = p.z_m;
+      for (std::size_t k = 0; k < keys.size(); ++k) v[2 + k] = physics::parameter(p, keys[k]);
+    }
+  }
+  return r;
+}
+
+PointRecord failed_record(const ScanConfig& config, std::size_t index, const std::string& message) {
+  PointRecord r;
+  r.index = index;
+  r.status = kFailed;
+  r.error = message.empty() ? std::string("unknown error") : message;
+  r.wall_s = kNaN;
+  r.crest_phase_deg = kNaN;
+  r.values.assign(config.screens.size() * values_per_screen(), kNaN);
+  return r;
+}
+
+Dataset make_dataset(const ScanConfig& config, const std::vector<std::vector<float>>& images,
+                     const std::string& shard) {
+  Dataset ds;
+  ds.photoinj_version = version();
+  ds.config = config.resolved_toml();
+  ds.seed = config.seed;
+  ds.particles = config.particles;
+  ds.min_transmission = config.min_transmission;
+  ds.shard = shard;
+  ds.lasers = config.lasers;
+  ds.image_size_px = config.image.size_px;
+  ds.image_fov_m = config.image.fov_m;
+  const std::size_t pixels = static_cast<std::size_t>(config.image.size_px) * config.image.size_px;
+  if (images.size() != config.lasers.size()) throw Error("make_dataset: one image per laser expected");
+  for (const auto& img : images) {
+    if (img.size() != pixels) throw Error("make_dataset: image of the wrong size");
+    ds.images.insert(ds.images.end(), img.begin(), img.end());
+  }
+  ds.grid_phase_deg = config.phase_deg.values;
+  ds.grid_solenoid = config.solenoid.values;
+  for (std::size_t s = 0; s < config.screens.size(); ++s) ds.screens.push_back(config.screen_name(s));
+  const std::size_t n = config.n_points();
+  ds.laser_index.resize(n);
+  ds.phase_deg.resize(n);
+  ds.solenoid.resize(n);
+  ds.point_seed.resize(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    const auto p = config.point(i);
+    ds.laser_index[i] = p.laser_index;
+    ds.phase_deg[i] = p.phase_deg;
+    ds.solenoid[i] = p.solenoid;
+    ds.point_seed[i] = point_seed(config.seed, i);
+  }
+  ds.status.assign(n, kNotRun);
+  ds.error.assign(n, "");
+  ds.wall_s.assign(n, kNaN);
+  ds.crest_phase_deg.assign(n, kNaN);
+  for (const auto& screen : ds.screens) {
+    for (const auto& key : physics::beam_parameter_keys()) ds.outputs[screen][key].assign(n, kNaN);
+    ds.reference_energy_MeV[screen].assign(n, kNaN);
+    ds.screen_z_m[screen] = kNaN;
+  }
+  return ds;
+}
+
+void apply(Dataset& ds, const PointRecord& r) {
+  if (r.index >= ds.n_points()) throw Error("point " + std::to_string(r.index) + " is outside the dataset");
+  if (r.values.size() != ds.screens.size() * values_per_screen())
+    throw Error("point " + std::to_string(r.index) + ": record has the wrong number of values");
+  const std::size_t i = r.index;
+  ds.status[i] = r.status;
+  ds.error[i] = r.error;
+  ds.wall_s[i] = r.wall_s;
+  ds.crest_phase_deg[i] = r.crest_phase_deg;
+  const auto& keys = physics::beam_parameter_keys();
+  for (std::size_t s = 0; s < ds.screens.size(); ++s) {
+    const std::string& screen = ds.screens[s];
+    const double* v = &r.values[s * values_per_screen()];
+    ds.reference_energy_MeV[screen][i] = v[0];
+    if (std::isnan(ds.screen_z_m[screen]) && !std::isnan(v[1])) ds.screen_z_m[screen] = v[1];
+    for (std::size_t k = 0; k < keys.size(); ++k) ds.outputs[screen][keys[k]][i] = v[2 + k];
+  }
+}
+
+PointRecord record_at(const Dataset& ds, std::size_t i) {
+  PointRecord r;
+  r.index = i;
+  r.status = ds.status.at(i);
+  r.error = ds.error.at(i);
+  r.wall_s = ds.wall_s.at(i);
+  r.crest_phase_deg = ds.crest_phase_deg.at(i);
+  const auto& keys = physics::beam_parameter_keys();
+  for (const auto& screen : ds.screens) {
+    r.values.push_back(ds.reference_energy_MeV.at(screen).at(i));
+    r.values.push_back(r.status == kDone ? ds.screen_z_m.at(screen) : kNaN);
+    for (const auto& key : keys) r.values.push_back(ds.outputs.at(screen).at(key).at(i));
+  }
+  return r;
+}
+
+namespace {
+
+void write_contents(const std::string& tmp, const Dataset& ds) {
+  h5::Handle f = h5::create_file(tmp);
+  h5::set_attr(f, "photoinj_version", ds.photoinj_version);
+  h5::set_attr(f, "config", ds.config);
+  h5::set_attr(f, "seed", static_cast<std::int64_t>(ds.seed));
+  h5::set_attr(f, "particles", ds.particles);
+  h5::set_attr(f, "min_transmission", ds.min_transmission);
+  if (!ds.shard.empty()) h5::set_attr(f, "shard", ds.shard);
+
+  h5::write_strings(f, "/lasers", ds.lasers);
+  const auto L = static_cast<hsize_t>(ds.lasers.size());
+  const auto H = static_cast<hsize_t>(ds.image_size_px);
+  h5::write<float>(f, "/images", ds.images.data(), {L, H, H});
+  {
+    h5::Handle img = h5::open_dataset(f, "/images");
+    h5::set_attr(img, "fov_m", ds.image_fov_m);
+    h5::set_attr(img, "pixel_m", ds.image_size_px > 0 ? ds.image_fov_m / ds.image_size_px : 0.0);
+    h5::set_attr(img, "size_px", static_cast<std::int64_t>(ds.image_size_px));
+  }
+  h5::write<double>(f, "/grid/phase_deg", ds.grid_phase_deg);
+  h5::write<double>(f, "/grid/solenoid", ds.grid_solenoid);
+  h5::write_strings(f, "/screens", ds.screens);
+
+  h5::write<std::int32_t>(f, "/points/laser_index", ds.laser_index);
+  h5::write<double>(f, "/points/phase_deg", ds.phase_deg);
+  h5::write<double>(f, "/points/solenoid", ds.solenoid);
+  h5::write<std::int8_t>(f, "/points/status", ds.status);
+  h5::write_strings(f, "/points/error", ds.error);
+  h5::write<std::uint64_t>(f, "/points/seed", ds.point_seed);
+  h5::write<double>(f, "/points/wall_s", ds.wall_s);
+  h5::write<double>(f, "/reference/crest_phase_deg", ds.crest_phase_deg);
+  for (const auto& screen : ds.screens) {
+    for (const auto& key : physics::beam_parameter_keys())
+      h5::write<double>(f, "/outputs/" + screen + "/" + key, ds.outputs.at(screen).at(key));
+    h5::Handle g = h5::group(f, "/outputs/" + screen);
+    h5::set_attr(g, "z_m", ds.screen_z_m.at(screen));
+    h5::write<double>(f, "/reference/" + screen + "/energy_MeV", ds.reference_energy_MeV.at(screen));
+  }
+}
+
+}  // namespace
+
+void write_dataset(const std::string& path, const Dataset& ds) {
+  const std::string tmp = path + ".tmp." + std::to_string(::getpid());
+  try {
+    write_contents(tmp, ds);  // the file is closed when write_contents returns
+  } catch (const InputError&) {
+    std::error_code ec;
+    fs::remove(tmp, ec);
+    throw InputError(path + ": cannot write the dataset (is the directory there and writable?)");
+  } catch (...) {
+    std::error_code ec;
+    fs::remove(tmp, ec);
+    throw;
+  }
+  fsync_path(tmp, false);
+  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
+    std::error_code ec;
+    fs::remove(tmp, ec);
+    throw InputError(path + ": cannot replace the dataset file (rename failed)");
+  }
+  fs::path dir = fs::absolute(fs::path(path)).parent_path();
+  fsync_path(dir.string(), true);
+}
+
+Dataset read_dataset(const std::string& path) {
+  h5::Handle f = h5::open_file(path);
+  Dataset ds;
+  for (const char* attr : {"photoinj_version", "config", "seed"})
+    if (!h5::has_attr(f, attr))
+      throw InputError(path + ": missing root attribute '" + std::string(attr) + "' (not a photoinj scan dataset)");
+  ds.photoinj_version = h5::get_attr_string(f, "photoinj_version");
+  ds.config = h5::get_attr_string(f, "config");
+  ds.seed = static_cast<std::uint64_t>(h5::get_attr_int(f, "seed"));
+  ds.particles = h5::has_attr(f, "particles") ? h5::get_attr_int(f, "particles") : 0;
+  ds.min_transmission = h5::has_attr(f, "min_transmission") ? h5::get_attr_double(f, "min_transmission") : 0.2;
+  ds.shard = h5::has_attr(f, "shard") ? h5::get_attr_string(f, "shard") : "";
+
+  ds.lasers = h5::read_strings(f, "/lasers");
+  std::vector<hsize_t> dims;
+  ds.images = h5::read<float>(f, "/images", &dims);
+  if (dims.size() != 3 || dims[0] != ds.lasers.size() || dims[1] != dims[2])
+    throw InputError(path + ": /images must be [L, H, H] with L = the number of /lasers");
+  ds.image_size_px = static_cast<int>(dims[1]);
+  {
+    h5::Handle img = h5::open_dataset(f, "/images");
+    ds.image_fov_m = h5::has_attr(img, "fov_m") ? h5::get_attr_double(img, "fov_m") : kNaN;
+  }
+  if (h5::exists(f, "/grid/phase_deg")) ds.grid_phase_deg = h5::read<double>(f, "/grid/phase_deg");
+  if (h5::exists(f, "/grid/solenoid")) ds.grid_solenoid = h5::read<double>(f, "/grid/solenoid");
+  ds.screens = h5::read_strings(f, "/screens");
+
+  ds.laser_index = h5::read<std::int32_t>(f, "/points/laser_index");
+  const std::size_t n = ds.laser_index.size();
+  auto need_n = [&](const std::string& what, std::size_t size) {
+    if (size != n) throw InputError(path + ": " + what + " has " + std::to_string(size) + " entries, expected " +
+                                    std::to_string(n) + " (one per point)");
+  };
+  ds.phase_deg = h5::read<double>(f, "/points/phase_deg");
+  need_n("/points/phase_deg", ds.phase_deg.size());
+  ds.solenoid = h5::read<double>(f, "/points/solenoid");
+  need_n("/points/solenoid", ds.solenoid.size());
+  ds.status = h5::read<std::int8_t>(f, "/points/status");
+  need_n("/points/status", ds.status.size());
+  ds.error = h5::exists(f, "/points/error") ? h5::read_strings(f, "/points/error") : std::vector<std::string>(n);
+  need_n("/points/error", ds.error.size());
+  ds.point_seed = h5::exists(f, "/points/seed") ? h5::read<std::uint64_t>(f, "/points/seed")
+                                                 : std::vector<std::uint64_t>(n, 0);
+  need_n("/points/seed", ds.point_seed.size());
+  ds.wall_s = h5::exists(f, "/points/wall_s") ? h5::read<double>(f, "/points/wall_s") : std::vector<double>(n, kNaN);
+  need_n("/points/wall_s", ds.wall_s.size());
+  ds.crest_phase_deg = h5::exists(f, "/reference/crest_phase_deg") ? h5::read<double>(f, "/reference/crest_phase_deg")
+                                                                   : std::vector<double>(n, kNaN);
+  need_n("/reference/crest_phase_deg", ds.crest_phase_deg.size());
+  for (const auto& screen : ds.screens) {
+    for (const auto& key : physics::beam_parameter_keys()) {
+      const std::string p = "/outputs/" + screen + "/" + key;
+      ds.outputs[screen][key] = h5::read<double>(f, p);
+      need_n(p, ds.outputs[screen][key].size());
+    }
+    h5::Handle g = h5::group(f, "/outputs/" + screen, false);
+    ds.screen_z_m[screen] = h5::has_attr(g, "z_m") ? h5::get_attr_double(g, "z_m") : kNaN;
+    const std::string p = "/reference/" + screen + "/energy_MeV";
+    ds.reference_energy_MeV[screen] = h5::exists(f, p) ? h5::read<double>(f, p) : std::vector<double>(n, kNaN);
+    need_n(p, ds.reference_energy_MeV[screen].size());
+  }
+  return ds;
+}
+
+bool passes_filter(const Dataset& ds, const std::string& screen, std::size_t i) {
+  if (ds.status.at(i) != kDone) return false;
+  const double n = ds.outputs.at(screen).at("n_particles").at(i);
+  return std::isfinite(n) && n >= ds.min_transmission * static_cast<double>(ds.particles);
+}
+
+}  // namespace photoinj::scans
