@@ -2,7 +2,7 @@
 // Space charge by a quasi-static 3-D Poisson solve in the bunch rest frame (method and sources: docs/spacecharge.md).
 //
 // For each energy bin (one unless the energy spread demands more):
-//  1. Frame: beta_f = sum(uz) / sum(gamma) of the bin (velocity of its centre of energy), gamma_f = 1/sqrt(1 -
+//  1. Frame: beta_f = sum(|q| uz) / sum(|q| gamma) of the bin (velocity of its centre of energy), gamma_f = 1/sqrt(1 -
 //     beta_f^2). At one lab time the rest-frame longitudinal coordinate is s = gamma_f z (Lorentz contraction).
 //  2. Grid over all active particles in (x, y, s), following the bunch; nx * ny * nz nodes with one empty cell of
 //     margin on each side (so the centred differences of step 5 never reach outside the grid).
@@ -52,11 +52,12 @@ struct Frame {
   double beta_x = 0.0, beta_y = 0.0; // mean transverse velocity / c (for B only)
 };
 
-/// Cell index and fraction along one axis; the index is clamped so that i and i + 1 are nodes.
+/// Cell index and fraction along one axis. Every active particle lies within nodes 1 .. n-2 by construction of the
+/// grid; the clamp only absorbs rounding at the extremes, so that the outermost nodes never receive charge.
 inline void locate(double u, double u0, double h, int n, int& i, double& t) {
   const double f = (u - u0) / h;
   int k = static_cast<int>(std::floor(f));
-  k = std::clamp(k, 0, n - 2);
+  k = std::clamp(k, 1, n - 3);
   i = k;
   t = std::clamp(f - k, 0.0, 1.0);
 }
@@ -90,14 +91,16 @@ inline double gamma_of(const SpaceChargeInput& in, std::size_t p) {
   return std::sqrt(1.0 + in.ux[p] * in.ux[p] + in.uy[p] * in.uy[p] + in.uz[p] * in.uz[p]);
 }
 
-/// Frame of a set of particles: beta_z = sum(uz) / sum(gamma) (centre-of-energy velocity).
+/// Frame of a set of particles: beta_z = sum(|q| uz) / sum(|q| gamma), the velocity of the centre of energy of the
+/// charge (particles without charge, e.g. probes, do not move the frame).
 Frame frame_of(const SpaceChargeInput& in, const std::vector<std::size_t>& members) {
   double su[3] = {0, 0, 0}, sg = 0;
   for (std::size_t p : members) {
-    su[0] += in.ux[p];
-    su[1] += in.uy[p];
-    su[2] += in.uz[p];
-    sg += gamma_of(in, p);
+    const double w = std::abs(in.charge_C[p]);
+    su[0] += w * in.ux[p];
+    su[1] += w * in.uy[p];
+    su[2] += w * in.uz[p];
+    sg += w * gamma_of(in, p);
   }
   Frame f;
   if (sg <= 0) return f;

@@ -1,0 +1,7 @@
+# Space-charge solver tests (issue 4). The internals (integrated Green's function) are tested through
+# physics/src/spacecharge_detail.hpp.
+photoinj_add_test(NAME test_spacecharge
+                  SOURCES test_green.cpp test_fields.cpp test_deposit.cpp
+                  LIBS photoinj::physics photoinj::common OpenMP::OpenMP_CXX
+                  LABELS spacecharge)
+target_include_directories(test_spacecharge PRIVATE ${PROJECT_SOURCE_DIR}/physics/src)

@@ -1,0 +1,380 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// Fields of the space-charge solver against analytic and independently computed references. Bunches are smooth
+// weighted lattices (no shot noise) and fields are read at zero-charge probe particles (which neither source a field
+// nor move the frame).
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <vector>
+
+#include "sc_support.hpp"
+
+namespace {
+
+using namespace photoinj;
+using namespace photoinj::sctest;
+using physics::SpaceChargeConfig;
+using physics::SpaceChargeSolver;
+
+constexpr double kQ = -1e-9;  // 1 nC of electrons
+constexpr double kLight = constants::c_m_per_s;
+
+SpaceChargeConfig config(int n, bool image = false) {
+  SpaceChargeConfig c;
+  c.nx = c.ny = c.nz = n;
+  c.image_charge = image;
+  c.grid_slack = 0.0;
+  return c;
+}
+
+using Vec = std::array<double, 3>;
+
+/// Probes along the three axes and a diagonal, at u * (scale_x, scale_y, scale_z) for |u| <= umax.
+std::vector<Vec> axis_probes(const double scale[3], double umax, int steps) {
+  std::vector<Vec> p;
+  for (int k = -steps; k <= steps; ++k) {
+    const double u = umax * k / steps;
+    p.push_back({u * scale[0], 0, 0});
+    p.push_back({0, u * scale[1], 0});
+    p.push_back({0, 0, u * scale[2]});
+    p.push_back({u * scale[0] / std::sqrt(3.0), u * scale[1] / std::sqrt(3.0), u * scale[2] / std::sqrt(3.0)});
+  }
+  return p;
+}
+
+struct Errors {
+  double max_over_peak = 0;  ///< max |E - E_ref| / max |E_ref|
+  double peak = 0;
+};
+
+Errors compare(const Ensemble& e, std::size_t first_probe, const std::vector<Vec>& ref) {
+  Errors r;
+  for (const auto& v : ref) r.peak = std::max(r.peak, std::hypot(v[0], v[1], v[2]));
+  for (std::size_t i = 0; i < ref.size(); ++i) {
+    const std::size_t p = first_probe + i;
+    const double d = std::hypot(e.Ex[p] - ref[i][0], e.Ey[p] - ref[i][1], e.Ez[p] - ref[i][2]);
+    r.max_over_peak = std::max(r.max_over_peak, d / r.peak);
+  }
+  return r;
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// Physics: inside a uniformly charged ellipsoid the field is linear, E_i = rho N_i x_i / eps0, with the
+// depolarization factors N_i (Kellogg; Landau-Lifshitz vol. 8 sec. 4). Reference: N_i by quadrature of their
+// integral (independent of the solver). Interior points: ellipsoidal radius <= 0.7, i.e. at least ~4 cells from the
+// surface, where the grid's smoothing of the surface (CIC, ~1 cell) does not reach. Tolerance 2% of the interior
+// peak field (the figure); measured 0.1-0.4% on 32^3, the rest being the lattice's staircase surface.
+TEST(SpaceChargeFields, UniformEllipsoidAtRestIsLinearInside) {
+  const double shapes[][3] = {{1e-3, 1e-3, 1e-3}, {1e-3, 2e-3, 5e-3}, {2e-3, 1e-3, 0.5e-3}, {1e-3, 1e-3, 10e-3}};
+  for (const auto& a : shapes) {
+    Ensemble e;
+    const double c[3] = {0, 0, 0.05};
+    const double rho = add_uniform_ellipsoid_lattice(e, kQ, a, c, 80);
+    const std::size_t first = e.size();
+    const auto probes = axis_probes(a, 0.7, 7);
+    for (const auto& p : probes) e.add(p[0], p[1], c[2] + p[2], 0.0);
+    SpaceChargeSolver solver(config(32));
+    e.solve(solver);
+    const auto N = depolarization(a);
+    EXPECT_NEAR(N[0] + N[1] + N[2], 1.0, 1e-7);  // quadrature accuracy of the references
+    std::vector<Vec> ref;
+    for (const auto& p : probes) ref.push_back({rho * N[0] * p[0] / kEps0, rho * N[1] * p[1] / kEps0, rho * N[2] * p[2] / kEps0});
+    const Errors err = compare(e, first, ref);
+    std::printf("ellipsoid (%g, %g, %g) mm, 32^3: max |E - E_ref| / peak = %.4f\n", a[0] * 1e3, a[1] * 1e3,
+                a[2] * 1e3, err.max_over_peak);
+    EXPECT_LT(err.max_over_peak, 0.02);
+  }
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// Gaussian bunches. Reference: the 1-D quadrature of Coulomb's law for a 3-D Gaussian (sc_support.hpp), an
+// independent code path. Relativistic bunches: rest-frame sizes (sx, sy, gamma sz), then E_perp = gamma E'_perp,
+// E_z = E'_z, B = beta x E / c.
+struct GaussianCase {
+  double s[3];  // lab rms sizes, m
+  double uz;    // gamma beta_z
+  int n;        // grid cells per axis
+};
+
+Errors gaussian_errors(const GaussianCase& gc, double* b_error = nullptr, double* b_consistency = nullptr) {
+  Ensemble e;
+  const double c[3] = {0, 0, 0.5};
+  add_gaussian_lattice(e, kQ, gc.s, c, 64, 4.0, gc.uz);
+  const std::size_t first = e.size();
+  const auto probes = axis_probes(gc.s, 3.0, 12);
+  for (const auto& p : probes) e.add(p[0], p[1], c[2] + p[2], 0.0, gc.uz);
+  SpaceChargeSolver solver(config(gc.n));
+  e.solve(solver);
+  const double gamma = std::sqrt(1.0 + gc.uz * gc.uz), beta = gc.uz / gamma;
+  const double rest[3] = {gc.s[0], gc.s[1], gamma * gc.s[2]};
+  std::vector<Vec> ref;
+  for (const auto& p : probes) {
+    const double r[3] = {p[0], p[1], gamma * p[2]};
+    auto E = gaussian_field(kQ, rest, r);
+    ref.push_back({gamma * E[0], gamma * E[1], E[2]});
+  }
+  const Errors err = compare(e, first, ref);
+  if (b_error) {
+    // B = beta z x E / c = (-beta E_y, beta E_x, 0) / c, against the reference E and against the solver's own E.
+    double worst = 0, worst_self = 0;
+    const double bscale = beta * err.peak / kLight;
+    for (std::size_t i = 0; i < ref.size(); ++i) {
+      const std::size_t p = first + i;
+      const double bx = -beta * ref[i][1] / kLight, by = beta * ref[i][0] / kLight;
+      worst = std::max(worst, std::hypot(e.Bx[p] - bx, e.By[p] - by, e.Bz[p]) / bscale);
+      const double sx = -beta * e.Ey[p] / kLight, sy = beta * e.Ex[p] / kLight;
+      worst_self = std::max(worst_self, std::hypot(e.Bx[p] - sx, e.By[p] - sy, e.Bz[p]) / bscale);
+    }
+    *b_error = worst;
+    *b_consistency = worst_self;
+  }
+  return err;
+}
+
+// Physics: a Gaussian bunch at rest, round and elongated (and flat), has the field of the 1-D Coulomb quadrature.
+// Tolerance 2% of the peak field on a 64^3 grid. The error is the grid's smoothing: CIC deposit (variance h^2/6),
+// cell-uniform charge of the integrated Green's function (h^2/12), CIC interpolation (h^2/6) and the centred
+// difference (h^2/3 along the derivative) together act like an extra rms size of ~0.8 h, i.e. a relative error of
+// ~(0.8 h / sigma)^2 in the core. With the grid spanning +-4 sigma (29 cells on 32^3, h = 0.28 sigma) that is
+// ~5-8% on 32^3 and ~1% on 64^3 (h = 0.13 sigma). 32^3 is checked against the 10% that estimate allows, and the
+// error must fall at least 3-fold from 32^3 to 64^3 (second-order convergence: h^2 falls 4.4-fold).
+TEST(SpaceChargeFields, GaussianAtRestMatchesCoulombQuadrature) {
+  const GaussianCase cases[] = {{{1e-3, 1e-3, 1e-3}, 0.0, 64},
+                                {{1e-3, 1e-3, 5e-3}, 0.0, 64},
+                                {{1e-3, 0.5e-3, 0.25e-3}, 0.0, 64}};
+  for (const auto& gc : cases) {
+    const Errors fine = gaussian_errors(gc);
+    GaussianCase coarse_case = gc;
+    coarse_case.n = 32;
+    const Errors coarse = gaussian_errors(coarse_case);
+    std::printf("gaussian (%g, %g, %g) mm at rest: error/peak 64^3 %.4f, 32^3 %.4f\n", gc.s[0] * 1e3, gc.s[1] * 1e3,
+                gc.s[2] * 1e3, fine.max_over_peak, coarse.max_over_peak);
+    EXPECT_LT(fine.max_over_peak, 0.02);
+    EXPECT_LT(coarse.max_over_peak, 0.10);
+    EXPECT_GT(coarse.max_over_peak, 3.0 * fine.max_over_peak);
+  }
+}
+
+// Physics: a relativistic Gaussian bunch (gamma ~ 10) is Lorentz-contracted in the lab; its rest-frame field
+// transforms as E_perp = gamma E'_perp, E_z = E'_z, B = beta x E / c. Reference: the Coulomb quadrature in the rest
+// frame, transformed. Tolerances: E 2% of peak on 64^3 (as at rest: the rest-frame bunch is what is discretized);
+// B against beta x E_ref / c likewise 2%; B against beta x E of the solver's own E to 1e-12 (the same numbers, so
+// only rounding).
+TEST(SpaceChargeFields, RelativisticGaussianLabFrameTransform) {
+  const double uz = std::sqrt(10.0 * 10.0 - 1.0);  // gamma = 10
+  const GaussianCase cases[] = {{{1e-3, 1e-3, 0.1e-3}, uz, 64},   // round in the rest frame
+                                {{1e-3, 1e-3, 0.5e-3}, uz, 64}};  // long in the rest frame (5:1)
+  for (const auto& gc : cases) {
+    double berr = 0, bself = 0;
+    const Errors err = gaussian_errors(gc, &berr, &bself);
+    std::printf("gaussian (%g, %g, %g) mm, gamma 10, 64^3: E error/peak %.4f, B error/peak %.4f, B vs own E %.2e\n",
+                gc.s[0] * 1e3, gc.s[1] * 1e3, gc.s[2] * 1e3, err.max_over_peak, berr, bself);
+    EXPECT_LT(err.max_over_peak, 0.02);
+    EXPECT_LT(berr, 0.02);
+    EXPECT_LT(bself, 1e-12);
+  }
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// Physics: momentum conservation. With the same (CIC) weights for deposit and interpolation, an even Green's
+// function and centred differences, the total self-force sum_p q_p E(x_p) = rho^T D G rho vanishes (D G is
+// antisymmetric), for any distribution; for a symmetric bunch the field is also antisymmetric point by point.
+// Reference: zero. Tolerance: 1e-9 of sum |q E| (rounding of sums over ~1e5 terms and of the FFT).
+TEST(SpaceChargeFields, NoNetSelfForce) {
+  // Symmetric: an off-centre Gaussian lattice; fields of mirror particles cancel.
+  Ensemble e;
+  const double s[3] = {1e-3, 0.7e-3, 2e-3}, c[3] = {0.3e-3, -0.2e-3, 0.1};
+  add_gaussian_lattice(e, kQ, s, c, 24, 3.5, 3.0);
+  SpaceChargeSolver solver(config(32));
+  e.solve(solver);
+  double F[3] = {0, 0, 0}, Fabs = 0;
+  for (std::size_t p = 0; p < e.size(); ++p) {
+    F[0] += e.q[p] * e.Ex[p];
+    F[1] += e.q[p] * e.Ey[p];
+    F[2] += e.q[p] * e.Ez[p];
+    Fabs += std::abs(e.q[p]) * std::hypot(e.Ex[p], e.Ey[p], e.Ez[p]);
+  }
+  EXPECT_LT(std::hypot(F[0], F[1], F[2]) / Fabs, 1e-9);
+  // Lattice index (i, j, k) mirrors to (m-1-i, m-1-j, m-1-k), i.e. particle p to n-1-p.
+  const std::size_t n = e.size();
+  double worst = 0, emax = 0;
+  for (std::size_t p = 0; p < n; ++p) {
+    const std::size_t q = n - 1 - p;
+    worst = std::max(worst, std::hypot(e.Ex[p] + e.Ex[q], e.Ey[p] + e.Ey[q], e.Ez[p] + e.Ez[q]));
+    emax = std::max(emax, std::hypot(e.Ex[p], e.Ey[p], e.Ez[p]));
+  }
+  EXPECT_LT(worst / emax, 1e-9);
+
+  // Asymmetric: a lopsided cloud (deterministic pseudo-random points); still no net force.
+  Ensemble a;
+  std::uint64_t state = 12345;
+  auto next = [&]() {
+    state = state * 6364136223846793005ULL + 1442695040888963407ULL;
+    return static_cast<double>(state >> 11) / 9007199254740992.0;
+  };
+  for (int p = 0; p < 20000; ++p) {
+    const double u = next(), v = next(), w = next();
+    a.add(1e-3 * u * u, 1e-3 * (v - 0.3) * w, 0.02 + 3e-3 * w * w * w, kQ / 20000 * (0.5 + u), 1.0);
+  }
+  SpaceChargeSolver s2(config(32));
+  a.solve(s2);
+  double G[3] = {0, 0, 0}, Gabs = 0;
+  for (std::size_t p = 0; p < a.size(); ++p) {
+    G[0] += a.q[p] * a.Ex[p];
+    G[1] += a.q[p] * a.Ey[p];
+    G[2] += a.q[p] * a.Ez[p];
+    Gabs += std::abs(a.q[p]) * std::hypot(a.Ex[p], a.Ey[p], a.Ez[p]);
+  }
+  EXPECT_LT(std::hypot(G[0], G[1], G[2]) / Gabs, 1e-9);
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// The cathode's image. Physics: a conducting plane at z = 0 is replaced by the mirror bunch (opposite charge, at -z,
+// moving with -vz). For a spherical Gaussian bunch (rms s, centre at z = d) the image's field at a point r is that
+// of a spherical Gaussian of charge -Q centred at (0, 0, -d): Gauss's law with the enclosed charge. Reference: that
+// closed form (sc_support.hpp). The image part of the solver's field is isolated as solve(image on) - solve(image
+// off). Tolerance: 1% of the image field's peak over the probes: the image is a smooth far source here, the
+// remaining error is the CIC interpolation of its (curved) potential and the far-formula Green's function.
+void image_case(double s, double d, double uz, int n) {
+  const double gamma = std::sqrt(1 + uz * uz), beta = uz / gamma;
+  const double lab[3] = {s, s, s / gamma};  // spherical in the rest frame
+  const double c[3] = {0, 0, d};
+  auto build = [&](Ensemble& e, std::vector<Vec>& probes) {
+    add_gaussian_lattice(e, kQ, lab, c, 40, 4.0, uz);
+    probes = axis_probes(lab, 3.0, 6);
+    for (const auto& p : probes) e.add(p[0], p[1], d + p[2], 0.0, uz);
+  };
+  Ensemble on, off;
+  std::vector<Vec> probes;
+  build(on, probes);
+  build(off, probes);
+  const std::size_t first = on.size() - probes.size();
+  SpaceChargeConfig con = config(n, true);
+  con.image_charge_until_z_m = 10.0;
+  SpaceChargeSolver s_on(con), s_off(config(n, false));
+  on.solve(s_on);
+  off.solve(s_off);
+  EXPECT_EQ(s_on.stats().image_solves, 1u);
+  double peak = 0, worst = 0, worst_b = 0;
+  std::vector<Vec> ref(probes.size());
+  for (std::size_t i = 0; i < probes.size(); ++i) {
+    // Image-frame coordinates of the probe relative to the image centre (image moves with -beta).
+    const double r[3] = {probes[i][0], probes[i][1], gamma * (d + probes[i][2] + d)};
+    const double R = std::hypot(r[0], r[1], r[2]);
+    const double Er = spherical_gaussian_field(-kQ, s, R);
+    ref[i] = {gamma * Er * r[0] / R, gamma * Er * r[1] / R, Er * r[2] / R};
+    peak = std::max(peak, std::hypot(ref[i][0], ref[i][1], ref[i][2]));
+  }
+  for (std::size_t i = 0; i < probes.size(); ++i) {
+    const std::size_t p = first + i;
+    const double ex = on.Ex[p] - off.Ex[p], ey = on.Ey[p] - off.Ey[p], ez = on.Ez[p] - off.Ez[p];
+    worst = std::max(worst, std::hypot(ex - ref[i][0], ey - ref[i][1], ez - ref[i][2]) / peak);
+    if (beta > 0) {
+      // B of the image = v_img x E_img / c^2 with v_img = -beta c z: (beta E_y, -beta E_x, 0) / c.
+      const double bx = on.Bx[p] - off.Bx[p], by = on.By[p] - off.By[p];
+      const double rbx = beta * ref[i][1] / kLight, rby = -beta * ref[i][0] / kLight;
+      worst_b = std::max(worst_b, std::hypot(bx - rbx, by - rby) / (beta * peak / kLight));
+    }
+  }
+  std::printf("image: s %g mm, d %g mm, gamma %g, %d^3: error/peak E %.4f B %.4f (peak %.3g V/m)\n", s * 1e3,
+              d * 1e3, gamma, n, worst, worst_b, peak);
+  EXPECT_LT(worst, 0.01);
+  EXPECT_LT(worst_b, 0.01);
+}
+
+TEST(SpaceChargeImage, MirrorBunchFieldAtRest) {
+  image_case(0.5e-3, 2.5e-3, 0.0, 32);   // 5 sigma from the cathode: the bunch nearly touches its image's tail
+  image_case(0.5e-3, 25e-3, 0.0, 32);    // 50 sigma: point-like image
+}
+
+TEST(SpaceChargeImage, MirrorBunchFieldRelativistic) {
+  image_case(0.5e-3, 5e-3, 2.0, 32);   // gamma 2.24
+  image_case(0.5e-3, 50e-3, 9.95, 32); // gamma 10
+}
+
+// Physics: the image is switched off once the bunch's mean z exceeds image_charge_until_z_m. Reference: the solve
+// without image. Tolerance: bitwise (the same computation).
+TEST(SpaceChargeImage, SwitchedOffBeyondTheConfiguredDistance) {
+  Ensemble a, b;
+  const double s[3] = {1e-3, 1e-3, 1e-3}, c[3] = {0, 0, 0.2};
+  add_gaussian_lattice(a, kQ, s, c, 12, 3.0, 1.0);
+  add_gaussian_lattice(b, kQ, s, c, 12, 3.0, 1.0);
+  SpaceChargeConfig with = config(32, true);
+  with.image_charge_until_z_m = 0.15;
+  SpaceChargeSolver sa(with), sb(config(32, false));
+  a.solve(sa);
+  b.solve(sb);
+  EXPECT_EQ(sa.stats().image_solves, 0u);
+  EXPECT_EQ(a.Ex, b.Ex);
+  EXPECT_EQ(a.Ez, b.Ez);
+  EXPECT_EQ(a.By, b.By);
+}
+
+// Physics: inactive particles (not yet emitted, lost) neither source a field nor feel one. Reference: the same
+// ensemble without them, bitwise; zero fields at the inactive ones.
+TEST(SpaceChargeFields, InactiveParticlesAreIgnored) {
+  Ensemble a, b;
+  const double s[3] = {1e-3, 1e-3, 1e-3}, c[3] = {0, 0, 0.01};
+  add_gaussian_lattice(a, kQ, s, c, 10, 3.0);
+  add_gaussian_lattice(b, kQ, s, c, 10, 3.0);
+  b.add(0.5, 0.5, 3.0, -1e-9);  // far away and heavy: would change everything if it counted
+  b.active.back() = 0;
+  b.add(0.0, 0.0, 0.0, -1e-9);
+  b.active.back() = 2;  // anything but 1 is inactive
+  SpaceChargeSolver sa(config(32, true)), sb(config(32, true));
+  a.solve(sa);
+  b.solve(sb);
+  for (std::size_t p = 0; p < a.size(); ++p) {
+    ASSERT_EQ(a.Ex[p], b.Ex[p]);
+    ASSERT_EQ(a.Ez[p], b.Ez[p]);
+  }
+  for (std::size_t p = a.size(); p < b.size(); ++p) {
+    EXPECT_EQ(b.Ex[p], 0.0);
+    EXPECT_EQ(b.Ey[p], 0.0);
+    EXPECT_EQ(b.Ez[p], 0.0);
+    EXPECT_EQ(b.Bx[p], 0.0);
+  }
+}
+
+// Physics: with energy bins every bin is solved in its own rest frame on a grid covering the whole bunch, and the
+// fields add. Reference: each group solved alone (the other group as zero-charge probes, which leave frame and grid
+// unchanged). Tolerance 1e-12 relative to the peak (the same arithmetic summed in another order at most).
+TEST(SpaceChargeFields, EnergyBinsSuperpose) {
+  const double s[3] = {1e-3, 1e-3, 1e-3}, c1[3] = {0, 0, 0.30}, c2[3] = {0.2e-3, 0, 0.302};
+  auto build = [&](Ensemble& e, double q1, double q2) {
+    add_gaussian_lattice(e, q1, s, c1, 12, 3.0, 1.0);   // gamma 1.41
+    add_gaussian_lattice(e, q2, s, c2, 12, 3.0, 10.0);  // gamma 10.05
+  };
+  Ensemble both, first, second;
+  build(both, kQ, kQ);
+  build(first, kQ, 0.0);
+  build(second, 0.0, kQ);
+  SpaceChargeConfig binned = config(32);
+  binned.energy_bins = 2;
+  binned.max_bin_spread = 0.5;
+  SpaceChargeSolver sb(binned), s1(config(32)), s2(config(32));
+  both.solve(sb);
+  first.solve(s1);
+  second.solve(s2);
+  EXPECT_EQ(sb.stats().bins_used, 2);
+  double worst = 0, peak = 0;
+  for (std::size_t p = 0; p < both.size(); ++p) {
+    const double ex = first.Ex[p] + second.Ex[p], ez = first.Ez[p] + second.Ez[p], by = first.By[p] + second.By[p];
+    worst = std::max({worst, std::abs(both.Ex[p] - ex), std::abs(both.Ez[p] - ez),
+                      std::abs(both.By[p] - by) * kLight});
+    peak = std::max(peak, std::hypot(both.Ex[p], both.Ez[p]));
+  }
+  EXPECT_LT(worst / peak, 1e-12);
+  // Bins differ: the two groups' frames are far apart, so the binned field is not the single-frame one.
+  SpaceChargeSolver single(config(32));
+  Ensemble one;
+  build(one, kQ, kQ);
+  one.solve(single);
+  double diff = 0;
+  for (std::size_t p = 0; p < both.size(); ++p) diff = std::max(diff, std::abs(one.Ex[p] - both.Ex[p]));
+  EXPECT_GT(diff / peak, 0.05);
+}
+
+}  // namespace
