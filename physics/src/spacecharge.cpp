@@ -159,6 +159,9 @@ void fitting_spacing(const SpaceChargeConfig& cfg, const std::array<double, 6>& 
   for (int a = 0; a < 3; ++a) h[a] = e[2 * a + 1] / (n[a] - 3);
 }
 
+/// Rounds half away from zero (inline; |v| < 2^62 here).
+inline std::int64_t round_to_int(double v) { return static_cast<std::int64_t>(v + (v >= 0 ? 0.5 : -0.5)); }
+
 /// CIC deposit in integer quanta; per-thread grids summed (integer addition is exact, hence order-independent).
 void deposit_quanta(const SpaceChargeInput& in, const std::vector<std::size_t>& members, const SpaceChargeGrid& g,
                     double quanta_per_C, std::vector<std::vector<std::int64_t>>& thread_grids,
@@ -177,10 +180,10 @@ void deposit_quanta(const SpaceChargeInput& in, const std::vector<std::size_t>& 
     for (long q = 0; q < m; ++q) {
       const std::size_t p = members[static_cast<std::size_t>(q)];
       const Cic c = cic(g, in.x[p], in.y[p], g.gamma_frame * in.z[p]);
-      const std::int64_t Q = std::llround(in.charge_C[p] * quanta_per_C);
+      const std::int64_t Q = round_to_int(in.charge_C[p] * quanta_per_C);
       std::int64_t given = 0;
       for (int corner = 0; corner < 7; ++corner) {
-        const std::int64_t part = std::llround(static_cast<double>(Q) * c.w[corner]);
+        const std::int64_t part = round_to_int(static_cast<double>(Q) * c.w[corner]);
         grid[c.base + offset(g, corner)] += part;
         given += part;
       }
@@ -231,7 +234,7 @@ void gradient(const SpaceChargeGrid& g, const std::vector<double>& phi, std::vec
 
 struct GreenEntry {
   double hx = 0, hy = 0, hs = 0;
-  std::vector<double> ghat;  // real spectrum (even Green's function), layout of DoubledFft, normalization included
+  std::vector<double> ghat;  // real spectrum (even Green's function), reduced layout of DoubledFft, normalization included
   std::size_t last_use = 0;
 };
 
@@ -295,6 +298,7 @@ struct SpaceChargeSolver::Impl {
   std::vector<std::vector<std::int64_t>> thread_grids;
   std::vector<std::int64_t> quanta;
   std::vector<double> rho, phi, phi_img, gtmp, ex, ey, ez, exi, eyi, ezi;
+  std::vector<std::complex<double>> phase;
   std::vector<std::size_t> active;
   std::vector<std::vector<std::size_t>> bins;
 };
@@ -320,12 +324,13 @@ const std::vector<double>& SpaceChargeSolver::Impl::green(const SpaceChargeGrid&
   slot->hy = g.hy_m;
   slot->hs = g.hs_m;
   slot->last_use = use_counter;
-  gtmp.resize(static_cast<std::size_t>(fft.mx()) * fft.my() * fft.mz());
+  gtmp.resize(static_cast<std::size_t>(g.nx + 1) * (g.ny + 1) * fft.mz());
   sc_detail::integrated_green(g.nx, g.ny, g.nz, g.hx_m, g.hy_m, g.hs_m, 0.0, gtmp.data());
-  fft.forward_full(gtmp.data(), spec);  // spec is scratch here
+  fft.forward_even_xy(gtmp.data(), spec);  // spec is scratch here
+  // The Green's function is even in x, y and z: its spectrum is real.
   const double norm = kCoulomb / (static_cast<double>(fft.mx()) * fft.my() * fft.mz());
-  slot->ghat.resize(fft.spectrum_size());
-  for (std::size_t i = 0; i < fft.spectrum_size(); ++i) slot->ghat[i] = spec[i].real() * norm;
+  slot->ghat.resize(fft.reduced_size());
+  for (std::size_t i = 0; i < fft.reduced_size(); ++i) slot->ghat[i] = spec[i].real() * norm;
   ++stats.green_computed;
   stats.green_s += seconds_since(t0);
   return slot->ghat;
@@ -371,7 +376,7 @@ void SpaceChargeSolver::Impl::solve(const SpaceChargeInput& in, const SpaceCharg
   const bool image = cfg.image_charge && zmean <= cfg.image_charge_until_z_m;
   if (image) ++stats.image_solves;
 
-  const int kz = fft.kz(), kzp = fft.kzp(), mx = fft.mx(), my = fft.my(), mz = fft.mz();
+  const int kz = fft.kz(), kzp = fft.kzp(), mx = fft.mx(), my = fft.my(), mz = fft.mz(), ty = cfg.ny + 1;
   for (std::size_t b = 0; b < bins.size(); ++b) {
     const auto& members = bins[b];
     if (members.empty()) continue;
@@ -415,19 +420,27 @@ void SpaceChargeSolver::Impl::solve(const SpaceChargeInput& in, const SpaceCharg
 
     // Bunch and image potentials.
     t0 = Clock::now();
+    double t_green_in_fft = 0.0;
     fft.forward_compact(rho.data(), spec);
     if (image) {
       // Shifted Green's function between the bunch grid (s0 + k hs) and the image grid (si0 + k hs),
       // si0 = -(s0 + (nz - 1) hs): z_shift = s0 - si0.
       const auto tg = Clock::now();
       const double z_shift = 2.0 * g.s0_m + (g.nz - 1) * g.hs_m;
-      gtmp.resize(static_cast<std::size_t>(mx) * my * mz);
+      gtmp.resize(static_cast<std::size_t>(g.nx + 1) * (g.ny + 1) * mz);
       sc_detail::integrated_green(g.nx, g.ny, g.nz, g.hx_m, g.hy_m, g.hs_m, z_shift, gtmp.data());
-      fft.forward_full(gtmp.data(), ghat_img);
-      stats.green_s += seconds_since(tg);
+      fft.forward_even_xy(gtmp.data(), ghat_img);
+      const double dt = seconds_since(tg);
+      stats.green_s += dt;
+      t_green_in_fft += dt;
       // Image charge on its grid: rho_img(i, j, k) = -rho(i, j, nz - 1 - k). Its spectrum:
       // R_img(p, q, r) = -exp(-2 pi i r (nz - 1) / mz) conj(R((-p) mod mx, (-q) mod my, r)).
       const double norm = kCoulomb / (static_cast<double>(mx) * my * mz);
+      phase.resize(static_cast<std::size_t>(kz));
+      for (int r = 0; r < kz; ++r) {
+        const double arg = -2.0 * constants::pi * r * (g.nz - 1) / mz;
+        phase[static_cast<std::size_t>(r)] = -norm * std::complex<double>(std::cos(arg), std::sin(arg));
+      }
 #pragma omp parallel for schedule(static)
       for (int p = 0; p < mx; ++p) {
         const int pm = (mx - p) % mx;
@@ -435,27 +448,26 @@ void SpaceChargeSolver::Impl::solve(const SpaceChargeInput& in, const SpaceCharg
           const int qm = (my - q) % my;
           const std::complex<double>* src = spec + (static_cast<std::size_t>(pm) * my + qm) * kzp;
           std::complex<double>* dst = spec_img + (static_cast<std::size_t>(p) * my + q) * kzp;
-          const std::complex<double>* gi = ghat_img + (static_cast<std::size_t>(p) * my + q) * kzp;
-          for (int r = 0; r < kz; ++r) {
-            const double arg = -2.0 * constants::pi * r * (g.nz - 1) / mz;
-            const std::complex<double> phase(std::cos(arg), std::sin(arg));
-            dst[r] = -phase * std::conj(src[r]) * gi[r] * norm;
-          }
+          const std::complex<double>* gi =
+              ghat_img + (static_cast<std::size_t>(std::min(p, mx - p)) * ty + std::min(q, my - q)) * kzp;
+          for (int r = 0; r < kz; ++r) dst[r] = phase[static_cast<std::size_t>(r)] * std::conj(src[r]) * gi[r];
         }
       }
     }
-    {
-      const long total = static_cast<long>(fft.spectrum_size());
 #pragma omp parallel for schedule(static)
-      for (long i = 0; i < total; ++i) spec[i] *= ghat[static_cast<std::size_t>(i)];
-    }
+    for (int p = 0; p < mx; ++p)
+      for (int q = 0; q < my; ++q) {
+        std::complex<double>* row = spec + (static_cast<std::size_t>(p) * my + q) * kzp;
+        const double* gr = ghat.data() + (static_cast<std::size_t>(std::min(p, mx - p)) * ty + std::min(q, my - q)) * kzp;
+        for (int r = 0; r < kz; ++r) row[r] *= gr[r];
+      }
     phi.resize(nodes);
     fft.inverse_compact(spec, phi.data());
     if (image) {
       phi_img.resize(nodes);
       fft.inverse_compact(spec_img, phi_img.data());
     }
-    stats.fft_s += seconds_since(t0);
+    stats.fft_s += seconds_since(t0) - t_green_in_fft;
 
     t0 = Clock::now();
     gradient(g, phi, ex, ey, ez);

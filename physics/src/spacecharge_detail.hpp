@@ -18,11 +18,13 @@ double cell_average_inverse_r(double X, double Y, double Z, double hx, double hy
 /// 1/R + sum_i h_i^2 (3 X_i^2 - R^2) / (24 R^5); the next term is O((h/R)^4) relative.
 double cell_average_inverse_r_far(double X, double Y, double Z, double hx, double hy, double hz);
 
-/// Fills g (2nx * 2ny * 2nz values, z fastest) with the integrated Green's function on Hockney's doubled grid:
-/// entry (i, j, m) is the cell average of 1/r at offset (dx hx, dy hy, dz hz + z_shift) where d = index for
-/// index <= n and index - 2n above (the slot index == n is never used by the convolution). Cells whose centre is
-/// closer than `near_cells` times the largest spacing use the exact corner formula, the others the far formula.
-/// z_shift = 0 gives the bunch's own (even) Green's function; z_shift != 0 the shifted one for the image bunch.
+/// Fills g with the integrated Green's function on Hockney's doubled grid, using its evenness in x and y: g holds
+/// (nx + 1) * (ny + 1) * 2nz values, entry (ax, ay, m) at (ax * (ny + 1) + ay) * 2nz + m, the cell average of 1/r at
+/// offset (ax hx, ay hy, d hz + z_shift) with d = m for m <= nz and m - 2nz above (the slot m == nz is never used by
+/// the convolution). The doubled grid's entry (i, j, m) is entry (min(i, 2nx - i), min(j, 2ny - j), m).
+/// Cells whose centre is closer than kNearCells times the largest spacing use the exact corner formula, the others
+/// the far formula. z_shift = 0 gives the bunch's own (even) Green's function; z_shift != 0 the shifted one for the
+/// image bunch.
 void integrated_green(int nx, int ny, int nz, double hx, double hy, double hz, double z_shift, double* g);
 
 /// Distance (in units of the largest cell size) from which the far formula replaces the exact one.
@@ -48,8 +50,13 @@ class DoubledFft {
 
   /// Forward transform of a compact nx * ny * nz real grid (zero-padded to the doubled grid).
   void forward_compact(const double* rho, std::complex<double>* spec);
-  /// Forward transform of a full doubled real grid (2nx * 2ny * 2nz).
-  void forward_full(const double* g, std::complex<double>* spec);
+  /// Forward transform of a doubled real grid that is even in x and y, given as its (nx + 1) * (ny + 1) * 2nz
+  /// corner (the layout of integrated_green). Evenness prunes the work: z lines only for x, y <= n (the others are
+  /// copies), y only for x <= n, x only for the q <= ny columns kept (about 40% of a full transform). Writes the reduced
+  /// spectrum, entry (p', q', r) at (p' * (ny + 1) + q') * kzp + r for p' <= nx, q' <= ny; the full spectrum's
+  /// (p, q, r) is (min(p, 2nx - p), min(q, 2ny - q), r).
+  void forward_even_xy(const double* g, std::complex<double>* reduced);
+  std::size_t reduced_size() const { return static_cast<std::size_t>(nx_ + 1) * (ny_ + 1) * kzp_; }
   /// Inverse transform (unnormalized); writes the compact nx * ny * nz corner; spec is destroyed.
   void inverse_compact(std::complex<double>* spec, double* out);
 
@@ -59,7 +66,7 @@ class DoubledFft {
 
  private:
   void pass_z_forward(const double* src, int lines_x, int lines_y, int src_ny, int src_nz,
-                      std::complex<double>* spec);
+                      std::complex<double>* spec, int out_ny);
   void pass_y(std::complex<double>* spec, int lines_x, bool forward);
   void pass_x(std::complex<double>* spec, bool forward);
   double* thread_buffer(int thread);
@@ -71,6 +78,7 @@ class DoubledFft {
   void* plan_y_bwd_ = nullptr;
   void* plan_x_fwd_ = nullptr;
   void* plan_x_bwd_ = nullptr;
+  std::complex<double>* scratch_ = nullptr;  // full spectrum for forward_even_xy
   std::vector<double*> buffers_;
 };
 

@@ -61,6 +61,7 @@ DoubledFft::~DoubledFft() {
   for (void* p : {plan_r2c_, plan_c2r_, plan_y_fwd_, plan_y_bwd_, plan_x_fwd_, plan_x_bwd_})
     if (p) fftw_destroy_plan(as_plan(p));
   for (double* b : buffers_) fftw_free(b);
+  if (scratch_) fftw_free(scratch_);
 }
 
 std::complex<double>* DoubledFft::alloc_spectrum() const {
@@ -75,7 +76,7 @@ void DoubledFft::free_spectrum(std::complex<double>* p) { fftw_free(p); }
 double* DoubledFft::thread_buffer(int thread) { return buffers_[static_cast<std::size_t>(thread)]; }
 
 void DoubledFft::pass_z_forward(const double* src, int lines_x, int lines_y, int src_ny, int src_nz,
-                                std::complex<double>* spec) {
+                                std::complex<double>* spec, int out_ny) {
   const int nthreads = omp_get_max_threads();
   while (static_cast<int>(buffers_.size()) < nthreads) {
     double* b = fftw_alloc_real(static_cast<std::size_t>(mz_));
@@ -90,7 +91,7 @@ void DoubledFft::pass_z_forward(const double* src, int lines_x, int lines_y, int
     const double* line = src + (ix * src_ny + iy) * src_nz;
     for (int k = 0; k < src_nz; ++k) buf[k] = line[k];
     for (int k = src_nz; k < mz_; ++k) buf[k] = 0.0;
-    std::complex<double>* out = spec + (ix * my_ + iy) * kzp_;
+    std::complex<double>* out = spec + (ix * out_ny + iy) * kzp_;
     fftw_execute_dft_r2c(as_plan(plan_r2c_), buf, as_fftw(out));
     for (int k = nz_ + 1; k < kzp_; ++k) out[k] = 0.0;
   }
@@ -115,7 +116,7 @@ void DoubledFft::pass_x(std::complex<double>* spec, bool forward) {
 }
 
 void DoubledFft::forward_compact(const double* rho, std::complex<double>* spec) {
-  pass_z_forward(rho, nx_, ny_, ny_, nz_, spec);
+  pass_z_forward(rho, nx_, ny_, ny_, nz_, spec, my_);
   // The padded half in y of the planes that hold charge, and the padded half in x, are zero.
   const std::size_t row = static_cast<std::size_t>(kzp_);
 #pragma omp parallel for schedule(static)
@@ -128,10 +129,35 @@ void DoubledFft::forward_compact(const double* rho, std::complex<double>* spec) 
   pass_x(spec, true);
 }
 
-void DoubledFft::forward_full(const double* g, std::complex<double>* spec) {
-  pass_z_forward(g, mx_, my_, my_, mz_, spec);
-  pass_y(spec, mx_, true);
-  pass_x(spec, true);
+void DoubledFft::forward_even_xy(const double* g, std::complex<double>* reduced) {
+  const int tx = nx_ + 1, ty = ny_ + 1;
+  if (!scratch_) scratch_ = alloc_spectrum();
+  std::complex<double>* w = scratch_;
+  const std::size_t row = static_cast<std::size_t>(kzp_), bytes = row * sizeof(std::complex<double>);
+  // z: only the (nx + 1)(ny + 1) distinct lines; the mirrored rows in y are copies (the data is even in y).
+  pass_z_forward(g, tx, ty, ty, mz_, w, my_);
+#pragma omp parallel for schedule(static)
+  for (int ix = 0; ix < tx; ++ix)
+    for (int iy = ty; iy < my_; ++iy)
+      std::memcpy(static_cast<void*>(w + (static_cast<std::size_t>(ix) * my_ + iy) * row),
+                  w + (static_cast<std::size_t>(ix) * my_ + (my_ - iy)) * row, bytes);
+  // y: only the nx + 1 distinct planes; the mirrored planes in x are copies, needed only for q <= ny (the result is
+  // even in q, so the x pass runs on those columns only).
+  pass_y(w, tx, true);
+#pragma omp parallel for schedule(static)
+  for (int ix = tx; ix < mx_; ++ix)
+    std::memcpy(static_cast<void*>(w + static_cast<std::size_t>(ix) * my_ * row),
+                w + static_cast<std::size_t>(mx_ - ix) * my_ * row, static_cast<std::size_t>(ty) * bytes);
+  fftw_plan p = as_plan(plan_x_fwd_);
+#pragma omp parallel for schedule(static)
+  for (int iy = 0; iy < ty; ++iy) {
+    fftw_complex* block = as_fftw(w + static_cast<std::size_t>(iy) * kzp_);
+    fftw_execute_dft(p, block, block);
+  }
+#pragma omp parallel for schedule(static)
+  for (int ix = 0; ix < tx; ++ix)
+    std::memcpy(static_cast<void*>(reduced + static_cast<std::size_t>(ix) * ty * row),
+                w + static_cast<std::size_t>(ix) * my_ * row, static_cast<std::size_t>(ty) * bytes);
 }
 
 void DoubledFft::inverse_compact(std::complex<double>* spec, double* out) {

@@ -67,75 +67,75 @@ double cell_average_inverse_r_far(double X, double Y, double Z, double hx, doubl
 }
 
 void integrated_green(int nx, int ny, int nz, double hx, double hy, double hz, double z_shift, double* g) {
+  // g: (nx + 1) * (ny + 1) * 2nz values, see spacecharge_detail.hpp.
   const bool symmetric = (z_shift == 0.0);
-  // Offsets in z: d in [0, nz] (even function) or d in [-(nz - 1), nz] (shifted), Z_l = (dmin + l) hz + z_shift.
-  const int dmin = symmetric ? 0 : -(nz - 1);
-  const int L = nz - dmin + 1;
-  const int tx = nx + 1, ty = ny + 1;  // transverse offsets 0..n (the function is even in x and y)
-  std::vector<double> table(static_cast<std::size_t>(tx) * ty * L);
-  auto T = [&](int ax, int ay, int l) -> double& {
-    return table[(static_cast<std::size_t>(ax) * ty + ay) * L + l];
-  };
+  const int tx = nx + 1, ty = ny + 1, mz = 2 * nz;
   const double hmax = std::max({hx, hy, hz});
   const double r_near = kNearCells * hmax;
+  const double hx2 = hx * hx, hy2 = hy * hy, hz2 = hz * hz, h2sum = hx2 + hy2 + hz2;
 
-  // Far cells first (everything), then overwrite the near ones from a lattice of corner values.
+  // Far form everywhere first (one vectorizable loop per line); the near cells are overwritten below.
+  // Offsets: d = m for m <= nz, m - 2nz above; for the even function only m <= nz is computed and mirrored.
+  const int m_end = symmetric ? nz + 1 : mz;
 #pragma omp parallel for schedule(static)
   for (int ax = 0; ax < tx; ++ax)
-    for (int ay = 0; ay < ty; ++ay)
-      for (int l = 0; l < L; ++l) {
-        const double X = ax * hx, Y = ay * hy, Z = (dmin + l) * hz + z_shift;
-        const double R = std::sqrt(X * X + Y * Y + Z * Z);
-        T(ax, ay, l) = (R >= r_near) ? cell_average_inverse_r_far(X, Y, Z, hx, hy, hz) : 0.0;
+    for (int ay = 0; ay < ty; ++ay) {
+      double* line = g + (static_cast<std::size_t>(ax) * ty + ay) * mz;
+      const double X = ax * hx, Y = ay * hy, XY2 = X * X + Y * Y, cxy = 3.0 * (hx2 * X * X + hy2 * Y * Y);
+#pragma omp simd
+      for (int m = 0; m < m_end; ++m) {
+        const double Z = (m <= nz ? m : m - mz) * hz + z_shift;
+        const double R2 = XY2 + Z * Z;
+        const double inv = 1.0 / std::sqrt(R2 > 0.0 ? R2 : 1.0);  // R = 0 is a near cell, overwritten below
+        const double inv2 = inv * inv;
+        line[m] = inv + (cxy + 3.0 * hz2 * Z * Z - h2sum * R2) * inv2 * inv2 * inv / 24.0;
       }
-
-  const int Ax = std::min(nx, static_cast<int>(std::ceil(r_near / hx)));
-  const int Ay = std::min(ny, static_cast<int>(std::ceil(r_near / hy)));
-  int l_lo = L, l_hi = -1;
-  for (int l = 0; l < L; ++l)
-    if (std::abs((dmin + l) * hz + z_shift) < r_near) {
-      l_lo = std::min(l_lo, l);
-      l_hi = std::max(l_hi, l);
     }
-  if (l_hi >= l_lo) {
-    // Corner lattice: x corners (i - 1/2) hx for i = 0..Ax+1, y likewise, z corners Z_l - hz/2 for l = l_lo..l_hi+1.
-    const int cx = Ax + 2, cy = Ay + 2, cz = l_hi - l_lo + 2;
+
+  // Near cells: the exact corner formula, from a lattice of antiderivative values shared by neighbouring cells.
+  // z offsets as a contiguous range d = d_lo .. d_hi of cells whose centre is within r_near in z.
+  const int d_min = symmetric ? 0 : -(nz - 1), d_max = nz;
+  int d_lo = d_max + 1, d_hi = d_min - 1;
+  for (int d = d_min; d <= d_max; ++d)
+    if (std::abs(d * hz + z_shift) < r_near) {
+      d_lo = std::min(d_lo, d);
+      d_hi = std::max(d_hi, d);
+    }
+  if (d_hi >= d_lo) {
+    const int Ax = std::min(nx, static_cast<int>(std::ceil(r_near / hx)));
+    const int Ay = std::min(ny, static_cast<int>(std::ceil(r_near / hy)));
+    // Corners (i - 1/2) hx for i = 0..Ax+1, likewise y, and (d - 1/2) hz + z_shift for d = d_lo..d_hi+1.
+    const int cx = Ax + 2, cy = Ay + 2, cz = d_hi - d_lo + 2;
     std::vector<double> F(static_cast<std::size_t>(cx) * cy * cz);
     auto Fi = [&](int i, int j, int k) -> double& { return F[(static_cast<std::size_t>(i) * cy + j) * cz + k]; };
 #pragma omp parallel for schedule(static)
     for (int i = 0; i < cx; ++i)
       for (int j = 0; j < cy; ++j)
         for (int k = 0; k < cz; ++k)
-          Fi(i, j, k) = antiderivative((i - 0.5) * hx, (j - 0.5) * hy, (dmin + l_lo + k - 0.5) * hz + z_shift);
+          Fi(i, j, k) = antiderivative((i - 0.5) * hx, (j - 0.5) * hy, (d_lo + k - 0.5) * hz + z_shift);
     const double inv_v = 1.0 / (hx * hy * hz);
 #pragma omp parallel for schedule(static)
     for (int ax = 0; ax <= Ax; ++ax)
-      for (int ay = 0; ay <= Ay; ++ay)
-        for (int l = l_lo; l <= l_hi; ++l) {
-          const double X = ax * hx, Y = ay * hy, Z = (dmin + l) * hz + z_shift;
+      for (int ay = 0; ay <= Ay; ++ay) {
+        double* line = g + (static_cast<std::size_t>(ax) * ty + ay) * mz;
+        for (int d = d_lo; d <= d_hi; ++d) {
+          const double X = ax * hx, Y = ay * hy, Z = d * hz + z_shift;
           if (std::sqrt(X * X + Y * Y + Z * Z) >= r_near) continue;
-          const int k = l - l_lo;
+          const int k = d - d_lo;
           const double s = Fi(ax + 1, ay + 1, k + 1) - Fi(ax, ay + 1, k + 1) - Fi(ax + 1, ay, k + 1) +
                            Fi(ax, ay, k + 1) - Fi(ax + 1, ay + 1, k) + Fi(ax, ay + 1, k) + Fi(ax + 1, ay, k) -
                            Fi(ax, ay, k);
-          T(ax, ay, l) = s * inv_v;
+          line[d >= 0 ? d : d + mz] = s * inv_v;
         }
-  }
-
-  // Scatter onto the doubled grid.
-  const int mx = 2 * nx, my = 2 * ny, mz = 2 * nz;
-#pragma omp parallel for schedule(static)
-  for (int ix = 0; ix < mx; ++ix) {
-    const int ax = ix <= nx ? ix : mx - ix;
-    for (int iy = 0; iy < my; ++iy) {
-      const int ay = iy <= ny ? iy : my - iy;
-      double* line = g + (static_cast<std::size_t>(ix) * my + iy) * mz;
-      for (int m = 0; m < mz; ++m) {
-        const int d = m <= nz ? m : m - mz;
-        const int l = symmetric ? std::abs(d) : d - dmin;
-        line[m] = T(ax, ay, l);
       }
-    }
+  }
+  if (symmetric) {
+#pragma omp parallel for schedule(static)
+    for (int ax = 0; ax < tx; ++ax)
+      for (int ay = 0; ay < ty; ++ay) {
+        double* line = g + (static_cast<std::size_t>(ax) * ty + ay) * mz;
+        for (int m = nz + 1; m < mz; ++m) line[m] = line[mz - m];
+      }
   }
 }
 

@@ -7,6 +7,8 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <complex>
+#include <cstdint>
 #include <vector>
 
 #include "spacecharge_detail.hpp"
@@ -89,25 +91,79 @@ TEST(IntegratedGreen, FarFormulaAgreesWithClosedFormAtTheSwitch) {
   }
 }
 
-// Physics: the table on Hockney's doubled grid holds G at offset d = index (index <= n) or index - 2n, even in x
-// and y; with a z shift it holds G(d hz + shift). Reference: direct evaluation of the cell average (closed form or
-// far form, whichever applies, checked against each other above). Tolerance 1e-5 relative (the far form's error).
+// Physics: the table on Hockney's doubled grid holds G at offset (ax hx, ay hy, d hz) with d = m (m <= n) or m - 2n
+// (the function is even in x and y, so only ax, ay <= n are stored); with a z shift it holds G(.., d hz + shift).
+// Reference: direct evaluation of the cell average by the closed form. Tolerance 1e-5 relative (the far form's
+// error, used beyond kNearCells cells).
 TEST(IntegratedGreen, DoubledGridLayout) {
   const int n = 8;
   const double hx = 1e-4, hy = 2e-4, hz = 5e-4, shift = 3e-3;
-  std::vector<double> g(8 * n * n * n), gs(8 * n * n * n);
+  std::vector<double> g((n + 1) * (n + 1) * 2 * n), gs(g.size());
   integrated_green(n, n, n, hx, hy, hz, 0.0, g.data());
   integrated_green(n, n, n, hx, hy, hz, shift, gs.data());
-  auto idx = [&](int i, int j, int m) { return (static_cast<std::size_t>(i) * 2 * n + j) * 2 * n + m; };
-  auto off = [&](int i) { return i <= n ? i : i - 2 * n; };
-  for (int i = 0; i < 2 * n; ++i)
-    for (int j = 0; j < 2 * n; ++j)
+  auto idx = [&](int i, int j, int m) { return (static_cast<std::size_t>(i) * (n + 1) + j) * 2 * n + m; };
+  for (int i = 0; i <= n; ++i)
+    for (int j = 0; j <= n; ++j)
       for (int m = 0; m < 2 * n; ++m) {
         if (m == n) continue;  // never used by the convolution
-        const double X = off(i) * hx, Y = off(j) * hy, Z = off(m) * hz;
+        const int d = m <= n ? m : m - 2 * n;
+        const double X = i * hx, Y = j * hy, Z = d * hz;
         EXPECT_NEAR(g[idx(i, j, m)] / cell_average_inverse_r(X, Y, Z, hx, hy, hz), 1.0, 1e-5);
         EXPECT_NEAR(gs[idx(i, j, m)] / cell_average_inverse_r(X, Y, Z + shift, hx, hy, hz), 1.0, 1e-5);
       }
+}
+
+// Physics: the forward transform of a function even in x and y by DCT-I equals the plain 3-D DFT of the function
+// laid out on the full doubled grid. Reference: a direct O(N^2) DFT of a small random even grid. Tolerance 1e-12 of
+// the largest coefficient (FFT rounding).
+TEST(DoubledFftTest, EvenTransformEqualsFullDft) {
+  const int nx = 4, ny = 3, nz = 5, mx = 8, my = 6, mz = 10;
+  photoinj::physics::sc_detail::DoubledFft fft(nx, ny, nz);
+  std::vector<double> corner((nx + 1) * (ny + 1) * mz);
+  std::uint64_t state = 7;
+  for (auto& v : corner) {
+    state = state * 6364136223846793005ULL + 1442695040888963407ULL;
+    v = static_cast<double>(state >> 11) / 9007199254740992.0 - 0.5;
+  }
+  auto full = [&](int i, int j, int m) {
+    const int a = std::min(i, mx - i), b = std::min(j, my - j);
+    return corner[(static_cast<std::size_t>(a) * (ny + 1) + b) * mz + m];
+  };
+  auto* red = fft.alloc_spectrum();
+  fft.forward_even_xy(corner.data(), red);
+  double worst = 0, peak = 0;
+  for (int p = 0; p < mx; ++p)
+    for (int q = 0; q < my; ++q)
+      for (int r = 0; r <= nz; ++r) {
+        std::complex<double> X = 0;
+        for (int i = 0; i < mx; ++i)
+          for (int j = 0; j < my; ++j)
+            for (int m = 0; m < mz; ++m)
+              X += full(i, j, m) * std::polar(1.0, -2 * M_PI * (static_cast<double>(p) * i / mx +
+                                                                 static_cast<double>(q) * j / my +
+                                                                 static_cast<double>(r) * m / mz));
+        const auto got = red[(static_cast<std::size_t>(std::min(p, mx - p)) * (ny + 1) + std::min(q, my - q)) *
+                                 fft.kzp() + r];
+        worst = std::max(worst, std::abs(got - X));
+        peak = std::max(peak, std::abs(X));
+      }
+  photoinj::physics::sc_detail::DoubledFft::free_spectrum(red);
+  EXPECT_LT(worst / peak, 1e-12);
+}
+
+// Physics: the pruned forward transform of a compact grid and the inverse give back the grid (the doubled grid's
+// zero padding is implicit). Reference: the input. Tolerance 1e-13 relative (FFT rounding).
+TEST(DoubledFftTest, CompactRoundTrip) {
+  const int nx = 6, ny = 5, nz = 7;
+  photoinj::physics::sc_detail::DoubledFft fft(nx, ny, nz);
+  std::vector<double> in(nx * ny * nz), out(in.size());
+  for (std::size_t i = 0; i < in.size(); ++i) in[i] = std::sin(1.3 * static_cast<double>(i)) + 0.1;
+  auto* spec = fft.alloc_spectrum();
+  fft.forward_compact(in.data(), spec);
+  fft.inverse_compact(spec, out.data());
+  photoinj::physics::sc_detail::DoubledFft::free_spectrum(spec);
+  const double norm = 1.0 / (8.0 * nx * ny * nz);
+  for (std::size_t i = 0; i < in.size(); ++i) EXPECT_NEAR(out[i] * norm, in[i], 1e-13);
 }
 
 }  // namespace
