@@ -54,7 +54,7 @@ cpp('kGunCos', a)
 # TESLA
 z, v = load('tesla_SF2013.dat')
 L = 0.71778
-N = 40
+N = 60
 n = np.arange(N)
 A = np.hstack([np.cos(np.outer(z, n) * np.pi / L), np.sin(np.outer(z, n[1:]) * np.pi / L)])
 w = 1e3  # heavy rows: e(-L) = e(L) = 0 so that the profile does not jump where the cavity model ends

@@ -1,0 +1,11 @@
+# Tests of the field models (fieldmaps/): Maxwell residuals, pillbox, coil closed form, reference maps, I/O, beamlines.
+photoinj_add_test(NAME test_fieldmaps
+  SOURCES test_axis_profile.cpp test_maxwell.cpp test_pillbox.cpp test_coil.cpp test_reference.cpp
+          test_astra_io.cpp test_beamline.cpp
+  LIBS photoinj::fieldmaps
+  LABELS fieldmaps)
+photoinj_add_test(NAME test_fieldmaps_cli
+  SOURCES test_cli.cpp
+  LIBS photoinj::fieldmaps
+  LABELS fieldmaps
+  NEEDS_EXE)

@@ -1,0 +1,153 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// `photoinj field` and `photoinj fieldmap` as ../shared/interface.md defines them (runs the executable).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <fstream>
+#include <sstream>
+
+#include "photoinj/common/units.hpp"
+#include "photoinj/fieldmaps/astra_io.hpp"
+#include "photoinj/fieldmaps/beamline.hpp"
+#include "test_support.hpp"
+
+using namespace photoinj;
+using namespace photoinj::fieldmaps;
+using photoinj::testing::exe;
+using photoinj::testing::run;
+
+namespace {
+
+std::string write_file(const std::string& name, const std::string& text) {
+  static const auto dir = photoinj::testing::temp_dir("cli");
+  const auto p = (dir / name).string();
+  std::ofstream(p) << text;
+  return p;
+}
+
+std::vector<std::array<double, 6>> parse_rows(const std::string& out) {
+  std::vector<std::array<double, 6>> rows;
+  std::istringstream is(out);
+  std::string line;
+  while (std::getline(is, line)) {
+    std::istringstream ls(line);
+    std::array<double, 6> r{};
+    for (double& v : r) ls >> v;
+    if (ls) rows.push_back(r);
+  }
+  return rows;
+}
+
+int count_lines(const std::string& s) {
+  int n = 0;
+  for (char c : s) n += c == '\n';
+  return n;
+}
+
+}  // namespace
+
+TEST(FieldCommand, MatchesTheLibrary) {
+  // One output line per input line, in V/m and T, equal to Beamline::field to the 17 printed digits.
+  const std::string in = write_file("points.txt", "0 0 0 0\n0.001 0.002 0.1 1e-10\n-0.003 0.001 2.7976 3e-10\n"
+                                                   "0.002 0 0.176 0\n0 0 5.3 2e-10\n");
+  const auto r = run(exe() + " field --beamline fast < " + in, false);
+  ASSERT_EQ(r.status, 0) << r.output;
+  const auto rows = parse_rows(r.output);
+  ASSERT_EQ(rows.size(), 5u) << r.output;
+  EXPECT_EQ(count_lines(r.output), 5);
+  const Beamline b = make_fast_beamline();
+  const double pts[5][4] = {{0, 0, 0, 0}, {0.001, 0.002, 0.1, 1e-10}, {-0.003, 0.001, 2.7976, 3e-10},
+                            {0.002, 0, 0.176, 0}, {0, 0, 5.3, 2e-10}};
+  for (int i = 0; i < 5; ++i) {
+    const FieldEB f = b.field(pts[i][0], pts[i][1], pts[i][2], pts[i][3]);
+    for (int k = 0; k < 3; ++k) {
+      EXPECT_NEAR(rows[i][k], f.E[k], 1e-15 * (std::abs(f.E[k]) + 1e-300)) << i;
+      EXPECT_NEAR(rows[i][3 + k], f.B[k], 1e-15 * (std::abs(f.B[k]) + 1e-300)) << i;
+    }
+  }
+}
+
+TEST(FieldCommand, SolenoidAndPhaseOptions) {
+  const std::string in = write_file("p2.txt", "0 0 0 0\n0 0 0.176 0\n");
+  const auto half = parse_rows(run(exe() + " field --beamline fast --solenoid 0.5 < " + in, false).output);
+  const auto nom = parse_rows(run(exe() + " field --beamline fast < " + in, false).output);
+  ASSERT_EQ(half.size(), 2u);
+  ASSERT_EQ(nom.size(), 2u);
+  EXPECT_NEAR(half[1][5], 0.5 * nom[1][5], 1e-12);  // Bz at the peak scales with --solenoid
+  EXPECT_NEAR(half[0][5], 0.0, 1e-9);               // still bucked on the cathode
+  // --phase 90: Ez = E0 f cos(w t + 90 deg) vanishes at t = 0 (to cos(pi/2) ~ 6e-17 x 40 MV/m)
+  const auto ph = parse_rows(run(exe() + " field --beamline fast --phase 90 < " + in, false).output);
+  ASSERT_EQ(ph.size(), 2u);
+  EXPECT_NEAR(ph[0][2], 0.0, 1e-6);
+  EXPECT_NEAR(std::abs(nom[0][2]), 40e6, 1.0);
+}
+
+TEST(FieldCommand, DriftIsFieldFree) {
+  const std::string in = write_file("p3.txt", "0.001 0 0.5 0\n");
+  const auto rows = parse_rows(run(exe() + " field --beamline drift < " + in, false).output);
+  ASSERT_EQ(rows.size(), 1u);
+  for (double v : rows[0]) EXPECT_EQ(v, 0.0);
+}
+
+TEST(FieldCommand, BadInputIsAOneLineError) {
+  const std::string in = write_file("bad.txt", "0 0 0 0\n0 0 abc 0\n");
+  const auto r = run(exe() + " field --beamline fast < " + in + " 2>&1 >/dev/null", false);
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.output.find("stdin:2"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("abc"), std::string::npos) << r.output;
+  EXPECT_EQ(count_lines(r.output), 1) << r.output;
+  const std::string in3 = write_file("three.txt", "0 0 0\n");
+  const auto r3 = run(exe() + " field < " + in3 + " 2>&1 >/dev/null", false);
+  EXPECT_EQ(r3.status, 1);
+  EXPECT_NE(r3.output.find("expected 4 numbers"), std::string::npos) << r3.output;
+  const auto rb = run(exe() + " field --beamline nonexistent.toml < /dev/null");
+  EXPECT_EQ(rb.status, 1);
+  EXPECT_NE(rb.output.find("nonexistent.toml"), std::string::npos);
+  EXPECT_NE(run(exe() + " field --bogus < /dev/null").status, 0);
+}
+
+TEST(FieldmapCommand, WritesTheOnAxisProfile) {
+  const auto dir = photoinj::testing::temp_dir("cli_fieldmap");
+  const std::string out = (dir / "cc1.dat").string();
+  const auto r = run(exe() + " fieldmap --beamline fast --element cc1 --format astra --out " + out);
+  ASSERT_EQ(r.status, 0) << r.output;
+  const AxisSamples s = read_astra_1d(out);
+  // Local z of the TESLA model (-0.71778 .. 0.71778 m), normalized to max |Ez| = 1, equal to the element's profile.
+  const Beamline b = make_fast_beamline();
+  const RFCavity& cc1 = *b.all<RFCavity>()[1];
+  EXPECT_NEAR(s.z_m.front(), -0.71778, 1e-12);
+  EXPECT_NEAR(s.z_m.back(), 0.71778, 1e-12);
+  double mx = 0;
+  for (std::size_t i = 0; i < s.z_m.size(); ++i) {
+    EXPECT_NEAR(s.value[i], cc1.profile.eval(s.z_m[i]).f, 1e-15);
+    mx = std::max(mx, std::abs(s.value[i]));
+  }
+  EXPECT_NEAR(mx, 1.0, 1e-9);
+  // and reading it back as a profile gives the same field (refit of a smooth map; 1e-5 of the peak)
+  const AxisProfile p = load_astra_profile(out);
+  for (double z = -0.7; z < 0.7; z += 0.013) EXPECT_NEAR(p.eval(z).f, cc1.profile.eval(z).f, 1e-5) << z;
+  const std::string sol = (dir / "sol.dat").string();
+  ASSERT_EQ(run(exe() + " fieldmap --element solenoid --format astra --out " + sol).status, 0);
+  EXPECT_NEAR(read_astra_1d(sol).value[500], 0.0, 1e-12);  // z = 0: bucked (node 500 of the 1 mm grid from -0.5)
+}
+
+TEST(FieldmapCommand, Errors) {
+  const auto dir = photoinj::testing::temp_dir("cli_fieldmap_err");
+  const std::string out = (dir / "x.dat").string();
+  auto r = run(exe() + " fieldmap --beamline fast --element cc3 --format astra --out " + out);
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.output.find("cc3"), std::string::npos);
+  EXPECT_NE(r.output.find("gun, solenoid, cc1, cc2"), std::string::npos) << r.output;
+  r = run(exe() + " fieldmap --beamline fast --element gun --format superfish --out " + out);
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.output.find("superfish"), std::string::npos);
+  EXPECT_NE(run(exe() + " fieldmap --beamline fast --format astra --out " + out).status, 0);  // --element required
+}
+
+TEST(Commands, Help) {
+  for (const char* cmd : {"field", "fieldmap"}) {
+    const auto r = run(exe() + " " + cmd + " --help");
+    EXPECT_EQ(r.status, 0) << cmd;
+    EXPECT_NE(r.output.find("--beamline"), std::string::npos) << cmd;
+  }
+}
