@@ -137,6 +137,11 @@ Architecture paper_architecture(int image_h, int image_w, const PaperNetOptions&
 // ---------------------------------------------------------------------------------------------------------------
 // Layers
 
+namespace {
+/// floor(a / b) for b > 0.
+inline int floor_div(int a, int b) { return a >= 0 ? a / b : -((-a + b - 1) / b); }
+}  // namespace
+
 template <class T>
 struct Network<T>::LayerImpl {
   using CRef = Eigen::Ref<const Mat<T>>;
@@ -155,6 +160,9 @@ struct Network<T>::LayerImpl {
       for (int ky = 0; ky < k; ++ky)
         for (int kx = 0; kx < k; ++kx) {
           T* dst = col.col((Index(c) * k + ky) * k + kx).data();
+          // Output columns ox whose input column ix = ox*s - p + kx lies inside the image: [ox0, ox1).
+          const int ox0 = std::min(out.w, std::max(0, -floor_div(kx - p, s)));
+          const int ox1 = std::max(ox0, std::min(out.w, floor_div(in.w - 1 + p - kx, s) + 1));
           for (int oy = 0; oy < out.h; ++oy) {
             const int iy = oy * s - p + ky;
             T* row = dst + Index(oy) * out.w;
@@ -162,11 +170,13 @@ struct Network<T>::LayerImpl {
               std::fill(row, row + out.w, T(0));
               continue;
             }
-            const T* srow = src + Index(iy) * in.w;
-            for (int ox = 0; ox < out.w; ++ox) {
-              const int ix = ox * s - p + kx;
-              row[ox] = (ix >= 0 && ix < in.w) ? srow[ix] : T(0);
-            }
+            const T* srow = src + Index(iy) * in.w + (ox0 * s - p + kx);
+            std::fill(row, row + ox0, T(0));
+            if (s == 1)
+              std::copy(srow, srow + (ox1 - ox0), row + ox0);
+            else
+              for (int ox = ox0; ox < ox1; ++ox) row[ox] = srow[Index(ox - ox0) * s];
+            std::fill(row + ox1, row + out.w, T(0));
           }
         }
     }
@@ -179,15 +189,14 @@ struct Network<T>::LayerImpl {
       for (int ky = 0; ky < k; ++ky)
         for (int kx = 0; kx < k; ++kx) {
           const T* src = dcol.col((Index(c) * k + ky) * k + kx).data();
+          const int ox0 = std::min(out.w, std::max(0, -floor_div(kx - p, s)));
+          const int ox1 = std::max(ox0, std::min(out.w, floor_div(in.w - 1 + p - kx, s) + 1));
           for (int oy = 0; oy < out.h; ++oy) {
             const int iy = oy * s - p + ky;
             if (iy < 0 || iy >= in.h) continue;
             const T* row = src + Index(oy) * out.w;
-            T* drow = dst + Index(iy) * in.w;
-            for (int ox = 0; ox < out.w; ++ox) {
-              const int ix = ox * s - p + kx;
-              if (ix >= 0 && ix < in.w) drow[ix] += row[ox];
-            }
+            T* drow = dst + Index(iy) * in.w + (ox0 * s - p + kx);
+            for (int ox = ox0; ox < ox1; ++ox) drow[Index(ox - ox0) * s] += row[ox];
           }
         }
     }
@@ -219,7 +228,17 @@ struct Network<T>::LayerImpl {
           for (int c = 0; c < in.c; ++c) {
             const T* src = x.col(i).data() + Index(c) * in.h * in.w;
             T* dst = y.col(i).data() + Index(c) * out.h * out.w;
-            for (int oy = 0; oy < out.h; ++oy)
+            for (int oy = 0; oy < out.h; ++oy) {
+              T* drow = dst + Index(oy) * out.w;
+              if (k == 2) {  // the common case, unrolled
+                const T* r0 = src + Index(2 * oy) * in.w;
+                const T* r1 = r0 + in.w;
+                for (int ox = 0; ox < out.w; ++ox) {
+                  const T a = r0[2 * ox], b = r0[2 * ox + 1], c2 = r1[2 * ox], d = r1[2 * ox + 1];
+                  drow[ox] = is_max ? std::max(std::max(a, b), std::max(c2, d)) : ((a + b) + (c2 + d)) * inv;
+                }
+                continue;
+              }
               for (int ox = 0; ox < out.w; ++ox) {
                 T acc = is_max ? src[Index(oy * k) * in.w + ox * k] : T(0);
                 for (int dy = 0; dy < k; ++dy)
@@ -227,8 +246,9 @@ struct Network<T>::LayerImpl {
                     const T v = src[Index(oy * k + dy) * in.w + ox * k + dx];
                     acc = is_max ? std::max(acc, v) : acc + v;
                   }
-                dst[Index(oy) * out.w + ox] = is_max ? acc : acc * inv;
+                drow[ox] = is_max ? acc : acc * inv;
               }
+            }
           }
         break;
       }
@@ -331,7 +351,29 @@ struct Network<T>::LayerImpl {
 // Network
 
 template <class T>
-Network<T>::Network(Architecture arch) : arch_(std::move(arch)) {
+struct Network<T>::WorkspacePool {
+  std::mutex mutex;
+  std::vector<std::unique_ptr<Workspace>> free;
+  std::vector<std::unique_ptr<Mat<T>>> free_grads;  // per-slice gradient buffers of loss_gradient
+};
+
+template <class T>
+std::unique_ptr<typename Network<T>::Workspace> Network<T>::acquire() const {
+  std::lock_guard<std::mutex> lock(pool_->mutex);
+  if (pool_->free.empty()) return std::make_unique<Workspace>();
+  auto ws = std::move(pool_->free.back());
+  pool_->free.pop_back();
+  return ws;
+}
+
+template <class T>
+void Network<T>::release(std::unique_ptr<Workspace> ws) const {
+  std::lock_guard<std::mutex> lock(pool_->mutex);
+  pool_->free.push_back(std::move(ws));
+}
+
+template <class T>
+Network<T>::Network(Architecture arch) : arch_(std::move(arch)), pool_(std::make_shared<WorkspacePool>()) {
   shapes_ = arch_.shapes();
   Index offset = 0;
   for (std::size_t i = 0; i < arch_.layers.size(); ++i) {
@@ -374,8 +416,16 @@ Network<T>::Network(Architecture arch) : arch_(std::move(arch)) {
 }
 
 template <class T> Network<T>::~Network() = default;
-template <class T> Network<T>::Network(const Network&) = default;
-template <class T> Network<T>& Network<T>::operator=(const Network&) = default;
+// A copy gets its own (empty) workspace pool.
+template <class T>
+Network<T>::Network(const Network& o)
+    : arch_(o.arch_), shapes_(o.shapes_), blocks_(o.blocks_), layers_(o.layers_), params_(o.params_),
+      pool_(std::make_shared<WorkspacePool>()) {}
+template <class T>
+Network<T>& Network<T>::operator=(const Network& o) {
+  if (this != &o) *this = Network(o);
+  return *this;
+}
 template <class T> Network<T>::Network(Network&&) noexcept = default;
 template <class T> Network<T>& Network<T>::operator=(Network&&) noexcept = default;
 
@@ -450,15 +500,17 @@ void Network<T>::predict(const Mat<T>& images, const Mat<T>& scalars, Mat<T>& ou
     out.middleCols(i0, n) = forward(images.data() + i0 * input_size(), sc, n, ws);
   };
   if (n_slices <= 1 || omp_get_max_threads() == 1 || omp_in_parallel()) {
-    auto ws = make_workspace();
+    auto ws = acquire();
     for (Index s = 0; s < n_slices; ++s) run(s, *ws);
+    release(std::move(ws));
     return;
   }
 #pragma omp parallel
   {
-    auto ws = make_workspace();
+    auto ws = acquire();
 #pragma omp for schedule(dynamic, 1)
     for (Index s = 0; s < n_slices; ++s) run(s, *ws);
+    release(std::move(ws));
   }
 }
 
@@ -471,7 +523,17 @@ T Network<T>::loss_gradient(const Mat<T>& images, const Mat<T>& scalars, const M
   const Index S = kTrainSlice, n_slices = n_slices_of(B, S), P = n_params();
   // One gradient column and one loss sum per slice; summed below in slice order, so the result does not depend on
   // which thread computed which slice.
-  Mat<T> G(P, n_slices);
+  std::unique_ptr<Mat<T>> G_owner;
+  {
+    std::lock_guard<std::mutex> lock(pool_->mutex);
+    if (!pool_->free_grads.empty()) {
+      G_owner = std::move(pool_->free_grads.back());
+      pool_->free_grads.pop_back();
+    }
+  }
+  if (!G_owner) G_owner = std::make_unique<Mat<T>>();
+  Mat<T>& G = *G_owner;
+  G.resize(P, n_slices);
   std::vector<T> sums(static_cast<std::size_t>(n_slices));
   const T scale = T(2) / T(B * K);
   auto run = [&](Index s, Workspace& ws) {
@@ -486,14 +548,16 @@ T Network<T>::loss_gradient(const Mat<T>& images, const Mat<T>& scalars, const M
   };
   const bool parallel = n_slices > 1 && omp_get_max_threads() > 1 && !omp_in_parallel();
   if (!parallel) {
-    auto ws = make_workspace();
+    auto ws = acquire();
     for (Index s = 0; s < n_slices; ++s) run(s, *ws);
+    release(std::move(ws));
   } else {
 #pragma omp parallel
     {
-      auto ws = make_workspace();
+      auto ws = acquire();
 #pragma omp for schedule(dynamic, 1)
       for (Index s = 0; s < n_slices; ++s) run(s, *ws);
+      release(std::move(ws));
     }
   }
   grad.resize(P);
@@ -504,6 +568,10 @@ T Network<T>::loss_gradient(const Mat<T>& images, const Mat<T>& scalars, const M
     const Index r0 = c * chunk, nr = std::min(chunk, P - r0);
     grad.segment(r0, nr) = G.col(0).segment(r0, nr);
     for (Index s = 1; s < n_slices; ++s) grad.segment(r0, nr) += G.col(s).segment(r0, nr);
+  }
+  {
+    std::lock_guard<std::mutex> lock(pool_->mutex);
+    pool_->free_grads.push_back(std::move(G_owner));
   }
   T total = 0;
   for (T v : sums) total += v;

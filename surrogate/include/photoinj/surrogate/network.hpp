@@ -21,6 +21,7 @@
 
 #include <cstdint>
 #include <memory>
+#include <mutex>
 #include <string>
 #include <vector>
 
@@ -162,11 +163,16 @@ class Network {
 
  private:
   struct LayerImpl;
+  struct WorkspacePool;
+  /// A workspace from the pool (kept between calls, so that repeated calls do not allocate); thread-safe.
+  std::unique_ptr<Workspace> acquire() const;
+  void release(std::unique_ptr<Workspace> ws) const;
   Architecture arch_;
   std::vector<Shape> shapes_;
   std::vector<ParamBlock> blocks_;
   std::vector<std::shared_ptr<const LayerImpl>> layers_;
   Vec<T> params_;
+  std::shared_ptr<WorkspacePool> pool_;
 };
 
 extern template class Network<float>;

@@ -1,0 +1,72 @@
+#pragma once
+// SPDX-License-Identifier: GPL-3.0-or-later
+// Reading a scan dataset (../shared/interface.md, "Dataset file"; scans/SCHEMA.md) for one screen, the paper's
+// transmission filter, and the train / validation / test splits. The surrogate library reads the HDF5 layout
+// directly and does not depend on scans/.
+
+#include <array>
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace photoinj::surrogate {
+
+/// The eight beam parameters the CNN predicts, in the order of its outputs and of the ONNX `params` output.
+inline constexpr std::size_t kOutputs = 8;
+const std::array<std::string, kOutputs>& output_keys();
+/// The two scalar inputs, in the order of the ONNX `scalars` input.
+const std::array<std::string, 2>& scalar_keys();
+
+struct Dataset {
+  std::string path;
+  std::string screen;                ///< the screen read
+  std::vector<std::string> screens;  ///< every group under /outputs
+  std::vector<std::string> lasers;   ///< /lasers
+  int height = 0, width = 0;         ///< /images is [L, height, width]
+  std::vector<float> images;         ///< L * height * width, row-major (row 0 at +y, as rendered)
+  std::vector<std::int32_t> laser_index;
+  std::vector<double> phase_deg, solenoid;
+  std::vector<std::int8_t> status;   ///< 0 not run, 1 done, 2 failed
+  std::vector<std::array<double, kOutputs>> outputs;  ///< /outputs/<screen>/<key>, per point
+  std::string config_text;           ///< root attribute `config` (the resolved scan TOML), "" if absent
+  std::string photoinj_version;      ///< root attribute, "" if absent
+  /// Macroparticles launched per point: root attribute `particles`, else `particles` of the config; 0 if neither.
+  std::int64_t particles = 0;
+  /// The scan's training-filter fraction: root attribute `min_transmission`; NaN when absent.
+  double min_transmission = std::nan("");
+  int size_px = 0;                   ///< /images attribute size_px, else [image] size_px of the config; 0 if absent
+  double fov_m = 0.0;                ///< /images attribute fov_m, else [image] fov_m of the config, m; 0 if absent
+
+  /// Reads the file for `screen` ("" reads no outputs: they are NaN). Throws InputError naming the file and
+  /// dataset for a missing or inconsistent dataset, and listing the screens present when `screen` is not one.
+  static Dataset read(const std::string& path, const std::string& screen);
+
+  std::size_t n_points() const { return status.size(); }
+  std::size_t n_lasers() const { return lasers.size(); }
+  std::size_t image_size() const { return static_cast<std::size_t>(height) * width; }
+  const float* image(std::size_t laser) const { return images.data() + laser * image_size(); }
+};
+
+/// The points that pass the paper's filter: status 1 (done), all eight outputs finite, and
+/// n_particles >= transmission_min * particles, where particles is the scan's macroparticle count.
+struct FilterResult {
+  std::vector<std::size_t> kept;   ///< point indices, ascending
+  double transmission_min = 0;     ///< the fraction applied
+  double particles_ref = 0;        ///< the count the threshold is a fraction of
+  std::string particles_source;    ///< "dataset", "train config" or "max n_particles of the done points"
+  double min_particles = 0;        ///< the threshold, transmission_min * particles_ref
+  std::size_t not_done = 0, failed = 0, non_finite = 0, below = 0;
+  std::string summary() const;     ///< one line: how many passed and why the others did not
+};
+/// `particles_override` > 0 replaces the dataset's count. transmission_min < 0 means the dataset's
+/// min_transmission (0.2 when it records none).
+FilterResult filter_points(const Dataset& data, double transmission_min, std::int64_t particles_override = 0);
+
+/// rms size of an image about its centroid, in pixels: sqrt(<(x-xc)^2> + <(y-yc)^2>) weighted by intensity.
+double image_rms_px(const float* image, int height, int width);
+/// "tophat", "gaussian", "image": the part of a laser spec before ':'.
+std::string laser_kind(const std::string& spec);
+
+}  // namespace photoinj::surrogate

@@ -1,0 +1,47 @@
+#pragma once
+// SPDX-License-Identifier: GPL-3.0-or-later
+// Model performance as the paper's Tables 2 and 3: per beam parameter, the mean absolute error (MAE) and the
+// standard deviation of the absolute error (STD) on the training, validation and test points, in physical units
+// and as % of the parameter's range (max - min over the dataset's points that pass the filter, as Table 1).
+
+#include <array>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "photoinj/surrogate/dataset.hpp"
+#include "photoinj/surrogate/model.hpp"
+
+namespace photoinj::surrogate {
+
+struct ParamStats {
+  double mae = 0, std = 0;       ///< mean and population standard deviation of |predicted - true|
+  double range = 0;              ///< max - min of the parameter over the filtered points
+  double mae_pct_of_range = 0;   ///< 100 * mae / range (NaN if the range is 0)
+};
+
+struct SplitStats {
+  std::string name;              ///< "train", "validation", "test"
+  std::vector<std::size_t> points;
+  std::array<ParamStats, kOutputs> params{};
+};
+
+struct Evaluation {
+  std::string screen, model_path, data_path;
+  bool same_data = true;         ///< the dataset is the one the model was trained on (same SHA-256)
+  std::size_t filtered = 0;      ///< points that pass the filter
+  std::vector<SplitStats> splits;
+  std::string note;              ///< e.g. why every point is in "test"
+};
+
+/// Evaluates `model` on `data` (which must hold the model's screen). On the training dataset the stored splits are
+/// used; on another dataset every filtered point is reported under "test" and train/validation are empty.
+Evaluation evaluate(const Model& model, const Dataset& data, const std::string& data_sha256);
+
+/// The JSON of `photoinj evaluate --json` (../shared/interface.md).
+nlohmann::json to_json(const Evaluation& e);
+/// The text tables of `photoinj evaluate`.
+std::string format_tables(const Evaluation& e);
+
+}  // namespace photoinj::surrogate

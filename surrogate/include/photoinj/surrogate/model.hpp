@@ -1,0 +1,102 @@
+#pragma once
+// SPDX-License-Identifier: GPL-3.0-or-later
+// A trained surrogate: the network, its input and output normalization, and the record of how it was trained.
+// Saved as HDF5 (layout in docs/surrogate.md, "Model file"), exported to ONNX by onnx.hpp.
+//
+// Inference runs the float network (the precision it was trained in); normalization and de-standardization are
+// done in double.
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "photoinj/surrogate/dataset.hpp"
+#include "photoinj/surrogate/network.hpp"
+
+namespace photoinj::surrogate {
+
+/// Input normalization (inputs -> what the network sees) and output standardization (targets are
+/// (value - mean) / std over the training set; the network predicts those).
+struct Normalization {
+  double image_mean = 0.0, image_std = 1.0;  ///< over every pixel of the training points' images
+  std::array<double, 2> scalar_mean{0, 0}, scalar_std{1, 1};  ///< phase_deg, solenoid over the training points
+  std::array<double, kOutputs> output_mean{}, output_std{};   ///< per beam parameter over the training points
+  bool operator==(const Normalization&) const = default;
+};
+
+struct EpochRecord {
+  int epoch = 0;                 ///< 1-based, over all stages
+  std::string optimizer;         ///< "adadelta" or "adam"
+  double learning_rate = 0;
+  double train_loss = 0;         ///< mean of the mini-batch losses during the epoch (standardized MSE)
+  double validation_loss = 0;    ///< after the epoch (NaN without a validation split)
+  double wall_s = 0;             ///< since training started
+  bool operator==(const EpochRecord&) const = default;
+};
+
+/// How the model was made.
+struct TrainingRecord {
+  std::string data_file;        ///< the dataset path as given
+  std::string data_sha256;      ///< SHA-256 of the dataset file's bytes
+  std::string screen;
+  std::uint64_t seed = 0;
+  std::string config_toml;      ///< the resolved TrainConfig
+  std::string init_from;        ///< path of the model it started from ("" if none)
+  std::string init_from_sha256;
+  std::string photoinj_version; ///< of the code that trained it
+  double transmission_min = 0.2, particles_ref = 0;
+  std::vector<std::string> lasers;  ///< the dataset's /lasers
+  std::vector<std::int64_t> train, validation, test;  ///< point indices into the dataset
+  std::vector<std::int64_t> test_lasers;              ///< laser indices held out for the test split
+  std::vector<EpochRecord> log;
+  int best_epoch = 0;
+  double best_validation_loss = 0;
+  double wall_s = 0;
+};
+
+class Model {
+ public:
+  Model(Architecture arch, Normalization norm);
+
+  const Architecture& architecture() const { return net_.architecture(); }
+  const Normalization& normalization() const { return norm_; }
+  Normalization& normalization() { return norm_; }
+  /// Parameters in double (the saved values; exact images of the float network's).
+  Vec<double> params() const { return net_.params().cast<double>(); }
+  void set_params(const Vec<double>& p);
+  const Network<float>& network() const { return net_; }
+  Network<float>& network() { return net_; }
+
+  int image_height() const { return architecture().input.h; }
+  int image_width() const { return architecture().input.w; }
+  /// The dataset's virtual-cathode image field of view (full width, m); 0 if the dataset did not record it.
+  double fov_m = 0.0;
+  TrainingRecord record;
+
+  /// Normalized network inputs of one point: image pixels (image_height*image_width) and the two scalars.
+  void normalize_image(const float* image, float* out) const;
+  void normalize_scalars(double phase_deg, double solenoid, float* out) const;
+
+  /// The eight beam parameters in physical units for one image and setting.
+  std::array<double, kOutputs> predict(const float* image, double phase_deg, double solenoid) const;
+  /// B points: images[b] points at an image (image_height*image_width floats); out is B rows of 8.
+  std::vector<std::array<double, kOutputs>> predict(const std::vector<const float*>& images,
+                                                    const std::vector<double>& phase_deg,
+                                                    const std::vector<double>& solenoid) const;
+
+  /// Writes the model file (HDF5). Throws InputError if the path cannot be written.
+  void save(const std::string& path) const;
+  /// Reads a model file; a file that is not one (or is damaged) is an InputError naming it and what is wrong.
+  static Model load(const std::string& path);
+
+ private:
+  Network<float> net_;
+  Normalization norm_;
+};
+
+/// SHA-256 of a file's bytes, as 64 lowercase hex digits (FIPS 180-4). Throws InputError if unreadable.
+std::string sha256_file(const std::string& path);
+std::string sha256_hex(const void* data, std::size_t size);
+
+}  // namespace photoinj::surrogate

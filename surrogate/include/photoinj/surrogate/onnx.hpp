@@ -1,0 +1,19 @@
+#pragma once
+// SPDX-License-Identifier: GPL-3.0-or-later
+// ONNX export of a surrogate (../shared/interface.md, "Model file"): opset 13, batch fixed at 1, inputs `image`
+// [1, 1, H, W] (as stored in a dataset's /images) and `scalars` [1, 2] (raw phase_deg and solenoid), the input
+// normalization and the output de-standardization inside the graph, output `params` [1, 8] in physical units in
+// the order of output_keys(). Only operators that OpenCV 4.6's ONNX importer supports are used: Sub, Div, Conv,
+// Tanh, MaxPool, AveragePool, Flatten, Concat, Gemm, Mul, Add. Written through the ONNX project's own protobuf
+// messages (Debian's libonnx-dev).
+
+#include <string>
+
+#include "photoinj/surrogate/model.hpp"
+
+namespace photoinj::surrogate {
+
+/// Writes `model` as an ONNX file. Throws InputError if the file cannot be written.
+void write_onnx(const Model& model, const std::string& path);
+
+}  // namespace photoinj::surrogate

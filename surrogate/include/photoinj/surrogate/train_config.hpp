@@ -1,0 +1,78 @@
+#pragma once
+// SPDX-License-Identifier: GPL-3.0-or-later
+// Every setting of `photoinj train`, with its default, parsed in one place from an optional TOML file
+// (`--config TRAIN.toml`; unknown keys are errors that name file, line and key). docs/surrogate.md lists them.
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "photoinj/surrogate/network.hpp"
+#include "photoinj/surrogate/optimizer.hpp"
+
+namespace photoinj::surrogate {
+
+/// A split size: an integer count of points, a fraction of the points available, or "the rest".
+struct SplitSize {
+  enum class Kind { Count, Fraction, Rest } kind = Kind::Rest;
+  double value = 0;
+  static SplitSize count(std::size_t n) { return {Kind::Count, static_cast<double>(n)}; }
+  static SplitSize fraction(double f) { return {Kind::Fraction, f}; }
+  static SplitSize rest() { return {Kind::Rest, 0}; }
+  std::string str() const;
+};
+
+struct TrainConfig {
+  std::uint64_t seed = 1;      ///< weights, shuffling and the random validation split
+  int epochs = 1000;           ///< maximum epochs over all optimizer stages
+  int batch_size = 32;         ///< mini-batch size
+  int patience = 150;          ///< early stopping: epochs without a new best validation loss
+  int log_every = 10;          ///< progress line every this many epochs (0: none)
+
+  struct Data {
+    /// Keep points with n_particles >= this fraction of the particles launched; negative (the default): the
+    /// dataset's `min_transmission` attribute, 0.2 (the paper's) when it has none.
+    double transmission_min = -1.0;
+    std::int64_t particles = 0;     ///< the scan's particle count; 0: from the dataset's config attribute
+  } data;
+
+  struct Split {
+    SplitSize train = SplitSize::rest();               ///< of the points not held out for test
+    SplitSize validation = SplitSize::fraction(0.125); ///< the paper's gun ratio, 200 of 1595
+    /// "auto": for each laser kind (tophat, gaussian, image) with >= 3 distributions, hold out the one of median
+    /// rms image size; "none"; or "list" with test_lasers / test_laser_specs.
+    std::string test = "auto";
+    std::vector<std::int64_t> test_lasers;         ///< laser indices (with test = "list")
+    std::vector<std::string> test_laser_specs;     ///< or laser specs as in /lasers
+  } split;
+
+  struct Model {
+    /// Average-pooling factor applied to the image before the first conv; 0: automatic, the largest power of two
+    /// that divides the image size and leaves at least 32 pixels (64 -> 2, 32 -> 1, 128 -> 4).
+    int input_pool = 0;
+    PaperNetOptions net;  ///< conv filters/kernels/strides, padding, pooling, dense widths (the paper's by default)
+  } model;
+
+  struct Optimizer {
+    std::string schedule = "adadelta+adam";  ///< "adadelta+adam" (the paper's), "adam" or "adadelta"
+    double adadelta_fraction = 0.25;         ///< share of `epochs` for the ADADELTA stage of "adadelta+adam"
+    AdadeltaSettings adadelta;
+    AdamSettings adam;
+    /// Adam stage: multiply the learning rate by lr_decay_factor after lr_decay_patience epochs without a new best
+    /// validation loss (0 disables), never below min_lr.
+    double lr_decay_factor = 0.5;
+    int lr_decay_patience = 40;
+    double min_lr = 1e-5;
+  } optimizer;
+
+  /// Parses a TOML file; every key optional, unknown keys rejected.
+  static TrainConfig parse_file(const std::string& path);
+  static TrainConfig parse_string(const std::string& text, const std::string& source_name);
+  /// The resolved settings as TOML (what parse_string reads back to the same config); kept in the model file.
+  std::string to_toml() const;
+};
+
+/// The input pooling factor for an image of `size` pixels given the config value (0 = automatic).
+int resolve_input_pool(int configured, int height, int width);
+
+}  // namespace photoinj::surrogate

@@ -1,0 +1,49 @@
+#pragma once
+// SPDX-License-Identifier: GPL-3.0-or-later
+// Training a surrogate on one screen of a scan dataset (docs/surrogate.md, "Training recipe"):
+//   filter (status 1, finite, transmission) -> test split of whole laser distributions -> random validation split
+//   -> normalization over the training points -> mini-batch MSE on standardized outputs with ADADELTA, then Adam
+//   (the paper's combination), early stopping on the validation loss, the best epoch's weights kept.
+// Deterministic for a seed: the same model, bit for bit, for any number of threads.
+
+#include <cstddef>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "photoinj/surrogate/dataset.hpp"
+#include "photoinj/surrogate/model.hpp"
+#include "photoinj/surrogate/train_config.hpp"
+
+namespace photoinj::surrogate {
+
+struct Splits {
+  std::vector<std::size_t> train, validation, test;  ///< point indices, ascending
+  std::vector<std::size_t> test_lasers;              ///< laser indices held out, ascending
+};
+/// Splits the filtered points (see TrainConfig::Split). Throws InputError when the sizes asked for do not fit.
+Splits make_splits(const Dataset& data, const FilterResult& filtered, const TrainConfig::Split& split,
+                   std::uint64_t seed);
+
+/// Normalization fitted on the given (training) points: means and standard deviations (population, ddof 0);
+/// a standard deviation that is zero (a constant input or output) is replaced by 1.
+Normalization fit_normalization(const Dataset& data, const std::vector<std::size_t>& points);
+
+struct TrainInputs {
+  const Dataset* data = nullptr;
+  std::string data_sha256;          ///< of the dataset file (recorded in the model)
+  TrainConfig config;
+  const Model* init = nullptr;      ///< start from this model's weights and architecture (transfer), or null
+  std::string init_path, init_sha256;
+  /// Called after every epoch; `best` tells whether this epoch set a new best monitored loss.
+  std::function<void(const EpochRecord& epoch, bool best)> on_epoch;
+  /// Called once before the first epoch with a one-line description of the data, splits and network.
+  std::function<void(const std::string& line)> on_info;
+};
+
+/// Trains and returns the model with its TrainingRecord filled in. Throws InputError for unusable data (no point
+/// passes the filter, an empty training split, a --init-from model for another image size) and NumericalError if
+/// the loss becomes non-finite.
+Model train(const TrainInputs& in);
+
+}  // namespace photoinj::surrogate

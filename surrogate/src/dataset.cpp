@@ -1,0 +1,197 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+#include "photoinj/surrogate/dataset.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+
+#include "photoinj/common/config.hpp"
+#include "photoinj/common/error.hpp"
+#include "photoinj/common/h5.hpp"
+
+namespace photoinj::surrogate {
+
+const std::array<std::string, kOutputs>& output_keys() {
+  static const std::array<std::string, kOutputs> keys{"n_particles", "emit_nx_m", "emit_ny_m", "alpha_x",
+                                                       "alpha_y",     "beta_x_m",  "beta_y_m",  "energy_MeV"};
+  return keys;
+}
+
+const std::array<std::string, 2>& scalar_keys() {
+  static const std::array<std::string, 2> keys{"phase_deg", "solenoid"};
+  return keys;
+}
+
+namespace {
+
+std::vector<std::string> group_members(hid_t loc, const std::string& path) {
+  h5::Handle g = h5::group(loc, path, false);
+  H5G_info_t info;
+  h5::check(H5Gget_info(g, &info), "H5Gget_info", h5::name_of(g));
+  std::vector<std::string> names;
+  for (hsize_t i = 0; i < info.nlinks; ++i) {
+    ssize_t len = H5Lget_name_by_idx(g, ".", H5_INDEX_NAME, H5_ITER_INC, i, nullptr, 0, H5P_DEFAULT);
+    if (len < 0) continue;
+    std::string name(static_cast<std::size_t>(len) + 1, '\0');
+    H5Lget_name_by_idx(g, ".", H5_INDEX_NAME, H5_ITER_INC, i, name.data(), name.size(), H5P_DEFAULT);
+    name.resize(static_cast<std::size_t>(len));
+    names.push_back(name);
+  }
+  return names;
+}
+
+std::string join(const std::vector<std::string>& v) {
+  std::string s;
+  for (const auto& x : v) s += (s.empty() ? "" : ", ") + x;
+  return s.empty() ? "none" : s;
+}
+
+}  // namespace
+
+Dataset Dataset::read(const std::string& path, const std::string& screen) {
+  Dataset d;
+  d.path = path;
+  d.screen = screen;
+  h5::Handle f = h5::open_file(path);
+  auto need = [&](const std::string& obj) {
+    if (!h5::exists(f, obj)) throw InputError(path + ": missing '" + obj + "' (not a photoinj scan dataset?)");
+  };
+  for (const char* obj : {"/lasers", "/images", "/points/laser_index", "/points/phase_deg", "/points/solenoid",
+                          "/points/status", "/outputs"})
+    need(obj);
+  d.screens = group_members(f, "/outputs");
+  if (!screen.empty() && std::find(d.screens.begin(), d.screens.end(), screen) == d.screens.end())
+    throw InputError(path + ": no screen '" + screen + "' in /outputs (the dataset has: " + join(d.screens) + ")");
+
+  d.lasers = h5::read_strings(f, "/lasers");
+  std::vector<hsize_t> dims;
+  d.images = h5::read<float>(f, "/images", &dims);
+  if (dims.size() != 3 || dims[0] != d.lasers.size() || dims[1] == 0 || dims[2] == 0)
+    throw InputError(path + ": /images must be [L, H, W] with L = " + std::to_string(d.lasers.size()) +
+                     " lasers and H, W > 0");
+  d.height = static_cast<int>(dims[1]);
+  d.width = static_cast<int>(dims[2]);
+  for (float v : d.images)
+    if (!std::isfinite(v)) throw InputError(path + ": /images holds a non-finite pixel");
+
+  d.laser_index = h5::read<std::int32_t>(f, "/points/laser_index");
+  d.phase_deg = h5::read<double>(f, "/points/phase_deg");
+  d.solenoid = h5::read<double>(f, "/points/solenoid");
+  d.status = h5::read<std::int8_t>(f, "/points/status");
+  const std::size_t n = d.status.size();
+  auto same_length = [&](std::size_t m, const std::string& obj) {
+    if (m != n)
+      throw InputError(path + ": " + obj + " has " + std::to_string(m) + " entries, /points/status " +
+                       std::to_string(n));
+  };
+  same_length(d.laser_index.size(), "/points/laser_index");
+  same_length(d.phase_deg.size(), "/points/phase_deg");
+  same_length(d.solenoid.size(), "/points/solenoid");
+  for (std::size_t i = 0; i < n; ++i)
+    if (d.laser_index[i] < 0 || static_cast<std::size_t>(d.laser_index[i]) >= d.lasers.size())
+      throw InputError(path + ": /points/laser_index[" + std::to_string(i) + "] = " +
+                       std::to_string(d.laser_index[i]) + " is not a laser index (0.." +
+                       std::to_string(d.lasers.size()) + ")");
+
+  d.outputs.assign(n, {});
+  for (auto& o : d.outputs) o.fill(std::nan(""));
+  const auto& keys = output_keys();
+  for (std::size_t k = 0; k < kOutputs && !screen.empty(); ++k) {
+    const std::string obj = "/outputs/" + screen + "/" + keys[k];
+    need(obj);
+    std::vector<double> v = h5::read<double>(f, obj);
+    same_length(v.size(), obj);
+    for (std::size_t i = 0; i < n; ++i) d.outputs[i][k] = v[i];
+  }
+
+  if (h5::has_attr(f, "photoinj_version")) d.photoinj_version = h5::get_attr_string(f, "photoinj_version");
+  if (h5::has_attr(f, "config")) {
+    d.config_text = h5::get_attr_string(f, "config");
+    // The scan's config is the scans subsystem's schema: read only the keys the surrogate needs, tolerate others.
+    toml::table t = parse_toml_string(d.config_text, path + ":/@config");
+    if (auto p = t["particles"].value<std::int64_t>()) d.particles = *p;
+    if (auto s = t["image"]["size_px"].value<std::int64_t>()) d.size_px = static_cast<int>(*s);
+    if (auto fv = t["image"]["fov_m"].value<double>()) d.fov_m = *fv;
+  }
+  // The attributes of scans/SCHEMA.md take precedence over the config text.
+  if (h5::has_attr(f, "particles")) d.particles = h5::get_attr_int(f, "particles");
+  if (h5::has_attr(f, "min_transmission")) d.min_transmission = h5::get_attr_double(f, "min_transmission");
+  {
+    h5::Handle img = h5::open_dataset(f, "/images");
+    if (h5::has_attr(img, "fov_m")) d.fov_m = h5::get_attr_double(img, "fov_m");
+    if (h5::has_attr(img, "size_px")) d.size_px = static_cast<int>(h5::get_attr_int(img, "size_px"));
+  }
+  return d;
+}
+
+std::string FilterResult::summary() const {
+  std::ostringstream os;
+  os << kept.size() << " points pass (status 1, finite outputs, n_particles >= " << min_particles << " of "
+     << particles_ref << " from the " << particles_source << "); dropped: " << not_done << " not run, " << failed
+     << " failed, " << non_finite << " non-finite, " << below << " below the transmission threshold";
+  return os.str();
+}
+
+FilterResult filter_points(const Dataset& data, double transmission_min, std::int64_t particles_override) {
+  FilterResult r;
+  if (transmission_min < 0.0) transmission_min = std::isfinite(data.min_transmission) ? data.min_transmission : 0.2;
+  r.transmission_min = transmission_min;
+  if (!(transmission_min >= 0.0 && transmission_min <= 1.0))
+    throw InputError("transmission_min = " + std::to_string(transmission_min) + ": must be in [0, 1]");
+  if (particles_override > 0) {
+    r.particles_ref = static_cast<double>(particles_override);
+    r.particles_source = "train config";
+  } else if (data.particles > 0) {
+    r.particles_ref = static_cast<double>(data.particles);
+    r.particles_source = "dataset";
+  } else {
+    // No count recorded: the largest transmitted count of any done point is the best lower bound of the emitted one.
+    for (std::size_t i = 0; i < data.n_points(); ++i)
+      if (data.status[i] == 1 && std::isfinite(data.outputs[i][0]))
+        r.particles_ref = std::max(r.particles_ref, data.outputs[i][0]);
+    r.particles_source = "max n_particles of the done points";
+  }
+  r.min_particles = transmission_min * r.particles_ref;
+  for (std::size_t i = 0; i < data.n_points(); ++i) {
+    if (data.status[i] == 0) {
+      ++r.not_done;
+      continue;
+    }
+    if (data.status[i] != 1) {
+      ++r.failed;
+      continue;
+    }
+    bool finite = true;
+    for (double v : data.outputs[i]) finite = finite && std::isfinite(v);
+    if (!finite) {
+      ++r.non_finite;
+      continue;
+    }
+    if (data.outputs[i][0] < r.min_particles) {
+      ++r.below;
+      continue;
+    }
+    r.kept.push_back(i);
+  }
+  return r;
+}
+
+double image_rms_px(const float* image, int height, int width) {
+  double s = 0, sx = 0, sy = 0, sxx = 0, syy = 0;
+  for (int y = 0; y < height; ++y)
+    for (int x = 0; x < width; ++x) {
+      const double v = std::max(0.0f, image[static_cast<std::size_t>(y) * width + x]);
+      s += v;
+      sx += v * x;
+      sy += v * y;
+      sxx += v * x * x;
+      syy += v * y * y;
+    }
+  if (s <= 0) return 0;
+  const double mx = sx / s, my = sy / s;
+  return std::sqrt(std::max(0.0, sxx / s - mx * mx) + std::max(0.0, syy / s - my * my));
+}
+
+std::string laser_kind(const std::string& spec) { return spec.substr(0, spec.find(':')); }
+
+}  // namespace photoinj::surrogate

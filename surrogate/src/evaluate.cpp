@@ -1,0 +1,165 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+#include "photoinj/surrogate/evaluate.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <sstream>
+
+#include "photoinj/common/error.hpp"
+
+namespace photoinj::surrogate {
+
+Evaluation evaluate(const Model& model, const Dataset& data, const std::string& data_sha256) {
+  Evaluation e;
+  e.screen = data.screen;
+  e.data_path = data.path;
+  if (data.height != model.image_height() || data.width != model.image_width())
+    throw InputError(data.path + ": images are " + std::to_string(data.height) + "x" + std::to_string(data.width) +
+                     ", the model takes " + std::to_string(model.image_height()) + "x" +
+                     std::to_string(model.image_width()));
+  e.same_data = !model.record.data_sha256.empty() && model.record.data_sha256 == data_sha256;
+  // On the training data, exactly the training filter (its particle count); elsewhere the dataset's own count.
+  const FilterResult filtered =
+      filter_points(data, model.record.transmission_min,
+                    e.same_data ? static_cast<std::int64_t>(std::llround(model.record.particles_ref)) : 0);
+  e.filtered = filtered.kept.size();
+  if (filtered.kept.empty())
+    throw InputError(data.path + ": no point of screen '" + data.screen + "' passes the filter: " + filtered.summary());
+
+  auto as_points = [&](const std::vector<std::int64_t>& v, const char* name) {
+    std::vector<std::size_t> out;
+    for (std::int64_t i : v) {
+      if (i < 0 || static_cast<std::size_t>(i) >= data.n_points())
+        throw InputError(data.path + ": the model's " + std::string(name) + " split names point " +
+                         std::to_string(i) + ", beyond the dataset's " + std::to_string(data.n_points()));
+      out.push_back(static_cast<std::size_t>(i));
+    }
+    return out;
+  };
+  if (e.same_data) {
+    e.splits.push_back({"train", as_points(model.record.train, "train"), {}});
+    e.splits.push_back({"validation", as_points(model.record.validation, "validation"), {}});
+    if (!model.record.test.empty()) e.splits.push_back({"test", as_points(model.record.test, "test"), {}});
+  } else {
+    e.note = data.path + " is not the dataset the model was trained on (" + model.record.data_file +
+             "): every point that passes the filter is reported as test";
+    e.splits.push_back({"train", {}, {}});
+    e.splits.push_back({"validation", {}, {}});
+    e.splits.push_back({"test", filtered.kept, {}});
+  }
+
+  std::array<double, kOutputs> lo, hi;
+  lo.fill(std::numeric_limits<double>::infinity());
+  hi.fill(-std::numeric_limits<double>::infinity());
+  for (std::size_t i : filtered.kept)
+    for (std::size_t k = 0; k < kOutputs; ++k) {
+      lo[k] = std::min(lo[k], data.outputs[i][k]);
+      hi[k] = std::max(hi[k], data.outputs[i][k]);
+    }
+
+  for (SplitStats& s : e.splits) {
+    std::vector<const float*> images;
+    std::vector<double> ph, so;
+    for (std::size_t i : s.points) {
+      images.push_back(data.image(static_cast<std::size_t>(data.laser_index[i])));
+      ph.push_back(data.phase_deg[i]);
+      so.push_back(data.solenoid[i]);
+    }
+    const auto pred = s.points.empty() ? std::vector<std::array<double, kOutputs>>{} : model.predict(images, ph, so);
+    for (std::size_t k = 0; k < kOutputs; ++k) {
+      ParamStats& p = s.params[k];
+      p.range = hi[k] - lo[k];
+      const double n = double(s.points.size());
+      if (s.points.empty()) {
+        p.mae = p.std = p.mae_pct_of_range = std::numeric_limits<double>::quiet_NaN();
+        continue;
+      }
+      double sum = 0;
+      for (std::size_t j = 0; j < s.points.size(); ++j) sum += std::abs(pred[j][k] - data.outputs[s.points[j]][k]);
+      p.mae = sum / n;
+      double var = 0;
+      for (std::size_t j = 0; j < s.points.size(); ++j) {
+        const double d = std::abs(pred[j][k] - data.outputs[s.points[j]][k]) - p.mae;
+        var += d * d;
+      }
+      p.std = std::sqrt(var / n);
+      p.mae_pct_of_range = p.range > 0 ? 100.0 * p.mae / p.range : std::numeric_limits<double>::quiet_NaN();
+    }
+  }
+  return e;
+}
+
+nlohmann::json to_json(const Evaluation& e) {
+  auto num = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); };
+  nlohmann::json splits = nlohmann::json::object();
+  for (const SplitStats& s : e.splits) {
+    nlohmann::json j;
+    j["count"] = s.points.size();
+    if (!s.points.empty())
+      for (std::size_t k = 0; k < kOutputs; ++k) {
+        const ParamStats& p = s.params[k];
+        j[output_keys()[k]] = {{"mae", num(p.mae)},
+                               {"std", num(p.std)},
+                               {"range", num(p.range)},
+                               {"mae_pct_of_range", num(p.mae_pct_of_range)}};
+      }
+    splits[s.name] = j;
+  }
+  nlohmann::json out{{"screen", e.screen}, {"splits", splits}};
+  return out;
+}
+
+std::string format_tables(const Evaluation& e) {
+  std::ostringstream os;
+  char buf[256];
+  os << "Model performance at " << e.screen << " (" << e.data_path << ", " << e.filtered
+     << " points pass the filter";
+  for (const SplitStats& s : e.splits) os << "; " << s.name << " " << s.points.size();
+  os << ")\n";
+  if (!e.note.empty()) os << "note: " << e.note << "\n";
+  auto cell = [&](double v) {
+    if (!std::isfinite(v)) return std::string("       -");
+    std::snprintf(buf, sizeof buf, "%8.3g", v);
+    return std::string(buf);
+  };
+  auto pct = [&](double v) {
+    if (!std::isfinite(v)) return std::string("     -");
+    std::snprintf(buf, sizeof buf, "%5.2f%%", v);
+    return std::string(buf);
+  };
+  // Table 2/3 layout: MAE and STD per split, physical units.
+  os << "\n" << "param       ";
+  for (const SplitStats& s : e.splits) {
+    std::snprintf(buf, sizeof buf, " | %-8.8s MAE      STD", s.name.c_str());
+    os << buf;
+  }
+  os << " |    range\n";
+  for (std::size_t k = 0; k < kOutputs; ++k) {
+    std::snprintf(buf, sizeof buf, "%-12s", output_keys()[k].c_str());
+    os << buf;
+    for (const SplitStats& s : e.splits) os << " | " << cell(s.params[k].mae) << " " << cell(s.params[k].std);
+    os << " | " << cell(e.splits.front().params[k].range) << "\n";
+  }
+  // The same as % of each parameter's range.
+  os << "\nas % of range";
+  for (const SplitStats& s : e.splits) {
+    std::snprintf(buf, sizeof buf, " | %-5.5s MAE    STD", s.name.c_str());
+    os << buf;
+  }
+  os << "\n";
+  for (std::size_t k = 0; k < kOutputs; ++k) {
+    std::snprintf(buf, sizeof buf, "%-13s", output_keys()[k].c_str());
+    os << buf;
+    for (const SplitStats& s : e.splits) {
+      const double r = s.params[k].range;
+      os << " | " << pct(s.params[k].mae_pct_of_range) << " "
+         << pct(r > 0 ? 100.0 * s.params[k].std / r : std::numeric_limits<double>::quiet_NaN());
+    }
+    os << "\n";
+  }
+  return os.str();
+}
+
+}  // namespace photoinj::surrogate

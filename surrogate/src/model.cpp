@@ -1,0 +1,285 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// The model: normalization, inference, and the HDF5 model file (layout in docs/surrogate.md).
+#include "photoinj/surrogate/model.hpp"
+
+#include <cmath>
+#include <cstdio>
+
+#include "photoinj/common/error.hpp"
+#include "photoinj/common/h5.hpp"
+#include "photoinj/common/version.hpp"
+
+namespace photoinj::surrogate {
+
+namespace {
+constexpr const char* kFormat = "photoinj-surrogate-model";
+constexpr std::int64_t kFormatVersion = 1;
+
+std::string block_group(const Architecture& a, int layer) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "/weights/layer%02d_%s", layer, to_string(a.layers[layer].kind).c_str());
+  return buf;
+}
+}  // namespace
+
+Model::Model(Architecture arch, Normalization norm) : net_(std::move(arch)), norm_(norm) {}
+
+void Model::set_params(const Vec<double>& p) {
+  if (p.size() != net_.n_params()) throw Error("Model::set_params: wrong parameter count");
+  net_.params() = p.cast<float>();
+}
+
+void Model::normalize_image(const float* image, float* out) const {
+  const std::size_t n = static_cast<std::size_t>(image_height()) * image_width();
+  const double inv = 1.0 / norm_.image_std;
+  for (std::size_t i = 0; i < n; ++i) out[i] = static_cast<float>((double(image[i]) - norm_.image_mean) * inv);
+}
+
+void Model::normalize_scalars(double phase_deg, double solenoid, float* out) const {
+  out[0] = static_cast<float>((phase_deg - norm_.scalar_mean[0]) / norm_.scalar_std[0]);
+  out[1] = static_cast<float>((solenoid - norm_.scalar_mean[1]) / norm_.scalar_std[1]);
+}
+
+std::vector<std::array<double, kOutputs>> Model::predict(const std::vector<const float*>& images,
+                                                         const std::vector<double>& phase_deg,
+                                                         const std::vector<double>& solenoid) const {
+  const Index B = static_cast<Index>(images.size());
+  if (phase_deg.size() != images.size() || solenoid.size() != images.size())
+    throw Error("Model::predict: images, phases and solenoids differ in number");
+  const Index HW = net_.input_size();
+  Mat<float> x(HW, B), s(2, B), y;
+  for (Index b = 0; b < B; ++b) {
+    normalize_image(images[static_cast<std::size_t>(b)], x.col(b).data());
+    normalize_scalars(phase_deg[static_cast<std::size_t>(b)], solenoid[static_cast<std::size_t>(b)], s.col(b).data());
+  }
+  net_.predict(x, s, y);
+  std::vector<std::array<double, kOutputs>> out(static_cast<std::size_t>(B));
+  for (Index b = 0; b < B; ++b)
+    for (std::size_t k = 0; k < kOutputs; ++k)
+      out[static_cast<std::size_t>(b)][k] = norm_.output_mean[k] + norm_.output_std[k] * double(y(Index(k), b));
+  return out;
+}
+
+std::array<double, kOutputs> Model::predict(const float* image, double phase_deg, double solenoid) const {
+  return predict(std::vector<const float*>{image}, {phase_deg}, {solenoid})[0];
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// Model file
+
+void Model::save(const std::string& path) const {
+  h5::Handle f = h5::create_file(path);
+  const Architecture& a = architecture();
+  h5::set_attr(f, "format", std::string(kFormat));
+  h5::set_attr(f, "format_version", kFormatVersion);
+  h5::set_attr(f, "photoinj_version", std::string(photoinj::version()));
+  h5::set_attr(f, "screen", record.screen);
+  h5::set_attr(f, "image_height", static_cast<std::int64_t>(image_height()));
+  h5::set_attr(f, "image_width", static_cast<std::int64_t>(image_width()));
+  h5::set_attr(f, "fov_m", fov_m);
+  h5::set_attr(f, "architecture", a.str());
+
+  {
+    h5::Handle g = h5::group(f, "/architecture");
+    h5::set_attr(g, "input_c", static_cast<std::int64_t>(a.input.c));
+    h5::set_attr(g, "input_h", static_cast<std::int64_t>(a.input.h));
+    h5::set_attr(g, "input_w", static_cast<std::int64_t>(a.input.w));
+    h5::set_attr(g, "n_scalars", static_cast<std::int64_t>(a.n_scalars));
+    std::vector<std::string> kinds;
+    std::vector<std::int32_t> units, kernel, stride, pad;
+    for (const auto& l : a.layers) {
+      kinds.push_back(to_string(l.kind));
+      units.push_back(l.units);
+      kernel.push_back(l.kernel);
+      stride.push_back(l.stride);
+      pad.push_back(l.pad);
+    }
+    h5::write_strings(f, "/architecture/kind", kinds);
+    h5::write(f, "/architecture/units", units);
+    h5::write(f, "/architecture/kernel", kernel);
+    h5::write(f, "/architecture/stride", stride);
+    h5::write(f, "/architecture/pad", pad);
+  }
+
+  const Vec<double> p = params();
+  for (const ParamBlock& b : net_.blocks()) {
+    std::vector<hsize_t> dims(b.dims.begin(), b.dims.end());
+    h5::write(f, block_group(a, b.layer) + (b.bias ? "/b" : "/W"), p.data() + b.offset, dims);
+  }
+
+  h5::write(f, "/normalization/image_mean", std::vector<double>{norm_.image_mean});
+  h5::write(f, "/normalization/image_std", std::vector<double>{norm_.image_std});
+  h5::write_strings(f, "/normalization/scalar_keys", {scalar_keys().begin(), scalar_keys().end()});
+  h5::write(f, "/normalization/scalar_mean", std::vector<double>(norm_.scalar_mean.begin(), norm_.scalar_mean.end()));
+  h5::write(f, "/normalization/scalar_std", std::vector<double>(norm_.scalar_std.begin(), norm_.scalar_std.end()));
+  h5::write_strings(f, "/normalization/output_keys", {output_keys().begin(), output_keys().end()});
+  h5::write(f, "/normalization/output_mean", std::vector<double>(norm_.output_mean.begin(), norm_.output_mean.end()));
+  h5::write(f, "/normalization/output_std", std::vector<double>(norm_.output_std.begin(), norm_.output_std.end()));
+
+  const TrainingRecord& r = record;
+  {
+    h5::Handle g = h5::group(f, "/training");
+    h5::set_attr(g, "data_file", r.data_file);
+    h5::set_attr(g, "data_sha256", r.data_sha256);
+    h5::set_attr(g, "screen", r.screen);
+    h5::set_attr(g, "seed", static_cast<std::int64_t>(r.seed));
+    h5::set_attr(g, "config", r.config_toml);
+    h5::set_attr(g, "init_from", r.init_from);
+    h5::set_attr(g, "init_from_sha256", r.init_from_sha256);
+    h5::set_attr(g, "photoinj_version", r.photoinj_version);
+    h5::set_attr(g, "transmission_min", r.transmission_min);
+    h5::set_attr(g, "particles_ref", r.particles_ref);
+    h5::set_attr(g, "best_epoch", static_cast<std::int64_t>(r.best_epoch));
+    h5::set_attr(g, "best_validation_loss", r.best_validation_loss);
+    h5::set_attr(g, "wall_s", r.wall_s);
+  }
+  h5::write_strings(f, "/training/lasers", r.lasers);
+  h5::write(f, "/training/splits/train", r.train);
+  h5::write(f, "/training/splits/validation", r.validation);
+  h5::write(f, "/training/splits/test", r.test);
+  h5::write(f, "/training/test_lasers", r.test_lasers);
+  std::vector<std::int32_t> epoch;
+  std::vector<std::string> opt;
+  std::vector<double> lr, tl, vl, wall;
+  for (const auto& e : r.log) {
+    epoch.push_back(e.epoch);
+    opt.push_back(e.optimizer);
+    lr.push_back(e.learning_rate);
+    tl.push_back(e.train_loss);
+    vl.push_back(e.validation_loss);
+    wall.push_back(e.wall_s);
+  }
+  h5::write(f, "/training/log/epoch", epoch);
+  h5::write_strings(f, "/training/log/optimizer", opt);
+  h5::write(f, "/training/log/learning_rate", lr);
+  h5::write(f, "/training/log/train_loss", tl);
+  h5::write(f, "/training/log/validation_loss", vl);
+  h5::write(f, "/training/log/wall_s", wall);
+  h5::flush(f);
+}
+
+namespace {
+
+template <std::size_t N>
+std::array<double, N> read_array(hid_t f, const std::string& obj) {
+  std::vector<double> v = h5::read<double>(f, obj);
+  if (v.size() != N) throw InputError(obj + " has " + std::to_string(v.size()) + " values, not " + std::to_string(N));
+  std::array<double, N> a{};
+  std::copy(v.begin(), v.end(), a.begin());
+  return a;
+}
+
+double read_one(hid_t f, const std::string& obj) { return read_array<1>(f, obj)[0]; }
+
+Model load_model(const std::string& path) {
+  h5::Handle f = h5::open_file(path);
+  if (!h5::has_attr(f, "format") || h5::get_attr_string(f, "format") != kFormat)
+    throw InputError("no attribute format = \"" + std::string(kFormat) + "\" (not a photoinj surrogate model)");
+  const std::int64_t fv = h5::get_attr_int(f, "format_version");
+  if (fv != kFormatVersion)
+    throw InputError("format_version " + std::to_string(fv) + " (this photoinj reads " +
+                     std::to_string(kFormatVersion) + ")");
+
+  Architecture a;
+  {
+    h5::Handle g = h5::group(f, "/architecture", false);
+    a.input = {static_cast<int>(h5::get_attr_int(g, "input_c")), static_cast<int>(h5::get_attr_int(g, "input_h")),
+               static_cast<int>(h5::get_attr_int(g, "input_w"))};
+    a.n_scalars = static_cast<int>(h5::get_attr_int(g, "n_scalars"));
+    const auto kinds = h5::read_strings(f, "/architecture/kind");
+    const auto units = h5::read<std::int32_t>(f, "/architecture/units");
+    const auto kernel = h5::read<std::int32_t>(f, "/architecture/kernel");
+    const auto stride = h5::read<std::int32_t>(f, "/architecture/stride");
+    const auto pad = h5::read<std::int32_t>(f, "/architecture/pad");
+    if (units.size() != kinds.size() || kernel.size() != kinds.size() || stride.size() != kinds.size() ||
+        pad.size() != kinds.size())
+      throw InputError("/architecture: kind, units, kernel, stride and pad differ in length");
+    for (std::size_t i = 0; i < kinds.size(); ++i)
+      a.layers.push_back({layer_kind_from_string(kinds[i]), units[i], kernel[i], stride[i], pad[i]});
+  }
+  a.shapes();  // validates
+  if (a.n_scalars != 2 || a.n_outputs() != static_cast<Index>(kOutputs))
+    throw InputError("architecture has " + std::to_string(a.n_scalars) + " scalar inputs and " +
+                     std::to_string(a.n_outputs()) + " outputs; a surrogate has 2 and 8");
+
+  Normalization n;
+  n.image_mean = read_one(f, "/normalization/image_mean");
+  n.image_std = read_one(f, "/normalization/image_std");
+  n.scalar_mean = read_array<2>(f, "/normalization/scalar_mean");
+  n.scalar_std = read_array<2>(f, "/normalization/scalar_std");
+  n.output_mean = read_array<kOutputs>(f, "/normalization/output_mean");
+  n.output_std = read_array<kOutputs>(f, "/normalization/output_std");
+  const auto keys = h5::read_strings(f, "/normalization/output_keys");
+  if (keys.size() != kOutputs || !std::equal(keys.begin(), keys.end(), output_keys().begin()))
+    throw InputError("/normalization/output_keys are not the eight beam parameters in order");
+  auto positive = [](double v) { return std::isfinite(v) && v > 0; };
+  bool ok = positive(n.image_std) && positive(n.scalar_std[0]) && positive(n.scalar_std[1]) &&
+            std::isfinite(n.image_mean);
+  for (std::size_t k = 0; k < kOutputs; ++k) ok = ok && positive(n.output_std[k]) && std::isfinite(n.output_mean[k]);
+  if (!ok) throw InputError("/normalization holds a non-finite or non-positive scale");
+
+  Model m(a, n);
+  Vec<double> p(m.network().n_params());
+  for (const ParamBlock& b : m.network().blocks()) {
+    const std::string obj = block_group(a, b.layer) + (b.bias ? "/b" : "/W");
+    std::vector<hsize_t> dims;
+    std::vector<double> v = h5::read<double>(f, obj, &dims);
+    const std::vector<hsize_t> want(b.dims.begin(), b.dims.end());
+    if (dims != want) throw InputError(obj + ": shape does not match the architecture");
+    for (double x : v)
+      if (!std::isfinite(x)) throw InputError(obj + ": non-finite weight");
+    std::copy(v.begin(), v.end(), p.data() + b.offset);
+  }
+  m.set_params(p);
+  m.fov_m = h5::get_attr_double(f, "fov_m");
+
+  TrainingRecord& r = m.record;
+  {
+    h5::Handle g = h5::group(f, "/training", false);
+    r.data_file = h5::get_attr_string(g, "data_file");
+    r.data_sha256 = h5::get_attr_string(g, "data_sha256");
+    r.screen = h5::get_attr_string(g, "screen");
+    r.seed = static_cast<std::uint64_t>(h5::get_attr_int(g, "seed"));
+    r.config_toml = h5::get_attr_string(g, "config");
+    r.init_from = h5::get_attr_string(g, "init_from");
+    r.init_from_sha256 = h5::get_attr_string(g, "init_from_sha256");
+    r.photoinj_version = h5::get_attr_string(g, "photoinj_version");
+    r.transmission_min = h5::get_attr_double(g, "transmission_min");
+    r.particles_ref = h5::get_attr_double(g, "particles_ref");
+    r.best_epoch = static_cast<int>(h5::get_attr_int(g, "best_epoch"));
+    r.best_validation_loss = h5::get_attr_double(g, "best_validation_loss");
+    r.wall_s = h5::get_attr_double(g, "wall_s");
+  }
+  r.lasers = h5::read_strings(f, "/training/lasers");
+  r.train = h5::read<std::int64_t>(f, "/training/splits/train");
+  r.validation = h5::read<std::int64_t>(f, "/training/splits/validation");
+  r.test = h5::read<std::int64_t>(f, "/training/splits/test");
+  r.test_lasers = h5::read<std::int64_t>(f, "/training/test_lasers");
+  const auto epoch = h5::read<std::int32_t>(f, "/training/log/epoch");
+  const auto opt = h5::read_strings(f, "/training/log/optimizer");
+  const auto lr = h5::read<double>(f, "/training/log/learning_rate");
+  const auto tl = h5::read<double>(f, "/training/log/train_loss");
+  const auto vl = h5::read<double>(f, "/training/log/validation_loss");
+  const auto wall = h5::read<double>(f, "/training/log/wall_s");
+  const std::size_t ne = epoch.size();
+  if (opt.size() != ne || lr.size() != ne || tl.size() != ne || vl.size() != ne || wall.size() != ne)
+    throw InputError("/training/log: columns differ in length");
+  for (std::size_t i = 0; i < ne; ++i) r.log.push_back({epoch[i], opt[i], lr[i], tl[i], vl[i], wall[i]});
+  if (r.screen != h5::get_attr_string(f, "screen")) throw InputError("/@screen and /training/@screen differ");
+  return m;
+}
+
+}  // namespace
+
+Model Model::load(const std::string& path) {
+  try {
+    return load_model(path);
+  } catch (const Error& e) {
+    const std::string what = e.what();
+    // h5::open_file's messages already start with the path.
+    if (what.rfind(path, 0) == 0) throw InputError(what);
+    throw InputError(path + ": not a valid photoinj surrogate model: " + what);
+  }
+}
+
+}  // namespace photoinj::surrogate

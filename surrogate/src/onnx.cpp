@@ -1,0 +1,181 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+#include "photoinj/surrogate/onnx.hpp"
+
+#include <onnx/onnx_pb.h>
+
+#include <fstream>
+#include <sstream>
+
+#include "photoinj/common/error.hpp"
+#include "photoinj/common/version.hpp"
+
+namespace photoinj::surrogate {
+
+namespace {
+
+constexpr std::int64_t kOpset = 13;
+constexpr std::int64_t kIrVersion = 7;  // the IR version that goes with opset 13 (ONNX 1.8)
+
+void add_initializer(onnx::GraphProto* g, const std::string& name, const std::vector<std::int64_t>& dims,
+                     const float* data, std::size_t n) {
+  onnx::TensorProto* t = g->add_initializer();
+  t->set_name(name);
+  t->set_data_type(onnx::TensorProto::FLOAT);
+  for (std::int64_t d : dims) t->add_dims(d);
+  for (std::size_t i = 0; i < n; ++i) t->add_float_data(data[i]);
+}
+
+void add_initializer(onnx::GraphProto* g, const std::string& name, const std::vector<std::int64_t>& dims,
+                     const std::vector<double>& values) {
+  std::vector<float> f(values.begin(), values.end());
+  add_initializer(g, name, dims, f.data(), f.size());
+}
+
+onnx::NodeProto* add_node(onnx::GraphProto* g, const std::string& op, const std::vector<std::string>& inputs,
+                          const std::string& output) {
+  onnx::NodeProto* n = g->add_node();
+  n->set_op_type(op);
+  n->set_name(output);
+  for (const auto& i : inputs) n->add_input(i);
+  n->add_output(output);
+  return n;
+}
+
+void attr_ints(onnx::NodeProto* n, const std::string& name, const std::vector<std::int64_t>& v) {
+  onnx::AttributeProto* a = n->add_attribute();
+  a->set_name(name);
+  a->set_type(onnx::AttributeProto::INTS);
+  for (std::int64_t x : v) a->add_ints(x);
+}
+
+void attr_int(onnx::NodeProto* n, const std::string& name, std::int64_t v) {
+  onnx::AttributeProto* a = n->add_attribute();
+  a->set_name(name);
+  a->set_type(onnx::AttributeProto::INT);
+  a->set_i(v);
+}
+
+void value_info(onnx::ValueInfoProto* v, const std::string& name, const std::vector<std::int64_t>& dims,
+                const std::string& doc) {
+  v->set_name(name);
+  v->set_doc_string(doc);
+  onnx::TypeProto_Tensor* t = v->mutable_type()->mutable_tensor_type();
+  t->set_elem_type(onnx::TensorProto::FLOAT);
+  for (std::int64_t d : dims) t->mutable_shape()->add_dim()->set_dim_value(d);
+}
+
+void metadata(onnx::ModelProto& m, const std::string& key, const std::string& value) {
+  onnx::StringStringEntryProto* p = m.add_metadata_props();
+  p->set_key(key);
+  p->set_value(value);
+}
+
+}  // namespace
+
+void write_onnx(const Model& model, const std::string& path) {
+  const Architecture& a = model.architecture();
+  const Normalization& nm = model.normalization();
+  const Vec<float>& p = model.network().params();
+  const std::vector<Shape> shapes = a.shapes();
+
+  onnx::ModelProto m;
+  m.set_ir_version(kIrVersion);
+  m.set_producer_name("photoinj");
+  m.set_producer_version(photoinj::version());
+  m.set_domain("photoinj.surrogate");
+  m.set_model_version(1);
+  m.set_doc_string("photoinj CNN surrogate of screen '" + model.record.screen + "' (" + a.str() +
+                   "): inputs image [1,1,H,W] as in the dataset's /images and scalars [1,2] = phase_deg, solenoid "
+                   "(raw); output params [1,8] in physical units");
+  onnx::OperatorSetIdProto* op = m.add_opset_import();
+  op->set_domain("");
+  op->set_version(kOpset);
+  std::string keys;
+  for (const auto& k : output_keys()) keys += (keys.empty() ? "" : ",") + k;
+  metadata(m, "output_keys", keys);
+  metadata(m, "scalar_keys", "phase_deg,solenoid");
+  metadata(m, "screen", model.record.screen);
+  std::ostringstream fov;
+  fov.precision(17);
+  fov << model.fov_m;
+  metadata(m, "fov_m", fov.str());
+  metadata(m, "data_sha256", model.record.data_sha256);
+
+  onnx::GraphProto* g = m.mutable_graph();
+  g->set_name("photoinj_surrogate");
+  value_info(g->add_input(), "image", {1, 1, a.input.h, a.input.w}, "virtual-cathode image as in /images");
+  value_info(g->add_input(), "scalars", {1, 2}, "phase_deg, solenoid (raw)");
+  value_info(g->add_output(), "params", {1, static_cast<std::int64_t>(kOutputs)}, keys);
+
+  // Input normalization, as Model::normalize_image / normalize_scalars.
+  add_initializer(g, "image_mean", {1}, std::vector<double>{nm.image_mean});
+  add_initializer(g, "image_std", {1}, std::vector<double>{nm.image_std});
+  add_initializer(g, "scalar_mean", {1, 2}, std::vector<double>(nm.scalar_mean.begin(), nm.scalar_mean.end()));
+  add_initializer(g, "scalar_std", {1, 2}, std::vector<double>(nm.scalar_std.begin(), nm.scalar_std.end()));
+  add_node(g, "Sub", {"image", "image_mean"}, "image_centred");
+  add_node(g, "Div", {"image_centred", "image_std"}, "image_normalized");
+  add_node(g, "Sub", {"scalars", "scalar_mean"}, "scalars_centred");
+  add_node(g, "Div", {"scalars_centred", "scalar_std"}, "scalars_normalized");
+
+  std::string x = "image_normalized";
+  std::size_t block = 0;
+  const auto& blocks = model.network().blocks();
+  for (std::size_t i = 0; i < a.layers.size(); ++i) {
+    const LayerSpec& l = a.layers[i];
+    const std::string y = "layer" + std::to_string(i) + "_" + to_string(l.kind);
+    switch (l.kind) {
+      case LayerKind::Conv:
+      case LayerKind::Dense: {
+        const ParamBlock& w = blocks[block++];
+        const ParamBlock& b = blocks[block++];
+        add_initializer(g, y + ".W", w.dims, p.data() + w.offset, static_cast<std::size_t>(w.size));
+        add_initializer(g, y + ".B", b.dims, p.data() + b.offset, static_cast<std::size_t>(b.size));
+        if (l.kind == LayerKind::Conv) {
+          onnx::NodeProto* n = add_node(g, "Conv", {x, y + ".W", y + ".B"}, y);
+          attr_ints(n, "kernel_shape", {l.kernel, l.kernel});
+          attr_ints(n, "strides", {l.stride, l.stride});
+          attr_ints(n, "pads", {l.pad, l.pad, l.pad, l.pad});
+          attr_ints(n, "dilations", {1, 1});
+          attr_int(n, "group", 1);
+        } else {
+          onnx::NodeProto* n = add_node(g, "Gemm", {x, y + ".W", y + ".B"}, y);
+          attr_int(n, "transB", 1);
+        }
+        break;
+      }
+      case LayerKind::Tanh: add_node(g, "Tanh", {x}, y); break;
+      case LayerKind::MaxPool:
+      case LayerKind::AvgPool: {
+        onnx::NodeProto* n = add_node(g, l.kind == LayerKind::MaxPool ? "MaxPool" : "AveragePool", {x}, y);
+        attr_ints(n, "kernel_shape", {l.kernel, l.kernel});
+        attr_ints(n, "strides", {l.kernel, l.kernel});
+        break;
+      }
+      case LayerKind::Flatten: {
+        onnx::NodeProto* n = add_node(g, "Flatten", {x}, y);
+        attr_int(n, "axis", 1);
+        break;
+      }
+      case LayerKind::Concat: {
+        onnx::NodeProto* n = add_node(g, "Concat", {x, "scalars_normalized"}, y);
+        attr_int(n, "axis", 1);
+        break;
+      }
+    }
+    x = y;
+  }
+  // Output de-standardization: params = y * std + mean.
+  add_initializer(g, "output_std", {1, static_cast<std::int64_t>(kOutputs)},
+                  std::vector<double>(nm.output_std.begin(), nm.output_std.end()));
+  add_initializer(g, "output_mean", {1, static_cast<std::int64_t>(kOutputs)},
+                  std::vector<double>(nm.output_mean.begin(), nm.output_mean.end()));
+  add_node(g, "Mul", {x, "output_std"}, "params_scaled");
+  add_node(g, "Add", {"params_scaled", "output_mean"}, "params");
+
+  std::ofstream out(path, std::ios::binary | std::ios::trunc);
+  if (!out) throw InputError(path + ": cannot create the ONNX file (is the directory writable?)");
+  if (!m.SerializeToOstream(&out) || !out.flush())
+    throw InputError(path + ": writing the ONNX file failed");
+}
+
+}  // namespace photoinj::surrogate

@@ -1,0 +1,334 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+#include "photoinj/surrogate/trainer.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <map>
+#include <memory>
+#include <sstream>
+
+#include "photoinj/common/error.hpp"
+#include "photoinj/common/version.hpp"
+#include "photoinj/surrogate/optimizer.hpp"
+#include "photoinj/surrogate/rng.hpp"
+
+namespace photoinj::surrogate {
+
+namespace {
+
+std::size_t resolve(const SplitSize& s, std::size_t available) {
+  switch (s.kind) {
+    case SplitSize::Kind::Count: return static_cast<std::size_t>(s.value);
+    case SplitSize::Kind::Fraction: return static_cast<std::size_t>(std::llround(s.value * double(available)));
+    case SplitSize::Kind::Rest: return available;
+  }
+  return 0;
+}
+
+// Random-stream identifiers of one seed (see Rng).
+constexpr std::uint64_t kStreamSplit = 3, kStreamShuffle = 2;
+
+}  // namespace
+
+Splits make_splits(const Dataset& data, const FilterResult& filtered, const TrainConfig::Split& cfg,
+                   std::uint64_t seed) {
+  Splits s;
+  std::vector<bool> held(data.n_lasers(), false);
+  if (cfg.test == "list") {
+    for (std::int64_t i : cfg.test_lasers) {
+      if (i < 0 || static_cast<std::size_t>(i) >= data.n_lasers())
+        throw InputError("split.test_lasers: " + std::to_string(i) + " is not a laser index of " + data.path +
+                         " (0.." + std::to_string(data.n_lasers() - 1) + ")");
+      held[static_cast<std::size_t>(i)] = true;
+    }
+    for (const std::string& spec : cfg.test_laser_specs) {
+      auto it = std::find(data.lasers.begin(), data.lasers.end(), spec);
+      if (it == data.lasers.end())
+        throw InputError("split.test_lasers: '" + spec + "' is not one of the lasers of " + data.path);
+      held[static_cast<std::size_t>(it - data.lasers.begin())] = true;
+    }
+  } else if (cfg.test == "auto") {
+    // Per kind with >= 3 distributions that have usable points: hold out the one of median rms image size, so the
+    // test asks the network to interpolate between distributions it has seen rather than to extrapolate.
+    std::vector<std::size_t> points_of(data.n_lasers(), 0);
+    for (std::size_t i : filtered.kept) ++points_of[static_cast<std::size_t>(data.laser_index[i])];
+    std::map<std::string, std::vector<std::pair<double, std::size_t>>> by_kind;
+    for (std::size_t l = 0; l < data.n_lasers(); ++l)
+      if (points_of[l] > 0)
+        by_kind[laser_kind(data.lasers[l])].push_back({image_rms_px(data.image(l), data.height, data.width), l});
+    for (auto& [kind, v] : by_kind) {
+      if (v.size() < 3) continue;
+      std::stable_sort(v.begin(), v.end());
+      held[v[v.size() / 2].second] = true;
+    }
+  }
+  for (std::size_t l = 0; l < data.n_lasers(); ++l)
+    if (held[l]) s.test_lasers.push_back(l);
+
+  std::vector<std::size_t> pool;
+  for (std::size_t i : filtered.kept)
+    (held[static_cast<std::size_t>(data.laser_index[i])] ? s.test : pool).push_back(i);
+  if (pool.empty())
+    throw InputError(data.path + ": every point that passes the filter belongs to a held-out test distribution; " +
+                     "hold out fewer ([split] test)");
+  Rng rng(seed, kStreamSplit);
+  rng.shuffle(pool);
+  std::size_t n_val, n_train;
+  if (cfg.validation.kind == SplitSize::Kind::Rest) {
+    n_train = resolve(cfg.train, pool.size());
+    n_val = n_train <= pool.size() ? pool.size() - n_train : 0;
+  } else {
+    n_val = resolve(cfg.validation, pool.size());
+    n_train = cfg.train.kind == SplitSize::Kind::Rest ? (n_val <= pool.size() ? pool.size() - n_val : 0)
+                                                      : resolve(cfg.train, pool.size());
+  }
+  if (n_train + n_val > pool.size())
+    throw InputError(data.path + ": split asks for " + std::to_string(n_train) + " training + " +
+                     std::to_string(n_val) + " validation points but only " + std::to_string(pool.size()) +
+                     " are available (" + std::to_string(filtered.kept.size()) + " pass the filter, " +
+                     std::to_string(s.test.size()) + " are held out for test)");
+  if (n_train == 0) throw InputError(data.path + ": the training split is empty ([split] train)");
+  s.validation.assign(pool.begin(), pool.begin() + static_cast<std::ptrdiff_t>(n_val));
+  s.train.assign(pool.begin() + static_cast<std::ptrdiff_t>(n_val),
+                 pool.begin() + static_cast<std::ptrdiff_t>(n_val + n_train));
+  std::sort(s.validation.begin(), s.validation.end());
+  std::sort(s.train.begin(), s.train.end());
+  return s;
+}
+
+Normalization fit_normalization(const Dataset& data, const std::vector<std::size_t>& points) {
+  Normalization n;
+  if (points.empty()) throw Error("fit_normalization: no points");
+  // Standard deviation from the centred sum of squares; a constant input or output carries no information and
+  // keeps a unit scale (it is 0 after normalization).
+  auto scale = [](double centred_sum2, double count, double mean) {
+    const double sd = std::sqrt(centred_sum2 / count);
+    return sd > 1e-12 * std::max(1.0, std::abs(mean)) ? sd : 1.0;
+  };
+  // Images: every pixel of every training point's image (a laser counted once per point that uses it); two passes.
+  std::vector<double> uses(data.n_lasers(), 0);
+  for (std::size_t i : points) uses[static_cast<std::size_t>(data.laser_index[i])] += 1;
+  double sum = 0, count = 0;
+  for (std::size_t l = 0; l < data.n_lasers(); ++l) {
+    if (uses[l] == 0) continue;
+    double sl = 0;
+    for (std::size_t j = 0; j < data.image_size(); ++j) sl += data.image(l)[j];
+    sum += uses[l] * sl;
+    count += uses[l] * double(data.image_size());
+  }
+  n.image_mean = sum / count;
+  double ss = 0;
+  for (std::size_t l = 0; l < data.n_lasers(); ++l) {
+    if (uses[l] == 0) continue;
+    double sl = 0;
+    for (std::size_t j = 0; j < data.image_size(); ++j) sl += (data.image(l)[j] - n.image_mean) * (data.image(l)[j] - n.image_mean);
+    ss += uses[l] * sl;
+  }
+  n.image_std = scale(ss, count, n.image_mean);
+
+  auto fit = [&](auto value, double& mean, double& sd) {
+    double m = 0;
+    for (std::size_t i : points) m += value(i);
+    m /= double(points.size());
+    double v = 0;
+    for (std::size_t i : points) v += (value(i) - m) * (value(i) - m);
+    mean = m;
+    sd = scale(v, double(points.size()), m);
+  };
+  fit([&](std::size_t i) { return data.phase_deg[i]; }, n.scalar_mean[0], n.scalar_std[0]);
+  fit([&](std::size_t i) { return data.solenoid[i]; }, n.scalar_mean[1], n.scalar_std[1]);
+  for (std::size_t k = 0; k < kOutputs; ++k)
+    fit([&](std::size_t i) { return data.outputs[i][k]; }, n.output_mean[k], n.output_std[k]);
+  return n;
+}
+
+namespace {
+
+/// The normalized inputs and standardized targets of a set of points, gathered column by column.
+struct Batch {
+  Mat<float> images, scalars, targets;
+};
+
+class Gatherer {
+ public:
+  Gatherer(const Dataset& d, const Model& m) : d_(d), m_(m) {
+    const Index hw = static_cast<Index>(d.image_size());
+    laser_images_.resize(hw, static_cast<Index>(d.n_lasers()));
+    for (std::size_t l = 0; l < d.n_lasers(); ++l) m.normalize_image(d.image(l), laser_images_.col(Index(l)).data());
+  }
+  void gather(const std::size_t* idx, std::size_t n, Batch& b) const {
+    const Index B = static_cast<Index>(n);
+    b.images.resize(laser_images_.rows(), B);
+    b.scalars.resize(2, B);
+    b.targets.resize(Index(kOutputs), B);
+    const Normalization& nm = m_.normalization();
+    for (Index j = 0; j < B; ++j) {
+      const std::size_t i = idx[j];
+      b.images.col(j) = laser_images_.col(d_.laser_index[i]);
+      m_.normalize_scalars(d_.phase_deg[i], d_.solenoid[i], b.scalars.col(j).data());
+      for (std::size_t k = 0; k < kOutputs; ++k)
+        b.targets(Index(k), j) = static_cast<float>((d_.outputs[i][k] - nm.output_mean[k]) / nm.output_std[k]);
+    }
+  }
+
+ private:
+  const Dataset& d_;
+  const Model& m_;
+  Mat<float> laser_images_;
+};
+
+struct Stage {
+  std::string optimizer;
+  int epochs;
+};
+
+std::vector<Stage> stages_of(const TrainConfig& c) {
+  const auto& o = c.optimizer;
+  if (o.schedule == "adam") return {{"adam", c.epochs}};
+  if (o.schedule == "adadelta") return {{"adadelta", c.epochs}};
+  const int first = std::clamp(static_cast<int>(std::lround(o.adadelta_fraction * c.epochs)), 1, c.epochs);
+  std::vector<Stage> s{{"adadelta", first}};
+  if (c.epochs > first) s.push_back({"adam", c.epochs - first});
+  return s;
+}
+
+}  // namespace
+
+Model train(const TrainInputs& in) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const Dataset& d = *in.data;
+  const TrainConfig& cfg = in.config;
+
+  const FilterResult filtered = filter_points(d, cfg.data.transmission_min, cfg.data.particles);
+  if (filtered.kept.empty())
+    throw InputError(d.path + ": no point of screen '" + d.screen + "' passes the filter: " + filtered.summary());
+  const Splits splits = make_splits(d, filtered, cfg.split, cfg.seed);
+
+  Architecture arch;
+  if (in.init) {
+    arch = in.init->architecture();
+    if (arch.input.h != d.height || arch.input.w != d.width)
+      throw InputError(in.init_path + ": the model starts from " + std::to_string(arch.input.h) + "x" +
+                       std::to_string(arch.input.w) + " images but " + d.path + " has " + std::to_string(d.height) +
+                       "x" + std::to_string(d.width));
+  } else {
+    PaperNetOptions o = cfg.model.net;
+    o.input_pool = resolve_input_pool(cfg.model.input_pool, d.height, d.width);
+    arch = paper_architecture(d.height, d.width, o);
+  }
+
+  Model model(arch, fit_normalization(d, splits.train));
+  model.fov_m = d.fov_m;
+  Network<float>& net = model.network();
+  if (in.init)
+    net.params() = in.init->network().params();
+  else
+    net.initialize(cfg.seed);
+
+  TrainingRecord& r = model.record;
+  r.data_file = d.path;
+  r.data_sha256 = in.data_sha256;
+  r.screen = d.screen;
+  r.seed = cfg.seed;
+  r.config_toml = cfg.to_toml();
+  r.init_from = in.init ? in.init_path : "";
+  r.init_from_sha256 = in.init ? in.init_sha256 : "";
+  r.photoinj_version = photoinj::version();
+  r.transmission_min = filtered.transmission_min;
+  r.particles_ref = filtered.particles_ref;
+  r.lasers = d.lasers;
+  auto to64 = [](const std::vector<std::size_t>& v) { return std::vector<std::int64_t>(v.begin(), v.end()); };
+  r.train = to64(splits.train);
+  r.validation = to64(splits.validation);
+  r.test = to64(splits.test);
+  r.test_lasers = to64(splits.test_lasers);
+
+  if (in.on_info) {
+    std::ostringstream os;
+    os << d.path << " screen " << d.screen << ": " << filtered.summary() << "\n";
+    os << "splits: " << splits.train.size() << " train, " << splits.validation.size() << " validation (random), "
+       << splits.test.size() << " test (held-out distributions:";
+    if (splits.test_lasers.empty()) os << " none";
+    for (std::size_t l : splits.test_lasers) os << " " << d.lasers[l];
+    os << ")\nnetwork: " << arch.str() << " (" << net.n_params() << " parameters)"
+       << (in.init ? ", weights from " + in.init_path : ", Glorot-uniform weights, N(0, 0.01) biases") << "\n";
+    os << "training: ";
+    for (const Stage& s : stages_of(cfg)) os << s.optimizer << " up to " << s.epochs << " epochs; ";
+    os << "batch " << cfg.batch_size << ", early stopping after " << cfg.patience
+       << " epochs without a better validation loss";
+    in.on_info(os.str());
+  }
+
+  const Gatherer gather(d, model);
+  Batch val, batch;
+  if (!splits.validation.empty()) gather.gather(splits.validation.data(), splits.validation.size(), val);
+  const bool has_val = !splits.validation.empty();
+
+  Rng shuffle(cfg.seed, kStreamShuffle);
+  std::vector<std::size_t> order = splits.train;
+  Vec<float> grad, best_params = net.params();
+  double best = std::numeric_limits<double>::infinity();
+  int epoch = 0;
+  for (const Stage& stage : stages_of(cfg)) {
+    std::unique_ptr<Optimizer<float>> opt;
+    if (stage.optimizer == "adam")
+      opt = std::make_unique<Adam<float>>(net.n_params(), cfg.optimizer.adam);
+    else
+      opt = std::make_unique<Adadelta<float>>(net.n_params(), cfg.optimizer.adadelta);
+    int wait = 0, lr_wait = 0;
+    for (int e = 0; e < stage.epochs; ++e) {
+      ++epoch;
+      shuffle.shuffle(order);
+      double sum = 0;
+      for (std::size_t i0 = 0; i0 < order.size(); i0 += static_cast<std::size_t>(cfg.batch_size)) {
+        const std::size_t n = std::min(order.size() - i0, static_cast<std::size_t>(cfg.batch_size));
+        gather.gather(order.data() + i0, n, batch);
+        const double loss = net.loss_gradient(batch.images, batch.scalars, batch.targets, grad);
+        if (!std::isfinite(loss))
+          throw NumericalError("training diverged at epoch " + std::to_string(epoch) + " (" + stage.optimizer +
+                               "): the loss is not finite; lower the learning rate");
+        opt->step(net.params(), grad);
+        sum += loss * double(n);
+      }
+      EpochRecord rec;
+      rec.epoch = epoch;
+      rec.optimizer = stage.optimizer;
+      rec.learning_rate = opt->learning_rate();
+      rec.train_loss = sum / double(order.size());
+      rec.validation_loss = has_val ? double(net.loss(val.images, val.scalars, val.targets))
+                                    : std::numeric_limits<double>::quiet_NaN();
+      rec.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      const double monitored = has_val ? rec.validation_loss : rec.train_loss;
+      if (!std::isfinite(monitored))
+        throw NumericalError("training diverged at epoch " + std::to_string(epoch) + " (" + stage.optimizer +
+                             "): the validation loss is not finite; lower the learning rate");
+      const bool improved = monitored < best;
+      if (improved) {
+        best = monitored;
+        best_params = net.params();
+        r.best_epoch = epoch;
+        wait = lr_wait = 0;
+      } else {
+        ++wait;
+        ++lr_wait;
+      }
+      r.log.push_back(rec);
+      if (in.on_epoch) in.on_epoch(rec, improved);
+      if (wait >= cfg.patience) break;
+      if (stage.optimizer == "adam" && cfg.optimizer.lr_decay_patience > 0 &&
+          lr_wait >= cfg.optimizer.lr_decay_patience && opt->learning_rate() > cfg.optimizer.min_lr) {
+        opt->set_learning_rate(std::max(cfg.optimizer.min_lr, opt->learning_rate() * cfg.optimizer.lr_decay_factor));
+        lr_wait = 0;
+      }
+    }
+    // Each stage (and the result) continues from the best weights so far.
+    net.params() = best_params;
+  }
+  r.best_validation_loss = best;
+  r.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return model;
+}
+
+}  // namespace photoinj::surrogate

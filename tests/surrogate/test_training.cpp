@@ -1,0 +1,227 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// Datasets, filter, splits and training on synthetic datasets written in the interface.md layout (synthetic.hpp).
+#include <gtest/gtest.h>
+#include <omp.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <set>
+
+#include "photoinj/common/error.hpp"
+#include "photoinj/common/h5.hpp"
+#include "photoinj/surrogate/evaluate.hpp"
+#include "photoinj/surrogate/trainer.hpp"
+#include "synthetic.hpp"
+#include "test_support.hpp"
+
+using namespace photoinj::surrogate;
+namespace pt = photoinj::testing;
+
+namespace {
+
+std::string write_small(const std::string& dir, const std::string& name, const pt::SyntheticSpec& s) {
+  const std::string path = dir + "/" + name;
+  pt::write_synthetic(path, s);
+  return path;
+}
+
+TrainConfig quick_config(int epochs) {
+  TrainConfig c;
+  c.epochs = epochs;
+  c.log_every = 0;
+  c.model.net.conv_filters = {4, 4, 3};
+  c.model.net.dense = {16, 12};
+  return c;
+}
+
+}  // namespace
+
+TEST(Dataset, ReadsTheInterfaceLayout) {
+  const auto dir = pt::temp_dir("surrogate_read");
+  auto spec = pt::small_spec(3, 1, {-20, 0, 20}, {0.9, 1.0, 1.1});
+  spec.screens = {"gun_exit", "cc2_exit"};
+  const std::string path = write_small(dir, "d.h5", spec);
+  const Dataset d = Dataset::read(path, "cc2_exit");
+  EXPECT_EQ(d.n_points(), 4u * 3 * 3);
+  EXPECT_EQ(d.n_lasers(), 4u);
+  EXPECT_EQ(d.height, 16);
+  EXPECT_EQ(d.width, 16);
+  EXPECT_EQ(d.particles, 5000);
+  EXPECT_DOUBLE_EQ(d.fov_m, 4e-3);
+  EXPECT_EQ(d.screens, (std::vector<std::string>{"cc2_exit", "gun_exit"}));
+  EXPECT_EQ(d.lasers[0], "tophat:r=0.4mm");
+  // Point order: laser slowest, solenoid fastest.
+  EXPECT_EQ(d.laser_index[9], 1);
+  EXPECT_DOUBLE_EQ(d.phase_deg[3], 0.0);
+  EXPECT_DOUBLE_EQ(d.solenoid[4], 1.0);
+  // cc2_exit outputs are the synthetic function with screen index 1 (the second screen written).
+  const auto img = pt::render_synthetic(spec.lasers[1], 16, 4e-3);
+  const auto rms = pt::image_rms_m(img, 16, 4e-3);
+  const auto o = pt::synthetic_outputs(rms[0], rms[1], d.phase_deg[10], d.solenoid[10], 5000, 1);
+  for (std::size_t k = 0; k < kOutputs; ++k) EXPECT_DOUBLE_EQ(d.outputs[10][k], o[k]) << output_keys()[k];
+}
+
+TEST(Dataset, MissingScreenIsAClearError) {
+  const auto dir = pt::temp_dir("surrogate_screen");
+  const std::string path = write_small(dir, "d.h5", pt::small_spec(1, 0, {0}, {1.0}));
+  try {
+    Dataset::read(path, "cc2_exit");
+    FAIL() << "no error";
+  } catch (const photoinj::InputError& e) {
+    const std::string msg = e.what();
+    EXPECT_NE(msg.find("no screen 'cc2_exit'"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("gun_exit"), std::string::npos) << msg;  // lists what is there
+    EXPECT_NE(msg.find(path), std::string::npos) << msg;
+  }
+  EXPECT_THROW(Dataset::read(dir.string() + "/absent.h5", "gun_exit"), photoinj::InputError);
+}
+
+TEST(Dataset, TransmissionFilter) {
+  const auto dir = pt::temp_dir("surrogate_filter");
+  auto spec = pt::small_spec(2, 0, pt::range_inclusive(-90, 90, 10), {1.0});
+  spec.failed_every = 7;
+  const std::string path = write_small(dir, "d.h5", spec);
+  const Dataset d = Dataset::read(path, "gun_exit");
+  const FilterResult f = filter_points(d, -1.0);  // the default: the dataset's, else 0.2
+  EXPECT_DOUBLE_EQ(f.transmission_min, 0.2);
+  EXPECT_DOUBLE_EQ(f.particles_ref, 5000);
+  EXPECT_EQ(f.particles_source, "dataset");
+  std::size_t failed = 0, below = 0;
+  for (std::size_t i = 0; i < d.n_points(); ++i) {
+    const bool ok = d.status[i] == 1 && d.outputs[i][0] >= 1000;
+    failed += d.status[i] == 2;
+    below += d.status[i] == 1 && d.outputs[i][0] < 1000;
+    EXPECT_EQ(ok, std::find(f.kept.begin(), f.kept.end(), i) != f.kept.end()) << i;
+  }
+  EXPECT_EQ(f.failed, failed);
+  EXPECT_EQ(f.below, below);
+  EXPECT_GT(below, 0u);
+  EXPECT_GT(f.kept.size(), 0u);
+  // A stricter threshold keeps fewer; without a recorded count the largest n_particles stands in.
+  EXPECT_LT(filter_points(d, 0.6).kept.size(), f.kept.size());
+  auto spec2 = spec;
+  spec2.write_config = false;
+  spec2.write_particles_attr = false;
+  const Dataset d2 = Dataset::read(write_small(dir, "noconfig.h5", spec2), "gun_exit");
+  const FilterResult f2 = filter_points(d2, 0.2);
+  EXPECT_EQ(f2.particles_source, "max n_particles of the done points");
+  EXPECT_LE(f2.particles_ref, 5000);
+  EXPECT_GT(f2.particles_ref, 4000);
+}
+
+TEST(Dataset, EmptyAfterFilteringIsAClearError) {
+  const auto dir = pt::temp_dir("surrogate_empty");
+  // Phases far from the synthetic transmission window: every point transmits < 20%.
+  const std::string path = write_small(dir, "d.h5", pt::small_spec(3, 0, {150, 160}, {1.0, 1.1}));
+  const Dataset d = Dataset::read(path, "gun_exit");
+  TrainInputs in;
+  in.data = &d;
+  in.config = quick_config(2);
+  try {
+    train(in);
+    FAIL() << "no error";
+  } catch (const photoinj::InputError& e) {
+    const std::string msg = e.what();
+    EXPECT_NE(msg.find("no point of screen 'gun_exit' passes the filter"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("below the transmission threshold"), std::string::npos) << msg;
+  }
+}
+
+TEST(Splits, CountsFractionsAndHeldOutDistributions) {
+  const auto dir = pt::temp_dir("surrogate_splits");
+  const std::string path =
+      write_small(dir, "d.h5", pt::small_spec(3, 4, pt::range_inclusive(-30, 50, 10), pt::range_inclusive(0.6, 1.4, 0.1)));
+  const Dataset d = Dataset::read(path, "gun_exit");
+  const FilterResult f = filter_points(d, 0.2);
+  TrainConfig::Split s;  // defaults: auto test, 12.5% validation, the rest train
+  const Splits a = make_splits(d, f, s, 1);
+  // auto: one distribution per kind with >= 3 of them: the middle top-hat (0.55 mm) and the Gaussian of median size.
+  ASSERT_EQ(a.test_lasers.size(), 2u);
+  EXPECT_EQ(d.lasers[a.test_lasers[0]], "tophat:r=0.55mm");
+  EXPECT_EQ(laser_kind(d.lasers[a.test_lasers[1]]), "gaussian");
+  std::set<std::size_t> all;
+  for (auto* v : {&a.train, &a.validation, &a.test})
+    for (std::size_t i : *v) EXPECT_TRUE(all.insert(i).second) << "point " << i << " in two splits";
+  EXPECT_EQ(all.size(), f.kept.size());
+  for (std::size_t i : a.test)
+    EXPECT_TRUE(i / 81 == a.test_lasers[0] || i / 81 == a.test_lasers[1]);
+  for (std::size_t i : a.train) EXPECT_TRUE(i / 81 != a.test_lasers[0] && i / 81 != a.test_lasers[1]);
+  const std::size_t pool = f.kept.size() - a.test.size();
+  EXPECT_EQ(a.validation.size(), static_cast<std::size_t>(std::llround(0.125 * pool)));
+  EXPECT_EQ(a.train.size(), pool - a.validation.size());
+  // Deterministic for a seed, different for another.
+  EXPECT_EQ(make_splits(d, f, s, 1).validation, a.validation);
+  EXPECT_NE(make_splits(d, f, s, 2).validation, a.validation);
+  // Counts, as the paper's (1395 / 200), and no test split.
+  s.test = "none";
+  s.train = SplitSize::count(100);
+  s.validation = SplitSize::count(40);
+  const Splits b = make_splits(d, f, s, 1);
+  EXPECT_EQ(b.train.size(), 100u);
+  EXPECT_EQ(b.validation.size(), 40u);
+  EXPECT_TRUE(b.test.empty());
+  // Too many asked: a clear error.
+  s.train = SplitSize::count(100000);
+  EXPECT_THROW(make_splits(d, f, s, 1), photoinj::InputError);
+  // An explicit list, by spec.
+  s.train = SplitSize::rest();
+  s.test = "list";
+  s.test_laser_specs = {"tophat:r=0.4mm"};
+  const Splits c = make_splits(d, f, s, 1);
+  EXPECT_EQ(c.test_lasers, std::vector<std::size_t>{0});
+  s.test_laser_specs = {"tophat:r=9mm"};
+  EXPECT_THROW(make_splits(d, f, s, 1), photoinj::InputError);
+}
+
+TEST(Normalization, FitAndRoundTrip) {
+  const auto dir = pt::temp_dir("surrogate_norm");
+  const std::string path = write_small(dir, "d.h5", pt::small_spec(3, 0, {-20, 0, 20}, {0.9, 1.0, 1.2}));
+  const Dataset d = Dataset::read(path, "gun_exit");
+  std::vector<std::size_t> pts(d.n_points());
+  for (std::size_t i = 0; i < pts.size(); ++i) pts[i] = i;
+  const Normalization n = fit_normalization(d, pts);
+  // The normalized scalars and standardized outputs of the fitted points have mean 0 and standard deviation 1.
+  Model m(paper_architecture(16, 16), n);
+  double s0 = 0, s1 = 0, q0 = 0, q1 = 0;
+  for (std::size_t i : pts) {
+    float z[2];
+    m.normalize_scalars(d.phase_deg[i], d.solenoid[i], z);
+    s0 += z[0];
+    s1 += z[1];
+    q0 += double(z[0]) * z[0];
+    q1 += double(z[1]) * z[1];
+  }
+  const double N = double(pts.size());
+  EXPECT_NEAR(s0 / N, 0.0, 1e-6);
+  EXPECT_NEAR(s1 / N, 0.0, 1e-6);
+  EXPECT_NEAR(q0 / N, 1.0, 1e-6);
+  EXPECT_NEAR(q1 / N, 1.0, 1e-6);
+  // Standardize and de-standardize: back to the value within rounding (double).
+  for (std::size_t i : pts)
+    for (std::size_t k = 0; k < kOutputs; ++k) {
+      const double v = d.outputs[i][k];
+      const double z = (v - n.output_mean[k]) / n.output_std[k];
+      EXPECT_NEAR(n.output_mean[k] + n.output_std[k] * z, v, 4e-16 * (std::abs(v) + std::abs(n.output_mean[k])));
+    }
+  // Images: the pixels of the fitted points have mean 0, standard deviation 1 after normalization.
+  std::vector<float> out(d.image_size());
+  double ps = 0, pq = 0, cnt = 0;
+  for (std::size_t i : pts) {
+    m.normalize_image(d.image(static_cast<std::size_t>(d.laser_index[i])), out.data());
+    for (float v : out) {
+      ps += v;
+      pq += double(v) * v;
+      cnt += 1;
+    }
+  }
+  EXPECT_NEAR(ps / cnt, 0.0, 1e-6);
+  EXPECT_NEAR(pq / cnt, 1.0, 1e-5);
+  // A constant (here the solenoid of a one-value scan) keeps a unit scale instead of dividing by zero.
+  const std::string path1 = write_small(dir, "d1.h5", pt::small_spec(2, 0, {-20, 0, 20}, {1.0}));
+  const Dataset d1 = Dataset::read(path1, "gun_exit");
+  std::vector<std::size_t> p1(d1.n_points());
+  for (std::size_t i = 0; i < p1.size(); ++i) p1[i] = i;
+  const Normalization n1 = fit_normalization(d1, p1);
+  EXPECT_DOUBLE_EQ(n1.scalar_std[1], 1.0);
+  EXPECT_DOUBLE_EQ(n1.scalar_mean[1], 1.0);
+}
