@@ -1,18 +1,372 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
-// Laser spec parsing and the 2-D cathode density (temporary: bodies land shortly; every symbol links).
+// The cathode laser's transverse density: parsing of `--laser` specs and the one 2-D density rho(x, y) that both the
+// emission (sample) and the virtual-cathode image (render) are drawn from.
+//
+// Kinds (../shared/interface.md):
+//   tophat   rho = 1/(pi r^2) for x^2 + y^2 <= r^2, else 0.
+//   gaussian rho = exp(-(x^2/(2 sx^2) + y^2/(2 sy^2))) / (2 pi sx sy (1 - exp(-cut^2/2))) inside the ellipse
+//            (x/sx)^2 + (y/sy)^2 <= cut^2 (the truncation is in the normalized radius, as ASTRA's radial cut), else 0.
+//   image    piecewise constant over the pixels of a grayscale image (8/16-bit, float; colour images are converted
+//            to gray), pixel size `pixel` on the cathode, the image's geometric centre on the axis, row 0 at +y.
+//            Measured-like images: `background` is subtracted (clipped at 0), then pixels below `threshold` x max are
+//            set to 0. The result is normalized to integral 1.
+// Sampling draws exactly from these densities: inverse transforms for tophat/gaussian, for images a pixel from the
+// cumulative table and a uniform point inside it.
 #include "photoinj/physics/laser.hpp"
 
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <map>
+#include <numeric>
+
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
 #include "photoinj/common/error.hpp"
+#include "photoinj/common/h5.hpp"
+#include "photoinj/common/units.hpp"
 
 namespace photoinj::physics {
 
-LaserSpec LaserSpec::parse(std::string_view) { throw Error("LaserSpec::parse: not yet implemented"); }
-LaserDensity LaserDensity::from_spec(const LaserSpec&) { throw Error("LaserDensity::from_spec: not yet implemented"); }
-double LaserDensity::density(double, double) const { throw Error("LaserDensity::density: not yet implemented"); }
-double LaserDensity::extent_m() const { throw Error("LaserDensity::extent_m: not yet implemented"); }
-void LaserDensity::sample(std::mt19937_64&, std::size_t, std::vector<double>&) const {
-  throw Error("LaserDensity::sample: not yet implemented");
+namespace {
+
+using constants::pi;
+
+std::string trim(std::string_view s) {
+  std::size_t a = 0, b = s.size();
+  while (a < b && std::isspace(static_cast<unsigned char>(s[a]))) ++a;
+  while (b > a && std::isspace(static_cast<unsigned char>(s[b - 1]))) --b;
+  return std::string(s.substr(a, b - a));
 }
-std::vector<float> LaserDensity::render(int, double) const { throw Error("LaserDensity::render: not yet implemented"); }
+
+std::vector<std::string> split(std::string_view s, char sep) {
+  std::vector<std::string> out;
+  std::size_t start = 0;
+  while (true) {
+    std::size_t pos = s.find(sep, start);
+    out.push_back(trim(s.substr(start, pos == std::string_view::npos ? std::string_view::npos : pos - start)));
+    if (pos == std::string_view::npos) break;
+    start = pos + 1;
+  }
+  return out;
+}
+
+/// key=value options after the kind; every key must be in `allowed`, none twice.
+std::map<std::string, std::string> parse_options(const std::vector<std::string>& items, std::size_t first,
+                                                 const std::vector<std::string>& allowed, const std::string& spec) {
+  std::map<std::string, std::string> out;
+  for (std::size_t i = first; i < items.size(); ++i) {
+    const std::string& item = items[i];
+    auto eq = item.find('=');
+    if (item.empty() || eq == std::string::npos || eq == 0 || eq + 1 == item.size())
+      throw InputError("laser spec '" + spec + "': malformed option '" + item + "' (expected key=value)");
+    std::string key = item.substr(0, eq), value = item.substr(eq + 1);
+    if (std::find(allowed.begin(), allowed.end(), key) == allowed.end()) {
+      std::string list;
+      for (const auto& a : allowed) list += (list.empty() ? "" : ", ") + a;
+      throw InputError("laser spec '" + spec + "': unknown option '" + key + "' (allowed: " + list + ")");
+    }
+    if (out.count(key)) throw InputError("laser spec '" + spec + "': option '" + key + "' given twice");
+    out[key] = value;
+  }
+  return out;
+}
+
+double positive_length(const std::string& text, const std::string& what, const std::string& spec) {
+  double v = parse_length_m(text, "laser spec '" + spec + "': " + what);
+  if (!(v > 0.0)) throw InputError("laser spec '" + spec + "': " + what + " must be positive, got '" + text + "'");
+  return v;
+}
+
+bool is_h5_name(const std::string& path) {
+  auto ext = std::filesystem::path(path).extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
+  return ext == ".h5" || ext == ".hdf5" || ext == ".hdf";
+}
+
+}  // namespace
+
+LaserSpec LaserSpec::parse(std::string_view spec_in) {
+  const std::string spec = trim(spec_in);
+  LaserSpec s;
+  s.text = spec;
+  auto colon = spec.find(':');
+  if (colon == std::string::npos || colon + 1 == spec.size())
+    throw InputError("laser spec '" + spec +
+                     "': expected tophat:r=R, gaussian:sx=SX,sy=SY[,cut=C] or image:PATH[,pixel=P]");
+  const std::string kind = spec.substr(0, colon);
+  const std::string rest = spec.substr(colon + 1);
+  if (kind == "tophat") {
+    auto opts = parse_options(split(rest, ','), 0, {"r"}, spec);
+    if (!opts.count("r")) throw InputError("laser spec '" + spec + "': tophat needs r=<radius>");
+    s.kind = Kind::TopHat;
+    s.radius_m = positive_length(opts["r"], "r", spec);
+  } else if (kind == "gaussian") {
+    auto opts = parse_options(split(rest, ','), 0, {"sx", "sy", "s", "cut"}, spec);
+    s.kind = Kind::Gaussian;
+    if (opts.count("s")) {
+      if (opts.count("sx") || opts.count("sy"))
+        throw InputError("laser spec '" + spec + "': give either s= or sx=/sy=, not both");
+      s.sigma_x_m = s.sigma_y_m = positive_length(opts["s"], "s", spec);
+    } else {
+      if (!opts.count("sx")) throw InputError("laser spec '" + spec + "': gaussian needs sx=<rms width>");
+      if (!opts.count("sy")) throw InputError("laser spec '" + spec + "': gaussian needs sy=<rms width>");
+      s.sigma_x_m = positive_length(opts["sx"], "sx", spec);
+      s.sigma_y_m = positive_length(opts["sy"], "sy", spec);
+    }
+    if (opts.count("cut")) {
+      s.cut_sigmas = parse_finite(opts["cut"], "laser spec '" + spec + "': cut");
+      if (!(s.cut_sigmas > 0.0))
+        throw InputError("laser spec '" + spec + "': cut must be positive, got '" + opts["cut"] + "'");
+    }
+  } else if (kind == "image") {
+    // image:PATH[,opts] or image:FILE.h5:/dataset[,opts]. The path is everything up to the first comma.
+    auto items = split(rest, ',');
+    std::string path = items[0];
+    if (path.empty()) throw InputError("laser spec '" + spec + "': image needs a file path");
+    // An HDF5 dataset: FILE.h5:/path (the last ':' followed by '/', with an HDF5 file name before it).
+    auto sep = path.find(":/");
+    if (sep != std::string::npos && is_h5_name(path.substr(0, sep))) {
+      s.image_path = path.substr(0, sep);
+      s.image_h5_path = path.substr(sep + 1);
+    } else {
+      s.image_path = path;
+      if (is_h5_name(path))
+        throw InputError("laser spec '" + spec + "': an HDF5 image needs the dataset, as image:FILE.h5:/path");
+    }
+    auto opts = parse_options(items, 1, {"pixel", "background", "threshold"}, spec);
+    s.kind = Kind::Image;
+    if (opts.count("pixel")) s.pixel_m = positive_length(opts["pixel"], "pixel", spec);
+    if (opts.count("background")) s.background = parse_finite(opts["background"], "laser spec '" + spec + "': background");
+    if (opts.count("threshold")) {
+      s.threshold = parse_finite(opts["threshold"], "laser spec '" + spec + "': threshold");
+      if (s.threshold < 0.0 || s.threshold >= 1.0)
+        throw InputError("laser spec '" + spec + "': threshold must be in [0, 1) (a fraction of the maximum), got '" +
+                         opts["threshold"] + "'");
+    }
+  } else {
+    throw InputError("laser spec '" + spec + "': unknown kind '" + kind + "' (tophat, gaussian or image)");
+  }
+  return s;
+}
+
+namespace {
+
+/// Reads the image as a row-major grid of doubles (row 0 = top of the image as displayed).
+std::vector<double> read_image(const LaserSpec& spec, int& width, int& height) {
+  const std::string name = spec.image_h5_path.empty() ? spec.image_path : spec.image_path + ":" + spec.image_h5_path;
+  if (!std::filesystem::exists(spec.image_path)) throw InputError("laser image '" + spec.image_path + "': no such file");
+  std::vector<double> px;
+  if (!spec.image_h5_path.empty()) {
+    auto file = h5::open_file(spec.image_path);
+    if (!h5::exists(file, spec.image_h5_path))
+      throw InputError("laser image '" + name + "': no dataset '" + spec.image_h5_path + "'");
+    std::vector<hsize_t> dims;
+    try {
+      px = h5::read<double>(file, spec.image_h5_path, &dims);
+    } catch (const Error& e) {
+      throw InputError("laser image '" + name + "': cannot read as numbers (" + e.what() + ")");
+    }
+    // [H, W] or [1, H, W] / [H, W, 1].
+    std::vector<hsize_t> d;
+    for (auto v : dims)
+      if (v != 1) d.push_back(v);
+    if (d.size() != 2) throw InputError("laser image '" + name + "': expected a 2-D dataset");
+    height = static_cast<int>(d[0]);
+    width = static_cast<int>(d[1]);
+  } else {
+    cv::Mat img = cv::imread(spec.image_path, cv::IMREAD_UNCHANGED);
+    if (img.empty()) throw InputError("laser image '" + spec.image_path + "': OpenCV cannot read it as an image");
+    if (img.channels() == 3) cv::cvtColor(img, img, cv::COLOR_BGR2GRAY);
+    else if (img.channels() == 4) cv::cvtColor(img, img, cv::COLOR_BGRA2GRAY);
+    else if (img.channels() != 1)
+      throw InputError("laser image '" + spec.image_path + "': unsupported channel count " +
+                       std::to_string(img.channels()));
+    cv::Mat f;
+    img.convertTo(f, CV_64F);
+    width = f.cols;
+    height = f.rows;
+    px.resize(static_cast<std::size_t>(width) * height);
+    for (int r = 0; r < height; ++r)
+      for (int c = 0; c < width; ++c) px[static_cast<std::size_t>(r) * width + c] = f.at<double>(r, c);
+  }
+  if (width < 1 || height < 1) throw InputError("laser image '" + name + "': empty image");
+  for (double v : px)
+    if (!std::isfinite(v)) throw InputError("laser image '" + name + "': contains NaN or infinite pixels");
+  return px;
+}
+
+}  // namespace
+
+LaserDensity LaserDensity::from_spec(const LaserSpec& spec) {
+  LaserDensity d;
+  d.spec_ = spec;
+  if (spec.kind == LaserSpec::Kind::TopHat) {
+    require(spec.radius_m > 0 && std::isfinite(spec.radius_m), "laser spec '" + spec.text + "'", "r must be positive");
+  } else if (spec.kind == LaserSpec::Kind::Gaussian) {
+    require(spec.sigma_x_m > 0 && spec.sigma_y_m > 0 && std::isfinite(spec.sigma_x_m) && std::isfinite(spec.sigma_y_m),
+            "laser spec '" + spec.text + "'", "sx and sy must be positive");
+    require(spec.cut_sigmas > 0 && std::isfinite(spec.cut_sigmas), "laser spec '" + spec.text + "'",
+            "cut must be positive");
+  } else {
+    const std::string name =
+        spec.image_h5_path.empty() ? spec.image_path : spec.image_path + ":" + spec.image_h5_path;
+    std::vector<double> px = read_image(spec, d.width_, d.height_);
+    for (double& v : px) v = std::max(0.0, v - spec.background);
+    const double vmax = *std::max_element(px.begin(), px.end());
+    if (!(vmax > 0.0))
+      throw InputError("laser image '" + name + "': no signal (every pixel is <= the background " +
+                       std::to_string(spec.background) + ")");
+    const double cut = spec.threshold * vmax;
+    for (double& v : px)
+      if (v < cut) v = 0.0;
+    // Fixed-order sum: the same normalization on every machine and thread count.
+    double sum = 0.0;
+    for (double v : px) sum += v;
+    const double area = spec.pixel_m * spec.pixel_m;
+    d.pixels_.resize(px.size());
+    d.cdf_.resize(px.size());
+    double acc = 0.0;
+    for (std::size_t i = 0; i < px.size(); ++i) {
+      d.pixels_[i] = px[i] / (sum * area);
+      acc += px[i];
+      d.cdf_[i] = acc / sum;
+    }
+    d.cdf_.back() = 1.0;
+  }
+  return d;
+}
+
+double LaserDensity::density(double x, double y) const {
+  switch (spec_.kind) {
+    case LaserSpec::Kind::TopHat: {
+      const double r = spec_.radius_m;
+      return (x * x + y * y <= r * r) ? 1.0 / (pi * r * r) : 0.0;
+    }
+    case LaserSpec::Kind::Gaussian: {
+      const double a = x / spec_.sigma_x_m, b = y / spec_.sigma_y_m, c = spec_.cut_sigmas;
+      const double rho2 = a * a + b * b;
+      if (rho2 > c * c) return 0.0;
+      const double norm = 2.0 * pi * spec_.sigma_x_m * spec_.sigma_y_m * (-std::expm1(-0.5 * c * c));
+      return std::exp(-0.5 * rho2) / norm;
+    }
+    case LaserSpec::Kind::Image: {
+      // Column c covers x in [(c - W/2) p, (c + 1 - W/2) p]; row r covers y in [(H/2 - r - 1) p, (H/2 - r) p].
+      const double p = spec_.pixel_m;
+      const double fc = x / p + 0.5 * width_, fr = 0.5 * height_ - y / p;
+      if (fc < 0 || fr < 0 || fc >= width_ || fr >= height_) return 0.0;
+      const int c = static_cast<int>(fc), r = static_cast<int>(fr);
+      return pixels_[static_cast<std::size_t>(r) * width_ + c];
+    }
+  }
+  return 0.0;
+}
+
+double LaserDensity::extent_m() const {
+  switch (spec_.kind) {
+    case LaserSpec::Kind::TopHat: return spec_.radius_m;
+    case LaserSpec::Kind::Gaussian: return spec_.cut_sigmas * std::max(spec_.sigma_x_m, spec_.sigma_y_m);
+    case LaserSpec::Kind::Image: return 0.5 * std::max(width_, height_) * spec_.pixel_m;
+  }
+  return 0.0;
+}
+
+void LaserDensity::sample(std::mt19937_64& rng, std::size_t n, std::vector<double>& xy) const {
+  // Uniform doubles in [0, 1) from 53 random bits: the same sequence on every platform (std::uniform_real_distribution
+  // is implementation-defined).
+  auto uniform = [&rng] { return static_cast<double>(rng() >> 11) * 0x1.0p-53; };
+  xy.resize(2 * n);
+  for (std::size_t i = 0; i < n; ++i) {
+    double x = 0, y = 0;
+    switch (spec_.kind) {
+      case LaserSpec::Kind::TopHat: {
+        // Uniform on the disc: r = R sqrt(U1), theta = 2 pi U2.
+        const double r = spec_.radius_m * std::sqrt(uniform()), th = 2.0 * pi * uniform();
+        x = r * std::cos(th);
+        y = r * std::sin(th);
+        break;
+      }
+      case LaserSpec::Kind::Gaussian: {
+        // Normalized radius rho from the truncated Rayleigh law: P(rho < s) = (1 - e^{-s^2/2}) / (1 - e^{-c^2/2}).
+        const double c = spec_.cut_sigmas;
+        const double frac = -std::expm1(-0.5 * c * c);
+        const double rho = std::sqrt(-2.0 * std::log1p(-uniform() * frac)), th = 2.0 * pi * uniform();
+        x = spec_.sigma_x_m * rho * std::cos(th);
+        y = spec_.sigma_y_m * rho * std::sin(th);
+        break;
+      }
+      case LaserSpec::Kind::Image: {
+        const double u = uniform();
+        auto it = std::upper_bound(cdf_.begin(), cdf_.end(), u);
+        std::size_t k = static_cast<std::size_t>(std::min<std::ptrdiff_t>(it - cdf_.begin(), cdf_.size() - 1));
+        while (pixels_[k] == 0.0 && k + 1 < cdf_.size()) ++k;  // never land on an empty pixel
+        const int r = static_cast<int>(k / width_), c = static_cast<int>(k % width_);
+        const double p = spec_.pixel_m;
+        x = (c - 0.5 * width_ + uniform()) * p;
+        y = (0.5 * height_ - r - uniform()) * p;
+        break;
+      }
+    }
+    xy[2 * i] = x;
+    xy[2 * i + 1] = y;
+  }
+}
+
+std::vector<float> LaserDensity::render(int size_px, double fov_m) const {
+  require(size_px > 0, "render", "size must be positive, got " + std::to_string(size_px));
+  require(fov_m > 0 && std::isfinite(fov_m), "render", "fov must be positive and finite");
+  const std::size_t n = static_cast<std::size_t>(size_px) * size_px;
+  std::vector<double> img(n, 0.0);
+  const double w = fov_m / size_px;  // render pixel width, m
+  if (spec_.kind == LaserSpec::Kind::Image) {
+    // Exact pixel average of the piecewise-constant density: overlap areas of render and image pixels.
+    const double p = spec_.pixel_m;
+    for (int r = 0; r < size_px; ++r) {
+      const double y_hi = 0.5 * fov_m - r * w, y_lo = y_hi - w;
+      for (int c = 0; c < size_px; ++c) {
+        const double x_lo = -0.5 * fov_m + c * w, x_hi = x_lo + w;
+        // Image columns/rows that overlap.
+        const int c0 = std::max(0, static_cast<int>(std::floor(x_lo / p + 0.5 * width_)));
+        const int c1 = std::min(width_ - 1, static_cast<int>(std::floor(x_hi / p + 0.5 * width_)));
+        const int r0 = std::max(0, static_cast<int>(std::floor(0.5 * height_ - y_hi / p)));
+        const int r1 = std::min(height_ - 1, static_cast<int>(std::floor(0.5 * height_ - y_lo / p)));
+        double acc = 0.0;
+        for (int ir = r0; ir <= r1; ++ir) {
+          const double py_hi = (0.5 * height_ - ir) * p, py_lo = py_hi - p;
+          const double oy = std::min(y_hi, py_hi) - std::max(y_lo, py_lo);
+          if (oy <= 0) continue;
+          for (int ic = c0; ic <= c1; ++ic) {
+            const double px_lo = (ic - 0.5 * width_) * p, px_hi = px_lo + p;
+            const double ox = std::min(x_hi, px_hi) - std::max(x_lo, px_lo);
+            if (ox <= 0) continue;
+            acc += pixels_[static_cast<std::size_t>(ir) * width_ + ic] * ox * oy;
+          }
+        }
+        img[static_cast<std::size_t>(r) * size_px + c] = acc / (w * w);
+      }
+    }
+  } else {
+    // Pixel average by a 16 x 16 midpoint rule inside each render pixel.
+    constexpr int sub = 16;
+    for (int r = 0; r < size_px; ++r)
+      for (int c = 0; c < size_px; ++c) {
+        double acc = 0.0;
+        for (int a = 0; a < sub; ++a)
+          for (int b = 0; b < sub; ++b) {
+            const double x = -0.5 * fov_m + (c + (b + 0.5) / sub) * w;
+            const double y = 0.5 * fov_m - (r + (a + 0.5) / sub) * w;
+            acc += density(x, y);
+          }
+        img[static_cast<std::size_t>(r) * size_px + c] = acc / (sub * sub);
+      }
+  }
+  const double vmax = *std::max_element(img.begin(), img.end());
+  std::vector<float> out(n, 0.0f);
+  if (vmax > 0)
+    for (std::size_t i = 0; i < n; ++i) out[i] = static_cast<float>(img[i] / vmax);
+  return out;
+}
 
 }  // namespace photoinj::physics

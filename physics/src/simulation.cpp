@@ -1,8 +1,26 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
-// One tracker run (temporary: the body lands shortly; every symbol links).
+// One tracker run end to end: settings checks, screens, auto-phasing, the reference particle, emission (or a beam
+// file), tracking (with the space-charge hook), beam parameters, particle dumps.
 #include "photoinj/physics/simulation.hpp"
 
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <iostream>
+#include <limits>
+#include <set>
+
 #include "photoinj/common/error.hpp"
+#include "photoinj/common/units.hpp"
+#include "photoinj/physics/autophase.hpp"
+#include "photoinj/physics/diagnostics.hpp"
+#include "photoinj/physics/emission.hpp"
+#include "photoinj/physics/laser.hpp"
+#include "photoinj/physics/openpmd.hpp"
+#include "photoinj/physics/simulation_detail.hpp"
+#include "photoinj/physics/spacecharge.hpp"
+#include "photoinj/physics/tracker.hpp"
 
 namespace photoinj::physics {
 
@@ -22,8 +40,145 @@ double parameter(const BeamParameters& p, const std::string& key) {
   throw InputError("unknown beam parameter '" + key + "'");
 }
 
-TrackResult simulate(const fieldmaps::Beamline&, const TrackSettings&) {
-  throw Error("physics::simulate: not yet implemented");
+std::vector<Plane> resolve_screens(const fieldmaps::Beamline& beamline, const std::vector<std::string>& specs) {
+  std::vector<Plane> out;
+  if (specs.empty()) {
+    for (const auto& s : beamline.screens) out.push_back({s.name, s.z_m});
+    if (out.empty()) throw InputError("beamline '" + beamline.name + "' has no screens: give --screens NAME@Z");
+  }
+  std::set<std::string> names;
+  for (const std::string& spec : specs) {
+    if (spec.empty()) throw InputError("screens: empty screen name");
+    Plane p;
+    auto at = spec.find('@');
+    if (at == std::string::npos) {
+      const auto& s = beamline.screen(spec);  // InputError listing the known names
+      p = {s.name, s.z_m};
+    } else {
+      p.name = spec.substr(0, at);
+      if (p.name.empty()) throw InputError("screen '" + spec + "': empty name before '@'");
+      p.z_m = parse_length_m(spec.substr(at + 1), "screen '" + spec + "' position");
+    }
+    out.push_back(p);
+  }
+  for (const Plane& p : out) {
+    if (!names.insert(p.name).second) throw InputError("screen '" + p.name + "' given twice");
+    if (!std::isfinite(p.z_m)) throw InputError("screen '" + p.name + "': position must be finite");
+    if (!(p.z_m > 0.0))
+      throw InputError("screen '" + p.name + "' at z = " + std::to_string(p.z_m) +
+                       " m is not downstream of the cathode (z must be > 0)");
+    if (p.z_m > beamline.z_end_m + 1e-12)
+      throw InputError("screen '" + p.name + "' at z = " + std::to_string(p.z_m) + " m is beyond the end of beamline '" +
+                       beamline.name + "' (z_end = " + std::to_string(beamline.z_end_m) + " m)");
+  }
+  return out;
+}
+
+void validate_settings(const TrackSettings& s) {
+  auto finite = [](double v, const char* name) {
+    if (!std::isfinite(v)) throw InputError(std::string("--") + name + ": must be finite, got " + std::to_string(v));
+  };
+  finite(s.phase_deg, "phase");
+  if (s.phase_deg < -180.0 || s.phase_deg > 180.0)
+    throw InputError("--phase: " + std::to_string(s.phase_deg) + " deg is outside [-180, 180]");
+  finite(s.solenoid, "solenoid");
+  if (!(s.solenoid > 0.0)) throw InputError("--solenoid: must be > 0, got " + std::to_string(s.solenoid));
+  if (s.beam_file.empty()) {
+    if (s.particles == 0) throw InputError("--particles: must be at least 1");
+    finite(s.charge_C, "charge");
+    if (!(s.charge_C > 0.0)) throw InputError("--charge: must be > 0 C, got " + std::to_string(s.charge_C));
+  }
+}
+
+TrackResult simulate(const fieldmaps::Beamline& beamline_in, const TrackSettings& settings) {
+  return simulate_detailed(beamline_in, settings).result;
+}
+
+DetailedTrackResult simulate_detailed(const fieldmaps::Beamline& beamline_in, const TrackSettings& settings) {
+  const auto t_start = std::chrono::steady_clock::now();
+  validate_settings(settings);
+  fieldmaps::Beamline beamline = beamline_in;
+  beamline.set_solenoid_scale(settings.solenoid);
+  const TrackingConfig config = TrackingConfig::from_beamline(beamline);
+  std::vector<Plane> screens = resolve_screens(beamline, settings.screens);
+  double z_last = 0.0;
+  for (const auto& p : screens) z_last = std::max(z_last, p.z_m);
+
+  // Initial particles (before phasing, so that bad input fails fast).
+  Bunch initial;
+  if (settings.beam_file.empty()) {
+    const LaserDensity laser = LaserDensity::from_spec(LaserSpec::parse(settings.laser));
+    initial = emit_from_cathode(laser, settings.particles, settings.charge_C, config.emission, settings.seed);
+  } else {
+    initial = read_openpmd(settings.beam_file);
+    double zmax = -std::numeric_limits<double>::infinity();
+    for (const auto& p : initial)
+      if (p.alive()) zmax = std::max(zmax, p.z);
+    for (const auto& s : screens)
+      if (s.z_m < zmax - 1e-12 * std::max(1.0, std::abs(zmax)))
+        throw InputError("screen '" + s.name + "' (z = " + std::to_string(s.z_m) + " m) is upstream of particles of " +
+                         settings.beam_file + " (largest z " + std::to_string(zmax) + " m)");
+  }
+
+  DetailedTrackResult out;
+  TrackResult& r = out.result;
+  out.autophase = autophase(beamline, settings.phase_deg, config, z_last);
+  r.crest_phase_deg = out.autophase.has_gun ? rad_to_deg(out.autophase.gun_crest_rad) : 0.0;
+  if (settings.verbose) {
+    for (const auto& c : out.autophase.cavities)
+      std::cerr << "autophase: " << c.name << (c.gun ? " (gun)" : "") << ": "
+                << (c.autophased ? "crest " + std::to_string(rad_to_deg(c.crest_rad)) + " deg at " + c.eval_plane +
+                                       " (" + std::to_string(c.crest_energy_MeV) + " MeV, " +
+                                       std::to_string(c.evaluations) + " trackings)"
+                                 : std::string("not auto-phased"))
+                << ", phase set " << rad_to_deg(c.phase_rad) << " deg\n";
+  }
+
+  const Tracker tracker(beamline, config);
+  // The reference particle at the requested settings.
+  {
+    const Bunch ref = tracker.track_one(reference_particle(config.emission), screens);
+    for (std::size_t k = 0; k < screens.size(); ++k)
+      r.reference_energy_MeV[screens[k].name] =
+          ref[k].alive() ? ref[k].kinetic_eV() * 1e-6 : std::numeric_limits<double>::quiet_NaN();
+  }
+
+  std::unique_ptr<SpaceChargeSolver> sc;
+  if (settings.space_charge) {
+    SpaceChargeConfig scc;
+    const std::string file =
+        beamline.source_file.empty() ? ("beamline '" + beamline.name + "'") : beamline.source_file;
+    if (const toml::node* node = beamline.physics_tables.get("space_charge")) {
+      const toml::table* tab = node->as_table();
+      if (!tab) throw InputError(file + ": [space_charge] must be a table");
+      ConfigTable t(*tab, file, "space_charge");
+      scc = SpaceChargeConfig::parse(t);
+    }
+    sc = std::make_unique<SpaceChargeSolver>(scc);
+  }
+  out.track = tracker.track(initial, screens, sc.get());
+  if (settings.verbose) {
+    std::cerr << out.track.stats.summary(config) << "\n";
+    for (const auto& f : out.track.failures)
+      std::cerr << "tracker: particle " << f.index << " lost, integrator failed: " << f.message << "\n";
+  }
+  for (std::size_t k = 0; k < out.track.screens.size(); ++k)
+    r.screens.push_back(beam_parameters(out.track.at_screen[k], out.track.screens[k].name, out.track.screens[k].z_m));
+  if (!settings.dump_dir.empty()) {
+    std::error_code ec;
+    std::filesystem::create_directories(settings.dump_dir, ec);
+    if (ec) throw InputError("--dump " + settings.dump_dir + ": cannot create the directory (" + ec.message() + ")");
+    for (std::size_t k = 0; k < out.track.screens.size(); ++k) {
+      ParticleFileInfo info;
+      info.screen = out.track.screens[k].name;
+      info.z_m = out.track.screens[k].z_m;
+      info.beamline_source = beamline.source;
+      write_openpmd((std::filesystem::path(settings.dump_dir) / (info.screen + ".h5")).string(), out.track.at_screen[k],
+                    info);
+    }
+  }
+  r.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+  return out;
 }
 
 }  // namespace photoinj::physics
