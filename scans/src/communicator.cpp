@@ -9,6 +9,9 @@
 #include "photoinj/common/error.hpp"
 
 #if defined(PHOTOINJ_WITH_MPI)
+// The C API only: keep Open MPI's and MPICH's deprecated C++ bindings out (they need libmpi_cxx).
+#define OMPI_SKIP_MPICXX 1
+#define MPICH_SKIP_MPICXX 1
 #include <mpi.h>
 #endif
 

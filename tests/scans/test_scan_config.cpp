@@ -1,0 +1,187 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// Scan files: grids, point order, the resolved TOML, point seeds, and every bad input a clear error naming the
+// file, the line and the key.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+#include "photoinj/common/error.hpp"
+#include "photoinj/scans/config.hpp"
+#include "scan_test_support.hpp"
+#include "test_support.hpp"
+
+using namespace photoinj::scans;
+using photoinj::InputError;
+
+namespace {
+std::string error_of(const std::string& text, const std::string& base = "/tmp") {
+  try {
+    parse_scan_text(text, "s.toml", base);
+  } catch (const InputError& e) {
+    return e.what();
+  }
+  return "";
+}
+const std::string kHead =
+    "screens = [\"gun_exit\"]\nlasers = [\"tophat:r=0.6mm\"]\n"
+    "phase_deg = { start = -180.0, stop = 180.0, step = 5.0 }\n";
+}  // namespace
+
+TEST(ScanConfig, PaperGridsHaveTheRightSizeAndIncludeTheirStop) {
+  // The paper's gun scan: phase -180..180 in 5 deg (73 values), solenoid 0.5..1.5 in 0.05 (21 values; 1.0/0.05 is
+  // not an exact binary division, so this checks the tolerant count).
+  const ScanConfig c = parse_scan_text(kHead + "solenoid = { start = 0.5, stop = 1.5, step = 0.05 }\n", "s.toml", "/tmp");
+  ASSERT_EQ(c.phase_deg.values.size(), 73u);
+  ASSERT_EQ(c.solenoid.values.size(), 21u);
+  EXPECT_EQ(c.phase_deg.values.front(), -180.0);
+  EXPECT_EQ(c.phase_deg.values.back(), 180.0);
+  EXPECT_EQ(c.solenoid.values.back(), 1.5);
+  EXPECT_DOUBLE_EQ(c.solenoid.values[10], 1.0);
+  EXPECT_EQ(c.n_points(), 73u * 21u);
+  // Defaults of the optional keys.
+  EXPECT_EQ(c.beamline, "fast");
+  EXPECT_EQ(c.particles, 5000);
+  EXPECT_DOUBLE_EQ(c.charge_C, 1e-9);
+  EXPECT_TRUE(c.space_charge);
+  EXPECT_EQ(c.image.size_px, 64);
+  EXPECT_DOUBLE_EQ(c.image.fov_m, 4e-3);
+  EXPECT_DOUBLE_EQ(c.min_transmission, 0.2);
+}
+
+TEST(ScanConfig, PointsAreLasersTimesPhasesTimesSolenoidsLaserSlowest) {
+  const ScanConfig c = parse_scan_text(scantest::tiny_scan_text(), "s.toml", "/tmp");
+  ASSERT_EQ(c.n_points(), 2u * 5u * 3u);
+  auto p = c.point(0);
+  EXPECT_EQ(p.laser_index, 0);
+  EXPECT_EQ(p.phase_deg, -100.0);
+  EXPECT_EQ(p.solenoid, 0.8);
+  p = c.point(1);  // solenoid fastest
+  EXPECT_EQ(p.solenoid, 1.0);
+  EXPECT_EQ(p.phase_deg, -100.0);
+  p = c.point(3);
+  EXPECT_EQ(p.phase_deg, -50.0);
+  EXPECT_EQ(p.solenoid, 0.8);
+  p = c.point(15);  // laser slowest
+  EXPECT_EQ(p.laser_index, 1);
+  EXPECT_EQ(p.phase_deg, -100.0);
+  EXPECT_THROW(c.point(30), photoinj::Error);
+}
+
+TEST(ScanConfig, ResolvedTomlParsesBackToTheSameConfig) {
+  const ScanConfig c = parse_scan_text("description = \"a \\\"quoted\\\" note\"\n" + scantest::tiny_scan_text(),
+                                       "s.toml", "/tmp");
+  const std::string text = c.resolved_toml();
+  const ScanConfig again = parse_scan_text(text, "resolved", "/elsewhere");
+  EXPECT_EQ(again.resolved_toml(), text);
+  EXPECT_EQ(again.phase_deg.values, c.phase_deg.values);
+  EXPECT_EQ(again.solenoid.values, c.solenoid.values);
+  EXPECT_EQ(again.description, "a \"quoted\" note");
+  // tools/plots/figures.py reads the field of view from a "fov_m = ..." line of the config.
+  EXPECT_NE(text.find("fov_m   = 0.004"), std::string::npos);
+}
+
+TEST(ScanConfig, RelativeImagePathsAreRelativeToTheScanFile) {
+  const auto dir = photoinj::testing::temp_dir("scan_relpath");
+  scantest::write_text((dir / "spot.png").string(), "not read at parse time");
+  const ScanConfig c = parse_scan_text(
+      "screens = [\"gun_exit\"]\nlasers = [\"image:spot.png,pixel=10um\"]\nphase_deg = { values = [0] }\n"
+      "solenoid = { values = [1] }\n",
+      "s.toml", dir.string());
+  EXPECT_EQ(c.lasers[0], "image:" + (dir / "spot.png").string() + ",pixel=10um");
+  std::filesystem::remove_all(dir);
+}
+
+TEST(ScanConfig, PointSeedIsSplitMix64OfScanSeedAndIndex) {
+  // Reference: SplitMix64 started at state 0 first outputs 0xe220a8397b1dcdaf, then 0x6e789e6aa1b965f4
+  // (Vigna's splitmix64.c); we clear the top bit.
+  EXPECT_EQ(point_seed(0, 0), 0xe220a8397b1dcdafULL & 0x7fffffffffffffffULL);
+  EXPECT_EQ(point_seed(0, 1), 0x6e789e6aa1b965f4ULL & 0x7fffffffffffffffULL);
+  EXPECT_NE(point_seed(1, 0), point_seed(2, 0));
+  const ScanConfig c = parse_scan_text(scantest::tiny_scan_text(7), "s.toml", "/tmp");
+  const auto s = track_settings(c, 4);
+  EXPECT_EQ(s.seed, point_seed(7, 4));
+  EXPECT_EQ(s.laser, "tophat:r=0.6mm");
+  EXPECT_EQ(s.particles, 100u);
+  EXPECT_FALSE(s.space_charge);
+  EXPECT_EQ(s.screens, (std::vector<std::string>{"gun_exit", "cc2_exit"}));
+}
+
+TEST(ScanConfig, UnknownKeyNamesFileLineAndKey) {
+  const std::string e = error_of(kHead + "solenoid = { values = [1] }\nparticels = 5000\n");
+  EXPECT_NE(e.find("s.toml:5"), std::string::npos) << e;
+  EXPECT_NE(e.find("particels"), std::string::npos) << e;
+  const std::string e2 = error_of(kHead + "solenoid = { values = [1], stepp = 2 }\n");
+  EXPECT_NE(e2.find("solenoid.stepp"), std::string::npos) << e2;
+  const std::string e3 = error_of(kHead + "solenoid = { values = [1] }\n[image]\nsize = 64\n");
+  EXPECT_NE(e3.find("image.size"), std::string::npos) << e3;
+}
+
+TEST(ScanConfig, UnknownLaserTypeNamesTheKeyAndSpec) {
+  const std::string e = error_of(
+      "screens = [\"gun_exit\"]\nlasers = [\"tophat:r=0.6mm\", \"donut:r=1mm\"]\nphase_deg = { values = [0] }\n"
+      "solenoid = { values = [1] }\n");
+  EXPECT_NE(e.find("s.toml:2"), std::string::npos) << e;
+  EXPECT_NE(e.find("lasers[1]"), std::string::npos) << e;
+  EXPECT_NE(e.find("donut"), std::string::npos) << e;
+}
+
+TEST(ScanConfig, MissingImageFileNamesTheFile) {
+  const std::string e = error_of(
+      "screens = [\"gun_exit\"]\nlasers = [\"image:no_such_image.png\"]\nphase_deg = { values = [0] }\n"
+      "solenoid = { values = [1] }\n",
+      "/tmp/photoinj_no_dir");
+  EXPECT_NE(e.find("/tmp/photoinj_no_dir/no_such_image.png"), std::string::npos) << e;
+  EXPECT_NE(e.find("not found"), std::string::npos) << e;
+  EXPECT_NE(e.find("lasers"), std::string::npos) << e;
+}
+
+TEST(ScanConfig, EmptyGridsAndBadStepsAreErrors) {
+  std::string e = error_of(kHead + "solenoid = { values = [] }\n");
+  EXPECT_NE(e.find("solenoid.values"), std::string::npos) << e;
+  EXPECT_NE(e.find("empty"), std::string::npos) << e;
+  e = error_of(kHead + "solenoid = { start = 0.5, stop = 1.5, step = 0.0 }\n");
+  EXPECT_NE(e.find("solenoid.step"), std::string::npos) << e;
+  EXPECT_NE(e.find("positive"), std::string::npos) << e;
+  e = error_of(kHead + "solenoid = { start = 1.5, stop = 0.5, step = 0.1 }\n");
+  EXPECT_NE(e.find("solenoid.stop"), std::string::npos) << e;
+  e = error_of(kHead + "solenoid = { start = 0.5, step = 0.1 }\n");
+  EXPECT_NE(e.find("solenoid.stop"), std::string::npos) << e;
+  e = error_of(kHead + "solenoid = { values = [1.0], step = 0.1 }\n");
+  EXPECT_NE(e.find("not both"), std::string::npos) << e;
+  e = error_of(kHead + "solenoid = { values = [0.0, 1.0] }\n");
+  EXPECT_NE(e.find("outside"), std::string::npos) << e;
+  e = error_of("screens = [\"gun_exit\"]\nlasers = []\nphase_deg = { values = [0] }\nsolenoid = { values = [1] }\n");
+  EXPECT_NE(e.find("'lasers'"), std::string::npos) << e;
+  e = error_of("screens = [\"gun_exit\"]\nlasers = [\"tophat:r=1mm\"]\nphase_deg = { values = [190] }\n"
+               "solenoid = { values = [1] }\n");
+  EXPECT_NE(e.find("phase_deg.values"), std::string::npos) << e;
+  e = error_of("lasers = [\"tophat:r=1mm\"]\nphase_deg = { values = [0] }\nsolenoid = { values = [1] }\n");
+  EXPECT_NE(e.find("screens"), std::string::npos) << e;
+  e = error_of(kHead + "solenoid = { values = [1] }\nparticles = 0\n");
+  EXPECT_NE(e.find("particles"), std::string::npos) << e;
+  e = error_of(kHead + "solenoid = { values = [1] }\nbeamline = \"no_such_beamline.toml\"\n");
+  EXPECT_NE(e.find("no_such_beamline.toml"), std::string::npos) << e;
+  e = error_of(kHead + "solenoid = 1.0\n");
+  EXPECT_NE(e.find("solenoid"), std::string::npos) << e;
+}
+
+TEST(ScanConfig, MissingScanFileIsAnError) {
+  try {
+    parse_scan_file("/tmp/photoinj_no_such_scan.toml");
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("/tmp/photoinj_no_such_scan.toml"), std::string::npos);
+  }
+}
+
+TEST(ScanShard, ParsesAndRejects) {
+  const Shard s = Shard::parse("1/3");
+  EXPECT_EQ(s.index, 1);
+  EXPECT_EQ(s.count, 3);
+  EXPECT_TRUE(s.contains(4));
+  EXPECT_FALSE(s.contains(5));
+  EXPECT_THROW(Shard::parse("3/3"), InputError);
+  EXPECT_THROW(Shard::parse("1"), InputError);
+  EXPECT_THROW(Shard::parse("a/2"), InputError);
+  EXPECT_THROW(Shard::parse("0/0"), InputError);
+}

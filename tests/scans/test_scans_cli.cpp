@@ -1,0 +1,222 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// `photoinj scan | merge | describe | render` end to end with the real tracker, kept small (few particles, no space
+// charge, to gun_exit): layout read back with h5py, determinism over jobs/threads/shards/MPI ranks, SIGKILL of the
+// real process and --resume, and every bad input a clear one-line error naming the file or key.
+#include <gtest/gtest.h>
+
+#include <fcntl.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <random>
+
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include "photoinj/scans/dataset.hpp"
+#include "photoinj/scans/journal.hpp"
+#include "scan_test_support.hpp"
+#include "test_support.hpp"
+
+using namespace photoinj::scans;
+using photoinj::testing::exe;
+using photoinj::testing::run;
+namespace fs = std::filesystem;
+
+namespace {
+
+// 2 lasers x 3 phases x 2 solenoids = 12 points of 200 particles each, no space charge, cathode to gun exit.
+std::string small_scan(std::uint64_t seed = 3, const std::string& extra = "") {
+  return "beamline = \"fast\"\n"
+         "screens = [\"gun_exit\"]\n"
+         "lasers = [\"tophat:r=1.2mm\", \"gaussian:sx=0.6mm,sy=1.2mm\"]\n"
+         "particles = 200\n"
+         "charge_C = 1e-9\n"
+         "space_charge = false\n"
+         "seed = " + std::to_string(seed) + "\n"
+         "phase_deg = { values = [-20.0, 0.0, 20.0] }\n"
+         "solenoid = { values = [0.9, 1.1] }\n" + extra +
+         "[image]\nsize_px = 32\nfov_m = 4e-3\n";
+}
+
+struct Dir {
+  fs::path path;
+  explicit Dir(const std::string& name) : path(photoinj::testing::temp_dir(name)) {}
+  ~Dir() { fs::remove_all(path); }
+  std::string operator/(const std::string& f) const { return (path / f).string(); }
+};
+
+std::string scan_cmd(const std::string& toml, const std::string& out, const std::string& flags = "") {
+  return exe() + " scan " + toml + " --out " + out + " --progress lines " + flags;
+}
+
+void expect_error(const std::string& cmd, const std::vector<std::string>& mentions) {
+  const auto r = run(cmd);
+  EXPECT_NE(r.status, 0) << cmd << "\n" << r.output;
+  EXPECT_NE(r.output.find("error"), std::string::npos) << r.output;
+  for (const auto& m : mentions) EXPECT_NE(r.output.find(m), std::string::npos) << "'" << m << "' not in: " << r.output;
+}
+
+}  // namespace
+
+TEST(ScanCli, TinyScanLayoutReadBackWithH5py) {
+  Dir d("cli_layout");
+  scantest::write_text(d / "s.toml", small_scan());
+  const auto r = run(scan_cmd(d / "s.toml", d / "data.h5"));
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find("12 done, 0 failed"), std::string::npos) << r.output;
+  const std::string script = (photoinj::testing::source_dir() / "tests/scans/check_dataset.py").string();
+  const auto py = run("/usr/bin/python3 " + script + " " + (d / "data.h5") + " 2 12 gun_exit");
+  EXPECT_EQ(py.status, 0) << py.output;
+  // The physics is plausible: about 4.3 MeV after the FAST gun near crest (fast-reference/README.md: 4.27 MeV).
+  const Dataset ds = read_dataset(d / "data.h5");
+  const double e = ds.outputs.at("gun_exit").at("energy_MeV")[2];  // phase 0, first laser
+  EXPECT_GT(e, 3.5);
+  EXPECT_LT(e, 5.0);
+  EXPECT_EQ(ds.status, std::vector<std::int8_t>(12, kDone));
+}
+
+TEST(ScanCli, SameFileForAnyJobsThreadsShardsAndMpiRanks) {
+  Dir d("cli_determinism");
+  scantest::write_text(d / "s.toml", small_scan());
+  ASSERT_EQ(run(scan_cmd(d / "s.toml", d / "j1.h5", "--jobs 1")).status, 0);
+  const Dataset ref = read_dataset(d / "j1.h5");
+  ASSERT_EQ(run(scan_cmd(d / "s.toml", d / "j2.h5", "--jobs 2")).status, 0);
+  scantest::expect_same_results(ref, read_dataset(d / "j2.h5"));
+  ASSERT_EQ(run(scan_cmd(d / "s.toml", d / "t2.h5", "--jobs 1 --threads-per-point 2")).status, 0);
+  scantest::expect_same_results(ref, read_dataset(d / "t2.h5"));
+  ASSERT_EQ(run(scan_cmd(d / "s.toml", d / "s0.h5", "--shard 0/2")).status, 0);
+  ASSERT_EQ(run(scan_cmd(d / "s.toml", d / "s1.h5", "--shard 1/2")).status, 0);
+  const auto m = run(exe() + " merge " + (d / "s0.h5") + " " + (d / "s1.h5") + " --out " + (d / "merged.h5"));
+  ASSERT_EQ(m.status, 0) << m.output;
+  scantest::expect_same_results(ref, read_dataset(d / "merged.h5"));
+  // MPI: two ranks share the points, rank 0 writes the file.
+  const auto mpi = run("mpirun --allow-run-as-root --oversubscribe -np 2 " + scan_cmd(d / "s.toml", d / "mpi.h5"));
+  ASSERT_EQ(mpi.status, 0) << mpi.output;
+  EXPECT_NE(mpi.output.find("2 rank(s)"), std::string::npos) << mpi.output;
+  scantest::expect_same_results(ref, read_dataset(d / "mpi.h5"));
+}
+
+// The real process, SIGKILLed at random moments, then resumed: the file completes and equals an uninterrupted run.
+TEST(ScanCli, SigkillAndResumeEqualsUninterruptedRun) {
+  Dir d("cli_sigkill");
+  scantest::write_text(d / "s.toml", small_scan());
+  const auto t0 = std::chrono::steady_clock::now();
+  ASSERT_EQ(run(scan_cmd(d / "s.toml", d / "ref.h5", "--jobs 2")).status, 0);
+  const double full_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const std::string out = d / "killed.h5";
+  std::mt19937 rng(99);
+  std::uniform_real_distribution<double> frac(0.0, 0.6);
+  int kills = 0;
+  for (int attempt = 0; attempt < 6; ++attempt) {
+    const pid_t pid = fork();
+    ASSERT_GE(pid, 0);
+    if (pid == 0) {
+      const int devnull = ::open("/dev/null", O_WRONLY);
+      ::dup2(devnull, 1);
+      ::dup2(devnull, 2);
+      const std::string e = exe(), toml = d / "s.toml";
+      std::vector<const char*> argv{e.c_str(), "scan", toml.c_str(), "--out", out.c_str(), "--jobs", "2",
+                                    "--snapshot-every", "0.05"};
+      if (attempt > 0) argv.push_back("--resume");
+      argv.push_back(nullptr);
+      ::execv(e.c_str(), const_cast<char* const*>(argv.data()));
+      _exit(127);
+    }
+    ::usleep(static_cast<useconds_t>(1e6 * full_s * frac(rng)));
+    ::kill(pid, SIGKILL);
+    int status = 0;
+    ::waitpid(pid, &status, 0);
+    if (WIFSIGNALED(status)) ++kills;
+    if (fs::exists(out)) EXPECT_NO_THROW(read_dataset(out)) << "attempt " << attempt;
+  }
+  EXPECT_GE(kills, 3);
+  const auto r = run(scan_cmd(d / "s.toml", out, "--resume"));
+  ASSERT_EQ(r.status, 0) << r.output;
+  scantest::expect_same_results(read_dataset(d / "ref.h5"), read_dataset(out));
+  EXPECT_FALSE(fs::exists(Journal::path_for(out)));
+  // Resuming against another config is refused and leaves the file alone.
+  scantest::write_text(d / "other.toml", small_scan(4));
+  expect_error(scan_cmd(d / "other.toml", out, "--resume"), {out, "another scan config", "other.toml", "seed"});
+  scantest::expect_same_results(read_dataset(d / "ref.h5"), read_dataset(out));
+}
+
+TEST(ScanCli, BadInputsAreClearErrors) {
+  Dir d("cli_bad");
+  const std::string grids = "phase_deg = { values = [0.0] }\nsolenoid = { values = [1.0] }\n";
+  // A missing image file.
+  scantest::write_text(d / "img.toml", "screens = [\"gun_exit\"]\nlasers = [\"image:nope.png\"]\n" + grids);
+  expect_error(scan_cmd(d / "img.toml", d / "o.h5"), {"img.toml:2", "lasers", "nope.png", "not found"});
+  // An unknown laser type.
+  scantest::write_text(d / "laser.toml", "screens = [\"gun_exit\"]\nlasers = [\"donut:r=1mm\"]\n" + grids);
+  expect_error(scan_cmd(d / "laser.toml", d / "o.h5"), {"laser.toml:2", "lasers[0]", "donut"});
+  // An empty grid and a zero step.
+  scantest::write_text(d / "empty.toml", "screens = [\"gun_exit\"]\nlasers = [\"tophat:r=1mm\"]\n"
+                                         "phase_deg = { values = [] }\nsolenoid = { values = [1.0] }\n");
+  expect_error(scan_cmd(d / "empty.toml", d / "o.h5"), {"empty.toml:3", "phase_deg.values", "empty"});
+  scantest::write_text(d / "step.toml", "screens = [\"gun_exit\"]\nlasers = [\"tophat:r=1mm\"]\n"
+                                        "phase_deg = { values = [0.0] }\nsolenoid = { start = 0.5, stop = 1.5, step = 0 }\n");
+  expect_error(scan_cmd(d / "step.toml", d / "o.h5"), {"step.toml:4", "solenoid.step", "positive"});
+  // An unknown key, an unknown screen.
+  scantest::write_text(d / "key.toml", small_scan(3, "partcles = 10\n"));
+  expect_error(scan_cmd(d / "key.toml", d / "o.h5"), {"key.toml:10", "unknown key 'partcles'"});
+  scantest::write_text(d / "screen.toml", "screens = [\"gun_exitt\"]\nlasers = [\"tophat:r=1mm\"]\n" + grids);
+  expect_error(scan_cmd(d / "screen.toml", d / "o.h5"), {"screen.toml:1", "screens", "gun_exitt"});
+  // An unwritable output path.
+  scantest::write_text(d / "ok.toml", small_scan());
+  expect_error(scan_cmd(d / "ok.toml", "/tmp/photoinj_no_such_dir/o.h5"), {"/tmp/photoinj_no_such_dir/o.h5"});
+  // A bad shard, a missing scan file.
+  expect_error(scan_cmd(d / "ok.toml", d / "o.h5", "--shard 2/2"), {"--shard", "2/2"});
+  expect_error(scan_cmd(d / "missing.toml", d / "o.h5"), {"missing.toml"});
+  // Nothing was left behind by the failed runs.
+  EXPECT_FALSE(fs::exists(d / "o.h5"));
+}
+
+TEST(ScanCli, DescribePrintsTableOne) {
+  Dir d("cli_describe");
+  scantest::write_text(d / "s.toml", small_scan());
+  ASSERT_EQ(run(scan_cmd(d / "s.toml", d / "data.h5")).status, 0);
+  const auto t = run(exe() + " describe " + (d / "data.h5"));
+  ASSERT_EQ(t.status, 0) << t.output;
+  EXPECT_NE(t.output.find("max gun_exit"), std::string::npos) << t.output;
+  EXPECT_NE(t.output.find("emit_nx_m"), std::string::npos) << t.output;
+  const auto j = run(exe() + " describe " + (d / "data.h5") + " --json", false);
+  ASSERT_EQ(j.status, 0) << j.output;
+  const auto doc = nlohmann::json::parse(j.output);
+  EXPECT_EQ(doc["points"], 12);
+  EXPECT_EQ(doc["particles"], 200);
+  const Dataset ds = read_dataset(d / "data.h5");
+  std::size_t passed = 0;
+  for (std::size_t i = 0; i < ds.n_points(); ++i) passed += passes_filter(ds, "gun_exit", i);
+  EXPECT_EQ(doc["screens"]["gun_exit"]["passed"], passed);
+  EXPECT_GT(passed, 0u);
+  expect_error(exe() + " describe " + (d / "s.toml"), {"s.toml"});
+}
+
+TEST(RenderCli, WritesPngAndTiffAtTheRequestedDepthAndSize) {
+  Dir d("cli_render");
+  auto r = run(exe() + " render --laser gaussian:sx=0.6mm,sy=1.2mm --out " + (d / "g.png") + " --size 48 --fov 6mm");
+  ASSERT_EQ(r.status, 0) << r.output;
+  cv::Mat m = cv::imread(d / "g.png", cv::IMREAD_UNCHANGED);
+  ASSERT_EQ(m.rows, 48);
+  EXPECT_EQ(m.depth(), CV_16U);
+  double mn, mx;
+  cv::minMaxLoc(m, &mn, &mx);
+  EXPECT_EQ(mx, 65535.0);  // normalized to full scale
+  // Taller than wide: sy = 2 sx, and the image's rows are y.
+  int rows_lit = 0, cols_lit = 0;
+  for (int i = 0; i < 48; ++i) {
+    rows_lit += m.at<std::uint16_t>(i, 24) > 32768;
+    cols_lit += m.at<std::uint16_t>(24, i) > 32768;
+  }
+  EXPECT_GT(rows_lit, cols_lit + 4);
+  r = run(exe() + " render --laser tophat:r=1mm --out " + (d / "t.tif") + " --bits 8 --noise 0.02 --blur 50um");
+  ASSERT_EQ(r.status, 0) << r.output;
+  m = cv::imread(d / "t.tif", cv::IMREAD_UNCHANGED);
+  EXPECT_EQ(m.depth(), CV_8U);
+  EXPECT_EQ(m.rows, 64);
+  expect_error(exe() + " render --laser donut:r=1mm --out " + (d / "x.png"), {"donut"});
+  expect_error(exe() + " render --laser tophat:r=1mm --out " + (d / "x.bmp"), {"x.bmp"});
+}
