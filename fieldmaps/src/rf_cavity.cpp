@@ -12,8 +12,8 @@ namespace photoinj::fieldmaps {
 FieldEB RFCavity::field(double x, double y, double z, double t) const {
   const double zl = z - z_origin_m;
   if (zl < profile.z_min() || zl > profile.z_max()) return {};
-  // On axis Ez = E0 e(z) cos(w t + phi). Solving the wave equation for the m = 0 mode in powers of r
-  // (Kim, NIM A 275 (1989) 201, eqs. 4-6; ASTRA manual "Cavities"; Reiser 2nd ed. section 3.3), to O(r^3):
+  // On axis Ez = E0 e(z) cos(w t + phi). Solving the wave equation for the m = 0 mode in powers of r (the expansion
+  // ASTRA uses for cavity fields, K. Floettmann, ASTRA manual; derivation in docs/physics.md), to O(r^3):
   //   Ez     = E0 [e - r^2/4 (e'' + k^2 e)]           cos(w t + phi)
   //   Er     = E0 [-r/2 e' + r^3/16 (e''' + k^2 e')]  cos(w t + phi)
   //   Btheta = -(w/c^2) E0 [r/2 e - r^3/16 (e'' + k^2 e)] sin(w t + phi),   k = w/c.

@@ -15,8 +15,8 @@ namespace {
 
 /// Paraxial magnetostatic field from on-axis Bz = B0 b(z) (b, b', b'', b''' in `d`), to third order in r:
 ///   Bz = B0 (b - r^2/4 b''),   Br = B0 (-r/2 b' + r^3/16 b''')
-/// (the m = 0 expansion of a scalar potential solving Laplace's equation; Reiser, "Theory and Design of Charged
-/// Particle Beams", 2nd ed., eq. 3.24; ASTRA manual, section "Solenoid"). div B = 0 holds exactly and the
+/// (the m = 0 expansion of a magnetic scalar potential solving Laplace's equation, as in e.g. M. Reiser, "Theory and
+/// Design of Charged Particle Beams", and the ASTRA manual's solenoid fields). div B = 0 holds exactly and the
 /// azimuthal curl is (r^3/16) b'''' B0, the order not kept.
 inline FieldEB paraxial_b(double x, double y, double B0, const AxisDerivs& d) {
   FieldEB out;

@@ -9,3 +9,9 @@ photoinj_add_test(NAME test_fieldmaps_cli
   LIBS photoinj::fieldmaps
   LABELS fieldmaps
   NEEDS_EXE)
+# Fallbacks for the environment that ctest passes (PHOTOINJ_SOURCE_DIR, PHOTOINJ_EXE), so that the test binaries
+# also run by hand from any directory.
+foreach(t test_fieldmaps test_fieldmaps_cli)
+  target_compile_definitions(${t} PRIVATE PHOTOINJ_FM_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+                                          PHOTOINJ_FM_EXE="$<TARGET_FILE:photoinj>")
+endforeach()

@@ -3,11 +3,24 @@
 // Finite-difference Maxwell residuals of a field source, shared by the fieldmaps tests.
 
 #include <Eigen/Core>
+#include <cstdlib>
+#include <string>
 
 #include "photoinj/common/units.hpp"
 #include "photoinj/fieldmaps/field.hpp"
 
 namespace photoinj::testing {
+
+/// The source tree: $PHOTOINJ_SOURCE_DIR, else the one this test was built from.
+inline std::string fm_source_dir() {
+  const char* d = std::getenv("PHOTOINJ_SOURCE_DIR");
+  return d ? d : PHOTOINJ_FM_SOURCE_DIR;
+}
+/// The photoinj executable: $PHOTOINJ_EXE, else the one built with this test.
+inline std::string fm_exe() {
+  const char* e = std::getenv("PHOTOINJ_EXE");
+  return e ? e : PHOTOINJ_FM_EXE;
+}
 
 /// Residuals of the four vacuum Maxwell equations at one point by central differences of step h (m) in space and
 /// ht (s) in time: div E, div B (per m), curl E + dB/dt (T/s), curl B - dE/dt / c^2 (T/m).

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <limits>
 
@@ -12,6 +13,7 @@
 #include "photoinj/fieldmaps/astra_io.hpp"
 #include "photoinj/fieldmaps/beamline.hpp"
 #include "photoinj/fieldmaps/fast_models.hpp"
+#include "field_test_support.hpp"
 #include "test_support.hpp"
 
 using namespace photoinj;
@@ -20,7 +22,7 @@ using namespace photoinj::fieldmaps;
 namespace {
 
 std::string beamline_file(const std::string& name) {
-  return (photoinj::testing::source_dir() / "beamlines" / name).string();
+  return (std::filesystem::path(photoinj::testing::fm_source_dir()) / "beamlines" / name).string();
 }
 
 std::string write_file(const std::string& name, const std::string& text) {

@@ -9,11 +9,11 @@
 #include "photoinj/common/units.hpp"
 #include "photoinj/fieldmaps/astra_io.hpp"
 #include "photoinj/fieldmaps/beamline.hpp"
+#include "field_test_support.hpp"
 #include "test_support.hpp"
 
 using namespace photoinj;
 using namespace photoinj::fieldmaps;
-using photoinj::testing::exe;
 using photoinj::testing::run;
 
 namespace {
@@ -50,7 +50,7 @@ TEST(FieldCommand, MatchesTheLibrary) {
   // One output line per input line, in V/m and T, equal to Beamline::field to the 17 printed digits.
   const std::string in = write_file("points.txt", "0 0 0 0\n0.001 0.002 0.1 1e-10\n-0.003 0.001 2.7976 3e-10\n"
                                                    "0.002 0 0.176 0\n0 0 5.3 2e-10\n");
-  const auto r = run(exe() + " field --beamline fast < " + in, false);
+  const auto r = run(photoinj::testing::fm_exe() + " field --beamline fast < " + in, false);
   ASSERT_EQ(r.status, 0) << r.output;
   const auto rows = parse_rows(r.output);
   ASSERT_EQ(rows.size(), 5u) << r.output;
@@ -69,14 +69,14 @@ TEST(FieldCommand, MatchesTheLibrary) {
 
 TEST(FieldCommand, SolenoidAndPhaseOptions) {
   const std::string in = write_file("p2.txt", "0 0 0 0\n0 0 0.176 0\n");
-  const auto half = parse_rows(run(exe() + " field --beamline fast --solenoid 0.5 < " + in, false).output);
-  const auto nom = parse_rows(run(exe() + " field --beamline fast < " + in, false).output);
+  const auto half = parse_rows(run(photoinj::testing::fm_exe() + " field --beamline fast --solenoid 0.5 < " + in, false).output);
+  const auto nom = parse_rows(run(photoinj::testing::fm_exe() + " field --beamline fast < " + in, false).output);
   ASSERT_EQ(half.size(), 2u);
   ASSERT_EQ(nom.size(), 2u);
   EXPECT_NEAR(half[1][5], 0.5 * nom[1][5], 1e-12);  // Bz at the peak scales with --solenoid
   EXPECT_NEAR(half[0][5], 0.0, 1e-9);               // still bucked on the cathode
   // --phase 90: Ez = E0 f cos(w t + 90 deg) vanishes at t = 0 (to cos(pi/2) ~ 6e-17 x 40 MV/m)
-  const auto ph = parse_rows(run(exe() + " field --beamline fast --phase 90 < " + in, false).output);
+  const auto ph = parse_rows(run(photoinj::testing::fm_exe() + " field --beamline fast --phase 90 < " + in, false).output);
   ASSERT_EQ(ph.size(), 2u);
   EXPECT_NEAR(ph[0][2], 0.0, 1e-6);
   EXPECT_NEAR(std::abs(nom[0][2]), 40e6, 1.0);
@@ -84,32 +84,32 @@ TEST(FieldCommand, SolenoidAndPhaseOptions) {
 
 TEST(FieldCommand, DriftIsFieldFree) {
   const std::string in = write_file("p3.txt", "0.001 0 0.5 0\n");
-  const auto rows = parse_rows(run(exe() + " field --beamline drift < " + in, false).output);
+  const auto rows = parse_rows(run(photoinj::testing::fm_exe() + " field --beamline drift < " + in, false).output);
   ASSERT_EQ(rows.size(), 1u);
   for (double v : rows[0]) EXPECT_EQ(v, 0.0);
 }
 
 TEST(FieldCommand, BadInputIsAOneLineError) {
   const std::string in = write_file("bad.txt", "0 0 0 0\n0 0 abc 0\n");
-  const auto r = run(exe() + " field --beamline fast < " + in + " 2>&1 >/dev/null", false);
+  const auto r = run(photoinj::testing::fm_exe() + " field --beamline fast < " + in + " 2>&1 >/dev/null", false);
   EXPECT_EQ(r.status, 1);
   EXPECT_NE(r.output.find("stdin:2"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("abc"), std::string::npos) << r.output;
   EXPECT_EQ(count_lines(r.output), 1) << r.output;
   const std::string in3 = write_file("three.txt", "0 0 0\n");
-  const auto r3 = run(exe() + " field < " + in3 + " 2>&1 >/dev/null", false);
+  const auto r3 = run(photoinj::testing::fm_exe() + " field < " + in3 + " 2>&1 >/dev/null", false);
   EXPECT_EQ(r3.status, 1);
   EXPECT_NE(r3.output.find("expected 4 numbers"), std::string::npos) << r3.output;
-  const auto rb = run(exe() + " field --beamline nonexistent.toml < /dev/null");
+  const auto rb = run(photoinj::testing::fm_exe() + " field --beamline nonexistent.toml < /dev/null");
   EXPECT_EQ(rb.status, 1);
   EXPECT_NE(rb.output.find("nonexistent.toml"), std::string::npos);
-  EXPECT_NE(run(exe() + " field --bogus < /dev/null").status, 0);
+  EXPECT_NE(run(photoinj::testing::fm_exe() + " field --bogus < /dev/null").status, 0);
 }
 
 TEST(FieldmapCommand, WritesTheOnAxisProfile) {
   const auto dir = photoinj::testing::temp_dir("cli_fieldmap");
   const std::string out = (dir / "cc1.dat").string();
-  const auto r = run(exe() + " fieldmap --beamline fast --element cc1 --format astra --out " + out);
+  const auto r = run(photoinj::testing::fm_exe() + " fieldmap --beamline fast --element cc1 --format astra --out " + out);
   ASSERT_EQ(r.status, 0) << r.output;
   const AxisSamples s = read_astra_1d(out);
   // Local z of the TESLA model (-0.71778 .. 0.71778 m), normalized to max |Ez| = 1, equal to the element's profile.
@@ -127,26 +127,26 @@ TEST(FieldmapCommand, WritesTheOnAxisProfile) {
   const AxisProfile p = load_astra_profile(out);
   for (double z = -0.7; z < 0.7; z += 0.013) EXPECT_NEAR(p.eval(z).f, cc1.profile.eval(z).f, 1e-5) << z;
   const std::string sol = (dir / "sol.dat").string();
-  ASSERT_EQ(run(exe() + " fieldmap --element solenoid --format astra --out " + sol).status, 0);
+  ASSERT_EQ(run(photoinj::testing::fm_exe() + " fieldmap --element solenoid --format astra --out " + sol).status, 0);
   EXPECT_NEAR(read_astra_1d(sol).value[500], 0.0, 1e-12);  // z = 0: bucked (node 500 of the 1 mm grid from -0.5)
 }
 
 TEST(FieldmapCommand, Errors) {
   const auto dir = photoinj::testing::temp_dir("cli_fieldmap_err");
   const std::string out = (dir / "x.dat").string();
-  auto r = run(exe() + " fieldmap --beamline fast --element cc3 --format astra --out " + out);
+  auto r = run(photoinj::testing::fm_exe() + " fieldmap --beamline fast --element cc3 --format astra --out " + out);
   EXPECT_EQ(r.status, 1);
   EXPECT_NE(r.output.find("cc3"), std::string::npos);
   EXPECT_NE(r.output.find("gun, solenoid, cc1, cc2"), std::string::npos) << r.output;
-  r = run(exe() + " fieldmap --beamline fast --element gun --format superfish --out " + out);
+  r = run(photoinj::testing::fm_exe() + " fieldmap --beamline fast --element gun --format superfish --out " + out);
   EXPECT_EQ(r.status, 1);
   EXPECT_NE(r.output.find("superfish"), std::string::npos);
-  EXPECT_NE(run(exe() + " fieldmap --beamline fast --format astra --out " + out).status, 0);  // --element required
+  EXPECT_NE(run(photoinj::testing::fm_exe() + " fieldmap --beamline fast --format astra --out " + out).status, 0);  // --element required
 }
 
 TEST(Commands, Help) {
   for (const char* cmd : {"field", "fieldmap"}) {
-    const auto r = run(exe() + " " + cmd + " --help");
+    const auto r = run(photoinj::testing::fm_exe() + " " + cmd + " --help");
     EXPECT_EQ(r.status, 0) << cmd;
     EXPECT_NE(r.output.find("--beamline"), std::string::npos) << cmd;
   }
