@@ -1,0 +1,212 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// `photoinj compare --model MODEL.h5 --scan SCAN.toml [--json]`: the surrogate against the tracker on the points of
+// a scan (new settings and new distributions the model never saw). The tracker runs the scan (all cores, through
+// the same engine as `photoinj scan`), the surrogate predicts every point that passes the training filter, and the
+// errors per parameter and the time per point of each are reported.
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <set>
+
+#include <unistd.h>
+
+#include <nlohmann/json.hpp>
+
+#include "command.hpp"
+#include "photoinj/common/error.hpp"
+#include "photoinj/common/h5.hpp"
+#include "photoinj/common/version.hpp"
+#include "photoinj/scans/communicator.hpp"
+#include "photoinj/scans/config.hpp"
+#include "photoinj/scans/scan.hpp"
+#include "photoinj/surrogate/dataset.hpp"
+#include "photoinj/surrogate/model.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+using photoinj::InputError;
+namespace sg = photoinj::surrogate;
+
+struct CompareArgs {
+  std::string model, scan, data_out, out, progress = "auto";
+  bool json = false, resume = false;
+  int jobs = 0;
+};
+
+/// Per-parameter absolute errors of the surrogate over the compared points.
+struct ParamError {
+  double mae = 0, max_abs = 0, range = 0, mae_pct_of_range = 0;
+};
+
+void run(const CompareArgs& a) {
+  const sg::Model model = sg::Model::load(a.model);
+  const std::string screen = model.record.screen;
+  const photoinj::scans::ScanConfig config = photoinj::scans::parse_scan_file(a.scan);
+
+  // The scan must describe what the model sees: its screen, its image size and field of view.
+  bool has_screen = false;
+  for (std::size_t i = 0; i < config.screens.size(); ++i) has_screen |= config.screen_name(i) == screen;
+  if (!has_screen)
+    throw InputError(config.where("screens") + ": the model " + a.model + " predicts screen '" + screen +
+                     "', which the scan does not record");
+  if (config.image.size_px != model.image_height() || config.image.size_px != model.image_width())
+    throw InputError(config.where("image.size_px") + ": " + std::to_string(config.image.size_px) +
+                     " px, but the model " + a.model + " takes " + std::to_string(model.image_height()) + "x" +
+                     std::to_string(model.image_width()) + " images");
+  if (model.fov_m > 0 && std::abs(config.image.fov_m - model.fov_m) > 1e-9 * model.fov_m)
+    throw InputError(config.where("image.fov_m") + ": " + std::to_string(config.image.fov_m) +
+                     " m, but the model " + a.model + " was trained on images of " + std::to_string(model.fov_m) +
+                     " m");
+
+  // 1. The tracker, on every point of the scan.
+  fs::path data_path = a.data_out.empty()
+                           ? fs::temp_directory_path() / ("photoinj_compare_" + std::to_string(::getpid()) + ".h5")
+                           : fs::path(a.data_out);
+  auto comm = photoinj::scans::make_communicator();
+  photoinj::scans::ScanOptions options;
+  options.out = data_path.string();
+  options.resume = a.resume;
+  options.jobs = a.jobs;
+  options.progress = a.progress == "off" ? photoinj::scans::Progress::Mode::Off
+                     : a.json            ? photoinj::scans::Progress::Mode::Lines
+                                         : photoinj::scans::Progress::Mode::Auto;
+  const auto summary = photoinj::scans::run_scan(config, options, *comm);
+  if (comm->rank() != 0) return;
+
+  // 2. The surrogate, one point at a time (the control-room use), on the points that pass the training filter.
+  const sg::Dataset data = sg::Dataset::read(data_path.string(), screen);
+  const sg::FilterResult kept = sg::filter_points(data, model.record.transmission_min);
+  if (kept.kept.empty())
+    throw InputError(a.scan + ": no point of the scan passes the training filter (" + kept.summary() + ")");
+  const std::set<std::string> seen_lasers(model.record.lasers.begin(), model.record.lasers.end());
+  std::set<std::string> held_out;
+  for (auto l : model.record.test_lasers)
+    if (l >= 0 && static_cast<std::size_t>(l) < model.record.lasers.size()) held_out.insert(model.record.lasers[l]);
+
+  const std::size_t n = kept.kept.size();
+  std::vector<std::array<double, sg::kOutputs>> predicted(n);
+  const auto t0 = std::chrono::steady_clock::now();
+  for (std::size_t k = 0; k < n; ++k) {
+    const std::size_t p = kept.kept[k];
+    predicted[k] = model.predict(data.image(data.laser_index[p]), data.phase_deg[p], data.solenoid[p]);
+  }
+  const double surrogate_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() / static_cast<double>(n);
+
+  // Tracker time per point: the mean single-point wall time the dataset records (one point on one core), and
+  // the scan's throughput on all cores.
+  std::vector<hsize_t> dims;
+  auto file = photoinj::h5::open_file(data_path.string());
+  const auto wall = photoinj::h5::read<double>(file, "/points/wall_s", &dims);
+  double tracker_s = 0;
+  std::size_t timed = 0;
+  for (std::size_t p : kept.kept)
+    if (std::isfinite(wall[p])) {
+      tracker_s += wall[p];
+      ++timed;
+    }
+  tracker_s = timed ? tracker_s / static_cast<double>(timed) : std::nan("");
+
+  std::array<ParamError, sg::kOutputs> err{};
+  std::size_t unseen_distribution = 0;
+  for (std::size_t j = 0; j < sg::kOutputs; ++j) {
+    double lo = INFINITY, hi = -INFINITY;
+    for (std::size_t k = 0; k < n; ++k) {
+      const double truth = data.outputs[kept.kept[k]][j];
+      const double e = std::abs(predicted[k][j] - truth);
+      err[j].mae += e / static_cast<double>(n);
+      err[j].max_abs = std::max(err[j].max_abs, e);
+      lo = std::min(lo, truth);
+      hi = std::max(hi, truth);
+    }
+    err[j].range = hi - lo;
+    err[j].mae_pct_of_range = err[j].range > 0 ? 100.0 * err[j].mae / err[j].range : std::nan("");
+  }
+  for (std::size_t p : kept.kept) {
+    const std::string& spec = data.lasers[data.laser_index[p]];
+    if (!seen_lasers.count(spec) || held_out.count(spec)) ++unseen_distribution;
+  }
+
+  // 3. The comparison file (for the figure of the surrogate against the tracker).
+  if (!a.out.empty()) {
+    auto f = photoinj::h5::create_file(a.out);
+    photoinj::h5::set_attr(f, "photoinj_version", std::string(photoinj::version()));
+    photoinj::h5::set_attr(f, "screen", screen);
+    photoinj::h5::set_attr(f, "model", a.model);
+    photoinj::h5::set_attr(f, "scan_config", config.resolved_toml());
+    photoinj::h5::write_strings(f, "/lasers", data.lasers);
+    std::vector<std::int32_t> li;
+    std::vector<double> ph, so;
+    for (std::size_t p : kept.kept) {
+      li.push_back(data.laser_index[p]);
+      ph.push_back(data.phase_deg[p]);
+      so.push_back(data.solenoid[p]);
+    }
+    photoinj::h5::write(f, "/points/laser_index", li);
+    photoinj::h5::write(f, "/points/phase_deg", ph);
+    photoinj::h5::write(f, "/points/solenoid", so);
+    for (std::size_t j = 0; j < sg::kOutputs; ++j) {
+      std::vector<double> t(n), s(n);
+      for (std::size_t k = 0; k < n; ++k) {
+        t[k] = data.outputs[kept.kept[k]][j];
+        s[k] = predicted[k][j];
+      }
+      photoinj::h5::write(f, "/tracker/" + sg::output_keys()[j], t);
+      photoinj::h5::write(f, "/surrogate/" + sg::output_keys()[j], s);
+    }
+  }
+  if (a.data_out.empty()) fs::remove(data_path), fs::remove(data_path.string() + ".journal");
+
+  if (a.json) {
+    nlohmann::json j;
+    j["points"] = n;
+    j["screen"] = screen;
+    j["points_in_scan"] = summary.points;
+    j["points_unseen_distribution"] = unseen_distribution;
+    for (std::size_t k = 0; k < sg::kOutputs; ++k)
+      j[sg::output_keys()[k]] = {{"mae", err[k].mae},
+                                 {"max_abs", err[k].max_abs},
+                                 {"range", err[k].range},
+                                 {"mae_pct_of_range", err[k].mae_pct_of_range}};
+    j["tracker_s_per_point"] = tracker_s;
+    j["tracker_scan_wall_s"] = summary.wall_s;
+    j["surrogate_s_per_point"] = surrogate_s;
+    j["speedup"] = tracker_s / surrogate_s;
+    std::cout << j.dump(2) << "\n";
+    return;
+  }
+  std::printf("Surrogate %s against the tracker at %s on %zu points of %s (%zu from distributions not trained on)\n",
+              a.model.c_str(), screen.c_str(), n, a.scan.c_str(), unseen_distribution);
+  std::printf("%-12s %14s %14s %14s %10s\n", "parameter", "MAE", "max |err|", "range", "MAE % rng");
+  for (std::size_t k = 0; k < sg::kOutputs; ++k)
+    std::printf("%-12s %14.4g %14.4g %14.4g %10.2f\n", sg::output_keys()[k].c_str(), err[k].mae, err[k].max_abs,
+                err[k].range, err[k].mae_pct_of_range);
+  std::printf("time per point: tracker %.3g s, surrogate %.3g s (speed-up %.3g)\n", tracker_s, surrogate_s,
+              tracker_s / surrogate_s);
+}
+
+void setup(CLI::App& root) {
+  auto a = std::make_shared<CompareArgs>();
+  CLI::App* cmd = root.add_subcommand(
+      "compare",
+      "Surrogate against tracker: run the points of a scan file with the tracker, predict them with the model, and "
+      "report the error per parameter (MAE, max, % of range) and the time per point of each. Use a scan whose "
+      "settings and distributions the model never saw.");
+  cmd->add_option("--model", a->model, "Model file (photoinj train --out)")->required()->check(CLI::ExistingFile);
+  cmd->add_option("--scan", a->scan, "Scan file (TOML) of the points to compare on")->required();
+  cmd->add_flag("--json", a->json, "Print one JSON object (../shared/interface.md)");
+  cmd->add_option("--data-out", a->data_out, "Keep the tracker's dataset of the scan in this file");
+  cmd->add_flag("--resume", a->resume, "Continue an interrupted --data-out scan");
+  cmd->add_option("--out", a->out, "Write predictions and tracker values per point to this HDF5 file (figures)");
+  cmd->add_option("--jobs", a->jobs, "Points run at once (default: all cores)")->check(CLI::NonNegativeNumber);
+  cmd->add_option("--progress", a->progress, "auto, lines or off")
+      ->check(CLI::IsMember({"auto", "lines", "off"}));
+  cmd->callback([a] { run(*a); });
+}
+
+static photoinj::cli::Registration reg(90, &setup);
+
+}  // namespace
