@@ -11,6 +11,7 @@
 #include <cmath>
 #include <complex>
 #include <cstdio>
+#include <functional>
 
 #include "photoinj/common/units.hpp"
 #include "photoinj/fieldmaps/astra_io.hpp"
@@ -132,4 +133,74 @@ TEST(ReferenceMaps, AstraFilesLoadAsProfiles) {
     std::printf("%s: spline fit of the file, RMS %.2g%% of peak\n", name, 100 * rms);
     EXPECT_LE(rms, 1e-3) << name;
   }
+}
+
+namespace {
+
+/// Kinetic energy (MeV) at z_stop of an electron started at rest-ish (0.5 keV) on the cathode at t = 0 and pushed
+/// along the axis by Ez alone (on axis Er = B = 0): d(gamma beta)/dt = -e Ez / (m c), dz/dt = c beta; RK4 with
+/// dt = 0.1 ps (w dt = 8e-4, the RK4 error ~1e-12 relative is far below the tolerance). Returns -1 if the
+/// electron falls back onto the cathode.
+double track_on_axis(const Beamline& b, double z_stop) {
+  const double c = constants::c_m_per_s, mc2 = constants::m_e_c2_eV;
+  double z = 0.0, u = 0.044, t = 0.0;  // u = gamma beta (0.5 keV)
+  const double dt = 1e-13;
+  auto f = [&](double zz, double uu, double tt, double& dz, double& du) {
+    dz = c * uu / std::sqrt(1 + uu * uu);
+    du = -b.field(0, 0, zz, tt).E.z() / mc2 * c;
+  };
+  while (z < z_stop) {
+    double k1z, k1u, k2z, k2u, k3z, k3u, k4z, k4u;
+    f(z, u, t, k1z, k1u);
+    f(z + 0.5 * dt * k1z, u + 0.5 * dt * k1u, t + 0.5 * dt, k2z, k2u);
+    f(z + 0.5 * dt * k2z, u + 0.5 * dt * k2u, t + 0.5 * dt, k3z, k3u);
+    f(z + dt * k3z, u + dt * k3u, t + dt, k4z, k4u);
+    z += dt / 6 * (k1z + 2 * k2z + 2 * k3z + k4z);
+    u += dt / 6 * (k1u + 2 * k2u + 2 * k3u + k4u);
+    t += dt;
+    if (z < 0.0 || t > 1e-7) return -1.0;
+  }
+  return (std::sqrt(1 + u * u) - 1) * mc2 / 1e6;
+}
+
+/// Maximizes energy(phase) over one cavity's phase: 15-degree scan, then golden section to 0.01 degree.
+double crest(RFCavity& cav, const std::function<double()>& energy) {
+  double best = -2, bp = 0;
+  for (double p = -180; p < 180; p += 15) {
+    cav.phase_rad = deg_to_rad(p);
+    const double e = energy();
+    if (e > best) best = e, bp = p;
+  }
+  double a = bp - 15, b = bp + 15;
+  const double g = 0.5 * (std::sqrt(5.0) - 1);
+  auto at = [&](double p) {
+    cav.phase_rad = deg_to_rad(p);
+    return energy();
+  };
+  double x1 = b - g * (b - a), x2 = a + g * (b - a), f1 = at(x1), f2 = at(x2);
+  while (b - a > 0.01) {
+    if (f1 < f2) a = x1, x1 = x2, f1 = f2, x2 = a + g * (b - a), f2 = at(x2);
+    else b = x2, x2 = x1, f2 = f1, x1 = b - g * (b - a), f1 = at(x1);
+  }
+  cav.phase_rad = deg_to_rad(0.5 * (a + b));
+  return energy();
+}
+
+}  // namespace
+
+TEST(ReferenceMaps, OnCrestEnergyGainMatchesTheReferenceTracking) {
+  // Physics: a reference electron on axis, each cavity on crest (maximum energy), as ASTRA's auto-phasing does.
+  // Reference: ../shared/fast-reference/README.md, one-particle tracking through the public maps (on crest):
+  // about 4.27 MeV kinetic after the gun (0.50 m), 22.5 MeV after CC1 (4.15 m), 46.0 MeV after CC2 (6.20 m).
+  // Tolerance: 0.5%: the README quotes three digits, and the models' voltages agree with the maps to < 0.1%
+  // (tests above); this test needs no file, so it runs without ../shared too.
+  Beamline b = make_fast_beamline();
+  auto cav = b.all<RFCavity>();
+  const double e_gun = crest(*cav[0], [&] { return track_on_axis(b, 0.50); });
+  const double e_cc1 = crest(*cav[1], [&] { return track_on_axis(b, 4.15); });
+  const double e_cc2 = crest(*cav[2], [&] { return track_on_axis(b, 6.20); });
+  std::printf("on crest: %.4f MeV at 0.50 m, %.3f MeV at 4.15 m, %.3f MeV at 6.20 m\n", e_gun, e_cc1, e_cc2);
+  EXPECT_NEAR(e_gun, 4.27, 0.005 * 4.27);
+  EXPECT_NEAR(e_cc1, 22.5, 0.005 * 22.5);
+  EXPECT_NEAR(e_cc2, 46.0, 0.005 * 46.0);
 }
