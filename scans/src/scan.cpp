@@ -187,10 +187,13 @@ Prepared prepare(const ScanConfig& config, const ScanOptions& o, const ImageRend
       if (r.index < p.ds.n_points() && o.shard.contains(r.index)) apply(p.ds, r);
   }
   write_dataset(o.out, p.ds);
+  std::vector<bool> wanted(p.ds.n_points(), o.only.empty());
+  for (std::size_t i : o.only)
+    if (i < wanted.size()) wanted[i] = true;
   for (std::size_t i = 0; i < p.ds.n_points(); ++i) {
     if (!o.shard.contains(i)) continue;
-    if (p.ds.status[i] == kNotRun) p.remaining.push_back(i);
-    else ++p.already;
+    if (p.ds.status[i] != kNotRun) ++p.already;
+    else if (wanted[i]) p.remaining.push_back(i);
   }
   return p;
 }
@@ -230,7 +233,7 @@ ScanSummary run_scan(const ScanConfig& config, const ScanOptions& options, Commu
   if (comm.rank() == 0) {
     try {
       prep = prepare(config, o, renderer);
-      message = "OK " + join_indices(prep.remaining);
+      message = "OK " + std::to_string(prep.already) + " " + join_indices(prep.remaining);
     } catch (const InputError& e) {
       message = std::string("I") + e.what();
       if (!comm.is_mpi()) throw;
@@ -242,8 +245,9 @@ ScanSummary run_scan(const ScanConfig& config, const ScanOptions& options, Commu
   comm.broadcast(message);
   if (message[0] == 'I') throw InputError(message.substr(1));
   if (message[0] == 'X') throw Error(message.substr(1));
-  const std::vector<std::size_t> remaining = comm.rank() == 0 ? prep.remaining : split_indices(message.substr(3));
-  sum.already = sum.in_shard - remaining.size();
+  std::vector<std::size_t> remaining = split_indices(message.substr(3));
+  sum.already = remaining.at(0);
+  remaining.erase(remaining.begin());
 
   // This rank's points: every size-th of the remaining ones.
   std::vector<std::size_t> mine;
@@ -263,7 +267,7 @@ ScanSummary run_scan(const ScanConfig& config, const ScanOptions& options, Commu
   ResultQueue queue;
   if (comm.rank() == 0) {
     Journal journal(Journal::path_for(o.out), prep.ds.config, prep.ds.shard);
-    Progress progress(sum.in_shard, sum.already, o.progress);
+    Progress progress(sum.already + remaining.size(), sum.already, o.progress);
     std::size_t processed = 0, failed_now = 0;
     const std::size_t failed_before = prep.ds.count(kFailed);
     auto last_snapshot = Clock::now();

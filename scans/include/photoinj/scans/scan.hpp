@@ -51,6 +51,8 @@ struct ScanOptions {
   ImageRenderer renderer;      ///< empty: render_laser
   double snapshot_every_s = 10.0;  ///< how often the dataset file is rewritten while the scan runs
   Progress::Mode progress = Progress::Mode::Auto;
+  /// If not empty, run only these point indices (others stay as they are): benchmarks and debugging.
+  std::vector<std::size_t> only;
 };
 
 struct ScanSummary {
