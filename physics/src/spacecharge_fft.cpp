@@ -34,6 +34,15 @@ fftw_complex* as_fftw(std::complex<double>* p) { return reinterpret_cast<fftw_co
 DoubledFft::DoubledFft(int nx, int ny, int nz)
     : nx_(nx), ny_(ny), nz_(nz), mx_(2 * nx), my_(2 * ny), mz_(2 * nz), kzp_((nz + 1) % 2 == 0 ? nz + 1 : nz + 2) {
   std::lock_guard<std::mutex> lock(planner_mutex());
+  // FFTW's thread support (fftw3_omp) once per process: a thread-safe planner in case other code plans too. Our
+  // plans are single-threaded (the parallelism is over lines, see above), so set 1 thread before planning.
+  static const bool threads_ready = [] {
+    if (!fftw_init_threads()) throw Error("space charge: fftw_init_threads failed");
+    fftw_make_planner_thread_safe();
+    return true;
+  }();
+  (void)threads_ready;
+  fftw_plan_with_nthreads(1);
   double* rbuf = fftw_alloc_real(static_cast<std::size_t>(mz_));
   fftw_complex* cline = fftw_alloc_complex(static_cast<std::size_t>(kzp_));
   fftw_complex* spec = fftw_alloc_complex(spectrum_size());
