@@ -71,8 +71,8 @@ void setup(CLI::App& root) {
   cmd->add_option("--beamline", a->beamline, "Beamline: a TOML file or a built-in name (fast, drift)")
       ->capture_default_str();
   cmd->add_option("--phase", a->phase_deg,
-                  "Gun RF phase, deg: for now the absolute phase phi in Ez = E0 f(z) cos(w t + phi) of the gun "
-                  "cavity (0: the beamline file's phase_deg is replaced)")
+                  "Gun RF phase, deg. For now the absolute phase phi in Ez = E0 f(z) cos(w t + phi) of the gun "
+                  "cavity, replacing the beamline file's phase_deg (default: the file's value)")
       ->each([a](const std::string&) { a->phase_given = true; });
   cmd->add_option("--solenoid", a->solenoid, "Relative solenoid strength, 1 = the beamline's nominal")
       ->capture_default_str();
