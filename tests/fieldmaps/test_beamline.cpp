@@ -125,7 +125,9 @@ TEST(Beamline, FastNumbers) {
   for (const auto* c : rf) EXPECT_TRUE(c->autophase);
   // On the cathode, at phase 0: |Ez| = 40 MV/m (the profile's peak is there), to the spline's 1e-9.
   EXPECT_NEAR(std::abs(b.field(0, 0, 0, 0).E.z()), 40e6, 40e6 * 1e-9);
-  // Cavity centres: |Ez| near the centre-cell peak.
+  // Cavity centres: the centre cell carries the profile's maximum (the TESLA map's max |Ez| is 0.6 mm from the
+  // centre, where |e| = 1 - 2e-5), so |Ez(centre)| is the peak field to 1e-4; tolerance 1% (a gross check of the
+  // placement and scaling; the profile itself is checked against the map in test_reference.cpp).
   EXPECT_NEAR(std::abs(b.field(0, 0, 2.7976, 0).E.z()), 34.29e6, 34.29e6 * 0.01);
   EXPECT_NEAR(std::abs(b.field(0, 0, 5.5008, 0).E.z()), 44.0e6, 44.0e6 * 0.01);
   const auto sol = b.all<BuckedSolenoid>();
@@ -164,7 +166,7 @@ TEST(Beamline, FieldIsTheSumOfElements) {
 }
 
 TEST(Beamline, SolenoidScaleScalesEverySolenoid) {
-  // Fields are linear in the strength: B(s) = s B(1) (to rounding), E unchanged, Bz(cathode) stays 0.
+  // Fields are linear in the strength: B(s) = s B(1) to rounding (1e-15 T against fields of ~0.1 T), E unchanged.
   Beamline b = make_fast_beamline();
   const FieldEB f1 = b.field(2e-3, 1e-3, 0.12, 0.3e-9);
   b.set_solenoid_scale(1.5);

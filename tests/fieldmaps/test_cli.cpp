@@ -1,5 +1,7 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
 // `photoinj field` and `photoinj fieldmap` as ../shared/interface.md defines them (runs the executable).
+// No new physics: the commands must print what the library computes (to the 17 digits printed), scale with
+// --solenoid, apply --phase, and turn bad input into a one-line error with exit status 1.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -73,7 +75,7 @@ TEST(FieldCommand, SolenoidAndPhaseOptions) {
   const auto nom = parse_rows(run(photoinj::testing::fm_exe() + " field --beamline fast < " + in, false).output);
   ASSERT_EQ(half.size(), 2u);
   ASSERT_EQ(nom.size(), 2u);
-  EXPECT_NEAR(half[1][5], 0.5 * nom[1][5], 1e-12);  // Bz at the peak scales with --solenoid
+  EXPECT_NEAR(half[1][5], 0.5 * nom[1][5], 1e-12);  // Bz at the peak scales with --solenoid (rounding of 0.18 T)
   EXPECT_NEAR(half[0][5], 0.0, 1e-9);               // still bucked on the cathode
   // --phase 90: Ez = E0 f cos(w t + 90 deg) vanishes at t = 0 (to cos(pi/2) ~ 6e-17 x 40 MV/m)
   const auto ph = parse_rows(run(photoinj::testing::fm_exe() + " field --beamline fast --phase 90 < " + in, false).output);
