@@ -2,7 +2,7 @@
 // Cost of one space-charge solve (issue 4): 32^3 grid, a FAST-like bunch at the gun exit (uniform disc r = 0.6 mm,
 // Gaussian sigma_z = 0.9 mm, 4.3 MeV, 1 nC), 5000 and 10000 particles, 1 and 2 OpenMP threads. Counters give the
 // time per solve of each phase (ms): deposit, Green's function (computing its FFT when the spacing changes), FFT
-// convolution, gradient, interpolation + lab transform. Figures are recorded in docs/perf/spacecharge.md.
+// convolution, field (centred differences + interpolation + lab transform). Figures are recorded in docs/perf/spacecharge.md.
 //
 //   bench_spacecharge --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
 
@@ -54,8 +54,7 @@ void report(benchmark::State& state, const SpaceChargeSolver& s) {
   state.counters["deposit_ms"] = 1e3 * st.deposit_s / n;
   state.counters["green_ms"] = 1e3 * st.green_s / n;
   state.counters["fft_ms"] = 1e3 * st.fft_s / n;
-  state.counters["gradient_ms"] = 1e3 * st.field_s / n;
-  state.counters["interp_ms"] = 1e3 * st.interpolate_s / n;
+  state.counters["field_ms"] = 1e3 * st.interpolate_s / n;
 }
 
 /// Steady state: the spacing is kept (Green's function FFT from the cache), no image. Args: particles, threads.
@@ -76,8 +75,7 @@ void BM_Solve(benchmark::State& state) {
   const double n = static_cast<double>(st.solves - warm.solves);
   state.counters["deposit_ms"] = 1e3 * (st.deposit_s - warm.deposit_s) / n;
   state.counters["fft_ms"] = 1e3 * (st.fft_s - warm.fft_s) / n;
-  state.counters["gradient_ms"] = 1e3 * (st.field_s - warm.field_s) / n;
-  state.counters["interp_ms"] = 1e3 * (st.interpolate_s - warm.interpolate_s) / n;
+  state.counters["field_ms"] = 1e3 * (st.interpolate_s - warm.interpolate_s) / n;
 }
 
 /// Worst case: the spacing changes every solve (grid_slack = 0 and a bunch that grows), so the Green's function and

@@ -165,13 +165,16 @@ inline std::int64_t round_to_int(double v) { return static_cast<std::int64_t>(v 
 /// CIC deposit in integer quanta; per-thread grids summed (integer addition is exact, hence order-independent).
 void deposit_quanta(const SpaceChargeInput& in, const std::vector<std::size_t>& members, const SpaceChargeGrid& g,
                     double quanta_per_C, std::vector<std::vector<std::int64_t>>& thread_grids,
-                    std::vector<std::int64_t>& quanta, std::int64_t& particle_quanta) {
+                    std::vector<std::int64_t>& quanta, std::int64_t& particle_quanta, std::vector<double>& charge) {
   const std::size_t nodes = static_cast<std::size_t>(g.nx) * g.ny * g.nz;
   const int nthreads = omp_get_max_threads();
   if (static_cast<int>(thread_grids.size()) < nthreads) thread_grids.resize(static_cast<std::size_t>(nthreads));
   for (int t = 0; t < nthreads; ++t) thread_grids[static_cast<std::size_t>(t)].assign(nodes, 0);
   quanta.assign(nodes, 0);
   const long m = static_cast<long>(members.size());
+  const long nn = static_cast<long>(nodes);
+  charge.resize(nodes);
+  const double inv_q = 1.0 / quanta_per_C;
   std::int64_t total = 0;
 #pragma omp parallel reduction(+ : total)
   {
@@ -190,13 +193,14 @@ void deposit_quanta(const SpaceChargeInput& in, const std::vector<std::size_t>& 
       grid[c.base + offset(g, 7)] += Q - given;  // the eight parts sum to Q exactly
       total += Q;
     }
-  }
-  const long nn = static_cast<long>(nodes);
-#pragma omp parallel for schedule(static)
-  for (long i = 0; i < nn; ++i) {
-    std::int64_t s = 0;
-    for (int t = 0; t < nthreads; ++t) s += thread_grids[static_cast<std::size_t>(t)][static_cast<std::size_t>(i)];
-    quanta[static_cast<std::size_t>(i)] = s;
+    // (implicit barrier) Sum of the threads' grids: integer, so exact in any order.
+#pragma omp for schedule(static)
+    for (long i = 0; i < nn; ++i) {
+      std::int64_t s = 0;
+      for (int t = 0; t < nthreads; ++t) s += thread_grids[static_cast<std::size_t>(t)][static_cast<std::size_t>(i)];
+      quanta[static_cast<std::size_t>(i)] = s;
+      charge[static_cast<std::size_t>(i)] = static_cast<double>(s) * inv_q;  // node charge, C
+    }
   }
   particle_quanta = total;
 }
@@ -205,31 +209,6 @@ double total_abs_charge(const SpaceChargeInput& in, const std::vector<std::size_
   double s = 0;
   for (std::size_t p : members) s += std::abs(in.charge_C[p]);
   return s;
-}
-
-/// E = -grad phi by centred differences (one-sided on the outermost nodes, which hold no charge and are never
-/// interpolated with a non-zero weight... except at clamped particles on the grid edge).
-void gradient(const SpaceChargeGrid& g, const std::vector<double>& phi, std::vector<double>& ex,
-              std::vector<double>& ey, std::vector<double>& ez) {
-  const int nx = g.nx, ny = g.ny, nz = g.nz;
-  const std::size_t nodes = static_cast<std::size_t>(nx) * ny * nz;
-  ex.resize(nodes);
-  ey.resize(nodes);
-  ez.resize(nodes);
-  auto at = [&](int i, int j, int k) { return phi[(static_cast<std::size_t>(i) * ny + j) * nz + k]; };
-  auto diff = [](double lo, double hi, double span) { return -(hi - lo) / span; };
-#pragma omp parallel for schedule(static)
-  for (int i = 0; i < nx; ++i)
-    for (int j = 0; j < ny; ++j)
-      for (int k = 0; k < nz; ++k) {
-        const std::size_t id = (static_cast<std::size_t>(i) * ny + j) * nz + k;
-        const int il = std::max(i - 1, 0), ih = std::min(i + 1, nx - 1);
-        const int jl = std::max(j - 1, 0), jh = std::min(j + 1, ny - 1);
-        const int kl = std::max(k - 1, 0), kh = std::min(k + 1, nz - 1);
-        ex[id] = diff(at(il, j, k), at(ih, j, k), (ih - il) * g.hx_m);
-        ey[id] = diff(at(i, jl, k), at(i, jh, k), (jh - jl) * g.hy_m);
-        ez[id] = diff(at(i, j, kl), at(i, j, kh), (kh - kl) * g.hs_m);
-      }
 }
 
 struct GreenEntry {
@@ -297,7 +276,7 @@ struct SpaceChargeSolver::Impl {
   std::vector<std::array<double, 3>> last_h;  // spacing per bin, for the slack rule
   std::vector<std::vector<std::int64_t>> thread_grids;
   std::vector<std::int64_t> quanta;
-  std::vector<double> rho, phi, phi_img, gtmp, ex, ey, ez, exi, eyi, ezi;
+  std::vector<double> rho, phi, phi_img, gtmp;
   std::vector<std::complex<double>> phase;
   std::vector<std::size_t> active;
   std::vector<std::vector<std::size_t>> bins;
@@ -376,7 +355,7 @@ void SpaceChargeSolver::Impl::solve(const SpaceChargeInput& in, const SpaceCharg
   const bool image = cfg.image_charge && zmean <= cfg.image_charge_until_z_m;
   if (image) ++stats.image_solves;
 
-  const int kz = fft.kz(), kzp = fft.kzp(), mx = fft.mx(), my = fft.my(), mz = fft.mz(), ty = cfg.ny + 1;
+  const int kz = fft.kz(), mx = fft.mx(), my = fft.my(), mz = fft.mz();
   for (std::size_t b = 0; b < bins.size(); ++b) {
     const auto& members = bins[b];
     if (members.empty()) continue;
@@ -406,14 +385,8 @@ void SpaceChargeSolver::Impl::solve(const SpaceChargeInput& in, const SpaceCharg
     // Deposit.
     const double quanta_per_C = kQuantaTotal / qabs;
     std::int64_t pq = 0;
-    deposit_quanta(in, members, g, quanta_per_C, thread_grids, quanta, pq);
-    rho.resize(nodes);
-    double deposited = 0;
-    for (std::size_t i = 0; i < nodes; ++i) {
-      rho[i] = static_cast<double>(quanta[i]) / quanta_per_C;
-      deposited += rho[i];
-    }
-    stats.deposited_charge_C += deposited;
+    deposit_quanta(in, members, g, quanta_per_C, thread_grids, quanta, pq, rho);
+    stats.deposited_charge_C += static_cast<double>(pq) / quanta_per_C;  // pq = the grid's quanta, exactly
     stats.deposit_s += seconds_since(t0);
 
     const std::vector<double>& ghat = green(g);
@@ -421,7 +394,7 @@ void SpaceChargeSolver::Impl::solve(const SpaceChargeInput& in, const SpaceCharg
     // Bunch and image potentials.
     t0 = Clock::now();
     double t_green_in_fft = 0.0;
-    fft.forward_compact(rho.data(), spec);
+    sc_detail::DoubledFft::Image img;
     if (image) {
       // Shifted Green's function between the bunch grid (s0 + k hs) and the image grid (si0 + k hs),
       // si0 = -(s0 + (nz - 1) hs): z_shift = s0 - si0.
@@ -441,43 +414,25 @@ void SpaceChargeSolver::Impl::solve(const SpaceChargeInput& in, const SpaceCharg
         const double arg = -2.0 * constants::pi * r * (g.nz - 1) / mz;
         phase[static_cast<std::size_t>(r)] = -norm * std::complex<double>(std::cos(arg), std::sin(arg));
       }
-#pragma omp parallel for schedule(static)
-      for (int p = 0; p < mx; ++p) {
-        const int pm = (mx - p) % mx;
-        for (int q = 0; q < my; ++q) {
-          const int qm = (my - q) % my;
-          const std::complex<double>* src = spec + (static_cast<std::size_t>(pm) * my + qm) * kzp;
-          std::complex<double>* dst = spec_img + (static_cast<std::size_t>(p) * my + q) * kzp;
-          const std::complex<double>* gi =
-              ghat_img + (static_cast<std::size_t>(std::min(p, mx - p)) * ty + std::min(q, my - q)) * kzp;
-          for (int r = 0; r < kz; ++r) dst[r] = phase[static_cast<std::size_t>(r)] * std::conj(src[r]) * gi[r];
-        }
-      }
-    }
-#pragma omp parallel for schedule(static)
-    for (int p = 0; p < mx; ++p)
-      for (int q = 0; q < my; ++q) {
-        std::complex<double>* row = spec + (static_cast<std::size_t>(p) * my + q) * kzp;
-        const double* gr = ghat.data() + (static_cast<std::size_t>(std::min(p, mx - p)) * ty + std::min(q, my - q)) * kzp;
-        for (int r = 0; r < kz; ++r) row[r] *= gr[r];
-      }
-    phi.resize(nodes);
-    fft.inverse_compact(spec, phi.data());
-    if (image) {
       phi_img.resize(nodes);
-      fft.inverse_compact(spec_img, phi_img.data());
+      img.ghat = ghat_img;
+      img.phase = phase.data();
+      img.spectrum = spec_img;
+      img.phi = phi_img.data();
     }
+    phi.resize(nodes);
+    fft.convolve(rho.data(), ghat.data(), spec, phi.data(), image ? &img : nullptr);
     stats.fft_s += seconds_since(t0) - t_green_in_fft;
 
-    t0 = Clock::now();
-    gradient(g, phi, ex, ey, ez);
-    if (image) gradient(g, phi_img, exi, eyi, ezi);
-    stats.field_s += seconds_since(t0);
-
-    // Interpolation to every active particle and the lab-frame transformation.
+    // Interpolation to every active particle (E' = -grad phi' by centred differences at the 8 nodes of its cell,
+    // which are never outermost nodes) and the lab-frame transformation.
     t0 = Clock::now();
     const long na = static_cast<long>(active.size());
     const double bx = f.beta_x, by = f.beta_y, bz = f.beta_z, gf = f.gamma;
+    const std::size_t sx = static_cast<std::size_t>(g.ny) * g.nz, sy = static_cast<std::size_t>(g.nz), sz = 1;
+    const double ix2 = -0.5 / g.hx_m, iy2 = -0.5 / g.hy_m, iz2 = -0.5 / g.hs_m;
+    const double* ph = phi.data();
+    const double* phm = image ? phi_img.data() : nullptr;
 #pragma omp parallel for schedule(static)
     for (long a = 0; a < na; ++a) {
       const std::size_t p = active[static_cast<std::size_t>(a)];
@@ -485,20 +440,21 @@ void SpaceChargeSolver::Impl::solve(const SpaceChargeInput& in, const SpaceCharg
       double E[3] = {0, 0, 0}, Ei[3] = {0, 0, 0};
       for (int corner = 0; corner < 8; ++corner) {
         const std::size_t id = c.base + offset(g, corner);
-        E[0] += c.w[corner] * ex[id];
-        E[1] += c.w[corner] * ey[id];
-        E[2] += c.w[corner] * ez[id];
-        if (image) {
-          Ei[0] += c.w[corner] * exi[id];
-          Ei[1] += c.w[corner] * eyi[id];
-          Ei[2] += c.w[corner] * ezi[id];
+        const double w = c.w[corner];
+        E[0] += w * ((ph[id + sx] - ph[id - sx]) * ix2);
+        E[1] += w * ((ph[id + sy] - ph[id - sy]) * iy2);
+        E[2] += w * ((ph[id + sz] - ph[id - sz]) * iz2);
+        if (phm) {
+          Ei[0] += w * ((phm[id + sx] - phm[id - sx]) * ix2);
+          Ei[1] += w * ((phm[id + sy] - phm[id - sy]) * iy2);
+          Ei[2] += w * ((phm[id + sz] - phm[id - sz]) * iz2);
         }
       }
       // Bunch: moves with (bx, by, bz) c. E_perp = gamma E'_perp, E_z = E'_z, B = beta x E / c.
       const double Ex = gf * E[0], Ey = gf * E[1], Ez = E[2];
       double ox = Ex, oy = Ey, oz = Ez;
       double Bx = (by * Ez - bz * Ey) / kC, By = (bz * Ex - bx * Ez) / kC, Bz = (bx * Ey - by * Ex) / kC;
-      if (image) {
+      if (phm) {
         // Image: moves with (bx, by, -bz) c.
         const double Ix = gf * Ei[0], Iy = gf * Ei[1], Iz = Ei[2];
         ox += Ix;
@@ -549,9 +505,7 @@ SpaceChargeDeposit SpaceChargeSolver::deposit(const SpaceChargeInput& in) const 
   if (qabs == 0.0) return d;
   d.quanta_per_C = kQuantaTotal / qabs;
   std::vector<std::vector<std::int64_t>> thread_grids;
-  deposit_quanta(in, active, d.grid, d.quanta_per_C, thread_grids, d.quanta, d.particle_quanta);
-  d.charge_C.resize(d.quanta.size());
-  for (std::size_t i = 0; i < d.quanta.size(); ++i) d.charge_C[i] = static_cast<double>(d.quanta[i]) / d.quanta_per_C;
+  deposit_quanta(in, active, d.grid, d.quanta_per_C, thread_grids, d.quanta, d.particle_quanta, d.charge_C);
   return d;
 }
 

@@ -60,6 +60,22 @@ class DoubledFft {
   /// Inverse transform (unnormalized); writes the compact nx * ny * nz corner; spec is destroyed.
   void inverse_compact(std::complex<double>* spec, double* out);
 
+  /// The whole convolution phi = IFFT(Ghat * FFT(rho)) (unnormalized: the normalization is in ghat) in one OpenMP
+  /// region with two barriers: [per x plane: z and y forward] | [per pair of y columns q, 2ny - q: x forward,
+  /// multiply, x inverse] | [per x plane: y and z inverse]. ghat is the real reduced spectrum of an even Green's
+  /// function (layout of forward_even_xy). With `image` the image potential is computed too, from the same charge
+  /// spectrum: image spectrum (p, q, r) = img_phase[r] * conj(spectrum((-p), (-q), r)) * img_ghat(p, q, r) (the
+  /// charge reversed in z and negated; img_phase holds the phase, sign and normalization), img_ghat the complex
+  /// reduced spectrum of the shifted Green's function.
+  struct Image {
+    const std::complex<double>* ghat = nullptr;
+    const std::complex<double>* phase = nullptr;  // kz values
+    std::complex<double>* spectrum = nullptr;     // work space (alloc_spectrum)
+    double* phi = nullptr;                        // nx * ny * nz result
+  };
+  void convolve(const double* rho, const double* ghat, std::complex<double>* spec, double* phi,
+                const Image* image = nullptr);
+
   /// Allocates a spectrum with FFTW's alignment.
   std::complex<double>* alloc_spectrum() const;
   static void free_spectrum(std::complex<double>* p);
@@ -70,6 +86,7 @@ class DoubledFft {
   void pass_y(std::complex<double>* spec, int lines_x, bool forward);
   void pass_x(std::complex<double>* spec, bool forward);
   double* thread_buffer(int thread);
+  void ensure_buffers();
 
   int nx_, ny_, nz_, mx_, my_, mz_, kzp_;
   void* plan_r2c_ = nullptr;

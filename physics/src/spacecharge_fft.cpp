@@ -14,6 +14,7 @@
 #include <fftw3.h>
 #include <omp.h>
 
+#include <algorithm>
 #include <cstring>
 #include <mutex>
 
@@ -84,14 +85,18 @@ void DoubledFft::free_spectrum(std::complex<double>* p) { fftw_free(p); }
 
 double* DoubledFft::thread_buffer(int thread) { return buffers_[static_cast<std::size_t>(thread)]; }
 
-void DoubledFft::pass_z_forward(const double* src, int lines_x, int lines_y, int src_ny, int src_nz,
-                                std::complex<double>* spec, int out_ny) {
+void DoubledFft::ensure_buffers() {
   const int nthreads = omp_get_max_threads();
   while (static_cast<int>(buffers_.size()) < nthreads) {
     double* b = fftw_alloc_real(static_cast<std::size_t>(mz_));
     if (!b) throw Error("space charge: FFTW could not allocate a line buffer");
     buffers_.push_back(b);
   }
+}
+
+void DoubledFft::pass_z_forward(const double* src, int lines_x, int lines_y, int src_ny, int src_nz,
+                                std::complex<double>* spec, int out_ny) {
+  ensure_buffers();
   const long lines = static_cast<long>(lines_x) * lines_y;
 #pragma omp parallel for schedule(static)
   for (long L = 0; L < lines; ++L) {
@@ -139,45 +144,52 @@ void DoubledFft::forward_compact(const double* rho, std::complex<double>* spec) 
 }
 
 void DoubledFft::forward_even_xy(const double* g, std::complex<double>* reduced) {
+  ensure_buffers();
   const int tx = nx_ + 1, ty = ny_ + 1;
   if (!scratch_) scratch_ = alloc_spectrum();
   std::complex<double>* w = scratch_;
-  const std::size_t row = static_cast<std::size_t>(kzp_), bytes = row * sizeof(std::complex<double>);
-  // z: only the (nx + 1)(ny + 1) distinct lines; the mirrored rows in y are copies (the data is even in y).
-  pass_z_forward(g, tx, ty, ty, mz_, w, my_);
-#pragma omp parallel for schedule(static)
-  for (int ix = 0; ix < tx; ++ix)
-    for (int iy = ty; iy < my_; ++iy)
-      std::memcpy(static_cast<void*>(w + (static_cast<std::size_t>(ix) * my_ + iy) * row),
-                  w + (static_cast<std::size_t>(ix) * my_ + (my_ - iy)) * row, bytes);
-  // y: only the nx + 1 distinct planes; the mirrored planes in x are copies, needed only for q <= ny (the result is
-  // even in q, so the x pass runs on those columns only).
-  pass_y(w, tx, true);
-#pragma omp parallel for schedule(static)
-  for (int ix = tx; ix < mx_; ++ix)
-    std::memcpy(static_cast<void*>(w + static_cast<std::size_t>(ix) * my_ * row),
-                w + static_cast<std::size_t>(mx_ - ix) * my_ * row, static_cast<std::size_t>(ty) * bytes);
-  fftw_plan p = as_plan(plan_x_fwd_);
-#pragma omp parallel for schedule(static)
-  for (int iy = 0; iy < ty; ++iy) {
-    fftw_complex* block = as_fftw(w + static_cast<std::size_t>(iy) * kzp_);
-    fftw_execute_dft(p, block, block);
+  const std::size_t row = static_cast<std::size_t>(kzp_), plane = static_cast<std::size_t>(my_) * row;
+  const std::size_t bytes = row * sizeof(std::complex<double>);
+  fftw_plan r2c = as_plan(plan_r2c_), yf = as_plan(plan_y_fwd_), xf = as_plan(plan_x_fwd_);
+#pragma omp parallel
+  {
+    double* buf = thread_buffer(omp_get_thread_num());
+    // Per distinct x plane: z of the (ny + 1) distinct lines, the mirrored rows in y as copies (the data is even in
+    // y), y forward.
+#pragma omp for schedule(static)
+    for (int ix = 0; ix < tx; ++ix) {
+      std::complex<double>* P = w + static_cast<std::size_t>(ix) * plane;
+      for (int iy = 0; iy < ty; ++iy) {
+        const double* line = g + (static_cast<std::size_t>(ix) * ty + iy) * mz_;
+        for (int k = 0; k < mz_; ++k) buf[k] = line[k];
+        std::complex<double>* out = P + static_cast<std::size_t>(iy) * row;
+        fftw_execute_dft_r2c(r2c, buf, as_fftw(out));
+        for (int k = nz_ + 1; k < kzp_; ++k) out[k] = 0.0;
+      }
+      for (int iy = ty; iy < my_; ++iy)
+        std::memcpy(static_cast<void*>(P + static_cast<std::size_t>(iy) * row), P + static_cast<std::size_t>(my_ - iy) * row,
+                    bytes);
+      fftw_execute_dft(yf, as_fftw(P), as_fftw(P));
+    }
+    // Per kept column q <= ny (the result is even in q): the mirrored planes' rows as copies (even in x), x forward,
+    // the kept rows p <= nx into the reduced layout.
+#pragma omp for schedule(static)
+    for (int iy = 0; iy < ty; ++iy) {
+      for (int ix = tx; ix < mx_; ++ix)
+        std::memcpy(static_cast<void*>(w + static_cast<std::size_t>(ix) * plane + iy * row),
+                    w + static_cast<std::size_t>(mx_ - ix) * plane + iy * row, bytes);
+      fftw_execute_dft(xf, as_fftw(w + iy * row), as_fftw(w + iy * row));
+      for (int ix = 0; ix < tx; ++ix)
+        std::memcpy(static_cast<void*>(reduced + (static_cast<std::size_t>(ix) * ty + iy) * row),
+                    w + static_cast<std::size_t>(ix) * plane + iy * row, bytes);
+    }
   }
-#pragma omp parallel for schedule(static)
-  for (int ix = 0; ix < tx; ++ix)
-    std::memcpy(static_cast<void*>(reduced + static_cast<std::size_t>(ix) * ty * row),
-                w + static_cast<std::size_t>(ix) * my_ * row, static_cast<std::size_t>(ty) * bytes);
 }
 
 void DoubledFft::inverse_compact(std::complex<double>* spec, double* out) {
   pass_x(spec, false);
   pass_y(spec, nx_, false);
-  const int nthreads = omp_get_max_threads();
-  while (static_cast<int>(buffers_.size()) < nthreads) {
-    double* b = fftw_alloc_real(static_cast<std::size_t>(mz_));
-    if (!b) throw Error("space charge: FFTW could not allocate a line buffer");
-    buffers_.push_back(b);
-  }
+  ensure_buffers();
   const long lines = static_cast<long>(nx_) * ny_;
 #pragma omp parallel for schedule(static)
   for (long L = 0; L < lines; ++L) {
@@ -186,6 +198,84 @@ void DoubledFft::inverse_compact(std::complex<double>* spec, double* out) {
     fftw_execute_dft_c2r(as_plan(plan_c2r_), as_fftw(spec + (ix * my_ + iy) * kzp_), buf);
     double* line = out + L * nz_;
     for (int k = 0; k < nz_; ++k) line[k] = buf[k];
+  }
+}
+
+void DoubledFft::convolve(const double* rho, const double* ghat, std::complex<double>* spec, double* phi,
+                          const Image* image) {
+  ensure_buffers();
+  const std::size_t row = static_cast<std::size_t>(kzp_), plane = static_cast<std::size_t>(my_) * row;
+  const int kz = nz_ + 1, ty = ny_ + 1;
+  fftw_plan r2c = as_plan(plan_r2c_), c2r = as_plan(plan_c2r_);
+  fftw_plan yf = as_plan(plan_y_fwd_), yb = as_plan(plan_y_bwd_), xf = as_plan(plan_x_fwd_), xb = as_plan(plan_x_bwd_);
+  std::complex<double>* ispec = image ? image->spectrum : nullptr;
+#pragma omp parallel
+  {
+    double* buf = thread_buffer(omp_get_thread_num());
+    // 1. Per x plane: z (real to complex) of the lines holding charge, zero rows, y forward; planes >= nx are zero.
+#pragma omp for schedule(static)
+    for (int ix = 0; ix < mx_; ++ix) {
+      std::complex<double>* P = spec + static_cast<std::size_t>(ix) * plane;
+      if (ix >= nx_) {
+        std::memset(static_cast<void*>(P), 0, plane * sizeof(std::complex<double>));
+        continue;
+      }
+      for (int iy = 0; iy < ny_; ++iy) {
+        const double* line = rho + (static_cast<std::size_t>(ix) * ny_ + iy) * nz_;
+        for (int k = 0; k < nz_; ++k) buf[k] = line[k];
+        for (int k = nz_; k < mz_; ++k) buf[k] = 0.0;
+        std::complex<double>* out = P + static_cast<std::size_t>(iy) * row;
+        fftw_execute_dft_r2c(r2c, buf, as_fftw(out));
+        for (int k = kz; k < kzp_; ++k) out[k] = 0.0;
+      }
+      std::memset(static_cast<void*>(P + static_cast<std::size_t>(ny_) * row), 0,
+                  static_cast<std::size_t>(my_ - ny_) * row * sizeof(std::complex<double>));
+      fftw_execute_dft(yf, as_fftw(P), as_fftw(P));
+    }
+    // 2. Per pair of columns (q, my - q): x forward, image spectrum, multiply, x inverse.
+#pragma omp for schedule(static)
+    for (int q = 0; q <= ny_; ++q) {
+      const int qm = (my_ - q) % my_;
+      const int cols[2] = {q, qm};
+      const int ncols = (qm == q) ? 1 : 2;
+      for (int c = 0; c < ncols; ++c) fftw_execute_dft(xf, as_fftw(spec + cols[c] * row), as_fftw(spec + cols[c] * row));
+      if (image) {
+        for (int c = 0; c < ncols; ++c) {
+          const int qq = cols[c], qn = (my_ - qq) % my_, qr = std::min(qq, my_ - qq);
+          for (int p = 0; p < mx_; ++p) {
+            const int pn = (mx_ - p) % mx_, pr = std::min(p, mx_ - p);
+            const std::complex<double>* src = spec + static_cast<std::size_t>(pn) * plane + qn * row;
+            const std::complex<double>* gi = image->ghat + (static_cast<std::size_t>(pr) * ty + qr) * row;
+            std::complex<double>* dst = ispec + static_cast<std::size_t>(p) * plane + qq * row;
+            for (int r = 0; r < kz; ++r) dst[r] = image->phase[r] * std::conj(src[r]) * gi[r];
+          }
+        }
+      }
+      for (int c = 0; c < ncols; ++c) {
+        const int qq = cols[c], qr = std::min(qq, my_ - qq);
+        for (int p = 0; p < mx_; ++p) {
+          std::complex<double>* x = spec + static_cast<std::size_t>(p) * plane + qq * row;
+          const double* g = ghat + (static_cast<std::size_t>(std::min(p, mx_ - p)) * ty + qr) * row;
+          for (int r = 0; r < kz; ++r) x[r] *= g[r];
+        }
+        fftw_execute_dft(xb, as_fftw(spec + qq * row), as_fftw(spec + qq * row));
+        if (image) fftw_execute_dft(xb, as_fftw(ispec + qq * row), as_fftw(ispec + qq * row));
+      }
+    }
+    // 3. Per x plane kept: y inverse, z (complex to real) of the lines kept.
+#pragma omp for schedule(static)
+    for (int ix = 0; ix < nx_; ++ix) {
+      for (int which = 0; which < (image ? 2 : 1); ++which) {
+        std::complex<double>* P = (which == 0 ? spec : ispec) + static_cast<std::size_t>(ix) * plane;
+        double* out = which == 0 ? phi : image->phi;
+        fftw_execute_dft(yb, as_fftw(P), as_fftw(P));
+        for (int iy = 0; iy < ny_; ++iy) {
+          fftw_execute_dft_c2r(c2r, as_fftw(P + static_cast<std::size_t>(iy) * row), buf);
+          double* line = out + (static_cast<std::size_t>(ix) * ny_ + iy) * nz_;
+          for (int k = 0; k < nz_; ++k) line[k] = buf[k];
+        }
+      }
+    }
   }
 }
 

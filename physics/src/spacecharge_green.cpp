@@ -74,13 +74,33 @@ void integrated_green(int nx, int ny, int nz, double hx, double hy, double hz, d
   const double r_near = kNearCells * hmax;
   const double hx2 = hx * hx, hy2 = hy * hy, hz2 = hz * hz, h2sum = hx2 + hy2 + hz2;
 
-  // Far form everywhere first (one vectorizable loop per line); the near cells are overwritten below.
+  // z offsets of the near cells: the contiguous range d = d_lo .. d_hi of centres within r_near in z.
+  const int d_min = symmetric ? 0 : -(nz - 1), d_max = nz;
+  int d_lo = d_max + 1, d_hi = d_min - 1;
+  for (int d = d_min; d <= d_max; ++d)
+    if (std::abs(d * hz + z_shift) < r_near) {
+      d_lo = std::min(d_lo, d);
+      d_hi = std::max(d_hi, d);
+    }
+  const bool any_near = d_hi >= d_lo;
+  const int Ax = std::min(nx, static_cast<int>(std::ceil(r_near / hx)));
+  const int Ay = std::min(ny, static_cast<int>(std::ceil(r_near / hy)));
+  // Corners (i - 1/2) hx for i = 0..Ax+1, likewise y, and (d - 1/2) hz + z_shift for d = d_lo..d_hi+1.
+  const int cx = Ax + 2, cy = Ay + 2, cz = any_near ? d_hi - d_lo + 2 : 0;
+  std::vector<double> F(static_cast<std::size_t>(cx) * cy * cz);
+  auto Fi = [&](int i, int j, int k) -> double& { return F[(static_cast<std::size_t>(i) * cy + j) * cz + k]; };
+  const double inv_v = 1.0 / (hx * hy * hz);
   // Offsets: d = m for m <= nz, m - 2nz above; for the even function only m <= nz is computed and mirrored.
   const int m_end = symmetric ? nz + 1 : mz;
-#pragma omp parallel for schedule(static)
-  for (int ax = 0; ax < tx; ++ax)
-    for (int ay = 0; ay < ty; ++ay) {
-      double* line = g + (static_cast<std::size_t>(ax) * ty + ay) * mz;
+  const long lines = static_cast<long>(tx) * ty;
+
+#pragma omp parallel
+  {
+    // Far form everywhere (one vectorizable loop per line); near cells are overwritten below.
+#pragma omp for schedule(static) nowait
+    for (long L = 0; L < lines; ++L) {
+      const int ax = static_cast<int>(L / ty), ay = static_cast<int>(L % ty);
+      double* line = g + static_cast<std::size_t>(L) * mz;
       const double X = ax * hx, Y = ay * hy, XY2 = X * X + Y * Y, cxy = 3.0 * (hx2 * X * X + hy2 * Y * Y);
 #pragma omp simd
       for (int m = 0; m < m_end; ++m) {
@@ -91,51 +111,34 @@ void integrated_green(int nx, int ny, int nz, double hx, double hy, double hz, d
         line[m] = inv + (cxy + 3.0 * hz2 * Z * Z - h2sum * R2) * inv2 * inv2 * inv / 24.0;
       }
     }
-
-  // Near cells: the exact corner formula, from a lattice of antiderivative values shared by neighbouring cells.
-  // z offsets as a contiguous range d = d_lo .. d_hi of cells whose centre is within r_near in z.
-  const int d_min = symmetric ? 0 : -(nz - 1), d_max = nz;
-  int d_lo = d_max + 1, d_hi = d_min - 1;
-  for (int d = d_min; d <= d_max; ++d)
-    if (std::abs(d * hz + z_shift) < r_near) {
-      d_lo = std::min(d_lo, d);
-      d_hi = std::max(d_hi, d);
+    // The antiderivative on the corner lattice of the near region (shared by neighbouring cells).
+    if (any_near) {
+#pragma omp for schedule(static)
+      for (int i = 0; i < cx; ++i)
+        for (int j = 0; j < cy; ++j)
+          for (int k = 0; k < cz; ++k)
+            Fi(i, j, k) = antiderivative((i - 0.5) * hx, (j - 0.5) * hy, (d_lo + k - 0.5) * hz + z_shift);
     }
-  if (d_hi >= d_lo) {
-    const int Ax = std::min(nx, static_cast<int>(std::ceil(r_near / hx)));
-    const int Ay = std::min(ny, static_cast<int>(std::ceil(r_near / hy)));
-    // Corners (i - 1/2) hx for i = 0..Ax+1, likewise y, and (d - 1/2) hz + z_shift for d = d_lo..d_hi+1.
-    const int cx = Ax + 2, cy = Ay + 2, cz = d_hi - d_lo + 2;
-    std::vector<double> F(static_cast<std::size_t>(cx) * cy * cz);
-    auto Fi = [&](int i, int j, int k) -> double& { return F[(static_cast<std::size_t>(i) * cy + j) * cz + k]; };
-#pragma omp parallel for schedule(static)
-    for (int i = 0; i < cx; ++i)
-      for (int j = 0; j < cy; ++j)
-        for (int k = 0; k < cz; ++k)
-          Fi(i, j, k) = antiderivative((i - 0.5) * hx, (j - 0.5) * hy, (d_lo + k - 0.5) * hz + z_shift);
-    const double inv_v = 1.0 / (hx * hy * hz);
-#pragma omp parallel for schedule(static)
-    for (int ax = 0; ax <= Ax; ++ax)
-      for (int ay = 0; ay <= Ay; ++ay) {
-        double* line = g + (static_cast<std::size_t>(ax) * ty + ay) * mz;
+#pragma omp barrier
+    // Per line: the near cells by the exact corner formula, then (even function) the mirror half in z.
+#pragma omp for schedule(static)
+    for (long L = 0; L < lines; ++L) {
+      const int ax = static_cast<int>(L / ty), ay = static_cast<int>(L % ty);
+      double* line = g + static_cast<std::size_t>(L) * mz;
+      if (any_near && ax <= Ax && ay <= Ay) {
         for (int d = d_lo; d <= d_hi; ++d) {
           const double X = ax * hx, Y = ay * hy, Z = d * hz + z_shift;
           if (std::sqrt(X * X + Y * Y + Z * Z) >= r_near) continue;
           const int k = d - d_lo;
-          const double s = Fi(ax + 1, ay + 1, k + 1) - Fi(ax, ay + 1, k + 1) - Fi(ax + 1, ay, k + 1) +
-                           Fi(ax, ay, k + 1) - Fi(ax + 1, ay + 1, k) + Fi(ax, ay + 1, k) + Fi(ax + 1, ay, k) -
-                           Fi(ax, ay, k);
-          line[d >= 0 ? d : d + mz] = s * inv_v;
+          const double sum = Fi(ax + 1, ay + 1, k + 1) - Fi(ax, ay + 1, k + 1) - Fi(ax + 1, ay, k + 1) +
+                             Fi(ax, ay, k + 1) - Fi(ax + 1, ay + 1, k) + Fi(ax, ay + 1, k) + Fi(ax + 1, ay, k) -
+                             Fi(ax, ay, k);
+          line[d >= 0 ? d : d + mz] = sum * inv_v;
         }
       }
-  }
-  if (symmetric) {
-#pragma omp parallel for schedule(static)
-    for (int ax = 0; ax < tx; ++ax)
-      for (int ay = 0; ay < ty; ++ay) {
-        double* line = g + (static_cast<std::size_t>(ax) * ty + ay) * mz;
+      if (symmetric)
         for (int m = nz + 1; m < mz; ++m) line[m] = line[mz - m];
-      }
+    }
   }
 }
 

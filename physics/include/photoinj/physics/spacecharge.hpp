@@ -62,8 +62,10 @@ struct SpaceChargeStats {
   std::size_t image_solves = 0;    ///< solves that included the cathode's image
   int bins_used = 0;               ///< energy bins in the last solve
   double deposited_charge_C = 0.0; ///< charge on the grids in the last solve (sum over bins), C
-  // Wall time accumulated over all solves, s, by phase.
-  double deposit_s = 0.0, green_s = 0.0, fft_s = 0.0, field_s = 0.0, interpolate_s = 0.0;
+  // Wall time accumulated over all solves, s, by phase: deposit (grid choice, CIC deposit), Green's functions
+  // (computing the bunch's when the spacing changes, the image's every image solve), FFT convolution, field
+  // (centred differences, CIC interpolation, lab transform).
+  double deposit_s = 0.0, green_s = 0.0, fft_s = 0.0, interpolate_s = 0.0;
 };
 
 /// The rest-frame grid of one energy bin: node (i, j, k) sits at (x0 + i hx, y0 + j hy, s0 + k hs) where
