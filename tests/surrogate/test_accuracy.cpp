@@ -1,0 +1,47 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// Training the default network with the default recipe (only the epoch budget shortened) on a synthetic dataset
+// whose beam parameters are known smooth functions of the image moments and the settings (synthetic.hpp) reaches
+// a stated accuracy, as % of each parameter's range (the paper's Table 2 measure):
+//   validation (random points of the training distributions): MAE <= 2% of range for every parameter;
+//   test (two whole distributions never seen in training, one top-hat and one Gaussian): MAE <= 4%.
+// Why these numbers: the paper's gun model reached 0.4% to 1.8% on validation; a smooth synthetic target with
+// ~640 training points and 150 epochs reaches ~0.5-1% in our runs, so 2% leaves margin for seeds and compilers
+// while still failing for a network that learned only the mean (~25% of range) or ignored the image (the test
+// distributions then miss by the spread between distributions, > 5%). Held-out distributions are interpolation
+// in image space, harder than validation: twice the tolerance, as the "test MAE <= 2x validation".
+#include <gtest/gtest.h>
+
+#include <cstdio>
+
+#include "photoinj/surrogate/evaluate.hpp"
+#include "photoinj/surrogate/trainer.hpp"
+#include "synthetic.hpp"
+#include "test_support.hpp"
+
+using namespace photoinj::surrogate;
+namespace pt = photoinj::testing;
+
+TEST(Accuracy, SyntheticDatasetDefaultRecipe) {
+  const auto dir = pt::temp_dir("surrogate_accuracy");
+  const std::string path = (dir / "synthetic.h5").string();
+  // 4 top-hats (0.4 to 0.85 mm) and 4 Gaussians; phases -60..80 deg by 10, solenoid 0.5..1.5 by 0.1; 16x16 images.
+  pt::write_synthetic(path, pt::small_spec(4, 4, pt::range_inclusive(-60, 80, 10), pt::range_inclusive(0.5, 1.5, 0.1)));
+  const Dataset d = Dataset::read(path, "gun_exit");
+  TrainInputs in;
+  in.data = &d;
+  in.data_sha256 = sha256_file(path);
+  in.config.epochs = 150;
+  in.config.log_every = 0;
+  in.on_info = [](const std::string& s) { std::printf("%s\n", s.c_str()); };
+  const Model m = train(in);
+  const Evaluation e = evaluate(m, d, in.data_sha256);
+  std::printf("%s", format_tables(e).c_str());
+  std::printf("trained %zu epochs in %.1f s (best %d)\n", m.record.log.size(), m.record.wall_s, m.record.best_epoch);
+  ASSERT_EQ(e.splits.size(), 3u);
+  ASSERT_EQ(e.splits[2].name, "test");
+  EXPECT_EQ(m.record.test_lasers.size(), 2u);
+  for (std::size_t k = 0; k < kOutputs; ++k) {
+    EXPECT_LE(e.splits[1].params[k].mae_pct_of_range, 2.0) << "validation " << output_keys()[k];
+    EXPECT_LE(e.splits[2].params[k].mae_pct_of_range, 4.0) << "test " << output_keys()[k];
+  }
+}

@@ -1,0 +1,169 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// `photoinj train`, `evaluate` and `predict` end to end on a small synthetic dataset, their JSON (interface.md),
+// transfer with --init-from, thread-count independence through the CLI, and clear errors for bad input.
+#include <gtest/gtest.h>
+
+#include <nlohmann/json.hpp>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+
+#include "photoinj/physics/laser.hpp"
+#include "photoinj/surrogate/model.hpp"
+#include "synthetic.hpp"
+#include "test_support.hpp"
+
+using namespace photoinj::surrogate;
+namespace pt = photoinj::testing;
+
+namespace {
+
+struct Fixture {
+  std::filesystem::path dir;
+  std::string data, config, model, onnx;
+};
+
+const Fixture& fixture() {
+  static Fixture f = [] {
+    Fixture x;
+    x.dir = pt::temp_dir("surrogate_cli");
+    x.data = (x.dir / "data.h5").string();
+    auto spec = pt::small_spec(3, 1, pt::range_inclusive(-30, 50, 10), pt::range_inclusive(0.6, 1.4, 0.2));
+    spec.screens = {"gun_exit", "cc2_exit"};
+    pt::write_synthetic(x.data, spec);
+    x.config = (x.dir / "train.toml").string();
+    std::ofstream(x.config) << "log_every = 1\n[model]\nconv_filters = [4, 4, 3]\ndense = [16, 12]\n";
+    x.model = (x.dir / "gun.h5").string();
+    x.onnx = (x.dir / "gun.onnx").string();
+    const auto r = pt::run(pt::exe() + " train --data " + x.data + " --screen gun_exit --out " + x.model +
+                           " --epochs 4 --seed 3 --onnx " + x.onnx + " --config " + x.config);
+    EXPECT_EQ(r.status, 0) << r.output;
+    return x;
+  }();
+  return f;
+}
+
+nlohmann::json run_json(const std::string& cmd) {
+  const auto r = pt::run(cmd, /*merge_stderr=*/false);
+  EXPECT_EQ(r.status, 0) << cmd << "\n" << r.output;
+  try {
+    return nlohmann::json::parse(r.output);
+  } catch (const std::exception& e) {
+    ADD_FAILURE() << cmd << ": not JSON: " << r.output;
+    return {};
+  }
+}
+
+}  // namespace
+
+TEST(Cli, TrainWritesModelAndOnnx) {
+  const Fixture& f = fixture();
+  EXPECT_TRUE(std::filesystem::exists(f.model));
+  EXPECT_GT(std::filesystem::file_size(f.onnx), 1000u);
+  const Model m = Model::load(f.model);
+  EXPECT_EQ(m.record.screen, "gun_exit");
+  EXPECT_EQ(m.record.seed, 3u);
+  EXPECT_EQ(m.record.log.size(), 4u);
+  EXPECT_EQ(m.record.data_file, f.data);
+  EXPECT_EQ(m.record.data_sha256, sha256_file(f.data));
+  EXPECT_DOUBLE_EQ(m.fov_m, 4e-3);
+  EXPECT_EQ(m.architecture().layers[0].units, 4);  // from --config
+}
+
+TEST(Cli, EvaluateJsonHasTheInterfaceKeys) {
+  const Fixture& f = fixture();
+  const auto j = run_json(pt::exe() + " evaluate --model " + f.model + " --data " + f.data + " --json");
+  EXPECT_EQ(j["screen"], "gun_exit");
+  const Model m = Model::load(f.model);
+  for (const char* split : {"train", "validation", "test"}) {
+    ASSERT_TRUE(j["splits"].contains(split)) << split;
+    const auto& s = j["splits"][split];
+    EXPECT_GT(s["count"].get<int>(), 0) << split;
+    for (const auto& key : output_keys()) {
+      ASSERT_TRUE(s.contains(key)) << split << " " << key;
+      for (const char* field : {"mae", "std", "range", "mae_pct_of_range"})
+        EXPECT_TRUE(s[key][field].is_number()) << split << " " << key << " " << field;
+      EXPECT_NEAR(s[key]["mae_pct_of_range"].get<double>(),
+                  100 * s[key]["mae"].get<double>() / s[key]["range"].get<double>(), 1e-9);
+    }
+  }
+  EXPECT_EQ(j["splits"]["train"]["count"].get<std::size_t>(), m.record.train.size());
+  EXPECT_EQ(j["splits"]["test"]["count"].get<std::size_t>(), m.record.test.size());
+  // The text form: the paper's Table 2 layout.
+  const auto r = pt::run(pt::exe() + " evaluate --model " + f.model + " --data " + f.data);
+  EXPECT_EQ(r.status, 0) << r.output;
+  for (const char* s : {"MAE", "STD", "train", "validation", "test", "energy_MeV", "% of range"})
+    EXPECT_NE(r.output.find(s), std::string::npos) << s << "\n" << r.output;
+}
+
+TEST(Cli, PredictDataPointEqualsTheLibrary) {
+  const Fixture& f = fixture();
+  const auto j = run_json(pt::exe() + " predict --model " + f.model + " --data " + f.data + " --point 12 --json");
+  const Model m = Model::load(f.model);
+  const Dataset d = Dataset::read(f.data, "gun_exit");
+  const auto want = m.predict(d.image(d.laser_index[12]), d.phase_deg[12], d.solenoid[12]);
+  ASSERT_EQ(j.size(), kOutputs);
+  for (std::size_t k = 0; k < kOutputs; ++k) EXPECT_EQ(j[output_keys()[k]].get<double>(), want[k]) << output_keys()[k];
+  const auto t = pt::run(pt::exe() + " predict --model " + f.model + " --data " + f.data + " --point 12");
+  EXPECT_EQ(t.status, 0);
+  EXPECT_NE(t.output.find("dataset"), std::string::npos) << t.output;  // the tracker's values beside
+}
+
+TEST(Cli, PredictLaserRendersAsTheScan) {
+  // --laser renders with physics::LaserDensity at the model's image size and field of view, as `photoinj scan`.
+  const Fixture& f = fixture();
+  const std::string spec = "gaussian:sx=0.5mm,sy=0.7mm";
+  const auto j = run_json(pt::exe() + " predict --model " + f.model + " --laser " + spec +
+                          " --phase 5 --solenoid 1.1 --json");
+  const Model m = Model::load(f.model);
+  const auto img = photoinj::physics::LaserDensity::from_spec(photoinj::physics::LaserSpec::parse(spec))
+                       .render(m.image_height(), m.fov_m);
+  const auto want = m.predict(img.data(), 5.0, 1.1);
+  for (std::size_t k = 0; k < kOutputs; ++k) EXPECT_EQ(j[output_keys()[k]].get<double>(), want[k]) << output_keys()[k];
+}
+
+TEST(Cli, TransferAndThreadIndependence) {
+  const Fixture& f = fixture();
+  const std::string a = (f.dir / "cc2_t1.h5").string(), b = (f.dir / "cc2_t2.h5").string();
+  const std::string common = " train --data " + f.data + " --screen cc2_exit --epochs 3 -q --init-from " + f.model;
+  auto r1 = pt::run(pt::exe() + " --threads 1" + common + " --out " + a);
+  auto r2 = pt::run(pt::exe() + " --threads 2" + common + " --out " + b);
+  ASSERT_EQ(r1.status, 0) << r1.output;
+  ASSERT_EQ(r2.status, 0) << r2.output;
+  const Model ma = Model::load(a), mb = Model::load(b), gun = Model::load(f.model);
+  EXPECT_EQ(ma.record.init_from, f.model);
+  EXPECT_EQ(ma.record.init_from_sha256, sha256_file(f.model));
+  EXPECT_EQ(ma.architecture(), gun.architecture());
+  EXPECT_TRUE(ma.network().params() == mb.network().params()) << "1 and 2 threads give different models";
+}
+
+TEST(Cli, BadInputIsAClearError) {
+  const Fixture& f = fixture();
+  auto expect_error = [](const std::string& args, const std::string& fragment) {
+    const auto r = pt::run(pt::exe() + " " + args);
+    EXPECT_NE(r.status, 0) << args;
+    EXPECT_NE(r.output.find(fragment), std::string::npos) << args << "\n" << r.output;
+  };
+  const std::string out = (f.dir / "x.h5").string();
+  expect_error("train --data " + f.data + " --screen end --out " + out, "no screen 'end'");
+  expect_error("train --data " + f.data + " --screen gun_exit --out /nonexistent-dir/m.h5", "does not exist");
+  const std::string strict = (f.dir / "strict.toml").string();
+  std::ofstream(strict) << "[data]\ntransmission_min = 1.0\n";
+  expect_error("train --data " + f.data + " --screen gun_exit --out " + out + " --config " + strict,
+               "passes the filter");
+  const std::string typo = (f.dir / "typo.toml").string();
+  std::ofstream(typo) << "epocs = 3\n";
+  expect_error("train --data " + f.data + " --screen gun_exit --out " + out + " --config " + typo,
+               "unknown key 'epocs'");
+  const std::string junk = (f.dir / "junk.h5").string();
+  std::ofstream(junk) << "junk";
+  expect_error("evaluate --model " + junk + " --data " + f.data, junk);
+  expect_error("predict --model " + f.data + " --data " + f.data + " --point 0", "not a photoinj surrogate model");
+  expect_error("predict --model " + f.model + " --data " + f.data + " --point 100000", "--point 100000");
+  expect_error("predict --model " + f.model + " --laser tophat:r=0.5mm --phase 0", "go together");
+  expect_error("predict --model " + f.model + " --laser tophat:r=0.5mm --phase 0 --solenoid 1 --data " + f.data +
+                   " --point 1",
+               "either");
+  expect_error("predict --model " + f.model + " --laser blob:r=1mm --phase 0 --solenoid 1", "blob");
+}

@@ -1,0 +1,229 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// Model files (save/load round trip, bit for bit), corrupt files, and the training config (TOML).
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <fstream>
+
+#include "photoinj/common/error.hpp"
+#include "photoinj/common/h5.hpp"
+#include "photoinj/surrogate/evaluate.hpp"
+#include "photoinj/surrogate/trainer.hpp"
+#include "synthetic.hpp"
+#include "test_support.hpp"
+
+using namespace photoinj::surrogate;
+namespace pt = photoinj::testing;
+namespace h5 = photoinj::h5;
+
+namespace {
+
+Model trained_model(const std::filesystem::path& dir, std::string* data_path = nullptr) {
+  const std::string path = (dir / "d.h5").string();
+  pt::write_synthetic(path, pt::small_spec(3, 1, pt::range_inclusive(-30, 50, 10), pt::range_inclusive(0.6, 1.4, 0.2)));
+  static Dataset d;
+  d = Dataset::read(path, "gun_exit");
+  TrainInputs in;
+  in.data = &d;
+  in.data_sha256 = sha256_file(path);
+  in.config.epochs = 4;
+  in.config.log_every = 0;
+  in.config.model.net.conv_filters = {4, 4, 3};
+  in.config.model.net.dense = {16, 12};
+  if (data_path) *data_path = path;
+  return train(in);
+}
+
+void expect_same_model(const Model& a, const Model& b) {
+  EXPECT_EQ(a.architecture(), b.architecture());
+  EXPECT_TRUE(a.network().params() == b.network().params()) << "weights differ";
+  EXPECT_EQ(a.normalization(), b.normalization());
+  EXPECT_EQ(a.fov_m, b.fov_m);
+  const TrainingRecord &r = a.record, &s = b.record;
+  EXPECT_EQ(r.data_file, s.data_file);
+  EXPECT_EQ(r.data_sha256, s.data_sha256);
+  EXPECT_EQ(r.screen, s.screen);
+  EXPECT_EQ(r.seed, s.seed);
+  EXPECT_EQ(r.config_toml, s.config_toml);
+  EXPECT_EQ(r.photoinj_version, s.photoinj_version);
+  EXPECT_EQ(r.transmission_min, s.transmission_min);
+  EXPECT_EQ(r.particles_ref, s.particles_ref);
+  EXPECT_EQ(r.lasers, s.lasers);
+  EXPECT_EQ(r.train, s.train);
+  EXPECT_EQ(r.validation, s.validation);
+  EXPECT_EQ(r.test, s.test);
+  EXPECT_EQ(r.test_lasers, s.test_lasers);
+  EXPECT_EQ(r.log, s.log);
+  EXPECT_EQ(r.best_epoch, s.best_epoch);
+  EXPECT_EQ(r.best_validation_loss, s.best_validation_loss);
+}
+
+}  // namespace
+
+TEST(ModelFile, SaveLoadRoundTripIsBitwise) {
+  const auto dir = pt::temp_dir("surrogate_io");
+  std::string data_path;
+  const Model m = trained_model(dir, &data_path);
+  const std::string p1 = (dir / "m1.h5").string(), p2 = (dir / "m2.h5").string();
+  m.save(p1);
+  const Model l = Model::load(p1);
+  expect_same_model(m, l);
+  // Predictions are bitwise identical, and saving the loaded model writes the same datasets.
+  const Dataset d = Dataset::read(data_path, "gun_exit");
+  for (std::size_t i : {0u, 17u, 40u}) {
+    const auto a = m.predict(d.image(d.laser_index[i]), d.phase_deg[i], d.solenoid[i]);
+    const auto b = l.predict(d.image(d.laser_index[i]), d.phase_deg[i], d.solenoid[i]);
+    EXPECT_EQ(a, b);
+  }
+  l.save(p2);
+  expect_same_model(l, Model::load(p2));
+  // The file is readable with plain h5py-like access: the names the docs promise.
+  h5::Handle f = h5::open_file(p1);
+  EXPECT_EQ(h5::get_attr_string(f, "format"), "photoinj-surrogate-model");
+  EXPECT_EQ(h5::read_strings(f, "/normalization/output_keys")[7], "energy_MeV");
+  EXPECT_EQ(h5::read<double>(f, "/training/log/train_loss").size(), m.record.log.size());
+  EXPECT_EQ(h5::shape(f, "/weights/layer00_conv/W"), (std::vector<hsize_t>{4, 1, 5, 5}));
+  EXPECT_EQ(h5::get_attr_string(h5::group(f, "/training", false), "data_sha256"), sha256_file(data_path));
+}
+
+TEST(ModelFile, CorruptOrForeignFilesAreClearErrors) {
+  const auto dir = pt::temp_dir("surrogate_corrupt");
+  const Model m = trained_model(dir);
+  const std::string good = (dir / "m.h5").string();
+  m.save(good);
+  auto expect_error = [](const std::string& path, const std::string& fragment) {
+    try {
+      Model::load(path);
+      ADD_FAILURE() << path << ": no error";
+    } catch (const photoinj::InputError& e) {
+      const std::string msg = e.what();
+      std::printf("  %s\n", msg.c_str());
+      EXPECT_NE(msg.find(path), std::string::npos) << msg;
+      EXPECT_NE(msg.find(fragment), std::string::npos) << msg;
+    }
+  };
+  // Not HDF5 at all.
+  const std::string text = (dir / "text.h5").string();
+  std::ofstream(text) << "not a model\n";
+  expect_error(text, "not a readable HDF5 file");
+  // Truncated: the first half of a real model file.
+  const std::string cut = (dir / "cut.h5").string();
+  {
+    std::ifstream in(good, std::ios::binary);
+    std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    std::ofstream(cut, std::ios::binary).write(bytes.data(), static_cast<std::streamsize>(bytes.size() / 2));
+  }
+  try {
+    Model::load(cut);
+    ADD_FAILURE() << "truncated file loaded";
+  } catch (const photoinj::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find(cut), std::string::npos) << e.what();
+  }
+  // A dataset file instead of a model.
+  expect_error((dir / "d.h5").string(), "not a photoinj surrogate model");
+  // A model with a weight removed, and one with a weight of the wrong shape.
+  const std::string broken = (dir / "broken.h5").string();
+  m.save(broken);
+  {
+    h5::Handle f = h5::open_file(broken, true);
+    H5Ldelete(f, "/weights/layer03_conv/b", H5P_DEFAULT);
+  }
+  expect_error(broken, "/weights/layer03_conv/b");
+  m.save(broken);
+  {
+    h5::Handle f = h5::open_file(broken, true);
+    std::vector<double> w(7, 0.0);
+    h5::write(f, "/weights/layer00_conv/W", w);
+  }
+  expect_error(broken, "shape does not match");
+  m.save(broken);
+  {
+    h5::Handle f = h5::open_file(broken, true);
+    h5::write(f, "/normalization/output_std", std::vector<double>(8, 0.0));
+  }
+  expect_error(broken, "non-positive scale");
+}
+
+TEST(TrainConfigFile, DefaultsParseAndRoundTrip) {
+  const TrainConfig d;
+  EXPECT_EQ(d.model.net.conv_filters, (std::vector<int>{16, 16, 10}));
+  EXPECT_EQ(d.model.net.dense, (std::vector<int>{150, 70}));
+  EXPECT_EQ(d.optimizer.schedule, "adadelta+adam");
+  const std::string text = R"(
+seed = 7
+epochs = 300
+batch_size = 16
+[data]
+transmission_min = 0.25
+[split]
+train = 1395
+validation = 200
+test = "none"
+[model]
+input_pool = 2
+conv_filters = [8, 8, 4]
+pool = "avg"
+padding = "valid"
+dense = [64, 32]
+[optimizer]
+schedule = "adam"
+[optimizer.adam]
+lr = 3e-4
+)";
+  const TrainConfig c = TrainConfig::parse_string(text, "t.toml");
+  EXPECT_EQ(c.seed, 7u);
+  EXPECT_EQ(c.epochs, 300);
+  EXPECT_EQ(c.batch_size, 16);
+  EXPECT_DOUBLE_EQ(c.data.transmission_min, 0.25);
+  EXPECT_EQ(c.split.train.kind, SplitSize::Kind::Count);
+  EXPECT_EQ(c.split.train.value, 1395);
+  EXPECT_EQ(c.split.validation.value, 200);
+  EXPECT_EQ(c.split.test, "none");
+  EXPECT_EQ(c.model.input_pool, 2);
+  EXPECT_EQ(c.model.net.pool, LayerKind::AvgPool);
+  EXPECT_FALSE(c.model.net.same_padding);
+  EXPECT_EQ(c.optimizer.adam.lr, 3e-4);
+  // to_toml writes what parse_string reads back to the same settings.
+  const TrainConfig r = TrainConfig::parse_string(c.to_toml(), "roundtrip");
+  EXPECT_EQ(r.to_toml(), c.to_toml());
+  EXPECT_EQ(TrainConfig::parse_string(d.to_toml(), "defaults").to_toml(), d.to_toml());
+  TrainConfig l = d;
+  l.split.test = "list";
+  l.split.test_laser_specs = {"tophat:r=0.6mm", "gaussian:sx=0.6mm,sy=1.2mm"};
+  l.split.validation = SplitSize::fraction(0.3);
+  EXPECT_EQ(TrainConfig::parse_string(l.to_toml(), "list").to_toml(), l.to_toml());
+}
+
+TEST(TrainConfigFile, BadKeysAndValuesNameFileLineAndKey) {
+  auto expect_error = [](const std::string& text, const std::string& fragment) {
+    try {
+      TrainConfig::parse_string(text, "train.toml");
+      ADD_FAILURE() << "no error for: " << text;
+    } catch (const photoinj::InputError& e) {
+      const std::string msg = e.what();
+      EXPECT_NE(msg.find("train.toml:"), std::string::npos) << msg;
+      EXPECT_NE(msg.find(fragment), std::string::npos) << msg;
+    }
+  };
+  expect_error("epoch = 10\n", "unknown key 'epoch'");
+  expect_error("[model]\nfilters = [1]\n", "unknown key 'model.filters'");
+  expect_error("[optimizer.adam]\nrate = 1\n", "unknown key 'optimizer.adam.rate'");
+  expect_error("epochs = 0\n", "'epochs'");
+  expect_error("[split]\nvalidation = 1.5\n", "'split.validation'");
+  expect_error("[split]\ntest = \"some\"\n", "'split.test'");
+  expect_error("[model]\npool = \"median\"\n", "'model.pool'");
+  expect_error("[optimizer]\nschedule = \"sgd\"\n", "'optimizer.schedule'");
+  expect_error("[data]\ntransmission_min = 2\n", "'data.transmission_min'");
+  EXPECT_THROW(TrainConfig::parse_file("/nonexistent/train.toml"), photoinj::InputError);
+}
+
+TEST(Sha256, KnownVectors) {
+  // FIPS 180-4 examples.
+  EXPECT_EQ(sha256_hex("abc", 3), "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
+  EXPECT_EQ(sha256_hex("", 0), "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855");
+  const std::string m = "abcdbcdecdefdefgefghfghighijhijkijkljklmklmnlmnomnopnopq";
+  EXPECT_EQ(sha256_hex(m.data(), m.size()), "248d6a61d20638b8e5c026930c3e6039a33ce45964ff2167f6ecedd419db06c1");
+  const std::string million(1000000, 'a');
+  EXPECT_EQ(sha256_hex(million.data(), million.size()),
+            "cdc76e5c9914fb9281a1c7e284d73e67f1809a48a497200e046d39ccc7112cd0");
+}

@@ -1,0 +1,128 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// The ONNX export loaded by OpenCV's dnn module (cv::dnn::readNetFromONNX, OpenCV 4.6) gives the same outputs as
+// Model::predict. Tolerance: both run the same float32 network (OpenCV with its own kernels and summation order),
+// so the standardized outputs agree to a few float roundings (~1e-6 relative of O(1) values); after
+// de-standardization (mean + std * y) each parameter is compared within 1e-5 of the larger of its value and its
+// standard deviation over the training set (the scale of the standardized output; a parameter whose value passes
+// through zero, like alpha, has no relative error of its own there).
+#include <gtest/gtest.h>
+
+#include <opencv2/dnn.hpp>
+
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+
+#include "photoinj/common/error.hpp"
+#include "photoinj/surrogate/onnx.hpp"
+#include "photoinj/surrogate/rng.hpp"
+#include "synthetic.hpp"
+#include "test_support.hpp"
+
+using namespace photoinj::surrogate;
+namespace pt = photoinj::testing;
+
+namespace {
+
+Model random_model(const Architecture& arch, std::uint64_t seed) {
+  Normalization n;
+  n.image_mean = 0.21;
+  n.image_std = 0.37;
+  n.scalar_mean = {-12.5, 1.05};
+  n.scalar_std = {40.0, 0.3};
+  // Offsets and scales like the paper's Table 1 (particles, emittances in m, Twiss, energy in MeV).
+  n.output_mean = {3500, 2e-5, 2.1e-5, -40, -42, 80, 85, 4.2};
+  n.output_std = {900, 3e-5, 3.1e-5, 90, 95, 150, 140, 0.3};
+  Model m(arch, n);
+  Network<float>& net = m.network();
+  net.initialize(seed, 0.3);
+  m.fov_m = 4e-3;
+  m.record.screen = "gun_exit";
+  return m;
+}
+
+double compare_with_opencv(const Model& m, const std::string& onnx_path, int n_points) {
+  cv::dnn::Net cvnet = cv::dnn::readNetFromONNX(onnx_path);
+  EXPECT_FALSE(cvnet.empty());
+  const int H = m.image_height(), W = m.image_width();
+  Rng rng(77);
+  double worst = 0;
+  for (int p = 0; p < n_points; ++p) {
+    // A top-hat image of varying radius (what the network sees in use) plus some noise.
+    pt::SyntheticLaser l{false, (0.3 + 0.1 * p) * 1e-3};
+    std::vector<float> img = pt::render_synthetic(l, H, 4e-3);  // H x H; the first H x W pixels are used
+    img.resize(static_cast<std::size_t>(H) * W);
+    for (float& v : img) v += float(0.05 * rng.uniform());
+    const double phase = rng.uniform(-60, 60), sol = rng.uniform(0.5, 1.5);
+    const auto want = m.predict(img.data(), phase, sol);
+
+    const int dims[4] = {1, 1, H, W};
+    cv::Mat image(4, dims, CV_32F, img.data());
+    float s[2] = {static_cast<float>(phase), static_cast<float>(sol)};
+    cv::Mat scalars(1, 2, CV_32F, s);
+    cvnet.setInput(image, "image");
+    cvnet.setInput(scalars, "scalars");
+    cv::Mat out = cvnet.forward("params");
+    EXPECT_EQ(out.total(), kOutputs);
+    const float* got = out.ptr<float>();
+    for (std::size_t k = 0; k < kOutputs; ++k) {
+      const double scale = std::max(std::abs(want[k]), m.normalization().output_std[k]);
+      const double err = std::abs(double(got[k]) - want[k]) / scale;
+      worst = std::max(worst, err);
+      EXPECT_LE(err, 1e-5) << output_keys()[k] << ": OpenCV " << got[k] << ", predict " << want[k];
+    }
+  }
+  return worst;
+}
+
+}  // namespace
+
+TEST(Onnx, OpenCvMatchesPredictDefaultNetwork64px) {
+  // The default network for the scan's default 64x64 images: input 2x2 average pool, conv 16@5x5, 16@3x3, 10@3x3
+  // with same padding and 2x2 max pooling, dense 150, 70, 8.
+  PaperNetOptions o;
+  o.input_pool = 2;
+  const Model m = random_model(paper_architecture(64, 64, o), 1);
+  const auto dir = pt::temp_dir("surrogate_onnx");
+  const std::string path = (dir / "m.onnx").string();
+  write_onnx(m, path);
+  const double worst = compare_with_opencv(m, path, 6);
+  std::printf("  default network, 64x64: largest difference OpenCV - predict %.2e (of the parameter's scale)\n",
+              worst);
+}
+
+TEST(Onnx, OpenCvMatchesPredictOtherLayerOptions) {
+  // Average pooling, valid padding, a strided conv, no input pool, a non-square image (64 x 56).
+  PaperNetOptions o;
+  o.pool = LayerKind::AvgPool;
+  o.same_padding = false;
+  o.conv_filters = {6, 5, 4};
+  o.conv_strides = {2, 1, 1};
+  o.dense = {20, 10};
+  const Model m = random_model(paper_architecture(64, 56, o), 2);
+  const auto dir = pt::temp_dir("surrogate_onnx2");
+  const std::string path = (dir / "m.onnx").string();
+  write_onnx(m, path);
+  const double worst = compare_with_opencv(m, path, 4);
+  std::printf("  avg pool, valid padding, stride 2, 64x56: largest difference %.2e\n", worst);
+}
+
+TEST(Onnx, FileIsValidOnnxForTheOnnxChecker) {
+  // When Debian's python3-onnx is installed, its checker validates the file (opset 13, IR 7) and its shapes.
+  if (pt::run("/usr/bin/python3 -c 'import onnx'").status != 0) GTEST_SKIP() << "python3-onnx not installed";
+  const Model m = random_model(paper_architecture(32, 32), 3);
+  const auto dir = pt::temp_dir("surrogate_onnx3");
+  const std::string path = (dir / "m.onnx").string();
+  write_onnx(m, path);
+  const auto r = pt::run("/usr/bin/python3 -c \"import onnx; m = onnx.load('" + path +
+                         "'); onnx.checker.check_model(m, full_check=True); "
+                         "print(m.opset_import[0].version, [d.dim_value for d in "
+                         "m.graph.output[0].type.tensor_type.shape.dim], [i.name for i in m.graph.input])\"");
+  EXPECT_EQ(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find("13 [1, 8] ['image', 'scalars']"), std::string::npos) << r.output;
+}
+
+TEST(Onnx, UnwritablePathIsAClearError) {
+  const Model m = random_model(paper_architecture(16, 16), 4);
+  EXPECT_THROW(write_onnx(m, "/nonexistent-dir/m.onnx"), photoinj::InputError);
+}

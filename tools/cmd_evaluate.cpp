@@ -1,0 +1,46 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// `photoinj evaluate --model MODEL.h5 --data DATA.h5 [--json]`: the paper's Tables 2 and 3 for a model.
+#include <cstdio>
+#include <iostream>
+#include <memory>
+
+#include "command.hpp"
+#include "photoinj/surrogate/evaluate.hpp"
+
+namespace {
+
+struct EvaluateArgs {
+  std::string model, data;
+  bool json = false;
+};
+
+void run(const EvaluateArgs& a) {
+  using namespace photoinj::surrogate;
+  const Model model = Model::load(a.model);
+  const Dataset data = Dataset::read(a.data, model.record.screen);
+  Evaluation e = evaluate(model, data, sha256_file(a.data));
+  e.model_path = a.model;
+  if (!e.note.empty()) std::fprintf(stderr, "evaluate: note: %s\n", e.note.c_str());
+  if (a.json)
+    std::cout << to_json(e).dump(2) << "\n";
+  else
+    std::cout << format_tables(e);
+}
+
+void setup(CLI::App& root) {
+  auto a = std::make_shared<EvaluateArgs>();
+  CLI::App* cmd = root.add_subcommand(
+      "evaluate",
+      "Print the paper's Tables 2 and 3 for a model: for each beam parameter, the mean absolute error (MAE) and the "
+      "standard deviation of the absolute error (STD) on the training, validation and test points, in physical "
+      "units and as % of the parameter's range over the points that pass the filter. On another dataset than the "
+      "training one, every point that passes the filter counts as test.");
+  cmd->add_option("--model", a->model, "Model file (photoinj train --out)")->required()->check(CLI::ExistingFile);
+  cmd->add_option("--data", a->data, "Dataset file")->required()->check(CLI::ExistingFile);
+  cmd->add_flag("--json", a->json, "One JSON object on stdout (../shared/interface.md)");
+  cmd->callback([a] { run(*a); });
+}
+
+static photoinj::cli::Registration reg(81, &setup);
+
+}  // namespace

@@ -1,0 +1,114 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// `photoinj predict --model MODEL.h5 (--laser SPEC --phase DEG --solenoid S | --data DATA.h5 --point I) [--json]`:
+// the surrogate's eight beam parameters for one setting.
+#include <cmath>
+#include <cstdio>
+#include <iostream>
+#include <memory>
+
+#include <nlohmann/json.hpp>
+
+#include "command.hpp"
+#include "photoinj/common/error.hpp"
+#include "photoinj/physics/laser.hpp"
+#include "photoinj/surrogate/model.hpp"
+
+namespace {
+
+struct PredictArgs {
+  std::string model, laser, data;
+  double phase = 0, solenoid = 0;
+  long long point = -1;
+  bool json = false;
+};
+
+void run(const PredictArgs& a, const CLI::App& cmd) {
+  using namespace photoinj;
+  using namespace photoinj::surrogate;
+  const bool by_setting = cmd.count("--laser") || cmd.count("--phase") || cmd.count("--solenoid");
+  const bool by_point = cmd.count("--data") || cmd.count("--point");
+  if (by_setting == by_point)
+    throw InputError("predict: give either --laser SPEC --phase DEG --solenoid S, or --data DATA.h5 --point I");
+  if (by_setting && !(cmd.count("--laser") && cmd.count("--phase") && cmd.count("--solenoid")))
+    throw InputError("predict: --laser, --phase and --solenoid go together (all three are needed)");
+  if (by_point && !(cmd.count("--data") && cmd.count("--point")))
+    throw InputError("predict: --data and --point go together (both are needed)");
+
+  const Model model = Model::load(a.model);
+  std::vector<float> image;
+  double phase = a.phase, solenoid = a.solenoid;
+  std::array<double, kOutputs> truth;
+  truth.fill(std::nan(""));
+  std::string source;
+  if (by_setting) {
+    if (model.image_height() != model.image_width())
+      throw InputError(a.model + ": the model takes " + std::to_string(model.image_height()) + "x" +
+                       std::to_string(model.image_width()) + " images; --laser renders square images only");
+    if (!(model.fov_m > 0))
+      throw InputError(a.model + ": the model records no image field of view (its dataset had none), so --laser "
+                                 "cannot be rendered as in the scan; use --data DATA.h5 --point I");
+    // Exactly as the scan renders the virtual-cathode image (physics::LaserDensity, the single source of both the
+    // particles and the image), at the size and field of view of the model's training data.
+    image = physics::LaserDensity::from_spec(physics::LaserSpec::parse(a.laser)).render(model.image_height(), model.fov_m);
+    source = a.laser;
+  } else {
+    const bool has_screen = [&] {
+      const Dataset probe = Dataset::read(a.data, "");
+      for (const auto& s : probe.screens)
+        if (s == model.record.screen) return true;
+      return false;
+    }();
+    const Dataset d = Dataset::read(a.data, has_screen ? model.record.screen : "");
+    if (a.point < 0 || static_cast<std::size_t>(a.point) >= d.n_points())
+      throw InputError("--point " + std::to_string(a.point) + ": " + a.data + " has points 0.." +
+                       std::to_string(static_cast<long long>(d.n_points()) - 1));
+    if (d.height != model.image_height() || d.width != model.image_width())
+      throw InputError(a.data + ": images are " + std::to_string(d.height) + "x" + std::to_string(d.width) +
+                       ", the model takes " + std::to_string(model.image_height()) + "x" +
+                       std::to_string(model.image_width()));
+    const std::size_t i = static_cast<std::size_t>(a.point);
+    const std::size_t l = static_cast<std::size_t>(d.laser_index[i]);
+    image.assign(d.image(l), d.image(l) + d.image_size());
+    phase = d.phase_deg[i];
+    solenoid = d.solenoid[i];
+    if (d.status[i] == 1) truth = d.outputs[i];
+    source = d.lasers[l];
+  }
+  const auto p = model.predict(image.data(), phase, solenoid);
+  if (a.json) {
+    nlohmann::json j = nlohmann::json::object();
+    for (std::size_t k = 0; k < kOutputs; ++k) j[output_keys()[k]] = p[k];
+    std::cout << j.dump(2) << "\n";
+    return;
+  }
+  std::printf("surrogate at %s: laser %s, phase %g deg, solenoid %g\n", model.record.screen.c_str(), source.c_str(),
+              phase, solenoid);
+  const bool with_truth = std::isfinite(truth[0]);
+  if (with_truth) std::printf("%-12s %14s %14s\n", "param", "surrogate", "dataset");
+  for (std::size_t k = 0; k < kOutputs; ++k) {
+    if (with_truth)
+      std::printf("%-12s %14.6g %14.6g\n", output_keys()[k].c_str(), p[k], truth[k]);
+    else
+      std::printf("%-12s %14.6g\n", output_keys()[k].c_str(), p[k]);
+  }
+}
+
+void setup(CLI::App& root) {
+  auto a = std::make_shared<PredictArgs>();
+  CLI::App* cmd = root.add_subcommand(
+      "predict",
+      "Predict the eight beam parameters with a surrogate, either for a laser spec and setting (the image rendered "
+      "exactly as a scan renders it, at the model's image size and field of view) or for a point of a dataset.");
+  cmd->add_option("--model", a->model, "Model file (photoinj train --out)")->required()->check(CLI::ExistingFile);
+  cmd->add_option("--laser", a->laser, "Laser spec, e.g. tophat:r=0.6mm or gaussian:sx=0.6mm,sy=1.2mm");
+  cmd->add_option("--phase", a->phase, "Gun phase from crest, deg");
+  cmd->add_option("--solenoid", a->solenoid, "Relative solenoid strength (1 = nominal)");
+  cmd->add_option("--data", a->data, "Dataset file")->check(CLI::ExistingFile);
+  cmd->add_option("--point", a->point, "Point index into the dataset's /points");
+  cmd->add_flag("--json", a->json, "One JSON object {\"<key>\": value, ...} on stdout");
+  cmd->callback([a, cmd] { run(*a, *cmd); });
+}
+
+static photoinj::cli::Registration reg(82, &setup);
+
+}  // namespace

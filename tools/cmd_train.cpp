@@ -1,0 +1,100 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// `photoinj train --data DATA.h5 --screen NAME --out MODEL.h5 [--epochs N] [--init-from MODEL.h5]
+//                 [--onnx FILE.onnx] [--seed K] [--config TRAIN.toml]`: trains the CNN surrogate (docs/surrogate.md).
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <memory>
+#include <optional>
+
+#include "command.hpp"
+#include "photoinj/common/error.hpp"
+#include "photoinj/surrogate/onnx.hpp"
+#include "photoinj/surrogate/trainer.hpp"
+
+namespace {
+
+struct TrainArgs {
+  std::string data, screen, out, init_from, onnx, config;
+  int epochs = 0;
+  std::int64_t seed = 0;
+  bool quiet = false;
+};
+
+void require_writable_parent(const std::string& path, const char* option) {
+  const std::filesystem::path parent = std::filesystem::absolute(path).parent_path();
+  std::error_code ec;
+  if (!std::filesystem::is_directory(parent, ec))
+    throw photoinj::InputError(std::string(option) + " " + path + ": directory " + parent.string() +
+                               " does not exist");
+}
+
+void run(const TrainArgs& a, const CLI::App& cmd) {
+  using namespace photoinj::surrogate;
+  require_writable_parent(a.out, "--out");
+  if (!a.onnx.empty()) require_writable_parent(a.onnx, "--onnx");
+  TrainInputs in;
+  in.config = a.config.empty() ? TrainConfig{} : TrainConfig::parse_file(a.config);
+  if (cmd.count("--epochs")) in.config.epochs = a.epochs;
+  if (cmd.count("--seed")) in.config.seed = static_cast<std::uint64_t>(a.seed);
+  const Dataset data = Dataset::read(a.data, a.screen);
+  in.data = &data;
+  in.data_sha256 = sha256_file(a.data);
+  std::optional<Model> init;
+  if (!a.init_from.empty()) {
+    init = Model::load(a.init_from);
+    in.init = &*init;
+    in.init_path = a.init_from;
+    in.init_sha256 = sha256_file(a.init_from);
+  }
+  const bool verbose = photoinj::cli::global().verbose;
+  const int every = in.config.log_every;
+  if (!a.quiet) {
+    in.on_info = [](const std::string& s) { std::fprintf(stderr, "%s\n", s.c_str()); };
+    in.on_epoch = [every, verbose, total = in.config.epochs](const EpochRecord& e, bool best) {
+      if (!verbose && (every == 0 || e.epoch % every != 0) && e.epoch != 1) return;
+      std::fprintf(stderr, "epoch %5d/%d  %-8s lr %.2e  train %.4e  validation %.4e%s  %.1f s\n", e.epoch, total,
+                   e.optimizer.c_str(), e.learning_rate, e.train_loss, e.validation_loss, best ? " *" : "  ",
+                   e.wall_s);
+    };
+  }
+  const Model model = train(in);
+  model.save(a.out);
+  if (!a.onnx.empty()) write_onnx(model, a.onnx);
+  const auto& r = model.record;
+  std::printf("photoinj train: wrote %s%s%s: %zu epochs in %.1f s, best %s loss %.4e at epoch %d; %zu train, %zu "
+              "validation, %zu test points\n",
+              a.out.c_str(), a.onnx.empty() ? "" : " and ", a.onnx.c_str(), r.log.size(), r.wall_s,
+              r.validation.empty() ? "training" : "validation", r.best_validation_loss, r.best_epoch,
+              r.train.size(), r.validation.size(), r.test.size());
+}
+
+void setup(CLI::App& root) {
+  auto a = std::make_shared<TrainArgs>();
+  CLI::App* cmd = root.add_subcommand(
+      "train",
+      "Train the CNN surrogate (the paper's network: conv 16@5x5, 16@3x3, 10@3x3, dense 150, 70, 8) on one screen "
+      "of a scan dataset: points filtered by transmission, whole laser distributions held out for test, a random "
+      "validation split, ADADELTA then Adam with early stopping. Deterministic for a seed, for any thread count. "
+      "Settings: --config (docs/surrogate.md).");
+  cmd->add_option("--data", a->data, "Dataset file (photoinj scan --out)")->required()->check(CLI::ExistingFile);
+  cmd->add_option("--screen", a->screen, "Screen whose beam parameters to learn (a group of /outputs)")->required();
+  cmd->add_option("--out", a->out, "Model file to write (HDF5)")->required();
+  cmd->add_option("--epochs", a->epochs, "Maximum epochs over all optimizer stages (default 1000)")
+      ->check(CLI::PositiveNumber);
+  cmd->add_option("--init-from", a->init_from, "Start from this model's weights and architecture (transfer, e.g. "
+                                               "the gun model to start the CC2 model)")
+      ->check(CLI::ExistingFile);
+  cmd->add_option("--onnx", a->onnx, "Also write the network as ONNX (opset 13, batch 1)");
+  cmd->add_option("--seed", a->seed, "Seed of the weights, shuffling and validation split (default 1)")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--config", a->config, "Training settings (TOML; unknown keys are errors)")
+      ->check(CLI::ExistingFile);
+  cmd->add_flag("-q,--quiet", a->quiet, "No progress on stderr");
+  cmd->callback([a, cmd] { run(*a, *cmd); });
+}
+
+static photoinj::cli::Registration reg(80, &setup);
+
+}  // namespace
