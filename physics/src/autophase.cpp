@@ -36,7 +36,16 @@ AutophaseResult autophase(fieldmaps::Beamline& beamline, double gun_phase_deg, c
   std::vector<fieldmaps::Screen> screens = beamline.screens;
   std::stable_sort(screens.begin(), screens.end(), [](const auto& a, const auto& b) { return a.z_m < b.z_m; });
 
-  const Tracker tracker(beamline, config);
+  // The crest is where dE/dphi = 0, so the energy there is flat to second order: an integration error dE/E moves
+  // the maximum by ~ sqrt(dE/E / c2) (c2 ~ 1.5e-4 per deg^2 for cos), i.e. 0.01 deg at rtol 1e-8, and the beam
+  // downstream is sensitive to the gun phase at the percent-per-degree level. The coarse scan uses the tracking
+  // tolerances; Brent's refinement and the reference between cavities use tolerances 1000 times tighter.
+  TrackingConfig fine_cfg = config;
+  fine_cfg.rtol = config.rtol * 1e-3;
+  fine_cfg.atol_position_m = config.atol_position_m * 1e-3;
+  fine_cfg.atol_momentum = config.atol_momentum * 1e-3;
+  fine_cfg.group_size = 1;
+  const Tracker coarse(beamline, config), tracker(beamline, fine_cfg);
   const Particle cathode_ref = reference_particle(config.emission);
   constexpr double c = constants::c_m_per_s;
   // A reference slower than c/10 on average is useless for phasing: give up on it early (bounded cost per trial).
@@ -96,18 +105,20 @@ AutophaseResult autophase(fieldmaps::Beamline& beamline, double gun_phase_deg, c
     const bool do_phase = cav.autophase && (cp.gun || s_valid);
     if (do_phase) {
       const Particle start = cp.gun ? cathode_ref : s;
-      auto energy = [&](double phi) {
+      auto energy_with = [&](const Tracker& tr, double phi) {
         cav.phase_rad = phi;
         ++cp.evaluations;
-        const Particle e = track_to(start, cp.eval_z_m, cp.eval_plane);
+        const Particle e =
+            tr.track_one(start, {Plane{cp.eval_plane, cp.eval_z_m}}, time_limit(start, cp.eval_z_m))[0];
         return e.alive() ? e.kinetic_eV() : -1.0;
       };
+      auto energy = [&](double phi) { return energy_with(tracker, phi); };
       const int n = config.phase_scan_points;
       int best = -1;
       double best_e = -1.0;
       for (int j = 0; j < n; ++j) {
         const double phi = -pi + 2.0 * pi * j / n;
-        const double e = energy(phi);
+        const double e = energy_with(coarse, phi);
         if (e > best_e) {
           best_e = e;
           best = j;
@@ -120,9 +131,10 @@ AutophaseResult autophase(fieldmaps::Beamline& beamline, double gun_phase_deg, c
       const double phi0 = -pi + 2.0 * pi * best / n;
       double e_brent = 0.0;
       double phi = brent_maximize(energy, phi0 - h, phi0 + h, deg_to_rad(config.phase_tolerance_deg), &e_brent);
-      if (!(e_brent >= best_e)) {
+      const double e_grid = energy(phi0);  // the grid's best, re-evaluated with the fine tolerances
+      if (!(e_brent >= e_grid)) {
         phi = phi0;
-        e_brent = best_e;
+        e_brent = e_grid;
       }
       cp.crest_rad = wrap(phi);
       cp.crest_energy_MeV = e_brent * 1e-6;

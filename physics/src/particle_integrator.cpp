@@ -293,7 +293,7 @@ double GroupIntegrator::aperture_excess(const double* y) const {
 /// integrator's own dense output (ARKODE: Hermite of degree 5) gives the whole state at the root, in ywork.
 template <class G>
 double GroupIntegrator::find_crossing(double ta, double fa, double tb, double fb, std::size_t member, G g,
-                                      double* ywork) {
+                                      double* ywork, double plane_z) {
   const double* y0 = &yprev_[S * member];
   const double* y1 = &y_[S * member];
   const double t0 = tau_prev_, h = tau_now_ - tau_prev_;
@@ -329,6 +329,22 @@ double GroupIntegrator::find_crossing(double ta, double fa, double tb, double fb
   }
   stepper_->dky(tc, ywork);
   ++stats_.interpolations;
+  if (std::isfinite(plane_z)) {
+    // A plane z = plane_z: polish the root on the integrator's own (more accurate) dense output with Newton steps,
+    // dz/dtau = u_z/gamma. In a drift the cubic is exact and nothing is done.
+    for (int it = 0; it < 3; ++it) {
+      const double* s = ywork + S * member;
+      const double gz = s[2] - plane_z;
+      if (std::abs(gz) <= 1e-14 * std::max(1.0, std::abs(plane_z))) break;
+      const double vz = s[5] / std::sqrt(1.0 + s[3] * s[3] + s[4] * s[4] + s[5] * s[5]);
+      if (!(std::abs(vz) > 0)) break;
+      const double tn = std::clamp(tc - gz / vz, std::min(t0, t0 + h), std::max(t0, t0 + h));
+      if (tn == tc) break;
+      tc = tn;
+      stepper_->dky(tc, ywork);
+      ++stats_.interpolations;
+    }
+  }
   return tc;
 }
 
@@ -421,7 +437,7 @@ void GroupIntegrator::advance(std::vector<Member>& members, double sigma0_s, dou
       double yloss[S] = {0, 0, 0, 0, 0, 0};
       if (m.p->cathode_armed && yi[2] < 0.0) {
         tau_loss = find_crossing(tau_prev, -yp[2], tau, -yi[2], i, [](const double* s) { return -s[2]; },
-                                 ywork_.data());
+                                 ywork_.data(), 0.0);
         std::copy(&ywork_[S * i], &ywork_[S * i] + S, yloss);
         yloss[2] = 0.0;
         loss = Status::LostCathode;
@@ -448,7 +464,7 @@ void GroupIntegrator::advance(std::vector<Member>& members, double sigma0_s, dou
           if (r2 < 0.64 * R * R) continue;  // far from the wall (the radius changes little within a step)
           const double zi = *it;
           const double t_i = find_crossing(tau_prev, yp[2] - zi, tau, yi[2] - zi, i,
-                                           [zi](const double* s) { return s[2] - zi; }, ywork_.data());
+                                           [zi](const double* s) { return s[2] - zi; }, ywork_.data(), zi);
           double ymid[S];
           std::copy(&ywork_[S * i], &ywork_[S * i] + S, ymid);
           const double ex_mid = aperture_excess(ymid);
@@ -463,7 +479,7 @@ void GroupIntegrator::advance(std::vector<Member>& members, double sigma0_s, dou
       while (next < screen_z.size() && yp[2] < screen_z[next] && yi[2] >= screen_z[next]) {
         const double zs = screen_z[next];
         const double t_s = find_crossing(tau_prev, yp[2] - zs, tau, yi[2] - zs, i,
-                                         [zs](const double* s) { return s[2] - zs; }, ywork_.data());
+                                         [zs](const double* s) { return s[2] - zs; }, ywork_.data(), zs);
         if (t_s > tau_loss) break;
         Particle at = *m.p;
         from_block(&ywork_[S * i], t_s / c + m.offset_s, at);

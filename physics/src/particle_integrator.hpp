@@ -12,6 +12,7 @@
 
 #include <exception>
 #include <functional>
+#include <limits>
 #include <memory>
 #include <string>
 #include <vector>
@@ -90,7 +91,8 @@ class GroupIntegrator {
   /// r^2 - R(z)^2 of member block y (> 0: outside the beam pipe).
   double aperture_excess(const double* y) const;
   template <class G>
-  double find_crossing(double ta, double fa, double tb, double fb, std::size_t member, G g, double* ywork);
+  double find_crossing(double ta, double fa, double tb, double fb, std::size_t member, G g, double* ywork,
+                       double plane_z = std::numeric_limits<double>::quiet_NaN());
   void advance_singly(std::vector<Member>& members, const std::vector<std::size_t>& which, double sigma0_s,
                       double sigma_stop_s, const std::vector<double>& screen_z, std::size_t last_screen,
                       bool freeze_on_finish, const CrossFn& on_cross, double& h_hint, std::int64_t& steps);

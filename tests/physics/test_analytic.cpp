@@ -1,0 +1,179 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// The equations of motion against analytic orbits (uniform E: hyperbolic motion; uniform B: cyclotron helix),
+// screen interpolation, losses at the aperture (also at an iris inside a step) and at the cathode, and that grouping
+// particles and the thread count do not change the physics.
+#include <gtest/gtest.h>
+
+#include <omp.h>
+
+#include <cmath>
+
+#include "photoinj/common/units.hpp"
+#include "photoinj/fieldmaps/beamline.hpp"
+#include "photoinj/physics/emission.hpp"
+#include "photoinj/physics/tracker.hpp"
+
+using namespace photoinj;
+using namespace photoinj::physics;
+using constants::c_m_per_s;
+using constants::m_e_c2_eV;
+
+namespace {
+
+fieldmaps::Beamline uniform_beamline(const Eigen::Vector3d& E, const Eigen::Vector3d& B) {
+  fieldmaps::Beamline b = fieldmaps::make_drift_beamline();
+  fieldmaps::UniformField u;
+  u.E_V_per_m = E;
+  u.B_T = B;
+  b.elements.push_back(u);
+  return b;
+}
+
+/// Tolerances 100x tighter than the defaults: these tests check the equations of motion and the screen
+/// interpolation, so the integration error must sit well below the 1e-8 they assert.
+TrackingConfig tight() {
+  TrackingConfig c;
+  c.rtol = 1e-11;
+  c.atol_position_m = 1e-14;
+  c.atol_momentum = 1e-13;
+  return c;
+}
+
+Particle start(double ux, double uy, double uz, double t = 0.0) {
+  Particle p;
+  p.ux = ux;
+  p.uy = uy;
+  p.uz = uz;
+  p.t = t;
+  p.weight_C = 1e-15;
+  return p;
+}
+
+}  // namespace
+
+// Physics: an electron in a uniform E = -E0 z^ is accelerated along z with constant force e E0: u_z(t) = u_z0 + a t,
+// a = e E0/(m c); gamma(t) = sqrt(w^2 + u_z^2) with w^2 = 1 + u_perp^2 (u_perp constant);
+// z(t) = (c/a)(gamma - gamma0), x(t) = (c u_x/a)(asinh(u_z/w) - asinh(u_z0/w)) (hyperbolic motion; Jackson,
+// Classical Electrodynamics, 3rd ed., problem 12.3). Reference: these closed forms at the screens (time, position,
+// momentum at z = z_screen). Tolerance: relative 1e-8 (the bound; integration with rtol 1e-11).
+TEST(Analytic, HyperbolicMotionInAUniformElectricField) {
+  const double E0 = 20e6;  // V/m
+  auto b = uniform_beamline(Eigen::Vector3d(0, 0, -E0), Eigen::Vector3d::Zero());
+  Tracker tr(b, tight());
+  const double a_over_c = E0 / m_e_c2_eV;  // a/c = e E0 / (m c^2), 1/m
+  for (double ux0 : {0.0, 0.02}) {
+    const double uz0 = 1e-3, t0 = 5e-12;  // starts moving at its own time t0
+    Particle p = start(ux0, 0.0, uz0, t0);
+    const std::vector<Plane> planes{{"a", 0.01}, {"b", 0.3}, {"c", 2.0}};
+    Bunch at = tr.track_one(p, planes);
+    const double w = std::sqrt(1 + ux0 * ux0), g0 = std::sqrt(w * w + uz0 * uz0);
+    for (std::size_t k = 0; k < planes.size(); ++k) {
+      const double z = planes[k].z_m;
+      ASSERT_TRUE(at[k].alive()) << planes[k].name;
+      const double gamma = g0 + a_over_c * z;
+      const double uz = std::sqrt(gamma * gamma - w * w);
+      const double t = t0 + (uz - uz0) / (a_over_c * c_m_per_s);
+      const double x = ux0 / a_over_c * (std::asinh(uz / w) - std::asinh(uz0 / w));
+      EXPECT_EQ(at[k].z, z);
+      EXPECT_NEAR(at[k].uz, uz, 1e-8 * uz) << planes[k].name;
+      EXPECT_NEAR(at[k].t, t, 1e-8 * (t - t0)) << planes[k].name;
+      EXPECT_NEAR(at[k].ux, ux0, 1e-8 * std::max(ux0, 1e-3)) << planes[k].name;
+      EXPECT_NEAR(at[k].x, x, 1e-8 * std::max(std::abs(x), 1e-6)) << planes[k].name;
+      EXPECT_NEAR(at[k].kinetic_eV(), (gamma - 1) * m_e_c2_eV, 1e-8 * (gamma - 1) * m_e_c2_eV);
+    }
+  }
+}
+
+// Physics: in a uniform B = B0 z^ the electron's transverse momentum rotates counter-clockwise (seen from +z) at
+// Omega = e B0/(gamma m) on a circle of Larmor radius r_L = p_perp/(e B0), while v_z is constant:
+// x = r_L sin(Omega t), y = r_L (1 - cos(Omega t)), u_x = u_perp cos(Omega t), u_y = u_perp sin(Omega t).
+// Reference: this helix at each screen (t from z = v_z t). Tolerance: 1e-8 of r_L and u_perp.
+TEST(Analytic, CyclotronHelixInAUniformMagneticField) {
+  const double B0 = 0.5;
+  auto b = uniform_beamline(Eigen::Vector3d::Zero(), Eigen::Vector3d(0, 0, B0));
+  Tracker tr(b, tight());
+  const double up = 0.4, uz = 0.3;
+  const double gamma = std::sqrt(1 + up * up + uz * uz);
+  const double omega = c_m_per_s * c_m_per_s * B0 / (m_e_c2_eV * gamma);  // e B/(gamma m) = c^2 B/(gamma m c^2/e)
+  const double rL = up * m_e_c2_eV / (c_m_per_s * B0);       // p_perp/(e B) = u_perp (m c^2/e)/(c B)
+  const double vz = c_m_per_s * uz / gamma;
+  Bunch at = tr.track_one(start(up, 0.0, uz), {{"a", 0.002}, {"b", 0.05}, {"c", 0.4}});
+  for (std::size_t k = 0; k < at.size(); ++k) {
+    ASSERT_TRUE(at[k].alive());
+    const double t = at[k].z / vz;
+    EXPECT_NEAR(at[k].t, t, 1e-8 * t);
+    const double ph = omega * t;
+    EXPECT_NEAR(at[k].x, rL * std::sin(ph), 1e-8 * rL);
+    EXPECT_NEAR(at[k].y, rL * (1 - std::cos(ph)), 1e-8 * rL);
+    EXPECT_NEAR(at[k].ux, up * std::cos(ph), 1e-8 * up);
+    EXPECT_NEAR(at[k].uy, up * std::sin(ph), 1e-8 * up);
+    EXPECT_NEAR(at[k].uz, uz, 1e-10 * uz);
+  }
+  EXPECT_GT(omega * at.back().t, 20.0);  // several turns: the phase error is tested over many periods
+}
+
+// Physics: a particle on a straight line x = (u_x/u_z) z leaves a beam pipe of radius R at z = R u_z/u_x. Reference:
+// that z. Tolerance: 1e-9 m (the crossing is found on the dense output to rounding).
+TEST(Analytic, ApertureLossWhereTheOrbitMeetsThePipe) {
+  auto b = fieldmaps::make_drift_beamline();
+  b.aperture.z_m = {0.0, 10.0};
+  b.aperture.radius_m = {2e-3, 2e-3};
+  Tracker tr(b, TrackingConfig{});
+  Bunch at = tr.track_one(start(1e-3, 0.0, 0.5), {{"end", 5.0}});
+  EXPECT_EQ(at[0].status, Status::LostAperture);
+  EXPECT_NEAR(at[0].lost_z_m, 2e-3 * 0.5 / 1e-3, 1e-9);
+  EXPECT_NEAR(std::hypot(at[0].x, at[0].y), 2e-3, 1e-12);
+  // An iris (radius 1 mm over 2 mm of z) in a 5 mm pipe: a parallel particle at r = 2 mm passes it inside one step
+  // of the integrator (max step 0.1 m); it is still lost there, because iris planes are checked on the dense output.
+  auto iris = fieldmaps::make_drift_beamline();
+  iris.aperture.z_m = {0.0, 0.499, 0.5, 0.501, 10.0};
+  iris.aperture.radius_m = {5e-3, 5e-3, 1e-3, 5e-3, 5e-3};
+  Tracker ti(iris, TrackingConfig{});
+  Particle p = start(0.0, 0.0, 10.0);
+  p.x = 2e-3;
+  Bunch ai = ti.track_one(p, {{"end", 1.0}});
+  EXPECT_EQ(ai[0].status, Status::LostAperture);
+  EXPECT_NEAR(ai[0].lost_z_m, 0.49975, 1e-6);  // where the linear taper's radius is 2 mm
+}
+
+// Physics: a decelerating field at emission pushes the electron back into the cathode, where it is lost. Reference:
+// the cathode plane z = 0. Tolerance: exact (the crossing state is put on the plane).
+TEST(Analytic, PushedBackIntoTheCathodeIsLost) {
+  auto b = uniform_beamline(Eigen::Vector3d(0, 0, 1e6), Eigen::Vector3d::Zero());
+  Tracker tr(b, TrackingConfig{});
+  Bunch at = tr.track_one(reference_particle(EmissionConfig{}), {{"s", 0.1}});
+  EXPECT_EQ(at[0].status, Status::LostCathode);
+  EXPECT_EQ(at[0].lost_z_m, 0.0);
+  EXPECT_GT(at[0].lost_t_s, 0.0);
+}
+
+// Physics: particles integrated as one group (shared steps, each at its own clock, max-norm error control) follow the
+// same orbits as when integrated alone, and the result is bit-for-bit independent of the thread count. Reference: the
+// same bunch with group_size 1. Tolerance: 1e-7 relative (both within the integration tolerance 1e-8 of the orbit).
+TEST(Analytic, GroupingAndThreadsDoNotChangeTheResult) {
+  auto b = uniform_beamline(Eigen::Vector3d(0, 0, -10e6), Eigen::Vector3d(0, 0, 0.2));
+  auto laser = LaserDensity::from_spec(LaserSpec::parse("gaussian:sx=1mm,sy=0.5mm"));
+  Bunch bunch = emit_from_cathode(laser, 100, 1e-10, EmissionConfig{}, 3);
+  TrackingConfig one;
+  one.group_size = 1;
+  TrackingConfig many;
+  many.group_size = 16;
+  const std::vector<Plane> planes{{"s", 0.3}};
+  auto a = Tracker(b, one).track(bunch, planes);
+  const int threads = omp_get_max_threads();
+  omp_set_num_threads(1);
+  auto g1 = Tracker(b, many).track(bunch, planes);
+  omp_set_num_threads(2);
+  auto g2 = Tracker(b, many).track(bunch, planes);
+  omp_set_num_threads(threads);
+  for (std::size_t i = 0; i < bunch.size(); ++i) {
+    const Particle &p = a.at_screen[0][i], &q = g1.at_screen[0][i], &r = g2.at_screen[0][i];
+    ASSERT_TRUE(p.alive());
+    EXPECT_NEAR(q.x, p.x, 1e-7 * 1e-3);
+    EXPECT_NEAR(q.ux, p.ux, 1e-7 * std::abs(p.uz));
+    EXPECT_NEAR(q.t, p.t, 1e-7 * p.t);
+    EXPECT_EQ(q.x, r.x);
+    EXPECT_EQ(q.uy, r.uy);
+    EXPECT_EQ(q.t, r.t);
+  }
+}

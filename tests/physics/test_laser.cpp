@@ -1,0 +1,233 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// Laser specs and the cathode density: parsing, normalization, sampling from exactly the rendered density, images
+// (8/16-bit, non-square, background, threshold, HDF5), and the errors for bad specs and images without signal.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <random>
+
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include "common/test_support.hpp"
+#include "photoinj/common/error.hpp"
+#include "photoinj/common/h5.hpp"
+#include "photoinj/common/units.hpp"
+#include "photoinj/physics/laser.hpp"
+
+using namespace photoinj;
+using namespace photoinj::physics;
+
+namespace {
+
+/// Weighted moments of samples.
+struct Moments {
+  double mx = 0, my = 0, sx = 0, sy = 0;
+};
+Moments moments(const std::vector<double>& xy) {
+  Moments m;
+  const std::size_t n = xy.size() / 2;
+  for (std::size_t i = 0; i < n; ++i) {
+    m.mx += xy[2 * i];
+    m.my += xy[2 * i + 1];
+  }
+  m.mx /= n;
+  m.my /= n;
+  for (std::size_t i = 0; i < n; ++i) {
+    m.sx += (xy[2 * i] - m.mx) * (xy[2 * i] - m.mx);
+    m.sy += (xy[2 * i + 1] - m.my) * (xy[2 * i + 1] - m.my);
+  }
+  m.sx = std::sqrt(m.sx / n);
+  m.sy = std::sqrt(m.sy / n);
+  return m;
+}
+
+/// Integral of the density by the midpoint rule on a fine grid over [-L, L]^2.
+double integral(const LaserDensity& d, double L, int n) {
+  const double h = 2 * L / n;
+  double s = 0;
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < n; ++j) s += d.density(-L + (i + 0.5) * h, -L + (j + 0.5) * h);
+  return s * h * h;
+}
+
+}  // namespace
+
+TEST(LaserSpec, ParsesTheInterfaceForms) {
+  auto t = LaserSpec::parse("tophat:r=0.6mm");
+  EXPECT_EQ(t.kind, LaserSpec::Kind::TopHat);
+  EXPECT_DOUBLE_EQ(t.radius_m, 0.6e-3);
+  auto g = LaserSpec::parse("gaussian:sx=0.6mm,sy=1.2mm");
+  EXPECT_EQ(g.kind, LaserSpec::Kind::Gaussian);
+  EXPECT_DOUBLE_EQ(g.sigma_x_m, 0.6e-3);
+  EXPECT_DOUBLE_EQ(g.sigma_y_m, 1.2e-3);
+  EXPECT_DOUBLE_EQ(g.cut_sigmas, 3.0);
+  EXPECT_DOUBLE_EQ(LaserSpec::parse("gaussian:sx=600um,sy=1e-3m,cut=2").cut_sigmas, 2.0);
+  auto im = LaserSpec::parse("image:/tmp/spot.png,pixel=15um,background=3,threshold=0.05");
+  EXPECT_EQ(im.kind, LaserSpec::Kind::Image);
+  EXPECT_EQ(im.image_path, "/tmp/spot.png");
+  EXPECT_TRUE(im.image_h5_path.empty());
+  EXPECT_DOUBLE_EQ(im.pixel_m, 15e-6);
+  EXPECT_DOUBLE_EQ(im.background, 3.0);
+  EXPECT_DOUBLE_EQ(im.threshold, 0.05);
+  auto h5 = LaserSpec::parse("image:/tmp/x.h5:/images/0,pixel=10um");
+  EXPECT_EQ(h5.image_path, "/tmp/x.h5");
+  EXPECT_EQ(h5.image_h5_path, "/images/0");
+  EXPECT_DOUBLE_EQ(h5.pixel_m, 10e-6);
+}
+
+TEST(LaserSpec, MalformedSpecsNameTheOffendingPart) {
+  auto message = [](const std::string& spec) {
+    try {
+      LaserSpec::parse(spec);
+    } catch (const InputError& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  EXPECT_NE(message("donut:r=1mm").find("unknown kind 'donut'"), std::string::npos);
+  EXPECT_NE(message("tophat:r=-1mm").find("r must be positive"), std::string::npos);
+  EXPECT_NE(message("tophat:radius=1mm").find("unknown option 'radius'"), std::string::npos);
+  EXPECT_NE(message("tophat:r=1xx").find("r"), std::string::npos);
+  EXPECT_NE(message("gaussian:sx=1mm").find("sy"), std::string::npos);
+  EXPECT_NE(message("gaussian:sx=1mm,sy=1mm,sx=2mm").find("twice"), std::string::npos);
+  EXPECT_NE(message("gaussian:sx=1mm,sy=1mm,cut=0").find("cut"), std::string::npos);
+  EXPECT_NE(message("gaussian:sx=nan,sy=1mm").find("sx"), std::string::npos);
+  EXPECT_NE(message("tophat").find("expected"), std::string::npos);
+  EXPECT_NE(message("image:/a.png,threshold=1.5").find("threshold"), std::string::npos);
+  EXPECT_NE(message("image:/a.h5").find("dataset"), std::string::npos);
+}
+
+// Physics: the density is a probability density on the cathode: integral 1. Reference: the analytic normalizations
+// (tophat 1/(pi r^2); truncated Gaussian 1/(2 pi sx sy (1 - e^{-c^2/2}))). Tolerance: midpoint rule on a 1000^2 grid
+// with a hard edge, error ~ perimeter * h / area ~ 1e-3.
+TEST(LaserDensity, IsNormalized) {
+  for (const char* spec : {"tophat:r=0.6mm", "gaussian:sx=0.6mm,sy=1.2mm", "gaussian:sx=0.3mm,sy=0.3mm,cut=1.5"}) {
+    auto d = LaserDensity::from_spec(LaserSpec::parse(spec));
+    EXPECT_NEAR(integral(d, 1.05 * d.extent_m(), 1000), 1.0, 3e-3) << spec;
+  }
+}
+
+// Physics: samples are drawn from exactly this density. Reference: analytic moments: a uniform disc of radius R has
+// rms R/2 per axis; a Gaussian truncated at normalized radius c has per-axis variance
+// s^2 (1 - (c^2/2) e^{-c^2/2} / (1 - e^{-c^2/2})). Tolerance: 200000 samples, statistical error of an rms
+// ~ 1/sqrt(2N) = 0.16%; 1% is 6 sigma.
+TEST(LaserDensity, SamplesHaveTheAnalyticMoments) {
+  std::mt19937_64 rng(7);
+  std::vector<double> xy;
+  auto top = LaserDensity::from_spec(LaserSpec::parse("tophat:r=0.6mm"));
+  top.sample(rng, 200000, xy);
+  auto m = moments(xy);
+  EXPECT_NEAR(m.sx, 0.3e-3, 0.01 * 0.3e-3);
+  EXPECT_NEAR(m.sy, 0.3e-3, 0.01 * 0.3e-3);
+  for (std::size_t i = 0; i < xy.size() / 2; ++i) ASSERT_LE(std::hypot(xy[2 * i], xy[2 * i + 1]), 0.6e-3);
+  const double c = 2.0;
+  auto g = LaserDensity::from_spec(LaserSpec::parse("gaussian:sx=0.5mm,sy=1mm,cut=2"));
+  g.sample(rng, 200000, xy);
+  m = moments(xy);
+  const double f = 1.0 - (0.5 * c * c) * std::exp(-0.5 * c * c) / (1.0 - std::exp(-0.5 * c * c));
+  EXPECT_NEAR(m.sx, 0.5e-3 * std::sqrt(f), 0.01 * 0.5e-3);
+  EXPECT_NEAR(m.sy, 1.0e-3 * std::sqrt(f), 0.01 * 1.0e-3);
+  for (std::size_t i = 0; i < xy.size() / 2; ++i) {
+    const double a = xy[2 * i] / 0.5e-3, b = xy[2 * i + 1] / 1e-3;
+    ASSERT_LE(a * a + b * b, c * c * (1 + 1e-12));
+  }
+}
+
+// An image: an asymmetric 16-bit, non-square picture with a background and a weak noise floor. Physics: the density
+// is the background-subtracted, thresholded picture, the image centre on the axis, row 0 at +y. Reference: the
+// picture itself. Tolerance: exact up to rounding (the density is piecewise constant per pixel).
+TEST(LaserDensity, ImagesWithBackgroundAndThresholdOrientedAsDisplayed) {
+  auto dir = photoinj::testing::temp_dir("laser_image");
+  const int W = 40, H = 30;
+  cv::Mat img(H, W, CV_16UC1, cv::Scalar(100));  // background level 100
+  img.at<std::uint16_t>(5, 30) = 100 + 1000;      // bright pixel: upper right (row 5 of 30 -> y > 0, col 30 -> x > 0)
+  img.at<std::uint16_t>(20, 10) = 100 + 500;      // dimmer pixel: lower left
+  img.at<std::uint16_t>(15, 15) = 100 + 20;       // noise: 2% of max, removed by threshold=0.05
+  const std::string path = (dir / "spot16.tif").string();
+  ASSERT_TRUE(cv::imwrite(path, img));
+  auto d = LaserDensity::from_spec(LaserSpec::parse("image:" + path + ",pixel=10um,background=100,threshold=0.05"));
+  const double p = 10e-6;
+  auto centre = [&](int r, int c) { return std::pair<double, double>{(c + 0.5 - W / 2.0) * p, (H / 2.0 - r - 0.5) * p}; };
+  auto [x1, y1] = centre(5, 30);
+  auto [x2, y2] = centre(20, 10);
+  auto [x3, y3] = centre(15, 15);
+  EXPECT_GT(x1, 0);
+  EXPECT_GT(y1, 0);
+  const double total = 1500.0 * p * p;  // integral of the cleaned picture in (counts) m^2
+  EXPECT_NEAR(d.density(x1, y1), 1000.0 / total, 1e-9 / total);
+  EXPECT_NEAR(d.density(x2, y2), 500.0 / total, 1e-9 / total);
+  EXPECT_EQ(d.density(x3, y3), 0.0);
+  EXPECT_EQ(d.density(0.0, 0.0), 0.0);
+  // Samples land in the two pixels in the ratio 2:1.
+  std::mt19937_64 rng(3);
+  std::vector<double> xy;
+  d.sample(rng, 30000, xy);
+  int n1 = 0, n2 = 0;
+  for (std::size_t i = 0; i < xy.size() / 2; ++i) {
+    if (std::abs(xy[2 * i] - x1) <= p / 2 && std::abs(xy[2 * i + 1] - y1) <= p / 2) ++n1;
+    if (std::abs(xy[2 * i] - x2) <= p / 2 && std::abs(xy[2 * i + 1] - y2) <= p / 2) ++n2;
+  }
+  EXPECT_EQ(n1 + n2, 30000);
+  EXPECT_NEAR(static_cast<double>(n1) / n2, 2.0, 0.1);  // binomial: sd of the ratio ~ 0.03
+  // The rendered image shows the bright pixel in its upper right quadrant, normalized to max 1.
+  auto r = d.render(40, 40 * p);
+  int best = static_cast<int>(std::max_element(r.begin(), r.end()) - r.begin());
+  EXPECT_FLOAT_EQ(r[best], 1.0f);
+  EXPECT_LT(best / 40, 20);   // upper half (row 0 = +y)
+  EXPECT_GE(best % 40, 20);   // right half (+x)
+  // An 8-bit PNG of the same picture (scaled) gives the same density shape.
+  cv::Mat img8(H, W, CV_8UC1, cv::Scalar(0));
+  img8.at<std::uint8_t>(5, 30) = 200;
+  img8.at<std::uint8_t>(20, 10) = 100;
+  const std::string png = (dir / "spot8.png").string();
+  ASSERT_TRUE(cv::imwrite(png, img8));
+  auto d8 = LaserDensity::from_spec(LaserSpec::parse("image:" + png + ",pixel=10um"));
+  EXPECT_NEAR(d8.density(x1, y1), d.density(x1, y1), 1e-6 * d.density(x1, y1));
+  std::filesystem::remove_all(dir);
+}
+
+TEST(LaserDensity, HdfImagesAndImagesWithoutSignal) {
+  auto dir = photoinj::testing::temp_dir("laser_h5");
+  const std::string file = (dir / "img.h5").string();
+  {
+    auto f = h5::create_file(file);
+    std::vector<float> px(6 * 4, 0.0f);
+    px[1 * 4 + 2] = 3.0f;
+    h5::write(f, "/images/spot", px.data(), {6, 4});
+    std::vector<float> zero(6 * 4, 0.0f);
+    h5::write(f, "/images/dark", zero.data(), {6, 4});
+  }
+  auto d = LaserDensity::from_spec(LaserSpec::parse("image:" + file + ":/images/spot,pixel=1mm"));
+  // Row 1, column 2 of a 6 x 4 (H x W) image: x in [0, 1] mm, y in [1, 2] mm.
+  EXPECT_NEAR(d.density(0.5e-3, 1.5e-3), 1.0 / 1e-6, 1e-3);
+  EXPECT_THROW(LaserDensity::from_spec(LaserSpec::parse("image:" + file + ":/images/dark,pixel=1mm")), InputError);
+  EXPECT_THROW(LaserDensity::from_spec(LaserSpec::parse("image:" + file + ":/images/missing")), InputError);
+  EXPECT_THROW(LaserDensity::from_spec(LaserSpec::parse("image:" + (dir / "none.png").string())), InputError);
+  // A picture that is all background: no signal.
+  cv::Mat flat(8, 8, CV_8UC1, cv::Scalar(50));
+  const std::string png = (dir / "flat.png").string();
+  ASSERT_TRUE(cv::imwrite(png, flat));
+  try {
+    LaserDensity::from_spec(LaserSpec::parse("image:" + png + ",background=50"));
+    FAIL() << "expected an error";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("no signal"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find(png), std::string::npos) << e.what();
+  }
+  std::filesystem::remove_all(dir);
+}
+
+// The rendered image is the pixel average of the same density: a tophat rendered with a field of view of exactly its
+// diameter covers pi/4 of the square. Reference: the disc's area. Tolerance: the 16x16 sub-sampling of edge pixels
+// on a 64-pixel grid, ~1e-3.
+TEST(LaserDensity, RenderIsThePixelAverageOfTheDensity) {
+  auto d = LaserDensity::from_spec(LaserSpec::parse("tophat:r=1mm"));
+  auto img = d.render(64, 2e-3);
+  double s = 0;
+  for (float v : img) s += v;
+  EXPECT_NEAR(s / (64.0 * 64.0), constants::pi / 4, 2e-3);
+  EXPECT_FLOAT_EQ(img[32 * 64 + 32], 1.0f);
+  EXPECT_FLOAT_EQ(img[0], 0.0f);
+}
