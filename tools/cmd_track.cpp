@@ -39,7 +39,8 @@ std::vector<std::string> split_commas(const std::string& text) {
 }
 
 /// JSON number, or null for NaN/inf (JSON has no NaN; e.g. the energy of a reference that never arrived).
-nlohmann::json number(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
+using Json = nlohmann::ordered_json;
+Json number(double v) { return std::isfinite(v) ? Json(v) : Json(nullptr); }
 
 void run(TrackArgs& a) {
   using namespace photoinj;
@@ -53,23 +54,26 @@ void run(TrackArgs& a) {
   const physics::TrackResult r = physics::simulate(beamline, s);
 
   if (a.json) {
-    nlohmann::json j;
+    Json j;
     j["settings"] = {{"phase_deg", s.phase_deg},     {"solenoid", s.solenoid},
                      {"laser", s.laser},             {"particles", s.particles},
                      {"charge_C", s.charge_C},       {"space_charge", s.space_charge},
                      {"seed", s.seed},               {"beamline", beamline.name}};
     if (!s.beam_file.empty()) j["settings"]["beam"] = s.beam_file;
-    nlohmann::json ref;
+    Json ref;
     ref["crest_phase_deg"] = number(r.crest_phase_deg);
-    ref["energy_MeV"] = nlohmann::json::object();
+    ref["energy_MeV"] = Json::object();
     for (const auto& [name, e] : r.reference_energy_MeV) ref["energy_MeV"][name] = number(e);
     j["reference"] = ref;
-    j["screens"] = nlohmann::json::array();
+    j["screens"] = Json::array();
     for (const auto& p : r.screens) {
-      nlohmann::json o;
+      Json o;
       o["name"] = p.name;
       o["z_m"] = p.z_m;
-      for (const auto& key : physics::beam_parameter_keys()) o[key] = number(physics::parameter(p, key));
+      for (const auto& key : physics::beam_parameter_keys()) {
+        const double v = physics::parameter(p, key);
+        o[key] = key == "n_particles" ? Json(static_cast<std::int64_t>(v)) : number(v);
+      }
       j["screens"].push_back(o);
     }
     j["wall_s"] = r.wall_s;
@@ -117,12 +121,17 @@ void setup(CLI::App& root) {
                   "image:FILE.h5:/dataset[,pixel=..]; images may add background=B (subtracted) and threshold=F "
                   "(pixels below F x max are zeroed)")
       ->capture_default_str();
-  cmd->add_option("--particles", a->s.particles, "Number of macroparticles (>= 1)")->capture_default_str();
+  cmd->add_option("--particles", a->s.particles, "Number of macroparticles (>= 1)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   cmd->add_option("--charge", a->s.charge_C, "Bunch charge, C (> 0); each macroparticle carries charge/particles")
       ->capture_default_str();
   cmd->add_option("--seed", a->s.seed, "Random seed of the emission (same seed: same particles, any thread count)")
+      ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
-  cmd->add_option("--space-charge", a->space_charge, "Space charge: on or off")->capture_default_str();
+  cmd->add_option("--space-charge", a->space_charge, "Space charge: on or off")
+      ->check(CLI::IsMember({"on", "off"}))
+      ->capture_default_str();
   cmd->add_option("--beam", a->s.beam_file,
                   "Start from this openPMD-beamphysics particle file (positions, momenta, times, weights as given) "
                   "instead of cathode emission; the charge comes from its weights");

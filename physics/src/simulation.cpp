@@ -10,6 +10,7 @@
 #include <iostream>
 #include <limits>
 #include <set>
+#include <sstream>
 
 #include "photoinj/common/error.hpp"
 #include "photoinj/common/units.hpp"
@@ -23,6 +24,14 @@
 #include "photoinj/physics/tracker.hpp"
 
 namespace photoinj::physics {
+
+namespace {
+std::string fmt(double v) {
+  std::ostringstream os;
+  os << v;
+  return os.str();
+}
+}  // namespace
 
 double parameter(const BeamParameters& p, const std::string& key) {
   if (key == "n_particles") return p.n_particles;
@@ -65,28 +74,28 @@ std::vector<Plane> resolve_screens(const fieldmaps::Beamline& beamline, const st
     if (!names.insert(p.name).second) throw InputError("screen '" + p.name + "' given twice");
     if (!std::isfinite(p.z_m)) throw InputError("screen '" + p.name + "': position must be finite");
     if (!(p.z_m > 0.0))
-      throw InputError("screen '" + p.name + "' at z = " + std::to_string(p.z_m) +
+      throw InputError("screen '" + p.name + "' at z = " + fmt(p.z_m) +
                        " m is not downstream of the cathode (z must be > 0)");
     if (p.z_m > beamline.z_end_m + 1e-12)
-      throw InputError("screen '" + p.name + "' at z = " + std::to_string(p.z_m) + " m is beyond the end of beamline '" +
-                       beamline.name + "' (z_end = " + std::to_string(beamline.z_end_m) + " m)");
+      throw InputError("screen '" + p.name + "' at z = " + fmt(p.z_m) + " m is beyond the end of beamline '" +
+                       beamline.name + "' (z_end = " + fmt(beamline.z_end_m) + " m)");
   }
   return out;
 }
 
 void validate_settings(const TrackSettings& s) {
   auto finite = [](double v, const char* name) {
-    if (!std::isfinite(v)) throw InputError(std::string("--") + name + ": must be finite, got " + std::to_string(v));
+    if (!std::isfinite(v)) throw InputError(std::string("--") + name + ": must be finite, got " + fmt(v));
   };
   finite(s.phase_deg, "phase");
   if (s.phase_deg < -180.0 || s.phase_deg > 180.0)
-    throw InputError("--phase: " + std::to_string(s.phase_deg) + " deg is outside [-180, 180]");
+    throw InputError("--phase: " + fmt(s.phase_deg) + " deg is outside [-180, 180]");
   finite(s.solenoid, "solenoid");
-  if (!(s.solenoid > 0.0)) throw InputError("--solenoid: must be > 0, got " + std::to_string(s.solenoid));
+  if (!(s.solenoid > 0.0)) throw InputError("--solenoid: must be > 0, got " + fmt(s.solenoid));
   if (s.beam_file.empty()) {
     if (s.particles == 0) throw InputError("--particles: must be at least 1");
     finite(s.charge_C, "charge");
-    if (!(s.charge_C > 0.0)) throw InputError("--charge: must be > 0 C, got " + std::to_string(s.charge_C));
+    if (!(s.charge_C > 0.0)) throw InputError("--charge: must be > 0 C, got " + fmt(s.charge_C));
   }
 }
 
@@ -116,8 +125,8 @@ DetailedTrackResult simulate_detailed(const fieldmaps::Beamline& beamline_in, co
       if (p.alive()) zmax = std::max(zmax, p.z);
     for (const auto& s : screens)
       if (s.z_m < zmax - 1e-12 * std::max(1.0, std::abs(zmax)))
-        throw InputError("screen '" + s.name + "' (z = " + std::to_string(s.z_m) + " m) is upstream of particles of " +
-                         settings.beam_file + " (largest z " + std::to_string(zmax) + " m)");
+        throw InputError("screen '" + s.name + "' (z = " + fmt(s.z_m) + " m) is upstream of particles of " +
+                         settings.beam_file + " (largest z " + fmt(zmax) + " m)");
   }
 
   DetailedTrackResult out;
