@@ -7,6 +7,7 @@
 #include <bit>
 #include <chrono>
 #include <cmath>
+#include <cstdlib>
 #include <fstream>
 #include <random>
 #include <string>
@@ -86,6 +87,25 @@ inline std::string tiny_scan_text(std::uint64_t seed = 7) {
          "[image]\n"
          "size_px = 16\n"
          "fov_m = 4e-3\n";
+}
+
+/// The photoinj executable and the source tree: ctest's environment (PHOTOINJ_EXE, PHOTOINJ_SOURCE_DIR) when
+/// set, else what CMake compiled in (so the binaries also run by hand, and under ctest if its environment is lost).
+inline std::string photoinj_exe() {
+  if (const char* e = std::getenv("PHOTOINJ_EXE")) return e;
+#ifdef PHOTOINJ_SCANS_EXE
+  return PHOTOINJ_SCANS_EXE;
+#else
+  return "photoinj";
+#endif
+}
+inline std::string source_root() {
+  if (const char* d = std::getenv("PHOTOINJ_SOURCE_DIR")) return d;
+#ifdef PHOTOINJ_SCANS_SOURCE_DIR
+  return PHOTOINJ_SCANS_SOURCE_DIR;
+#else
+  return ".";
+#endif
 }
 
 inline void write_text(const std::string& path, const std::string& text) {

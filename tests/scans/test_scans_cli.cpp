@@ -21,11 +21,12 @@
 #include "test_support.hpp"
 
 using namespace photoinj::scans;
-using photoinj::testing::exe;
 using photoinj::testing::run;
 namespace fs = std::filesystem;
 
 namespace {
+
+std::string exe() { return scantest::photoinj_exe(); }
 
 // 2 lasers x 3 phases x 2 solenoids = 12 points of 200 particles each, no space charge, cathode to gun exit.
 std::string small_scan(std::uint64_t seed = 3, const std::string& extra = "") {
@@ -48,8 +49,10 @@ struct Dir {
   std::string operator/(const std::string& f) const { return (path / f).string(); }
 };
 
+// OMP_WAIT_POLICY=passive: idle OpenMP threads sleep instead of spinning, which on a shared, oversubscribed test
+// machine makes --threads-per-point 2 runs an order of magnitude faster (the results do not depend on it).
 std::string scan_cmd(const std::string& toml, const std::string& out, const std::string& flags = "") {
-  return exe() + " scan " + toml + " --out " + out + " --progress lines " + flags;
+  return "OMP_WAIT_POLICY=passive " + exe() + " scan " + toml + " --out " + out + " --progress lines " + flags;
 }
 
 void expect_error(const std::string& cmd, const std::vector<std::string>& mentions) {
@@ -67,7 +70,7 @@ TEST(ScanCli, TinyScanLayoutReadBackWithH5py) {
   const auto r = run(scan_cmd(d / "s.toml", d / "data.h5"));
   ASSERT_EQ(r.status, 0) << r.output;
   EXPECT_NE(r.output.find("12 done, 0 failed"), std::string::npos) << r.output;
-  const std::string script = (photoinj::testing::source_dir() / "tests/scans/check_dataset.py").string();
+  const std::string script = scantest::source_root() + "/tests/scans/check_dataset.py";
   const auto py = run("/usr/bin/python3 " + script + " " + (d / "data.h5") + " 2 12 gun_exit");
   EXPECT_EQ(py.status, 0) << py.output;
   // The physics is plausible: about 4.3 MeV after the FAST gun near crest (fast-reference/README.md: 4.27 MeV).
@@ -93,10 +96,29 @@ TEST(ScanCli, SameFileForAnyJobsThreadsShardsAndMpiRanks) {
   ASSERT_EQ(m.status, 0) << m.output;
   scantest::expect_same_results(ref, read_dataset(d / "merged.h5"));
   // MPI: two ranks share the points, rank 0 writes the file.
-  const auto mpi = run("mpirun --allow-run-as-root --oversubscribe -np 2 " + scan_cmd(d / "s.toml", d / "mpi.h5"));
+  const auto mpi = run("mpirun --allow-run-as-root --oversubscribe -np 2 -x OMP_WAIT_POLICY=passive " + exe() + " scan " +
+                       (d / "s.toml") + " --out " + (d / "mpi.h5") + " --progress lines");
   ASSERT_EQ(mpi.status, 0) << mpi.output;
   EXPECT_NE(mpi.output.find("2 rank(s)"), std::string::npos) << mpi.output;
   scantest::expect_same_results(ref, read_dataset(d / "mpi.h5"));
+}
+
+// With space charge on, points running concurrently (each with its own Poisson solver and FFTW plans) and OpenMP
+// threads inside a point (the deposit sums integer charge quanta, so the order of addition does not matter) give
+// bit-identical outputs.
+TEST(ScanCli, SpaceChargeOnSameForAnyJobsAndThreads) {
+  Dir d("cli_sc_determinism");
+  scantest::write_text(d / "s.toml",
+                      "screens = [\"gun_exit\"]\nlasers = [\"tophat:r=1.2mm\"]\nparticles = 500\n"
+                      "space_charge = true\nseed = 5\nphase_deg = { values = [-10.0, 10.0] }\n"
+                      "solenoid = { values = [0.9, 1.1] }\n[image]\nsize_px = 16\nfov_m = 4e-3\n");
+  ASSERT_EQ(run(scan_cmd(d / "s.toml", d / "j1.h5", "--jobs 1")).status, 0);
+  ASSERT_EQ(run(scan_cmd(d / "s.toml", d / "j2.h5", "--jobs 2")).status, 0);
+  ASSERT_EQ(run(scan_cmd(d / "s.toml", d / "t2.h5", "--jobs 1 --threads-per-point 2")).status, 0);
+  const Dataset ref = read_dataset(d / "j1.h5");
+  EXPECT_EQ(ref.count(kDone), 4u);
+  scantest::expect_same_results(ref, read_dataset(d / "j2.h5"));
+  scantest::expect_same_results(ref, read_dataset(d / "t2.h5"));
 }
 
 // The real process, SIGKILLed at random moments, then resumed: the file completes and equals an uninterrupted run.
