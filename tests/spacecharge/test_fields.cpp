@@ -294,6 +294,43 @@ TEST(SpaceChargeImage, MirrorBunchFieldRelativistic) {
   image_case(0.5e-3, 50e-3, 9.95, 32); // gamma 10
 }
 
+// Physics: during emission the bunch is a thin disc just in front of the cathode; between the disc and the cathode
+// the field is that of the disc and its image, like a parallel-plate capacitor: on axis, for a uniform disc of
+// radius R and charge density sigma at z = d, E_z(z) = E_disc(z - d) - E_disc(z + d), E_disc(u) = sigma/(2 eps0)
+// (sign u - u / sqrt(u^2 + R^2)) (~ sigma/eps0 ~ 90 MV/m for 1 nC on r = 0.6 mm). Reference: that closed form.
+// The image grid here nearly touches the bunch grid (the shifted Green's function at small shifts, near formula).
+// Tolerance 2% (the lattice disc's staircase edge and its 10 um thickness against the sheet formula).
+TEST(SpaceChargeImage, ThinDiscAtTheCathodeIsACapacitor) {
+  for (double d : {50e-6, 200e-6}) {
+    Ensemble e;
+    const double R = 0.6e-3, t = 10e-6;
+    const int m = 80;
+    std::vector<std::array<double, 2>> pts;
+    for (int i = 0; i < m; ++i)
+      for (int j = 0; j < m; ++j) {
+        const double x = -R + (i + 0.5) * 2 * R / m, y = -R + (j + 0.5) * 2 * R / m;
+        if (x * x + y * y <= R * R) pts.push_back({x, y});
+      }
+    for (const auto& p : pts)
+      for (int k = 0; k < 4; ++k) e.add(p[0], p[1], d - 0.5 * t + k * t / 3, kQ / (4.0 * static_cast<double>(pts.size())));
+    const std::size_t first = e.size();
+    const double zs[] = {0.3 * d, 0.6 * d};
+    for (double z : zs) e.add(0, 0, z, 0.0);
+    SpaceChargeSolver solver(config(32, true));
+    e.solve(solver);
+    ASSERT_EQ(solver.stats().image_solves, 1u);
+    const double sigma = kQ / (kPi * R * R);
+    auto disc = [&](double u) { return sigma / (2 * kEps0) * ((u > 0 ? 1.0 : -1.0) - u / std::sqrt(u * u + R * R)); };
+    for (int k = 0; k < 2; ++k) {
+      const double ref = disc(zs[k] - d) - disc(zs[k] + d);
+      const double got = e.Ez[first + static_cast<std::size_t>(k)];
+      std::printf("disc at %g um from the cathode, z = %g um: E_z %.4g V/m, capacitor %.4g V/m\n", d * 1e6,
+                  zs[k] * 1e6, got, ref);
+      EXPECT_NEAR(got / ref, 1.0, 0.02);
+    }
+  }
+}
+
 // Physics: the image is switched off once the bunch's mean z exceeds image_charge_until_z_m. Reference: the solve
 // without image. Tolerance: bitwise (the same computation).
 TEST(SpaceChargeImage, SwitchedOffBeyondTheConfiguredDistance) {
