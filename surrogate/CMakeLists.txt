@@ -11,3 +11,8 @@ target_include_directories(photoinj_surrogate PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}
 target_link_libraries(photoinj_surrogate
   PUBLIC photoinj::common Eigen3::Eigen OpenMP::OpenMP_CXX
   PRIVATE photoinj::options onnx_proto)
+# The network parallelizes over fixed slices of the batch itself (deterministic for any thread count); Eigen's own
+# OpenMP splitting of a matrix product would depend on the thread count and costs more than it gains on these small
+# products. (No other library of photoinj instantiates Eigen's dense products, so the definition cannot disagree
+# with another translation unit's copy of them.)
+target_compile_definitions(photoinj_surrogate PRIVATE EIGEN_DONT_PARALLELIZE)

@@ -129,12 +129,16 @@ std::string format_tables(const Evaluation& e) {
     std::snprintf(buf, sizeof buf, "%5.2f%%", v);
     return std::string(buf);
   };
+  auto centred = [](const std::string& t, std::size_t width) {
+    if (t.size() >= width) return t.substr(0, width);
+    const std::size_t left = (width - t.size()) / 2;
+    return std::string(left, ' ') + t + std::string(width - t.size() - left, ' ');
+  };
   // Table 2/3 layout: MAE and STD per split, physical units.
-  os << "\n" << "param       ";
-  for (const SplitStats& s : e.splits) {
-    std::snprintf(buf, sizeof buf, " | %-8.8s MAE      STD", s.name.c_str());
-    os << buf;
-  }
+  os << "\n" << std::string(12, ' ');
+  for (const SplitStats& s : e.splits) os << " | " << centred(s.name, 17);
+  os << " |\nparam       ";
+  for (std::size_t i = 0; i < e.splits.size(); ++i) os << " |      MAE      STD";
   os << " |    range\n";
   for (std::size_t k = 0; k < kOutputs; ++k) {
     std::snprintf(buf, sizeof buf, "%-12s", output_keys()[k].c_str());
@@ -144,10 +148,9 @@ std::string format_tables(const Evaluation& e) {
   }
   // The same as % of each parameter's range.
   os << "\nas % of range";
-  for (const SplitStats& s : e.splits) {
-    std::snprintf(buf, sizeof buf, " | %-5.5s MAE    STD", s.name.c_str());
-    os << buf;
-  }
+  for (const SplitStats& s : e.splits) os << " | " << centred(s.name, 13);
+  os << "\n" << std::string(13, ' ');
+  for (std::size_t i = 0; i < e.splits.size(); ++i) os << " |    MAE    STD";
   os << "\n";
   for (std::size_t k = 0; k < kOutputs; ++k) {
     std::snprintf(buf, sizeof buf, "%-13s", output_keys()[k].c_str());

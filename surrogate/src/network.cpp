@@ -148,6 +148,7 @@ struct Network<T>::LayerImpl {
   LayerSpec spec;
   Shape in, out;
   Index w_offset = 0, b_offset = 0;
+  std::size_t index = 0;  // position in the network (selects this layer's workspace buffers)
 
   // Conv helpers: im2col of one sample x [H*W x C] (column-major) into col [Ho*Wo x C*k*k], the column of
   // (c, ky, kx) at (c*k + ky)*k + kx, matching the row-major [F, C, k, k] weights.
@@ -211,9 +212,10 @@ struct Network<T>::LayerImpl {
         Eigen::Map<const RowMat<T>> W(prm + w_offset, F, K);
         Eigen::Map<const Vec<T>> b(prm + b_offset, F);
         for (Index i = 0; i < n; ++i) {
-          im2col(x.col(i).data(), ws.col);
+          Mat<T>& col = ws.col[index];
+          im2col(x.col(i).data(), col);
           Eigen::Map<Mat<T>> Y(y.col(i).data(), P, F);
-          Y.noalias() = ws.col * W.transpose();
+          Y.noalias() = col * W.transpose();
           Y.rowwise() += b.transpose();
         }
         break;
@@ -279,14 +281,16 @@ struct Network<T>::LayerImpl {
         Eigen::Map<RowMat<T>> gW(g + w_offset, F, K);
         Eigen::Map<Vec<T>> gb(g + b_offset, F);
         for (Index i = 0; i < n; ++i) {
-          im2col(x.col(i).data(), ws.col);
+          Mat<T>& col = ws.col[index];
+          im2col(x.col(i).data(), col);
           Eigen::Map<const Mat<T>> dY(dy.col(i).data(), P, F);
-          gW.noalias() += dY.transpose() * ws.col;
+          gW.noalias() += dY.transpose() * col;
           gb += dY.colwise().sum().transpose();
           if (dx) {
-            ws.dcol.noalias() = dY * W;
+            Mat<T>& dcol = ws.dcol[index];
+            dcol.noalias() = dY * W;
             dx->col(i).setZero();
-            col2im(ws.dcol, dx->col(i).data());
+            col2im(dcol, dx->col(i).data());
           }
         }
         break;
@@ -379,6 +383,7 @@ Network<T>::Network(Architecture arch) : arch_(std::move(arch)), pool_(std::make
   for (std::size_t i = 0; i < arch_.layers.size(); ++i) {
     auto impl = std::make_shared<LayerImpl>();
     impl->spec = arch_.layers[i];
+    impl->index = i;
     impl->in = shapes_[i];
     impl->out = shapes_[i + 1];
     const LayerSpec& l = impl->spec;
@@ -453,6 +458,8 @@ const Mat<T>& Network<T>::forward(const T* images, const T* scalars, Index n, Wo
   ws.scalars = scalars;
   ws.n = n;
   ws.act.resize(layers_.size());
+  ws.col.resize(layers_.size());
+  ws.dcol.resize(layers_.size());
   Eigen::Map<const Mat<T>> x0(images, input_size(), n);
   const T* p = params_.data();
   for (std::size_t i = 0; i < layers_.size(); ++i) {
@@ -469,18 +476,18 @@ void Network<T>::backward(const T* dout, Workspace& ws, T* grad, T* dimages, T* 
   const Index n = ws.n;
   const T* p = params_.data();
   Eigen::Map<const Mat<T>> x0(ws.images, input_size(), n);
-  ws.g[0] = Eigen::Map<const Mat<T>>(dout, n_outputs(), n);
-  int cur = 0;
-  for (std::size_t ii = layers_.size(); ii-- > 0;) {
+  const std::size_t L = layers_.size();
+  ws.grad.resize(L + 1);
+  ws.grad[L] = Eigen::Map<const Mat<T>>(dout, n_outputs(), n);
+  for (std::size_t ii = L; ii-- > 0;) {
     const bool need_dx = ii > 0 || dimages != nullptr;
-    Mat<T>* dx = need_dx ? &ws.g[1 - cur] : nullptr;
+    Mat<T>* dx = need_dx ? &ws.grad[ii] : nullptr;
     if (ii == 0)
-      layers_[ii]->backward(p, x0, ws.act[ii], ws.g[cur], dx, grad, ws, dscalars);
+      layers_[ii]->backward(p, x0, ws.act[ii], ws.grad[ii + 1], dx, grad, ws, dscalars);
     else
-      layers_[ii]->backward(p, ws.act[ii - 1], ws.act[ii], ws.g[cur], dx, grad, ws, dscalars);
-    cur = 1 - cur;
+      layers_[ii]->backward(p, ws.act[ii - 1], ws.act[ii], ws.grad[ii + 1], dx, grad, ws, dscalars);
   }
-  if (dimages) Eigen::Map<Mat<T>>(dimages, input_size(), n) = ws.g[cur];
+  if (dimages) Eigen::Map<Mat<T>>(dimages, input_size(), n) = ws.grad[0];
 }
 
 namespace {

@@ -24,8 +24,8 @@ namespace pt = photoinj::testing;
 TEST(Accuracy, SyntheticDatasetDefaultRecipe) {
   const auto dir = pt::temp_dir("surrogate_accuracy");
   const std::string path = (dir / "synthetic.h5").string();
-  // 4 top-hats (0.4 to 0.85 mm) and 4 Gaussians; phases -60..80 deg by 10, solenoid 0.5..1.5 by 0.1; 16x16 images.
-  pt::write_synthetic(path, pt::small_spec(4, 4, pt::range_inclusive(-60, 80, 10), pt::range_inclusive(0.5, 1.5, 0.1)));
+  // 5 top-hats (0.4 to 1.0 mm) and 6 Gaussians; phases -60..80 deg by 20, solenoid 0.5..1.5 by 0.1; 16x16 images.
+  pt::write_synthetic(path, pt::small_spec(5, 6, pt::range_inclusive(-60, 80, 20), pt::range_inclusive(0.5, 1.5, 0.1)));
   const Dataset d = Dataset::read(path, "gun_exit");
   TrainInputs in;
   in.data = &d;

@@ -138,13 +138,14 @@ class Network {
 
   /// Per-slice state: activations and gradients of each layer, im2col buffers. One per thread.
   struct Workspace {
-    std::vector<Mat<T>> act;  ///< act[i]: output of layer i, [size x n]
-    Mat<T> g[2];              ///< gradient ping-pong buffers
-    Mat<T> col, dcol;         ///< im2col of one sample and its gradient
+    std::vector<Mat<T>> act;        ///< act[i]: output of layer i, [size x n]
+    std::vector<Mat<T>> grad;       ///< grad[i]: dL/d(input of layer i); grad[L] is dL/d(outputs)
+    std::vector<Mat<T>> col, dcol;  ///< per conv layer: im2col of one sample and its gradient
     const T* images = nullptr;
     const T* scalars = nullptr;
     Index n = 0;
   };
+  // Every buffer belongs to one layer, so that repeated calls reuse it at the same size and never reallocate.
   std::unique_ptr<Workspace> make_workspace() const;
 
   /// Forward pass of n samples: images [input_size x n], scalars [n_scalars x n]; returns the outputs
