@@ -8,6 +8,7 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev libfftw3-dev libcli11-dev libtomlplusplus-dev nlohmann-json3-dev
   libopenmpi-dev openmpi-bin
   python3 python3-h5py python3-numpy python3-matplotlib
+  libonnx-dev libprotobuf-dev python3-onnx
 )
 missing=()
 for p in "${packages[@]}"; do
