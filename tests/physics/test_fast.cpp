@@ -8,7 +8,7 @@
 #include <filesystem>
 #include <fstream>
 
-#include "common/test_support.hpp"
+#include "test_support.hpp"
 #include "photoinj/common/units.hpp"
 #include "photoinj/fieldmaps/beamline.hpp"
 #include "photoinj/physics/autophase.hpp"

@@ -6,7 +6,7 @@
 #include <filesystem>
 #include <fstream>
 
-#include "common/test_support.hpp"
+#include "test_support.hpp"
 #include "photoinj/common/error.hpp"
 #include "photoinj/common/h5.hpp"
 #include "photoinj/common/units.hpp"

@@ -5,19 +5,29 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 
 #include <nlohmann/json.hpp>
 
-#include "common/test_support.hpp"
+#include "test_support.hpp"
 
-using photoinj::testing::exe;
 using photoinj::testing::run;
 using photoinj::testing::temp_dir;
 using Json = nlohmann::json;
 
 namespace {
+
+/// $PHOTOINJ_EXE, else the path CMake compiled in, else `photoinj` on PATH.
+std::string exe() {
+  if (std::getenv("PHOTOINJ_EXE")) return photoinj::testing::exe();
+#ifdef PHOTOINJ_TRACK_EXE
+  return PHOTOINJ_TRACK_EXE;
+#else
+  return photoinj::testing::exe();
+#endif
+}
 
 Json track_json(const std::string& args) {
   auto r = run(exe() + " " + args + " --json", false);
