@@ -12,6 +12,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <ctime>
 #include <string>
 #include <vector>
 
@@ -57,7 +58,7 @@ int main(int argc, char** argv) {
   std::printf("bench_track: FAST nominal, %zu particles, no space charge, %d threads, %d runs; %s, rtol %g, group %d\n",
               particles, threads, runs, cfg.erk_table_name().c_str(), cfg.rtol, cfg.group_size);
   for (const std::string screen : {"gun_exit", "cc2_exit"}) {
-    std::vector<double> total, tracking, per_step;
+    std::vector<double> total, tracking, per_step, cpu, cpu_step;
     SolverStats last;
     for (int r = 0; r < runs; ++r) {
       TrackSettings s;
@@ -65,25 +66,28 @@ int main(int argc, char** argv) {
       s.particles = particles;
       s.screens = {screen};
       const auto t0 = std::chrono::steady_clock::now();
+      const std::clock_t c0 = std::clock();
       DetailedTrackResult d = simulate_detailed(b, s);
       const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      cpu.push_back(static_cast<double>(std::clock() - c0) / CLOCKS_PER_SEC);  // all threads of the process
       total.push_back(wall);
       tracking.push_back(d.track.stats.wall_s);
-      // Particle-steps: a step of a group advances each of its members; groups are full but the last.
-      const double n = static_cast<double>(d.track.stats.particles);
-      const double groups = std::ceil(n / cfg.group_size);
-      const double particle_steps = static_cast<double>(d.track.stats.steps) * n / groups;
+      const double particle_steps = static_cast<double>(d.track.stats.particle_steps);
       per_step.push_back(1e9 * d.track.stats.wall_s * threads / particle_steps);
+      cpu_step.push_back(1e9 * cpu.back() / particle_steps);
       last = d.track.stats;
       if (r == 0)
         std::printf("  %s: %.0f transmitted, energy %.4f MeV, emit_nx %.4e m\n", screen.c_str(),
                     d.result.screens[0].n_particles, d.result.screens[0].energy_MeV, d.result.screens[0].emit_nx_m);
     }
+    std::printf("  to %-8s: simulate() CPU time (all threads) median %.3f s, %.0f ns CPU per particle-step "
+                "(auto-phasing included), %lld particle-steps\n",
+                screen.c_str(), median(cpu), median(cpu_step), static_cast<long long>(last.particle_steps));
     std::printf("  to %-8s: simulate() median %.3f s (min %.3f, max %.3f); tracking alone median %.3f s; "
                 "%.0f ns CPU per particle-step (wall x threads); %.1f steps per group, %.2f RHS per step\n",
                 screen.c_str(), median(total), *std::min_element(total.begin(), total.end()),
                 *std::max_element(total.begin(), total.end()), median(tracking), median(per_step),
-                static_cast<double>(last.steps) / std::ceil(static_cast<double>(last.particles) / cfg.group_size),
+                static_cast<double>(last.steps) / static_cast<double>(std::max<std::int64_t>(1, last.groups)),
                 static_cast<double>(last.rhs_evals) / static_cast<double>(last.steps));
   }
   return 0;

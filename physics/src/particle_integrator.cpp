@@ -385,7 +385,9 @@ void GroupIntegrator::advance(std::vector<Member>& members, double sigma0_s, dou
   stepper_->last_message.clear();
   stepper_->reinit(tau0, y_.data(), h_hint, tau_stop);
   stats_.particles += static_cast<std::int64_t>(moving);
+  ++stats_.groups;
   double tau = tau0;
+  std::size_t watched = moving;  // members advanced by the next step
   while (true) {
     yprev_ = y_;
     const double tau_prev = tau;
@@ -424,6 +426,7 @@ void GroupIntegrator::advance(std::vector<Member>& members, double sigma0_s, dou
       break;
     }
     ++steps;
+    stats_.particle_steps += static_cast<std::int64_t>(watched);
     bool froze = false;
     std::size_t still = 0;
     for (std::size_t i = 0; i < n; ++i) {
@@ -506,6 +509,7 @@ void GroupIntegrator::advance(std::vector<Member>& members, double sigma0_s, dou
       }
       ++still;
     }
+    watched = still;
     if (still == 0) break;
     if (tau >= tau_stop) break;
     if (steps >= config_.max_steps) {

@@ -58,7 +58,9 @@ struct ExceptionSlot {
 
 void SolverStats::add(const SolverStats& o) {
   particles += o.particles;
+  groups += o.groups;
   steps += o.steps;
+  particle_steps += o.particle_steps;
   step_attempts += o.step_attempts;
   rhs_evals += o.rhs_evals;
   error_test_failures += o.error_test_failures;
@@ -69,18 +71,19 @@ void SolverStats::add(const SolverStats& o) {
 
 std::string SolverStats::summary(const TrackingConfig& cfg) const {
   std::ostringstream os;
-  const double np = std::max<double>(1.0, static_cast<double>(particles));
+  const double ng = std::max<double>(1.0, static_cast<double>(groups));
   os << "tracker: "
      << (cfg.method == TrackingConfig::Method::ERK ? "ARKODE ERKStep " + cfg.erk_table_name() : "CVODE Adams")
-     << ", rtol " << cfg.rtol << ", atol " << cfg.atol_position_m << " m / " << cfg.atol_momentum
-     << ", max step " << cfg.max_step_m << " m (c t)\n"
-     << "tracker: " << particles << " particle integrations, " << steps << " steps (" << steps / np
-     << " per integration), " << step_attempts << " attempts, " << error_test_failures << " error-test failures, "
-     << rhs_evals << " RHS evaluations (" << (steps > 0 ? static_cast<double>(rhs_evals) / steps : 0.0)
-     << " per step), " << interpolations << " dense-output evaluations\n"
+     << ", rtol " << cfg.rtol << ", atol " << cfg.atol_position_m << " m / " << cfg.atol_momentum << ", max step "
+     << cfg.max_step_m << " m (c t), groups of up to " << cfg.group_size << "\n"
+     << "tracker: " << particles << " particle integrations in " << groups << " groups; " << steps << " steps ("
+     << steps / ng << " per group), " << step_attempts << " attempts, " << error_test_failures
+     << " error-test failures; " << rhs_evals << " RHS evaluations ("
+     << (steps > 0 ? static_cast<double>(rhs_evals) / steps : 0.0) << " per step); " << particle_steps
+     << " particle-steps; " << interpolations << " dense-output evaluations\n"
      << "tracker: " << failures << " integrator failures, " << sc_solves << " space-charge solves, wall " << wall_s
      << " s";
-  if (steps > 0) os << " (" << 1e9 * wall_s / static_cast<double>(steps) << " ns per particle-step wall)";
+  if (particle_steps > 0) os << " (" << 1e9 * wall_s / static_cast<double>(particle_steps) << " ns wall per particle-step)";
   return os.str();
 }
 

@@ -32,8 +32,10 @@ struct Plane {
 
 /// Integrator work, summed over particles (and SUNDIALS re-initializations).
 struct SolverStats {
-  std::int64_t particles = 0;            ///< particles integrated
-  std::int64_t steps = 0;                ///< accepted steps
+  std::int64_t particles = 0;            ///< particle integrations (a particle once per kick interval with space charge)
+  std::int64_t groups = 0;               ///< integrator runs (groups of particles integrated together)
+  std::int64_t steps = 0;                ///< accepted steps of the groups
+  std::int64_t particle_steps = 0;       ///< steps times the particles they advanced
   std::int64_t step_attempts = 0;        ///< attempted steps
   std::int64_t rhs_evals = 0;            ///< right-hand-side (field) evaluations
   std::int64_t error_test_failures = 0;  ///< rejected steps
