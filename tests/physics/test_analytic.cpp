@@ -177,3 +177,29 @@ TEST(Analytic, GroupingAndThreadsDoNotChangeTheResult) {
     EXPECT_EQ(q.t, r.t);
   }
 }
+
+// A particle on which the integrator fails (here: a momentum so large that gamma overflows, so every right-hand-side
+// evaluation reports an error) is marked lost with the reason, and the others of its group go on. Reference: the
+// same bunch without the bad particle. Tolerance: 1e-7 relative (grouping changes the steps, not the orbits).
+TEST(Analytic, IntegratorFailureLosesOnlyThatParticle) {
+  auto b = uniform_beamline(Eigen::Vector3d(0, 0, -10e6), Eigen::Vector3d::Zero());
+  Bunch good;
+  for (int i = 0; i < 8; ++i) good.push_back(start(1e-3 * i, 0.0, 0.01, 1e-12 * i));
+  Bunch with_bad = good;
+  with_bad.insert(with_bad.begin() + 3, start(1e200, 0.0, 0.01, 2e-12));
+  TrackingConfig cfg;
+  auto ref = Tracker(b, cfg).track(good, {{"s", 0.2}});
+  auto out = Tracker(b, cfg).track(with_bad, {{"s", 0.2}});
+  ASSERT_EQ(out.failures.size(), 1u);
+  EXPECT_EQ(out.failures[0].index, 3u);
+  EXPECT_FALSE(out.failures[0].message.empty());
+  EXPECT_EQ(out.at_screen[0][3].status, Status::IntegratorFailed);
+  EXPECT_EQ(out.stats.failures, 1);
+  for (std::size_t i = 0, j = 0; i < with_bad.size(); ++i) {
+    if (i == 3) continue;
+    const Particle &p = out.at_screen[0][i], &q = ref.at_screen[0][j++];
+    ASSERT_TRUE(p.alive()) << i;
+    EXPECT_NEAR(p.uz, q.uz, 1e-7 * q.uz);
+    EXPECT_NEAR(p.t, q.t, 1e-7 * q.t);
+  }
+}
