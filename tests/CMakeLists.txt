@@ -2,11 +2,12 @@
 include(GoogleTest)
 
 set(PHOTOINJ_SHARED_DIR "${PROJECT_SOURCE_DIR}/../shared" CACHE PATH "Reference material (../shared); tests skip without it")
-set(PHOTOINJ_TEST_ENV
-  "PHOTOINJ_SHARED_DIR=${PHOTOINJ_SHARED_DIR}"
-  "PHOTOINJ_SOURCE_DIR=${PROJECT_SOURCE_DIR}"
-  "PHOTOINJ_EXE=$<TARGET_FILE:photoinj>"
-  "OMP_NUM_THREADS=2")
+# Where the tests find things: compiled into every test (tests/common/test_support.hpp), overridable by the
+# environment variables of the same names. Every test runs with OMP_NUM_THREADS=2.
+set(PHOTOINJ_TEST_DEFINITIONS
+  PHOTOINJ_TEST_SHARED_DIR="${PHOTOINJ_SHARED_DIR}"
+  PHOTOINJ_TEST_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  PHOTOINJ_TEST_EXE="${PROJECT_BINARY_DIR}/tools/photoinj")
 
 # photoinj_add_test(NAME <target> SOURCES ... LIBS ... LABELS ... [TIMEOUT s] [NEEDS_EXE])
 # NEEDS_EXE: the test runs the `photoinj` executable (found through $PHOTOINJ_EXE), so build it first.
@@ -14,16 +15,20 @@ function(photoinj_add_test)
   cmake_parse_arguments(T "NEEDS_EXE" "NAME;TIMEOUT" "SOURCES;LIBS;LABELS" ${ARGN})
   add_executable(${T_NAME} ${T_SOURCES})
   target_link_libraries(${T_NAME} PRIVATE ${T_LIBS} GTest::gtest GTest::gtest_main photoinj::options)
-  target_include_directories(${T_NAME} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/../common)
+  target_include_directories(${T_NAME} PRIVATE ${PROJECT_SOURCE_DIR}/tests/common)
+  target_compile_definitions(${T_NAME} PRIVATE ${PHOTOINJ_TEST_DEFINITIONS})
   if(T_NEEDS_EXE)
     add_dependencies(${T_NAME} photoinj)
   endif()
   if(NOT T_TIMEOUT)
     set(T_TIMEOUT 600)
   endif()
-  gtest_discover_tests(${T_NAME}
-    DISCOVERY_TIMEOUT 60
-    PROPERTIES LABELS "${T_LABELS}" ENVIRONMENT "${PHOTOINJ_TEST_ENV}" TIMEOUT ${T_TIMEOUT})
+  # One ctest entry per suite (gtest_discover_tests in CMake 3.25 flattens list-valued properties, which would
+  # break multi-label suites); gtest reports every test case in the output.
+  add_test(NAME ${T_NAME} COMMAND ${T_NAME} --gtest_color=no)
+  set_tests_properties(${T_NAME} PROPERTIES
+    LABELS "${T_LABELS}" TIMEOUT ${T_TIMEOUT}
+    ENVIRONMENT "OMP_NUM_THREADS=2;PHOTOINJ_SHARED_DIR=${PHOTOINJ_SHARED_DIR}")
 endfunction()
 
 foreach(area common fieldmaps physics spacecharge scans surrogate tools)

@@ -110,19 +110,36 @@ void run(const CompareArgs& a) {
     }
   tracker_s = timed ? tracker_s / static_cast<double>(timed) : std::nan("");
 
+  // "% of range" uses the parameter's range over the model's training dataset (as `evaluate` and the paper's
+  // Tables 2 and 3 do), so that the figures compare; the compared points' own range when that file is gone.
+  std::array<double, sg::kOutputs> lo, hi;
+  lo.fill(INFINITY);
+  hi.fill(-INFINITY);
+  std::string range_source = "compared points";
+  if (!model.record.data_file.empty() && fs::exists(model.record.data_file)) {
+    const sg::Dataset train_data = sg::Dataset::read(model.record.data_file, screen);
+    for (std::size_t p : sg::filter_points(train_data, model.record.transmission_min).kept)
+      for (std::size_t j = 0; j < sg::kOutputs; ++j) {
+        lo[j] = std::min(lo[j], train_data.outputs[p][j]);
+        hi[j] = std::max(hi[j], train_data.outputs[p][j]);
+      }
+    range_source = "training dataset " + model.record.data_file;
+  } else {
+    for (std::size_t p : kept.kept)
+      for (std::size_t j = 0; j < sg::kOutputs; ++j) {
+        lo[j] = std::min(lo[j], data.outputs[p][j]);
+        hi[j] = std::max(hi[j], data.outputs[p][j]);
+      }
+  }
   std::array<ParamError, sg::kOutputs> err{};
   std::size_t unseen_distribution = 0;
   for (std::size_t j = 0; j < sg::kOutputs; ++j) {
-    double lo = INFINITY, hi = -INFINITY;
     for (std::size_t k = 0; k < n; ++k) {
-      const double truth = data.outputs[kept.kept[k]][j];
-      const double e = std::abs(predicted[k][j] - truth);
+      const double e = std::abs(predicted[k][j] - data.outputs[kept.kept[k]][j]);
       err[j].mae += e / static_cast<double>(n);
       err[j].max_abs = std::max(err[j].max_abs, e);
-      lo = std::min(lo, truth);
-      hi = std::max(hi, truth);
     }
-    err[j].range = hi - lo;
+    err[j].range = hi[j] - lo[j];
     err[j].mae_pct_of_range = err[j].range > 0 ? 100.0 * err[j].mae / err[j].range : std::nan("");
   }
   for (std::size_t p : kept.kept) {
@@ -166,6 +183,7 @@ void run(const CompareArgs& a) {
     j["screen"] = screen;
     j["points_in_scan"] = summary.points;
     j["points_unseen_distribution"] = unseen_distribution;
+    j["range_source"] = range_source;
     for (std::size_t k = 0; k < sg::kOutputs; ++k)
       j[sg::output_keys()[k]] = {{"mae", err[k].mae},
                                  {"max_abs", err[k].max_abs},
@@ -180,6 +198,7 @@ void run(const CompareArgs& a) {
   }
   std::printf("Surrogate %s against the tracker at %s on %zu points of %s (%zu from distributions not trained on)\n",
               a.model.c_str(), screen.c_str(), n, a.scan.c_str(), unseen_distribution);
+  std::printf("(%% of range: over the %s)\n", range_source.c_str());
   std::printf("%-12s %14s %14s %14s %10s\n", "parameter", "MAE", "max |err|", "range", "MAE % rng");
   for (std::size_t k = 0; k < sg::kOutputs; ++k)
     std::printf("%-12s %14.4g %14.4g %14.4g %10.2f\n", sg::output_keys()[k].c_str(), err[k].mae, err[k].max_abs,

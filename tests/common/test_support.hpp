@@ -10,9 +10,25 @@
 
 namespace photoinj::testing {
 
-/// ../shared (set by CMake); empty if absent.
+/// An environment variable, else the value CMake compiled in (tests/CMakeLists.txt), else "".
+inline std::string setting(const char* env, const char* compiled) {
+  const char* v = std::getenv(env);
+  return v ? std::string(v) : std::string(compiled);
+}
+#ifndef PHOTOINJ_TEST_SHARED_DIR
+#define PHOTOINJ_TEST_SHARED_DIR ""
+#endif
+#ifndef PHOTOINJ_TEST_SOURCE_DIR
+#define PHOTOINJ_TEST_SOURCE_DIR ""
+#endif
+#ifndef PHOTOINJ_TEST_EXE
+#define PHOTOINJ_TEST_EXE "photoinj"
+#endif
+
+/// ../shared (PHOTOINJ_SHARED_DIR, else the path CMake was given); empty if absent.
 inline std::filesystem::path shared_dir() {
-  const char* d = std::getenv("PHOTOINJ_SHARED_DIR");
+  const std::string s = setting("PHOTOINJ_SHARED_DIR", PHOTOINJ_TEST_SHARED_DIR);
+  const char* d = s.empty() ? nullptr : s.c_str();
   if (!d || !std::filesystem::exists(d)) return {};
   return std::filesystem::path(d);
 }
@@ -24,13 +40,10 @@ inline std::filesystem::path fast_reference(const std::string& file) {
   return std::filesystem::exists(p) ? p : std::filesystem::path{};
 }
 inline std::filesystem::path source_dir() {
-  const char* d = std::getenv("PHOTOINJ_SOURCE_DIR");
-  return d ? std::filesystem::path(d) : std::filesystem::current_path();
+  const std::string d = setting("PHOTOINJ_SOURCE_DIR", PHOTOINJ_TEST_SOURCE_DIR);
+  return d.empty() ? std::filesystem::current_path() : std::filesystem::path(d);
 }
-inline std::string exe() {
-  const char* e = std::getenv("PHOTOINJ_EXE");
-  return e ? e : "photoinj";
-}
+inline std::string exe() { return setting("PHOTOINJ_EXE", PHOTOINJ_TEST_EXE); }
 
 struct RunResult {
   int status = -1;     ///< exit status

@@ -1,0 +1,148 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// The main job end to end (`photoinj pipeline` on a tiny configuration), `photoinj compare`, and the figure
+// scripts. The scan is small (one top-hat, 200 macroparticles, no space charge, to the gun exit) so that the test
+// takes well under a minute; the physics of each step is tested in its own suite.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <fstream>
+
+#include <nlohmann/json.hpp>
+
+#include "photoinj/common/h5.hpp"
+#include "test_support.hpp"
+
+namespace fs = std::filesystem;
+using photoinj::testing::exe;
+using photoinj::testing::run;
+
+namespace {
+
+// Training grid: 9 phases x 5 solenoid strengths. Comparison points lie between the grid lines (new settings).
+const char* kTrainScan = R"(beamline = "fast"
+screens = ["gun_exit"]
+lasers = ["tophat:r=1.0mm"]
+particles = 200
+charge_C = 1e-9
+space_charge = false
+seed = 3
+phase_deg = { start = -40.0, stop = 40.0, step = 10.0 }
+solenoid = { start = 0.7, stop = 1.3, step = 0.15 }
+[image]
+size_px = 32
+fov_m = 4e-3
+)";
+const char* kCompareScan = R"(beamline = "fast"
+screens = ["gun_exit"]
+lasers = ["tophat:r=1.0mm"]
+particles = 200
+charge_C = 1e-9
+space_charge = false
+seed = 4
+phase_deg = { values = [-25.0, 5.0, 15.0] }
+solenoid = { values = [0.775, 1.075] }
+[image]
+size_px = 32
+fov_m = 4e-3
+)";
+
+bool is_png(const fs::path& p) {
+  std::ifstream f(p, std::ios::binary);
+  unsigned char sig[8] = {0};
+  f.read(reinterpret_cast<char*>(sig), 8);
+  const unsigned char png[8] = {0x89, 'P', 'N', 'G', 0x0D, 0x0A, 0x1A, 0x0A};
+  return f.gcount() == 8 && std::equal(sig, sig + 8, png) && fs::file_size(p) > 1000;
+}
+
+struct PipelineFixture : public ::testing::Test {
+  static fs::path dir;
+  static photoinj::testing::RunResult pipeline;
+  static void SetUpTestSuite() {
+    dir = photoinj::testing::temp_dir("pipeline");
+    std::ofstream(dir / "train_scan.toml") << kTrainScan;
+    std::ofstream(dir / "compare_scan.toml") << kCompareScan;
+    std::ofstream(dir / "pipeline.toml") << "scan = \"train_scan.toml\"\ncompare_scan = \"compare_scan.toml\"\n"
+                                            "epochs = 300\nseed = 5\n";
+    pipeline = run(exe() + " pipeline --config " + (dir / "pipeline.toml").string() + " --out " +
+                   (dir / "out").string());
+  }
+};
+fs::path PipelineFixture::dir;
+photoinj::testing::RunResult PipelineFixture::pipeline;
+
+}  // namespace
+
+TEST_F(PipelineFixture, WritesDatasetModelOnnxReportAndFigures) {
+  ASSERT_EQ(pipeline.status, 0) << pipeline.output;
+  const fs::path out = dir / "out";
+  for (const char* f : {"dataset.h5", "model.h5", "model.onnx", "compare.h5", "report.md"})
+    EXPECT_TRUE(fs::exists(out / f)) << f;
+  // The four figures are valid PNG files (signature and a non-trivial size).
+  for (const char* f : {"fig1_cathode_images.png", "fig2_emittance_vs_solenoid.png",
+                        "fig4_surrogate_vs_tracker.png", "fig_loss.png"})
+    EXPECT_TRUE(is_png(out / f)) << f;
+  std::ifstream r(out / "report.md");
+  std::string report((std::istreambuf_iterator<char>(r)), std::istreambuf_iterator<char>());
+  for (const char* section : {"Table 1", "Table 2 analog", "Surrogate against tracker", "Figures", "Run time"})
+    EXPECT_NE(report.find(section), std::string::npos) << section;
+}
+
+// The surrogate has learned the tracker's dependence on the settings: on points between the training grid lines,
+// its mean absolute error is at most a quarter of that of the trivial model that predicts the training mean.
+// Why a quarter: the gun-exit energy and beta are smooth in phase and solenoid (a few % of their range change per
+// grid step), so interpolation between grid lines should cost little, while a constant predictor's error is of
+// order a quarter of the range; a factor 4 fails for an untrained or broken network and passes with margin for a
+// trained one (measured ratios are about 0.05-0.15). Only smooth parameters are checked: the count of transmitted
+// particles at 200 macroparticles is noisy at the level of its range here.
+TEST_F(PipelineFixture, SurrogatePredictsTrackerOnUnseenSettings) {
+  ASSERT_EQ(pipeline.status, 0) << pipeline.output;
+  const fs::path out = dir / "out";
+  auto res = run(exe() + " compare --model " + (out / "model.h5").string() + " --scan " +
+                     (dir / "compare_scan.toml").string() + " --json --progress off --data-out " +
+                     (dir / "cmp.h5").string(),
+                 false);
+  ASSERT_EQ(res.status, 0) << res.output;
+  const auto j = nlohmann::json::parse(res.output);
+  EXPECT_EQ(j["points"].get<int>(), 6);
+  EXPECT_GT(j["surrogate_s_per_point"].get<double>(), 0.0);
+  EXPECT_GT(j["tracker_s_per_point"].get<double>(), j["surrogate_s_per_point"].get<double>());
+
+  // The trivial baseline from the files: training-set mean against the compared tracker values.
+  auto train = photoinj::h5::open_file((out / "dataset.h5").string());
+  auto cmp = photoinj::h5::open_file((dir / "cmp.h5").string());
+  for (const char* key : {"energy_MeV", "beta_x_m", "beta_y_m"}) {
+    auto t = photoinj::h5::read<double>(train, std::string("/outputs/gun_exit/") + key);
+    auto c = photoinj::h5::read<double>(cmp, std::string("/outputs/gun_exit/") + key);
+    double mean = 0;
+    for (double v : t) mean += v / static_cast<double>(t.size());
+    double baseline = 0;
+    for (double v : c) baseline += std::abs(v - mean) / static_cast<double>(c.size());
+    const double mae = j[key]["mae"].get<double>();
+    EXPECT_LT(mae, 0.25 * baseline) << key << ": surrogate MAE " << mae << ", constant-predictor MAE " << baseline;
+  }
+}
+
+TEST(Figures, BadInputFailsLoudly) {
+  const std::string script = (photoinj::testing::source_dir() / "tools/plots/figures.py").string();
+  const auto dir = photoinj::testing::temp_dir("figures_bad");
+  auto missing = run("/usr/bin/python3 " + script + " cathode " + (dir / "none.h5").string() + " " +
+                     (dir / "x.png").string());
+  EXPECT_EQ(missing.status, 1) << missing.output;
+  EXPECT_NE(missing.output.find("none.h5"), std::string::npos) << missing.output;
+  std::ofstream(dir / "junk.h5") << "not hdf5";
+  auto junk = run("/usr/bin/python3 " + script + " loss " + (dir / "junk.h5").string() + " " +
+                  (dir / "x.png").string());
+  EXPECT_EQ(junk.status, 1) << junk.output;
+  auto unknown = run("/usr/bin/python3 " + script + " nosuchfigure a b");
+  EXPECT_EQ(unknown.status, 1) << unknown.output;
+  EXPECT_FALSE(fs::exists(dir / "x.png"));
+}
+
+TEST(Pipeline, UnknownConfigKeyIsAnError) {
+  const auto dir = photoinj::testing::temp_dir("pipeline_bad");
+  std::ofstream(dir / "p.toml") << "scan = \"quick\"\nepochz = 3\n";
+  auto res = run(exe() + " pipeline --config " + (dir / "p.toml").string() + " --out " + (dir / "o").string());
+  EXPECT_NE(res.status, 0);
+  EXPECT_NE(res.output.find("p.toml:2"), std::string::npos) << res.output;
+  EXPECT_NE(res.output.find("epochz"), std::string::npos) << res.output;
+}
