@@ -50,11 +50,14 @@ PointRecord record_of(const ScanConfig& config, std::size_t index, const physics
     const std::string name = config.screen_name(s);
     double* v = &r.values[s * values_per_screen()];
     if (auto it = result.reference_energy_MeV.find(name); it != result.reference_energy_MeV.end()) v[0] = it->second;
+    bool found = false;
     for (const auto& p : result.screens) {
       if (p.name != name) continue;
+      found = true;
       v[1] = p.z_m;
       for (std::size_t k = 0; k < keys.size(); ++k) v[2 + k] = physics::parameter(p, keys[k]);
     }
+    if (!found) throw Error("the tracker's result has no screen '" + name + "'");
   }
   return r;
 }

@@ -12,6 +12,7 @@
 #include <omp.h>
 
 #include <algorithm>
+#include <cstdio>
 #include <atomic>
 #include <charconv>
 #include <chrono>
@@ -211,6 +212,9 @@ std::vector<std::size_t> split_indices(const std::string& s) {
   return v;
 }
 
+void run_points(const ScanConfig& config, const ScanOptions& o, Communicator& comm, const PointRunner& runner,
+                const std::vector<std::size_t>& remaining, Prepared& prep, ScanSummary& sum);
+
 }  // namespace
 
 ScanSummary run_scan(const ScanConfig& config, const ScanOptions& options, Communicator& comm) {
@@ -249,6 +253,27 @@ ScanSummary run_scan(const ScanConfig& config, const ScanOptions& options, Commu
   sum.already = remaining.at(0);
   remaining.erase(remaining.begin());
 
+  try {
+    run_points(config, o, comm, runner, remaining, prep, sum);
+  } catch (const std::exception& e) {
+    // Past the broadcast the ranks no longer fail together: end them all, or the others would wait for ever (and
+    // MPI_Finalize, run while unwinding, would wait for them).
+    if (comm.size() > 1) {
+      std::fprintf(stderr, "photoinj: error (MPI rank %d): %s\n", comm.rank(), e.what());
+      std::fflush(stderr);
+      comm.abort(1);
+    }
+    throw;
+  }
+  comm.barrier();
+  sum.wall_s = std::chrono::duration<double>(Clock::now() - t0).count();
+  return sum;
+}
+
+namespace {
+
+void run_points(const ScanConfig& config, const ScanOptions& o, Communicator& comm, const PointRunner& runner,
+                const std::vector<std::size_t>& remaining, Prepared& prep, ScanSummary& sum) {
   // This rank's points: every size-th of the remaining ones.
   std::vector<std::size_t> mine;
   for (std::size_t j = static_cast<std::size_t>(comm.rank()); j < remaining.size();
@@ -317,9 +342,8 @@ ScanSummary run_scan(const ScanConfig& config, const ScanOptions& options, Commu
     }
     sum.ran = sent;
   }
-  comm.barrier();
-  sum.wall_s = std::chrono::duration<double>(Clock::now() - t0).count();
-  return sum;
 }
+
+}  // namespace
 
 }  // namespace photoinj::scans

@@ -152,7 +152,9 @@ TEST(ScanCli, SigkillAndResumeEqualsUninterruptedRun) {
     int status = 0;
     ::waitpid(pid, &status, 0);
     if (WIFSIGNALED(status)) ++kills;
-    if (fs::exists(out)) EXPECT_NO_THROW(read_dataset(out)) << "attempt " << attempt;
+    if (fs::exists(out)) {
+      EXPECT_NO_THROW(read_dataset(out)) << "attempt " << attempt;
+    }
   }
   EXPECT_GE(kills, 3);
   const auto r = run(scan_cmd(d / "s.toml", out, "--resume"));

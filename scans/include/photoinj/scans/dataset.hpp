@@ -31,7 +31,8 @@ struct PointRecord {
 /// Number of values per screen in PointRecord::values.
 std::size_t values_per_screen();
 
-/// Builds the record of a finished tracker run (a screen missing from the result gets NaN values).
+/// Builds the record of a finished tracker run; throws Error if a screen of the config is missing from the result
+/// (the point is then recorded as failed).
 PointRecord record_of(const ScanConfig& config, std::size_t index, const physics::TrackResult& result);
 /// The record of a point whose run threw.
 PointRecord failed_record(const ScanConfig& config, std::size_t index, const std::string& message);
