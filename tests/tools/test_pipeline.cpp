@@ -18,7 +18,7 @@ using photoinj::testing::run;
 
 namespace {
 
-// Training grid: 9 phases x 5 solenoid strengths. Comparison points lie between the grid lines (new settings).
+// Training grid: 17 phases x 7 solenoid strengths. Comparison points lie between the grid lines (new settings).
 const char* kTrainScan = R"(beamline = "fast"
 screens = ["gun_exit"]
 lasers = ["tophat:r=1.0mm"]
@@ -26,8 +26,8 @@ particles = 200
 charge_C = 1e-9
 space_charge = false
 seed = 3
-phase_deg = { start = -40.0, stop = 40.0, step = 10.0 }
-solenoid = { start = 0.7, stop = 1.3, step = 0.15 }
+phase_deg = { start = -40.0, stop = 40.0, step = 5.0 }
+solenoid = { start = 0.7, stop = 1.3, step = 0.1 }
 [image]
 size_px = 32
 fov_m = 4e-3
@@ -39,8 +39,8 @@ particles = 200
 charge_C = 1e-9
 space_charge = false
 seed = 4
-phase_deg = { values = [-25.0, 5.0, 15.0] }
-solenoid = { values = [0.775, 1.075] }
+phase_deg = { values = [-22.5, 2.5, 17.5] }
+solenoid = { values = [0.75, 1.05] }
 [image]
 size_px = 32
 fov_m = 4e-3
@@ -62,7 +62,7 @@ struct PipelineFixture : public ::testing::Test {
     std::ofstream(dir / "train_scan.toml") << kTrainScan;
     std::ofstream(dir / "compare_scan.toml") << kCompareScan;
     std::ofstream(dir / "pipeline.toml") << "scan = \"train_scan.toml\"\ncompare_scan = \"compare_scan.toml\"\n"
-                                            "epochs = 300\nseed = 5\n";
+                                            "epochs = 200\nseed = 5\n";
     pipeline = run(exe() + " pipeline --config " + (dir / "pipeline.toml").string() + " --out " +
                    (dir / "out").string());
   }
@@ -90,10 +90,11 @@ TEST_F(PipelineFixture, WritesDatasetModelOnnxReportAndFigures) {
 // The surrogate has learned the tracker's dependence on the settings: on points between the training grid lines,
 // its mean absolute error is at most a quarter of that of the trivial model that predicts the training mean.
 // Why a quarter: the gun-exit energy and beta are smooth in phase and solenoid (a few % of their range change per
-// grid step), so interpolation between grid lines should cost little, while a constant predictor's error is of
-// order a quarter of the range; a factor 4 fails for an untrained or broken network and passes with margin for a
-// trained one (measured ratios are about 0.05-0.15). Only smooth parameters are checked: the count of transmitted
-// particles at 200 macroparticles is noisy at the level of its range here.
+// grid step), so interpolating between grid lines should cost little, while a constant predictor's error is a
+// sizeable fraction of the range; an untrained or broken network sits near ratio 1. Measured with this
+// configuration (seed 5, 200 epochs): energy 0.17, beta_x 0.08, beta_y 0.06. A coarser 9 x 5 grid with 300
+// epochs gave 0.25-0.32 (underfit), which is why the grid is 17 x 7. Only smooth parameters are checked: the count
+// of transmitted particles at 200 macroparticles is noisy at the level of its range here.
 TEST_F(PipelineFixture, SurrogatePredictsTrackerOnUnseenSettings) {
   ASSERT_EQ(pipeline.status, 0) << pipeline.output;
   const fs::path out = dir / "out";
