@@ -319,6 +319,20 @@ Bunch read_openpmd(const std::string& path, ParticleFileInfo* info) {
     p.cathode_armed = p.z >= 0.0;
   }
   if (n_alive == 0) throw InputError(where + ": no live particle (particleStatus == 1)");
+  // photoinj's own record of where lost particles were lost, when the file is one of its dumps.
+  for (const auto& [name, member] : {std::pair{"lost_z_m", &Particle::lost_z_m}, std::pair{"lost_t_s", &Particle::lost_t_s}}) {
+    const std::string path_x = it_path + "photoinj/" + name;
+    if (!h5::exists(file, path_x)) continue;
+    std::vector<double> v;
+    try {
+      v = h5::read<double>(file, path_x);
+    } catch (const Error&) {
+      continue;
+    }
+    if (v.size() != n) continue;
+    for (std::size_t i = 0; i < n; ++i)
+      if (!b[i].alive()) b[i].*member = v[i];
+  }
   if (info) {
     info->screen.clear();
     info->z_m = 0;

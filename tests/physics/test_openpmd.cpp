@@ -55,6 +55,8 @@ TEST(OpenPMD, RoundTrip) {
     EXPECT_DOUBLE_EQ(r[i].weight_C, b[i].weight_C);
     EXPECT_EQ(r[i].status, b[i].status);
   }
+  EXPECT_DOUBLE_EQ(r[3].lost_z_m, 0.065);  // where it was lost, from photoinj's own group
+  EXPECT_TRUE(std::isnan(r[0].lost_z_m));
   // Momenta are stored in eV/c with unitSI = e/c.
   auto f = h5::open_file(file);
   auto pz = h5::read<double>(f, "/data/1/particles/electron/momentum/z");
