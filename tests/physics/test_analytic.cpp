@@ -10,6 +10,7 @@
 
 #include "photoinj/common/units.hpp"
 #include "photoinj/fieldmaps/beamline.hpp"
+#include "photoinj/physics/autophase.hpp"
 #include "photoinj/physics/emission.hpp"
 #include "photoinj/physics/tracker.hpp"
 
@@ -202,4 +203,14 @@ TEST(Analytic, IntegratorFailureLosesOnlyThatParticle) {
     EXPECT_NEAR(p.uz, q.uz, 1e-7 * q.uz);
     EXPECT_NEAR(p.t, q.t, 1e-7 * q.t);
   }
+}
+
+// Brent's maximizer (used by auto-phasing) finds the maximum of a smooth function inside its bracket. Reference: the
+// analytic argmax of cos(x - 0.7) and of a parabola. Tolerance: the requested 1e-8.
+TEST(Analytic, BrentMaximizer) {
+  double fb = 0;
+  const double x = brent_maximize([](double v) { return std::cos(v - 0.7); }, 0.0, 2.0, 1e-8, &fb);
+  EXPECT_NEAR(x, 0.7, 1e-7);
+  EXPECT_NEAR(fb, 1.0, 1e-12);
+  EXPECT_NEAR(brent_maximize([](double v) { return -(v + 3) * (v + 3) + 2; }, -5.0, 1.0, 1e-8), -3.0, 1e-7);
 }

@@ -273,3 +273,31 @@ TEST(Fast, NoTransmissionWhereTheReferenceCannotReach) {
   EXPECT_GT(tested_dark, 5);
   EXPECT_GT(tested_bright, 3);
 }
+
+// Auto-phasing conventions: the gun gets crest + --phase, a capture cavity crest + its crest_offset, a cavity with
+// autophase = false keeps its phase, and --phase moves the gun's crest by exactly the phase asked. Reference: the
+// crests found with no offsets. Tolerance: 1e-9 rad (the same crest search, the offsets added exactly).
+TEST(Fast, AutophaseOffsetsAndFixedPhases) {
+  fieldmaps::Beamline base = fieldmaps::make_fast_beamline();
+  TrackingConfig cfg = TrackingConfig::from_beamline(base);
+  fieldmaps::Beamline a = base;
+  AutophaseResult ra = autophase(a, 0.0, cfg);
+  ASSERT_TRUE(ra.has_gun);
+  ASSERT_EQ(ra.cavities.size(), 3u);
+  EXPECT_EQ(ra.cavities[0].eval_plane, "gun_exit");
+  EXPECT_EQ(ra.cavities[1].eval_plane, "cc1_exit");
+  EXPECT_EQ(ra.cavities[2].eval_plane, "cc2_exit");
+  fieldmaps::Beamline b = base;
+  auto cav = b.all<fieldmaps::RFCavity>();
+  cav[1]->crest_offset_rad = 0.2;
+  cav[2]->autophase = false;
+  cav[2]->phase_rad = 1.234;
+  AutophaseResult rb = autophase(b, 30.0, cfg);
+  auto wrap = [](double x) { return std::remainder(x, 2 * constants::pi); };
+  EXPECT_NEAR(rb.gun_crest_rad, ra.gun_crest_rad, 1e-9);
+  EXPECT_NEAR(wrap(cav[0]->phase_rad - (ra.gun_crest_rad + 30.0 * constants::pi / 180)), 0.0, 1e-9);
+  EXPECT_FALSE(rb.cavities[2].autophased);
+  EXPECT_DOUBLE_EQ(cav[2]->phase_rad, 1.234);
+  // CC1 is phased for the reference as it arrives with the gun 30 deg off crest: its crest moves, the offset does not.
+  EXPECT_NEAR(wrap(cav[1]->phase_rad - (rb.cavities[1].crest_rad + 0.2)), 0.0, 1e-9);
+}
