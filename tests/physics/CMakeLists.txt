@@ -14,6 +14,3 @@ photoinj_add_test(NAME test_track_cli
   LIBS photoinj::physics photoinj::common nlohmann_json::nlohmann_json
   LABELS physics
   NEEDS_EXE)
-# The executable's path also compiled in: the ENVIRONMENT list given to gtest_discover_tests in tests/CMakeLists.txt
-# reaches the tests with its first entry only (PHOTOINJ_EXE is lost), so the test falls back to this path.
-target_compile_definitions(test_track_cli PRIVATE PHOTOINJ_TRACK_EXE="$<TARGET_FILE:photoinj>")

@@ -19,15 +19,7 @@ using Json = nlohmann::json;
 
 namespace {
 
-/// $PHOTOINJ_EXE, else the path CMake compiled in, else `photoinj` on PATH.
-std::string exe() {
-  if (std::getenv("PHOTOINJ_EXE")) return photoinj::testing::exe();
-#ifdef PHOTOINJ_TRACK_EXE
-  return PHOTOINJ_TRACK_EXE;
-#else
-  return photoinj::testing::exe();
-#endif
-}
+using photoinj::testing::exe;
 
 Json track_json(const std::string& args) {
   auto r = run(exe() + " " + args + " --json", false);
