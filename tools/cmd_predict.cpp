@@ -76,7 +76,7 @@ void run(const PredictArgs& a, const CLI::App& cmd) {
   }
   const auto p = model.predict(image.data(), phase, solenoid);
   if (a.json) {
-    nlohmann::json j = nlohmann::json::object();
+    nlohmann::ordered_json j = nlohmann::ordered_json::object();
     for (std::size_t k = 0; k < kOutputs; ++k) j[output_keys()[k]] = p[k];
     std::cout << j.dump(2) << "\n";
     return;

@@ -91,11 +91,12 @@ Evaluation evaluate(const Model& model, const Dataset& data, const std::string& 
   return e;
 }
 
-nlohmann::json to_json(const Evaluation& e) {
-  auto num = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); };
-  nlohmann::json splits = nlohmann::json::object();
+nlohmann::ordered_json to_json(const Evaluation& e) {
+  using J = nlohmann::ordered_json;
+  auto num = [](double v) { return std::isfinite(v) ? J(v) : J(nullptr); };
+  nlohmann::ordered_json splits = nlohmann::ordered_json::object();
   for (const SplitStats& s : e.splits) {
-    nlohmann::json j;
+    nlohmann::ordered_json j;
     j["count"] = s.points.size();
     if (!s.points.empty())
       for (std::size_t k = 0; k < kOutputs; ++k) {
@@ -107,7 +108,7 @@ nlohmann::json to_json(const Evaluation& e) {
       }
     splits[s.name] = j;
   }
-  nlohmann::json out{{"screen", e.screen}, {"splits", splits}};
+  nlohmann::ordered_json out{{"screen", e.screen}, {"splits", splits}};
   return out;
 }
 

@@ -39,8 +39,8 @@ struct Evaluation {
 /// used; on another dataset every filtered point is reported under "test" and train/validation are empty.
 Evaluation evaluate(const Model& model, const Dataset& data, const std::string& data_sha256);
 
-/// The JSON of `photoinj evaluate --json` (../shared/interface.md).
-nlohmann::json to_json(const Evaluation& e);
+/// The JSON of `photoinj evaluate --json` (../shared/interface.md), keys in the order of output_keys().
+nlohmann::ordered_json to_json(const Evaluation& e);
 /// The text tables of `photoinj evaluate`.
 std::string format_tables(const Evaluation& e);
 
