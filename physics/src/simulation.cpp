@@ -109,6 +109,18 @@ DetailedTrackResult simulate_detailed(const fieldmaps::Beamline& beamline_in, co
   fieldmaps::Beamline beamline = beamline_in;
   beamline.set_solenoid_scale(settings.solenoid);
   const TrackingConfig config = TrackingConfig::from_beamline(beamline);
+  // The [space_charge] table is checked even when space charge is off (an unknown key is an error either way).
+  SpaceChargeConfig scc;
+  {
+    const std::string file =
+        beamline.source_file.empty() ? ("beamline '" + beamline.name + "'") : beamline.source_file;
+    if (const toml::node* node = beamline.physics_tables.get("space_charge")) {
+      const toml::table* tab = node->as_table();
+      if (!tab) throw InputError(file + ": [space_charge] must be a table");
+      ConfigTable t(*tab, file, "space_charge");
+      scc = SpaceChargeConfig::parse(t);
+    }
+  }
   std::vector<Plane> screens = resolve_screens(beamline, settings.screens);
   double z_last = 0.0;
   for (const auto& p : screens) z_last = std::max(z_last, p.z_m);
@@ -153,18 +165,7 @@ DetailedTrackResult simulate_detailed(const fieldmaps::Beamline& beamline_in, co
   }
 
   std::unique_ptr<SpaceChargeSolver> sc;
-  if (settings.space_charge) {
-    SpaceChargeConfig scc;
-    const std::string file =
-        beamline.source_file.empty() ? ("beamline '" + beamline.name + "'") : beamline.source_file;
-    if (const toml::node* node = beamline.physics_tables.get("space_charge")) {
-      const toml::table* tab = node->as_table();
-      if (!tab) throw InputError(file + ": [space_charge] must be a table");
-      ConfigTable t(*tab, file, "space_charge");
-      scc = SpaceChargeConfig::parse(t);
-    }
-    sc = std::make_unique<SpaceChargeSolver>(scc);
-  }
+  if (settings.space_charge) sc = std::make_unique<SpaceChargeSolver>(scc);
   out.track = tracker.track(initial, screens, sc.get());
   if (settings.verbose) {
     std::cerr << out.track.stats.summary(config) << "\n";
