@@ -218,11 +218,19 @@ TEST(Fast, ConvergedInTheTolerances) {
   half.physics_tables.insert_or_assign("tracking", t);
   TrackResult fine = simulate(half, s);
   ASSERT_EQ(base.screens.size(), 3u);
+  double worst = 0;
+  std::string worst_what;
   for (std::size_t k = 0; k < base.screens.size(); ++k)
     for (const auto& key : beam_parameter_keys()) {
       const double a = parameter(base.screens[k], key), f = parameter(fine.screens[k], key);
       EXPECT_NEAR(a, f, 1e-3 * std::abs(f)) << base.screens[k].name << " " << key;
+      if (std::abs(a - f) > worst * std::abs(f)) {
+        worst = std::abs(a - f) / std::abs(f);
+        worst_what = base.screens[k].name + " " + key;
+      }
     }
+  std::printf("convergence: largest relative change on halving the tolerances %.2e (%s)\n", worst,
+              worst_what.c_str());
 }
 
 // Physics: a particle gets out of the gun only in the RF phase window where the field pulls it off the cathode and
@@ -270,6 +278,8 @@ TEST(Fast, NoTransmissionWhereTheReferenceCannotReach) {
       EXPECT_GT(r.screens[0].n_particles, 90) << "phase " << d << " deg";
     }
   }
+  std::printf("transmission: %d phases where the reference cannot reach gun_exit (none transmitted), %d where it "
+              "can\n", tested_dark, tested_bright);
   EXPECT_GT(tested_dark, 5);
   EXPECT_GT(tested_bright, 3);
 }
