@@ -82,9 +82,10 @@ std::pair<double, double> direct(double E0, double phi0, double h = 2e-15) {
 
 }  // namespace
 
-// Reference 1: the direct integration above (analytic cos(kz), no spline, no SUNDIALS). Tolerance: 2e-6 relative in
-// gamma_f: the quintic-spline representation of cos(kz) from 2001 samples is accurate to ~1e-9, the tracker's rtol is
-// 1e-8 and the RK4 reference's own error is < 1e-10; 2e-6 leaves room for the spline's end conditions at z = 0.
+// Reference 1: the direct integration above (analytic cos(kz), no spline, no SUNDIALS). Tolerance: 1e-7 relative in
+// gamma_f and the exit time: the quintic-spline representation of cos(kz) from 2001 samples is accurate to 1e-10,
+// the tracker runs at rtol 1e-10 (global error ~ steps x rtol ~ 1e-8; at the default rtol 1e-8 the deviation is
+// 2e-6, the accumulated integration error) and the RK4 reference's own error is < 1e-10.
 //
 // Reference 2: Kim's formula with the exit phase phi_e of the tracked electron. Tolerance: Kim's derivation takes
 // phi as constant although it slips by 1/(2 alpha sin phi0) ~ 0.2 rad while the electron is slow (in the first
@@ -101,11 +102,14 @@ TEST(KimModel, ExitEnergyAgainstLaunchPhase) {
   double worst_previous = 0;
   for (double E0 : {100e6, 200e6}) {
     const double alpha = E0 / (2 * m_e_c2_eV * k);
-    double worst_model = 0;
+    double worst_model = 0, worst_direct = 0;
     for (double phi0_deg : {30.0, 45.0, 60.0, 75.0, 90.0}) {
       const double phi0 = phi0_deg * pi / 180;
       auto b = kim_gun(E0, phi0);
-      TrackingConfig cfg;
+      TrackingConfig cfg;  // 100x tighter than the defaults: this compares two accurate integrations
+      cfg.rtol = 1e-10;
+      cfg.atol_position_m = 1e-11;
+      cfg.atol_momentum = 1e-10;
       Tracker tr(b, cfg);
       Particle p;  // at rest on the cathode at t = 0
       p.weight_C = 1e-15;
@@ -113,8 +117,9 @@ TEST(KimModel, ExitEnergyAgainstLaunchPhase) {
       ASSERT_TRUE(at[0].alive()) << "phi0 " << phi0_deg;
       const double gamma = at[0].gamma();
       auto [g_ref, t_ref] = direct(E0, phi0);
-      EXPECT_NEAR(gamma, g_ref, 2e-6 * g_ref) << "E0 " << E0 << " phi0 " << phi0_deg;
-      EXPECT_NEAR(at[0].t, t_ref, 2e-6 * t_ref);
+      EXPECT_NEAR(gamma, g_ref, 1e-7 * g_ref) << "E0 " << E0 << " phi0 " << phi0_deg;
+      worst_direct = std::max(worst_direct, std::abs(gamma - g_ref) / g_ref);
+      EXPECT_NEAR(at[0].t, t_ref, 1e-7 * t_ref);
       const double phi_e = omega * at[0].t - k * z_exit + phi0;
       const double g_kim = 1 + alpha * (1.5 * pi * std::sin(phi_e) + std::cos(phi_e));
       const double rel = std::abs(gamma - g_kim) / gamma;
@@ -124,8 +129,9 @@ TEST(KimModel, ExitEnergyAgainstLaunchPhase) {
       const double phi_inf = phi0 + 1 / (2 * alpha * std::sin(phi0));
       EXPECT_NEAR(phi_e, phi_inf, 0.1) << "alpha " << alpha << " phi0 " << phi0_deg;
     }
-    std::printf("Kim model: alpha = %.2f, largest relative deviation of gamma_f from Kim's formula %.4f\n", alpha,
-                worst_model);
+    std::printf("Kim model: alpha = %.2f, largest relative deviation of gamma_f from Kim's formula %.4f, from the "
+                "direct integration %.1e\n",
+                alpha, worst_model, worst_direct);
     if (E0 > 150e6) {
       EXPECT_LT(worst_model, 0.6 * worst_previous);
     }
