@@ -262,8 +262,16 @@ struct Network<T>::LayerImpl {
       case LayerKind::Dense: {
         Eigen::Map<const RowMat<T>> W(prm + w_offset, out.c, in.c);
         Eigen::Map<const Vec<T>> b(prm + b_offset, out.c);
-        y.noalias() = W * x;
-        y.colwise() += b;
+        // One matrix-vector product per sample, through aligned copies: a sample's output then does not depend on
+        // the batch it is in (its slice size or its column's address), so predicting a point alone or in any
+        // batch gives the same bits. Conv layers are per sample already.
+        Vec<T>& xi = ws.vin[index];
+        Vec<T>& yi = ws.vout[index];
+        for (Index i = 0; i < n; ++i) {
+          xi = x.col(i);
+          yi.noalias() = W * xi;
+          y.col(i) = yi + b;
+        }
         break;
       }
     }
@@ -460,6 +468,8 @@ const Mat<T>& Network<T>::forward(const T* images, const T* scalars, Index n, Wo
   ws.act.resize(layers_.size());
   ws.col.resize(layers_.size());
   ws.dcol.resize(layers_.size());
+  ws.vin.resize(layers_.size());
+  ws.vout.resize(layers_.size());
   Eigen::Map<const Mat<T>> x0(images, input_size(), n);
   const T* p = params_.data();
   for (std::size_t i = 0; i < layers_.size(); ++i) {

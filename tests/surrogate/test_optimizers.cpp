@@ -123,11 +123,24 @@ TEST(Determinism, GradientIdenticalForOneAndTwoThreads) {
   EXPECT_TRUE(y1 == y2) << "predictions differ between 1 and 2 threads";
 }
 
-namespace {
+TEST(Determinism, PredictionDoesNotDependOnTheBatch) {
+  // A point predicted alone, or at any position of a batch (full or partial slices), gives the same bits.
+  Network<float> net(paper_architecture(16, 16));
+  net.initialize(4);
+  Rng rng(8);
+  const Index B = 37;
+  Mat<float> img(256, B), sc(2, B), all;
+  for (Index i = 0; i < img.size(); ++i) img.data()[i] = float(rng.uniform(-1, 1));
+  for (Index i = 0; i < sc.size(); ++i) sc.data()[i] = float(rng.uniform(-1, 1));
+  net.predict(img, sc, all);
+  for (Index j : {Index(0), Index(5), Index(16), Index(36)}) {
+    Mat<float> one;
+    net.predict(img.col(j), sc.col(j), one);
+    EXPECT_TRUE(one.col(0) == all.col(j)) << "sample " << j;
+  }
+}
 
-struct Trained {
-  Model model;
-};
+namespace {
 
 TrainConfig small_config(int epochs) {
   TrainConfig c;

@@ -225,3 +225,56 @@ TEST(Normalization, FitAndRoundTrip) {
   EXPECT_DOUBLE_EQ(n1.scalar_std[1], 1.0);
   EXPECT_DOUBLE_EQ(n1.scalar_mean[1], 1.0);
 }
+
+TEST(Evaluate, MaeStdAndRangeAsThePaperTables) {
+  const auto dir = pt::temp_dir("surrogate_eval");
+  const std::string path =
+      write_small(dir, "d.h5", pt::small_spec(3, 1, pt::range_inclusive(-30, 50, 10), pt::range_inclusive(0.6, 1.4, 0.2)));
+  const Dataset d = Dataset::read(path, "gun_exit");
+  TrainInputs in;
+  in.data = &d;
+  in.data_sha256 = sha256_file(path);
+  in.config = quick_config(3);
+  const Model m = train(in);
+  const Evaluation e = evaluate(m, d, in.data_sha256);
+  ASSERT_EQ(e.splits.size(), 3u);
+  EXPECT_TRUE(e.same_data);
+  // Recompute the validation MAE and STD of |error| and the range over the filtered points by hand.
+  const FilterResult f = filter_points(d, -1.0);
+  for (std::size_t k = 0; k < kOutputs; ++k) {
+    double lo = 1e300, hi = -1e300;
+    for (std::size_t i : f.kept) {
+      lo = std::min(lo, d.outputs[i][k]);
+      hi = std::max(hi, d.outputs[i][k]);
+    }
+    std::vector<double> err;
+    for (std::int64_t i : m.record.validation) {
+      const auto p = m.predict(d.image(d.laser_index[i]), d.phase_deg[i], d.solenoid[i]);
+      err.push_back(std::abs(p[k] - d.outputs[i][k]));
+    }
+    double mae = 0, var = 0;
+    for (double x : err) mae += x / double(err.size());
+    for (double x : err) var += (x - mae) * (x - mae) / double(err.size());
+    const ParamStats& s = e.splits[1].params[k];
+    // Batched (evaluate) and one-at-a-time (here) predictions are the same bits; only the sums' order differs.
+    EXPECT_NEAR(s.mae, mae, 1e-12 * std::abs(mae)) << output_keys()[k];
+    EXPECT_NEAR(s.std, std::sqrt(var), 1e-9 * std::sqrt(var)) << output_keys()[k];
+    EXPECT_DOUBLE_EQ(s.range, hi - lo) << output_keys()[k];
+    EXPECT_DOUBLE_EQ(s.mae_pct_of_range, 100 * s.mae / s.range) << output_keys()[k];
+  }
+  // On another dataset every filtered point is "test" and train/validation are empty.
+  const std::string other =
+      write_small(dir, "other.h5", pt::small_spec(2, 2, pt::range_inclusive(-20, 40, 20), pt::range_inclusive(0.7, 1.3, 0.3)));
+  const Dataset o = Dataset::read(other, "gun_exit");
+  const Evaluation eo = evaluate(m, o, sha256_file(other));
+  EXPECT_FALSE(eo.same_data);
+  EXPECT_FALSE(eo.note.empty());
+  ASSERT_EQ(eo.splits.size(), 3u);
+  EXPECT_TRUE(eo.splits[0].points.empty());
+  EXPECT_TRUE(eo.splits[1].points.empty());
+  EXPECT_EQ(eo.splits[2].points.size(), filter_points(o, -1.0).kept.size());
+  const auto j = to_json(eo);
+  EXPECT_EQ(j["splits"]["train"]["count"], 0);
+  EXPECT_FALSE(j["splits"]["train"].contains("n_particles"));
+  EXPECT_TRUE(j["splits"]["test"]["n_particles"]["mae"].is_number());
+}

@@ -141,6 +141,7 @@ class Network {
     std::vector<Mat<T>> act;        ///< act[i]: output of layer i, [size x n]
     std::vector<Mat<T>> grad;       ///< grad[i]: dL/d(input of layer i); grad[L] is dL/d(outputs)
     std::vector<Mat<T>> col, dcol;  ///< per conv layer: im2col of one sample and its gradient
+    std::vector<Vec<T>> vin, vout;  ///< per dense layer: one sample's input and output (aligned copies)
     const T* images = nullptr;
     const T* scalars = nullptr;
     Index n = 0;
