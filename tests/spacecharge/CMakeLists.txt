@@ -5,3 +5,11 @@ photoinj_add_test(NAME test_spacecharge
                   LIBS photoinj::physics photoinj::common OpenMP::OpenMP_CXX
                   LABELS spacecharge)
 target_include_directories(test_spacecharge PRIVATE ${PROJECT_SOURCE_DIR}/physics/src)
+
+# Space charge coupled to the tracker (simulate()): free expansion, FAST emittance compensation, schedule
+# convergence. Minutes: labelled slow.
+photoinj_add_test(NAME test_spacecharge_tracking
+                  SOURCES test_tracking.cpp
+                  LIBS photoinj::physics photoinj::fieldmaps photoinj::common
+                  LABELS spacecharge slow
+                  TIMEOUT 1200)
