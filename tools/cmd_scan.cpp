@@ -4,6 +4,8 @@
 #include <cstdlib>
 #include <memory>
 
+#include <omp.h>
+
 #include "command.hpp"
 #include "photoinj/common/error.hpp"
 #include "photoinj/scans/communicator.hpp"
@@ -30,6 +32,9 @@ void run(const ScanArgs& a) {
     o.resume = a.resume;
     o.shard = Shard::parse(a.shard);
     o.jobs = a.jobs;
+    // An explicit thread budget for this process (--threads, OMP_NUM_THREADS) is the number of cores to fill;
+    // otherwise the engine asks the communicator (affinity mask shared among the MPI ranks on the node).
+    if (photoinj::cli::global().threads > 0 || std::getenv("OMP_NUM_THREADS")) o.cores = omp_get_max_threads();
     o.threads_per_point = a.threads_per_point;
     o.snapshot_every_s = a.snapshot_every_s;
     o.progress = a.progress == "bar"     ? Progress::Mode::Bar
@@ -69,11 +74,13 @@ void setup(CLI::App& root) {
                 "Continue an interrupted scan in --out (refused if it was made from another config or shard); "
                 "without it an existing --out is replaced");
   cmd->add_option("--shard", a->shard,
-                  "Run only points with index % N == I (I/N, e.g. for Slurm job arrays: --shard "
-                  "$SLURM_ARRAY_TASK_ID/$SLURM_ARRAY_TASK_COUNT); join shard files with `photoinj merge`")
+                  "Run only points with index % N == I (I/N, 0 <= I < N; for a Slurm job array --array=0-(N-1): "
+                  "--shard $SLURM_ARRAY_TASK_ID/$SLURM_ARRAY_TASK_COUNT); join shard files with `photoinj merge`")
       ->default_str("0/1");
   cmd->add_option("--jobs", a->jobs,
-                  "Points run at once in this process (default: cores / (MPI ranks on the node x threads per point))")
+                  "Points run at once in this process (default: --threads or OMP_NUM_THREADS if given, else the cores of "
+                  "this process's affinity mask shared among the MPI ranks bound to them; divided by "
+                  "--threads-per-point)")
       ->check(CLI::NonNegativeNumber);
   cmd->add_option("--threads-per-point", a->threads_per_point,
                   "OpenMP threads inside each point (default 1: points in parallel give the best throughput, "

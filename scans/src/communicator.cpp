@@ -2,6 +2,11 @@
 // Serial and MPI communicators for scans (see communicator.hpp).
 #include "photoinj/scans/communicator.hpp"
 
+#include <sched.h>
+
+#include <thread>
+
+#include <algorithm>
 #include <cstdlib>
 #include <cstring>
 #include <vector>
@@ -18,6 +23,13 @@
 namespace photoinj::scans {
 
 void Communicator::abort(int code) { std::exit(code); }
+
+int Communicator::cores() const {
+  cpu_set_t set;
+  CPU_ZERO(&set);
+  if (sched_getaffinity(0, sizeof set, &set) == 0 && CPU_COUNT(&set) > 0) return CPU_COUNT(&set);
+  return std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+}
 
 namespace {
 int env_int(const char* name) {
@@ -54,6 +66,19 @@ class MpiCommunicator final : public Communicator {
     MPI_Comm node;
     MPI_Comm_split_type(MPI_COMM_WORLD, MPI_COMM_TYPE_SHARED, rank_, MPI_INFO_NULL, &node);
     MPI_Comm_size(node, &local_size_);
+    // Share this rank's CPUs with the ranks on the node whose affinity masks overlap it.
+    cpu_set_t mine;
+    CPU_ZERO(&mine);
+    sched_getaffinity(0, sizeof mine, &mine);
+    std::vector<cpu_set_t> all(static_cast<std::size_t>(local_size_));
+    MPI_Allgather(&mine, sizeof mine, MPI_BYTE, all.data(), sizeof mine, MPI_BYTE, node);
+    int sharers = 0;
+    for (cpu_set_t& other : all) {
+      cpu_set_t both;
+      CPU_AND(&both, &mine, &other);
+      sharers += CPU_COUNT(&both) > 0;
+    }
+    cores_ = std::max(1, CPU_COUNT(&mine) / std::max(1, sharers));
     MPI_Comm_free(&node);
   }
   ~MpiCommunicator() override {
@@ -66,6 +91,7 @@ class MpiCommunicator final : public Communicator {
   int rank() const override { return rank_; }
   int size() const override { return size_; }
   int local_size() const override { return local_size_; }
+  int cores() const override { return cores_; }
   bool is_mpi() const override { return true; }
 
   void broadcast(std::string& text) override {
@@ -96,7 +122,7 @@ class MpiCommunicator final : public Communicator {
 
  private:
   bool owns_ = false;
-  int rank_ = 0, size_ = 1, local_size_ = 1;
+  int rank_ = 0, size_ = 1, local_size_ = 1, cores_ = 1;
 };
 
 }  // namespace

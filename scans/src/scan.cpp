@@ -281,10 +281,7 @@ void run_points(const ScanConfig& config, const ScanOptions& o, Communicator& co
     mine.push_back(remaining[j]);
 
   int jobs = o.jobs;
-  if (jobs <= 0) {
-    const int cores = omp_get_max_threads();  // OMP_NUM_THREADS / --threads, else the cores this process may use
-    jobs = std::max(1, cores / std::max(1, comm.local_size()) / o.threads_per_point);
-  }
+  if (jobs <= 0) jobs = std::max(1, (o.cores > 0 ? o.cores : comm.cores()) / o.threads_per_point);
   jobs = static_cast<int>(std::max<std::size_t>(1, std::min<std::size_t>(static_cast<std::size_t>(jobs), mine.size())));
   sum.jobs = jobs;
   sum.threads_per_point = o.threads_per_point;

@@ -14,8 +14,12 @@ class Communicator {
   virtual ~Communicator() = default;
   virtual int rank() const { return 0; }
   virtual int size() const { return 1; }
-  /// Processes of this scan on this node (to split the node's cores between them).
+  /// Processes of this scan on this node.
   virtual int local_size() const { return 1; }
+  /// Cores this process may use: the CPUs of its affinity mask, shared out among the ranks on this node whose masks
+  /// overlap it (no binding: the node's cores / ranks on the node; bound to a core: 1; to a socket: its cores /
+  /// the ranks on it).
+  virtual int cores() const;
   /// Rank 0's `text` replaces every other rank's.
   virtual void broadcast(std::string& text) { (void)text; }
   /// Sends one message to rank 0 (from a rank > 0).

@@ -45,7 +45,8 @@ struct ScanOptions {
   std::string out;             ///< the dataset file
   bool resume = false;         ///< continue `out` (and its journal) instead of starting afresh
   Shard shard;
-  int jobs = 0;                ///< points run at once in this process; 0: cores / (ranks on the node * threads)
+  int jobs = 0;                ///< points run at once in this process; 0: cores / threads_per_point
+  int cores = 0;               ///< cores this process may use; 0: Communicator::cores() (affinity, MPI ranks)
   int threads_per_point = 1;   ///< OpenMP threads inside each point
   PointRunner runner;          ///< empty: tracker_runner(config)
   ImageRenderer renderer;      ///< empty: render_laser
