@@ -14,6 +14,7 @@
 
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "photoinj/scans/dataset.hpp"
 #include "photoinj/scans/journal.hpp"
@@ -66,19 +67,32 @@ void expect_error(const std::string& cmd, const std::vector<std::string>& mentio
 
 TEST(ScanCli, TinyScanLayoutReadBackWithH5py) {
   Dir d("cli_layout");
-  scantest::write_text(d / "s.toml", small_scan());
+  // A third, measured-like laser: a 16-bit, non-square camera image made here (background 500 counts, an
+  // elliptical spot of 30000), named relative to the scan file.
+  cv::Mat img(60, 90, CV_16U, cv::Scalar(500));
+  cv::ellipse(img, cv::Point(45, 30), cv::Size(40, 25), 0, 0, 360, cv::Scalar(30000), cv::FILLED);
+  ASSERT_TRUE(cv::imwrite(d / "vc.png", img));
+  std::string text = small_scan();
+  text.replace(text.find("\"gaussian"), 0, "\"image:vc.png,pixel=20um,background=500,threshold=0.02\", ");
+  scantest::write_text(d / "s.toml", text);
   const auto r = run(scan_cmd(d / "s.toml", d / "data.h5"));
   ASSERT_EQ(r.status, 0) << r.output;
-  EXPECT_NE(r.output.find("12 done, 0 failed"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("18 done, 0 failed"), std::string::npos) << r.output;
   const std::string script = scantest::source_root() + "/tests/scans/check_dataset.py";
-  const auto py = run("/usr/bin/python3 " + script + " " + (d / "data.h5") + " 2 12 gun_exit");
+  const auto py = run("/usr/bin/python3 " + script + " " + (d / "data.h5") + " 3 18 gun_exit");
   EXPECT_EQ(py.status, 0) << py.output;
   // The physics is plausible: about 4.3 MeV after the FAST gun near crest (fast-reference/README.md: 4.27 MeV).
   const Dataset ds = read_dataset(d / "data.h5");
   const double e = ds.outputs.at("gun_exit").at("energy_MeV")[2];  // phase 0, first laser
   EXPECT_GT(e, 3.5);
   EXPECT_LT(e, 5.0);
-  EXPECT_EQ(ds.status, std::vector<std::int8_t>(12, kDone));
+  EXPECT_EQ(ds.status, std::vector<std::int8_t>(18, kDone));
+  // The image laser's spec was made absolute, and its rendered image shows the spot (1.8 x 1.2 mm wide inside the
+  // 4 mm field: its centre pixel lit, a corner dark).
+  EXPECT_EQ(ds.lasers[1], "image:" + (d / "vc.png") + ",pixel=20um,background=500,threshold=0.02");
+  const std::size_t px = 32 * 32, centre = 16 * 32 + 16;
+  EXPECT_FLOAT_EQ(ds.images[px + centre], 1.0f);
+  EXPECT_FLOAT_EQ(ds.images[px + 0], 0.0f);
 }
 
 TEST(ScanCli, SameFileForAnyJobsThreadsShardsAndMpiRanks) {
