@@ -3,6 +3,7 @@
 #include "photoinj/scans/journal.hpp"
 
 #include <fcntl.h>
+#include <sys/file.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -165,6 +166,34 @@ bool parse_record(const std::string& line_in, PointRecord& r) {
   } catch (const std::exception&) {
     return false;
   }
+}
+
+JournalLock::JournalLock(const std::string& path, bool truncate) {
+  fd_ = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+  if (fd_ < 0) throw InputError(path + ": cannot create the scan journal (is the directory there and writable?)");
+  if (::flock(fd_, LOCK_EX | LOCK_NB) != 0) {
+    const int err = errno;
+    if (err == EWOULDBLOCK) {
+      ::close(fd_);
+      fd_ = -1;
+      throw InputError(path + ": another photoinj scan is writing this dataset (its journal is locked)");
+    }
+    // ENOLCK / EOPNOTSUPP: a file system without locks; go on unlocked.
+  }
+  if (truncate && ::ftruncate(fd_, 0) != 0) throw Error(path + ": cannot empty the journal: " + std::strerror(errno));
+}
+
+JournalLock::~JournalLock() {
+  if (fd_ >= 0) ::close(fd_);  // releases the lock
+}
+
+JournalLock& JournalLock::operator=(JournalLock&& o) noexcept {
+  if (this != &o) {
+    if (fd_ >= 0) ::close(fd_);
+    fd_ = o.fd_;
+    o.fd_ = -1;
+  }
+  return *this;
 }
 
 std::string Journal::path_for(const std::string& dataset_path) { return dataset_path + ".journal"; }

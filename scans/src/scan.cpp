@@ -21,6 +21,7 @@
 #include <filesystem>
 #include <iostream>
 #include <mutex>
+#include <optional>
 #include <sstream>
 #include <thread>
 
@@ -145,12 +146,27 @@ void remove_stale_temporaries(const std::string& out) {
 
 // What rank 0 prepares: the dataset in memory (fresh or resumed, journal folded in) and the points still to run.
 struct Prepared {
+  std::optional<JournalLock> lock;  ///< held until the scan ends
   Dataset ds;
   std::vector<std::size_t> remaining;
   std::size_t already = 0;
 };
 
+Prepared prepare_locked(const ScanConfig& config, const ScanOptions& o, const ImageRenderer& renderer);
+
 Prepared prepare(const ScanConfig& config, const ScanOptions& o, const ImageRenderer& renderer) {
+  try {
+    return prepare_locked(config, o, renderer);
+  } catch (...) {
+    // Leave no empty journal behind a refused or failed start (merge would take it for an unfinished scan).
+    std::error_code ec;
+    const std::string j = Journal::path_for(o.out);
+    if (fs::exists(j, ec) && fs::file_size(j, ec) == 0) fs::remove(j, ec);
+    throw;
+  }
+}
+
+Prepared prepare_locked(const ScanConfig& config, const ScanOptions& o, const ImageRenderer& renderer) {
   const std::string config_text = config.resolved_toml();
   const std::string shard_text = o.shard.whole() ? "" : o.shard.text();
   const std::string journal_path = Journal::path_for(o.out);
@@ -158,6 +174,15 @@ Prepared prepare(const ScanConfig& config, const ScanOptions& o, const ImageRend
   Prepared p;
   std::error_code ec;
   const bool have_file = fs::exists(o.out, ec);
+  // Lock first (so a second scan on the same file stops here, before touching anything), emptying the journal of
+  // a previous scan unless resuming.
+  try {
+    p.lock.emplace(journal_path, !o.resume);
+  } catch (const InputError& e) {
+    if (!fs::is_directory(fs::absolute(o.out).parent_path(), ec))
+      throw InputError(o.out + ": cannot write the dataset (its directory does not exist)");
+    throw;
+  }
   if (o.resume && have_file) {
     try {
       p.ds = read_dataset(o.out);
@@ -171,7 +196,6 @@ Prepared prepare(const ScanConfig& config, const ScanOptions& o, const ImageRend
       throw InputError(o.out + ": is " + (p.ds.shard.empty() ? "a whole scan" : "shard " + p.ds.shard) + ", not " +
                        (shard_text.empty() ? "the whole scan" : "shard " + shard_text) + "; --resume refuses");
   } else {
-    if (!o.resume) fs::remove(journal_path, ec);
     std::vector<std::vector<float>> images;
     for (std::size_t l = 0; l < config.lasers.size(); ++l) {
       try {

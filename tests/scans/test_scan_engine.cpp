@@ -162,8 +162,9 @@ TEST(ScanEngine, ResumeRefusesAnotherConfigOrShard) {
   }
   o.shard = Shard{1, 2};
   EXPECT_THROW(run(f.config, o), photoinj::InputError);
-  // The refused resumes left the file as it was.
+  // The refused resumes left the file as it was, and no journal beside it.
   EXPECT_EQ(read_dataset(f.path("d.h5")).count(kDone), 30u);
+  EXPECT_FALSE(fs::exists(Journal::path_for(f.path("d.h5"))));
   // Resuming a finished scan runs nothing.
   o.shard = Shard{};
   EXPECT_EQ(run(f.config, o).ran, 0u);
@@ -238,6 +239,39 @@ TEST(ScanEngine, SigkillAtRandomMomentsThenResumeEqualsUninterruptedRun) {
   EXPECT_FALSE(fs::exists(Journal::path_for(out)));
   for (const auto& e : fs::directory_iterator(f.dir))
     EXPECT_EQ(e.path().filename().string().find(".tmp."), std::string::npos) << e.path();
+}
+
+TEST(ScanEngine, TwoScansCannotWriteOneFile) {
+  Fixture f("engine_lock");
+  const std::string out = f.path("d.h5");
+  const pid_t pid = fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    scantest::FakeRunner slow;
+    slow.sleep_ms = 200;
+    try {
+      run(f.config, options(out, slow));
+    } catch (...) {
+      _exit(3);
+    }
+    _exit(0);
+  }
+  // Wait until the first scan holds the file (its journal exists), then try a second one on it.
+  for (int i = 0; i < 500 && !fs::exists(Journal::path_for(out)); ++i) ::usleep(10000);
+  ::usleep(50000);
+  try {
+    run(f.config, options(out));
+    ADD_FAILURE() << "a second scan on the same file was not refused";
+  } catch (const photoinj::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("another photoinj scan"), std::string::npos) << e.what();
+  }
+  ::kill(pid, SIGKILL);
+  ::waitpid(pid, nullptr, 0);
+  // Once the first scan is gone, resuming works.
+  auto o = options(out);
+  o.resume = true;
+  run(f.config, o);
+  EXPECT_EQ(read_dataset(out).count(kDone), 30u);
 }
 
 TEST(ScanEngine, ResumeWithoutAFileStartsAfresh) {

@@ -24,6 +24,22 @@ std::uint64_t fnv1a64(const std::string& text);
 std::string format_record(const PointRecord& record);
 bool parse_record(const std::string& line, PointRecord& record);
 
+/// An exclusive advisory lock (flock) on a dataset's journal path, held for a whole scan so that two scans cannot
+/// write one dataset at once. The file is created if missing; `truncate` empties it (a fresh scan). A file system
+/// without flock support is tolerated (no lock); a lock held by another process is an InputError naming the file.
+class JournalLock {
+ public:
+  JournalLock(const std::string& journal_path, bool truncate);
+  ~JournalLock();
+  JournalLock(JournalLock&& o) noexcept : fd_(o.fd_) { o.fd_ = -1; }
+  JournalLock& operator=(JournalLock&& o) noexcept;
+  JournalLock(const JournalLock&) = delete;
+  JournalLock& operator=(const JournalLock&) = delete;
+
+ private:
+  int fd_ = -1;
+};
+
 class Journal {
  public:
   /// The journal of dataset `dataset_path` (DATA.h5 -> DATA.h5.journal).
