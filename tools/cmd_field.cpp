@@ -1,6 +1,7 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
 // `photoinj field --beamline FILE [--phase DEG] [--solenoid S]`: evaluates the beamline's field at points read
 // from stdin, one "x y z t" line each (m, s), and prints one "Ex Ey Ez Bx By Bz" line (V/m, T) per point.
+#include <cmath>
 #include <cstdio>
 #include <iostream>
 #include <memory>
@@ -8,6 +9,7 @@
 #include <string>
 
 #include "command.hpp"
+#include "photoinj/physics/autophase.hpp"
 #include "photoinj/common/error.hpp"
 #include "photoinj/common/units.hpp"
 #include "photoinj/fieldmaps/beamline.hpp"
@@ -24,20 +26,19 @@ struct FieldArgs {
 /// Sets the gun's RF phase from --phase. For now the value is the absolute phase in cos(w t + phase) of the
 /// cavity named "gun" (or the first RF cavity); once the tracker's auto-phasing is available this is the one
 /// place to make it relative to the crest, as ../shared/interface.md defines --phase.
+/// Sets every RF cavity's phase as `photoinj track` does: the reference particle finds each cavity's crest
+/// (auto-phasing, physics/autophase.hpp) and the gun is put `phase_deg` from its crest.
 void apply_gun_phase(photoinj::fieldmaps::Beamline& b, double phase_deg) {
-  auto cavities = b.all<photoinj::fieldmaps::RFCavity>();
-  if (cavities.empty()) throw photoinj::InputError("--phase: beamline '" + b.name + "' has no RF cavity");
-  photoinj::fieldmaps::RFCavity* gun = cavities.front();
-  for (auto* c : cavities)
-    if (c->name == "gun") gun = c;
-  gun->phase_rad = photoinj::deg_to_rad(phase_deg);
+  if (!std::isfinite(phase_deg) || phase_deg < -180.0 || phase_deg > 180.0)
+    throw photoinj::InputError("--phase " + std::to_string(phase_deg) + ": must be a finite number in [-180, 180]");
+  photoinj::physics::autophase(b, phase_deg);
 }
 
 void run(const FieldArgs& a) {
   using namespace photoinj;
   fieldmaps::Beamline b = fieldmaps::load_beamline(a.beamline);
-  if (a.phase_given) apply_gun_phase(b, a.phase_deg);
   b.set_solenoid_scale(a.solenoid);
+  apply_gun_phase(b, a.phase_deg);
   std::string line;
   std::size_t lineno = 0;
   char buf[256];
@@ -71,8 +72,9 @@ void setup(CLI::App& root) {
   cmd->add_option("--beamline", a->beamline, "Beamline: a TOML file or a built-in name (fast, drift)")
       ->capture_default_str();
   cmd->add_option("--phase", a->phase_deg,
-                  "Gun RF phase, deg. For now the absolute phase phi in Ez = E0 f(z) cos(w t + phi) of the gun "
-                  "cavity, replacing the beamline file's phase_deg (default: the file's value)")
+                  "Gun phase from crest, deg, in [-180, 180] (default 0: crest), as in `photoinj track`: every "
+                  "cavity is auto-phased with the reference particle, then the gun is set this far from its crest "
+                  "(positive = later)")
       ->each([a](const std::string&) { a->phase_given = true; });
   cmd->add_option("--solenoid", a->solenoid, "Relative solenoid strength, 1 = the beamline's nominal")
       ->capture_default_str();

@@ -6,7 +6,7 @@ photoinj_add_test(NAME test_fieldmaps
   LABELS fieldmaps)
 photoinj_add_test(NAME test_fieldmaps_cli
   SOURCES test_cli.cpp
-  LIBS photoinj::fieldmaps
+  LIBS photoinj::fieldmaps photoinj::physics
   LABELS fieldmaps
   NEEDS_EXE)
 # Fallbacks for the environment that ctest passes (PHOTOINJ_SOURCE_DIR, PHOTOINJ_EXE), so that the test binaries

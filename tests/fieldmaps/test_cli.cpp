@@ -11,6 +11,7 @@
 #include "photoinj/common/units.hpp"
 #include "photoinj/fieldmaps/astra_io.hpp"
 #include "photoinj/fieldmaps/beamline.hpp"
+#include "photoinj/physics/autophase.hpp"
 #include "field_test_support.hpp"
 #include "test_support.hpp"
 
@@ -49,7 +50,8 @@ int count_lines(const std::string& s) {
 }  // namespace
 
 TEST(FieldCommand, MatchesTheLibrary) {
-  // One output line per input line, in V/m and T, equal to Beamline::field to the 17 printed digits.
+  // One output line per input line, in V/m and T, equal to Beamline::field (auto-phased on crest, as `photoinj
+  // track` does: physics/autophase.hpp) to the 17 printed digits.
   const std::string in = write_file("points.txt", "0 0 0 0\n0.001 0.002 0.1 1e-10\n-0.003 0.001 2.7976 3e-10\n"
                                                    "0.002 0 0.176 0\n0 0 5.3 2e-10\n");
   const auto r = run(photoinj::testing::fm_exe() + " field --beamline fast < " + in, false);
@@ -57,7 +59,8 @@ TEST(FieldCommand, MatchesTheLibrary) {
   const auto rows = parse_rows(r.output);
   ASSERT_EQ(rows.size(), 5u) << r.output;
   EXPECT_EQ(count_lines(r.output), 5);
-  const Beamline b = make_fast_beamline();
+  Beamline b = make_fast_beamline();
+  photoinj::physics::autophase(b, 0.0);
   const double pts[5][4] = {{0, 0, 0, 0}, {0.001, 0.002, 0.1, 1e-10}, {-0.003, 0.001, 2.7976, 3e-10},
                             {0.002, 0, 0.176, 0}, {0, 0, 5.3, 2e-10}};
   for (int i = 0; i < 5; ++i) {
@@ -77,11 +80,17 @@ TEST(FieldCommand, SolenoidAndPhaseOptions) {
   ASSERT_EQ(nom.size(), 2u);
   EXPECT_NEAR(half[1][5], 0.5 * nom[1][5], 1e-12);  // Bz at the peak scales with --solenoid (rounding of 0.18 T)
   EXPECT_NEAR(half[0][5], 0.0, 1e-9);               // still bucked on the cathode
-  // --phase 90: Ez = E0 f cos(w t + 90 deg) vanishes at t = 0 (to cos(pi/2) ~ 6e-17 x 40 MV/m)
+  // --phase is relative to the crest (interface.md): --phase 90 puts the gun 90 deg after its crest, so the
+  // cathode field at t = 0 is E0 f(0) cos(crest + 90 deg), against E0 f(0) cos(crest) on crest (1 V/m of 40 MV/m:
+  // the 17 printed digits and the crest found to 1e-4 deg).
   const auto ph = parse_rows(run(photoinj::testing::fm_exe() + " field --beamline fast --phase 90 < " + in, false).output);
   ASSERT_EQ(ph.size(), 2u);
-  EXPECT_NEAR(ph[0][2], 0.0, 1e-6);
-  EXPECT_NEAR(std::abs(nom[0][2]), 40e6, 1.0);
+  Beamline b = make_fast_beamline();
+  const double crest = photoinj::physics::autophase(b, 0.0).gun_crest_rad;
+  const double e0_f0 = nom[0][2] / std::cos(crest);  // E0 f(0): f(0) = -1 in the SUPERFISH sign convention
+  EXPECT_NEAR(std::abs(e0_f0), 40e6, 1.0);
+  EXPECT_NEAR(ph[0][2], e0_f0 * std::cos(crest + M_PI / 2), 1.0);
+  EXPECT_NE(run(photoinj::testing::fm_exe() + " field --beamline fast --phase 200 < " + in).status, 0);
 }
 
 TEST(FieldCommand, DriftIsFieldFree) {
