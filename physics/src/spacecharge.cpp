@@ -15,7 +15,7 @@
 // The cathode's image (the mirror bunch of opposite charge at -z moving with (vx, vy, -vz)) while the mean z of
 // the bunch is below image_charge_until_z_m: the image grid is the mirror of the bunch grid, so the image potential
 // at the bunch nodes is a convolution with the Green's function shifted by the distance between the two grids
-// (IMPACT-T's approach, Qiang 2006 sec. III); its charge spectrum follows from the bunch's by a phase and a
+// (IMPACT-T's approach, Qiang et al. 2006); its charge spectrum follows from the bunch's by a phase and a
 // conjugation (no second deposit or forward FFT).
 
 #include "photoinj/physics/spacecharge.hpp"

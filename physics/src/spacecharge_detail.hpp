@@ -11,7 +11,7 @@ namespace photoinj::physics::sc_detail {
 
 /// Cell average of 1/r, (1/V) * integral over the box |x - X| <= hx/2, |y - Y| <= hy/2, |z - Z| <= hz/2 of
 /// dV / sqrt(x^2 + y^2 + z^2), 1/m. Closed form of the triple antiderivative (Qiang et al., PRST-AB 9, 044204
-/// (2006), eq. 4; the same integral as Abell/Mayes' OpenSpaceCharge) at the 8 corners.
+/// (2006); the same integral as Abell/Mayes' OpenSpaceCharge) at the 8 corners.
 double cell_average_inverse_r(double X, double Y, double Z, double hx, double hy, double hz);
 
 /// The same average from the midpoint rule with its second-order correction,

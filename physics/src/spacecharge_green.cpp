@@ -3,7 +3,7 @@
 //
 // With the charge of node j spread uniformly over its cell (Qiang et al., PRST-AB 9, 044204 (2006)), the potential
 // at node i is phi_i = 1/(4 pi eps0) sum_j q_j Gbar(r_i - r_j), where Gbar(R) is the average of 1/|R - r'| over a cell
-// centred at the origin. The triple antiderivative of 1/r (Qiang 2006, eq. 4)
+// centred at the origin. The triple antiderivative of 1/r (as in Qiang et al. 2006)
 //   F(x,y,z) = yz ln(x + r) + xz ln(y + r) + xy ln(z + r)
 //              - x^2/2 atan(yz/(x r)) - y^2/2 atan(xz/(y r)) - z^2/2 atan(xy/(z r)),
 // evaluated with alternating signs at the 8 corners of the cell, gives the integral exactly. This stays accurate for

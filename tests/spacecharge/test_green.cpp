@@ -45,7 +45,7 @@ double quadrature_average(double X, double Y, double Z, double hx, double hy, do
 }
 
 // Physics: the average of 1/r over a unit cube centred on the singularity is the potential at the centre of a
-// uniformly charged cube, 3 ln(2 + sqrt 3) - pi/2 = 2.3800772... (e.g. Hummer, J. Electrostatics 36 (1996) 285).
+// uniformly charged cube, 3 ln(2 + sqrt 3) - pi/2 = 2.3800772... (elementary closed form of that integral).
 // Reference: that closed form. Tolerance 1e-12: only rounding of the 8-corner sum.
 TEST(IntegratedGreen, UnitCubeAtTheSingularity) {
   const double exact = 3.0 * std::log(2.0 + std::sqrt(3.0)) - M_PI / 2.0;
