@@ -240,7 +240,14 @@ int GroupRhs::eval(double tau, const double* y, double* ydot) {
     if (!std::isfinite(gamma) || !std::isfinite(s[0]) || !std::isfinite(s[1]) || !std::isfinite(s[2]))
       return 1;  // recoverable: the integrator retries with a smaller step
     const double bx = ux / gamma, by = uy / gamma, bz = uz / gamma;
-    const fieldmaps::FieldEB f = beamline->field(s[0], s[1], s[2], sigma + offset_s[i]);
+    fieldmaps::FieldEB f = beamline->field(s[0], s[1], s[2], sigma + offset_s[i]);
+    const double* h = &held_eb[6 * i];
+    f.E[0] += h[0];
+    f.E[1] += h[1];
+    f.E[2] += h[2];
+    f.B[0] += h[3];
+    f.B[1] += h[4];
+    f.B[2] += h[5];
     d[0] = bx;
     d[1] = by;
     d[2] = bz;
@@ -264,6 +271,7 @@ GroupIntegrator::GroupIntegrator(const fieldmaps::Beamline& beamline, const Trac
   rhs_.beamline = &beamline_;
   rhs_.offset_s.assign(capacity_, 0.0);
   rhs_.frozen.assign(capacity_, 1);
+  rhs_.held_eb.assign(6 * capacity_, 0.0);
   stepper_ = make_stepper(config_, rhs_, capacity_);
   y_.assign(S * capacity_, 0.0);
   yprev_ = ywork_ = y_;
@@ -370,6 +378,7 @@ void GroupIntegrator::advance(std::vector<Member>& members, double sigma0_s, dou
   for (std::size_t i = 0; i < n; ++i) {
     Member& m = members[i];
     rhs_.offset_s[i] = m.offset_s;
+    for (std::size_t j = 0; j < 6; ++j) rhs_.held_eb[6 * i + j] = m.held_eb ? m.held_eb[j] : 0.0;
     to_block(*m.p, &y_[S * i]);
     if (!m.p->alive()) continue;
     if (aperture_excess(&y_[S * i]) > 0.0) {  // already outside the aperture where it starts

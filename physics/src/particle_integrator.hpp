@@ -32,6 +32,9 @@ struct GroupRhs {
   std::size_t n = 0;             ///< members in use (<= capacity)
   std::vector<double> offset_s;  ///< per member, s
   std::vector<unsigned char> frozen;
+  /// Per member, an extra lab-frame field held constant over the advance (the space-charge field of the last solve):
+  /// E_x, E_y, E_z in V/m then B_x, B_y, B_z in T. Zero without space charge.
+  std::vector<double> held_eb;
   std::exception_ptr error;
   int eval(double tau, const double* y, double* ydot);
   void fail(std::exception_ptr e) { error = std::move(e); }
@@ -64,6 +67,8 @@ struct Member {
   bool finished = false;            ///< out: it crossed the last screen
   std::string failure;              ///< out: integrator failure message
   std::size_t index = 0;            ///< particle index (for callbacks)
+  /// Extra field held over the advance: E (V/m) then B (T), 6 values; null = none.
+  const double* held_eb = nullptr;
 };
 
 class GroupIntegrator {

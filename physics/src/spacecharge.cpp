@@ -279,6 +279,7 @@ struct SpaceChargeSolver::Impl {
   std::vector<double> rho, phi, phi_img, gtmp;
   std::vector<std::complex<double>> phase;
   std::vector<std::size_t> active;
+  std::vector<std::size_t> targets;  // active particles, then probes (fields wanted, no charge)
   std::vector<std::vector<std::size_t>> bins;
 };
 
@@ -323,8 +324,13 @@ void SpaceChargeSolver::Impl::solve(const SpaceChargeInput& in, const SpaceCharg
     out.Bx[p] = out.By[p] = out.Bz[p] = 0.0;
   }
   active.clear();
+  targets.clear();
   for (std::size_t p = 0; p < n; ++p)
     if (!in.active || in.active[p] == 1) active.push_back(p);
+  targets = active;
+  if (in.active)
+    for (std::size_t p = 0; p < n; ++p)
+      if (in.active[p] == 2) targets.push_back(p);
   stats.bins_used = 0;
   stats.deposited_charge_C = 0.0;
   if (active.empty()) return;
@@ -366,7 +372,7 @@ void SpaceChargeSolver::Impl::solve(const SpaceChargeInput& in, const SpaceCharg
 
     // Grid: spacing kept while it still fits and is not too coarse (slack rule), else refitted.
     auto t0 = Clock::now();
-    const auto e = extents(in, active, f.gamma);
+    const auto e = extents(in, targets, f.gamma);  // probes inside the grid too
     double h[3];
     fitting_spacing(cfg, e, h);
     bool keep = last_h[b][0] > 0;
@@ -424,10 +430,11 @@ void SpaceChargeSolver::Impl::solve(const SpaceChargeInput& in, const SpaceCharg
     fft.convolve(rho.data(), ghat.data(), spec, phi.data(), image ? &img : nullptr);
     stats.fft_s += seconds_since(t0) - t_green_in_fft;
 
-    // Interpolation to every active particle (E' = -grad phi' by centred differences at the 8 nodes of its cell,
-    // which are never outermost nodes) and the lab-frame transformation.
+    // Interpolation to every active particle and probe (E' = -grad phi' by centred differences at the 8 nodes of its
+    // cell, which are never outermost nodes; a probe outside the grid takes the field of the nearest boundary cell)
+    // and the lab-frame transformation.
     t0 = Clock::now();
-    const long na = static_cast<long>(active.size());
+    const long na = static_cast<long>(targets.size());
     const double bx = f.beta_x, by = f.beta_y, bz = f.beta_z, gf = f.gamma;
     const std::size_t sx = static_cast<std::size_t>(g.ny) * g.nz, sy = static_cast<std::size_t>(g.nz), sz = 1;
     const double ix2 = -0.5 / g.hx_m, iy2 = -0.5 / g.hy_m, iz2 = -0.5 / g.hs_m;
@@ -435,7 +442,7 @@ void SpaceChargeSolver::Impl::solve(const SpaceChargeInput& in, const SpaceCharg
     const double* phm = image ? phi_img.data() : nullptr;
 #pragma omp parallel for schedule(static)
     for (long a = 0; a < na; ++a) {
-      const std::size_t p = active[static_cast<std::size_t>(a)];
+      const std::size_t p = targets[static_cast<std::size_t>(a)];
       const Cic c = cic(g, in.x[p], in.y[p], gf * in.z[p]);
       double E[3] = {0, 0, 0}, Ei[3] = {0, 0, 0};
       for (int corner = 0; corner < 8; ++corner) {

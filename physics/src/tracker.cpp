@@ -1,6 +1,6 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
-// The tracker: independent per-particle integration (no collective field) or the split-kick schedule with space
-// charge. docs/tracker.md.
+// The tracker: independent per-particle integration (no collective field) or, with space charge, intervals over
+// which each particle's equations of motion hold the field of the solve at the interval's start. docs/tracker.md.
 #include "photoinj/physics/tracker.hpp"
 
 #include <omp.h>
@@ -243,7 +243,7 @@ TrackOutput Tracker::track_collective(const Bunch& initial, const std::vector<Pl
   Bunch& cur = out.final;
 
   std::vector<std::size_t> next(n, ns);
-  std::vector<double> h_hint(n, 0.0), span_prev(n, 0.0);
+  std::vector<double> h_hint(n, 0.0);
   std::vector<std::int64_t> steps(n, 0);
   std::vector<unsigned char> finished(n, 0);
   double t = std::numeric_limits<double>::infinity();
@@ -261,6 +261,7 @@ TrackOutput Tracker::track_collective(const Bunch& initial, const std::vector<Pl
   std::vector<double> sx(n), sy(n), sz(n), sux(n), suy(n), suz(n), sq(n);
   std::vector<double> ex(n), ey(n), ez(n), bx(n), by(n), bz(n);
   std::vector<unsigned char> active(n);
+  std::vector<double> held(6 * n, 0.0);  // per particle: E (V/m), B (T) of the last solve
 
   const std::size_t G = static_cast<std::size_t>(config_.group_size);
   const std::size_t nthreads = static_cast<std::size_t>(omp_get_max_threads());
@@ -288,7 +289,7 @@ TrackOutput Tracker::track_collective(const Bunch& initial, const std::vector<Pl
         }
       break;
     }
-    // Active at t: emitted (its state holds at t) and not lost. Fixed-order mean of gamma for the schedule.
+    // Sources at t: emitted (its state holds at t) and not lost. Fixed-order mean of gamma for the schedule.
     std::size_t n_active = 0;
     double gamma_sum = 0.0;
     for (std::size_t i = 0; i < n; ++i) {
@@ -303,8 +304,11 @@ TrackOutput Tracker::track_collective(const Bunch& initial, const std::vector<Pl
     const double dt = sc.config().interval_s > 0
                           ? sc.config().interval_s
                           : std::min(config_.sc_interval_max_s, config_.sc_interval_s * gamma_mean * gamma_mean);
-    // Kick at t: the end half of each particle's previous span plus the start half of the next interval
-    // (Strang splitting; a particle emitted inside the last interval gets half of its own span).
+    // Probes: particles emitted inside [t, t + dt]. They carry no charge yet but feel, from their emission on, the
+    // field at their emission point (docs/tracker.md, "Space-charge coupling").
+    for (std::size_t i = 0; i < n; ++i)
+      if (!active[i] && cur[i].alive() && cur[i].t < t + dt) active[i] = 2;
+    // The field of the solve at t, held over [t, t + dt] in every particle's equations of motion.
     if (n_active > 0) {
       for (std::size_t i = 0; i < n; ++i) {
         const Particle& p = cur[i];
@@ -321,20 +325,17 @@ TrackOutput Tracker::track_collective(const Bunch& initial, const std::vector<Pl
       SpaceChargeOutput so{ex.data(), ey.data(), ez.data(), bx.data(), by.data(), bz.data()};
       sc.solve(in, so);
       ++out.stats.sc_solves;
-#pragma omp parallel for schedule(static)
       for (std::size_t i = 0; i < n; ++i) {
-        if (!active[i]) continue;
-        Particle& p = cur[i];
-        const double w = 0.5 * (span_prev[i] + dt);  // kick duration, s
-        const double g = p.gamma();
-        const double vx = c * p.ux / g, vy = c * p.uy / g, vz = c * p.uz / g;
-        // du = q/(m c) (E + v x B) w, q/(m c) = -c / (m c^2 / e)
-        const double k = -c * w / constants::m_e_c2_eV;
-        p.ux += k * (ex[i] + (vy * bz[i] - vz * by[i]));
-        p.uy += k * (ey[i] + (vz * bx[i] - vx * bz[i]));
-        p.uz += k * (ez[i] + (vx * by[i] - vy * bx[i]));
-        span_prev[i] = 0.0;
+        double* h = &held[6 * i];
+        h[0] = ex[i];
+        h[1] = ey[i];
+        h[2] = ez[i];
+        h[3] = bx[i];
+        h[4] = by[i];
+        h[5] = bz[i];
       }
+    } else {
+      std::fill(held.begin(), held.end(), 0.0);
     }
     const double t_next = t + dt;
     // Work for [t, t_next]: groups of the synchronized particles (index order), and the particles emitted inside the
@@ -375,6 +376,7 @@ TrackOutput Tracker::track_collective(const Bunch& initial, const std::vector<Pl
           m.next_screen = &next[i];
           m.finished = finished[i] != 0;
           m.index = i;
+          m.held_eb = &held[6 * i];
           members.push_back(m);
           h = std::min(h, h_hint[i] > 0 ? h_hint[i] : 0.0);
           st = std::max(st, steps[i]);
@@ -387,7 +389,6 @@ TrackOutput Tracker::track_collective(const Bunch& initial, const std::vector<Pl
           if (m.finished) finished[i] = 1;
           h_hint[i] = h;
           steps[i] = st;
-          span_prev[i] = t_next - job.sigma0;
           if (m.p->status == Status::IntegratorFailed) thread_failures[tid].push_back({i, m.failure});
         }
       } catch (...) {

@@ -359,7 +359,7 @@ TEST(SpaceChargeFields, InactiveParticlesAreIgnored) {
   b.add(0.5, 0.5, 3.0, -1e-9);  // far away and heavy: would change everything if it counted
   b.active.back() = 0;
   b.add(0.0, 0.0, 0.0, -1e-9);
-  b.active.back() = 2;  // anything but 1 is inactive
+  b.active.back() = 3;  // anything but 1 (source) and 2 (probe) is inactive
   SpaceChargeSolver sa(config(32, true)), sb(config(32, true));
   a.solve(sa);
   b.solve(sb);
@@ -373,6 +373,32 @@ TEST(SpaceChargeFields, InactiveParticlesAreIgnored) {
     EXPECT_EQ(b.Ez[p], 0.0);
     EXPECT_EQ(b.Bx[p], 0.0);
   }
+}
+
+// Physics: a probe (active = 2, a particle about to be emitted) feels the field but carries no charge. Reference:
+// the ensemble without the probe, bitwise at every source; and a probe placed exactly on a source particle (inside
+// the bunch, so the grid is unchanged) gets exactly that particle's field (the same CIC interpolation).
+TEST(SpaceChargeFields, ProbesFeelTheFieldAndCarryNoCharge) {
+  Ensemble a, b;
+  const double s[3] = {1e-3, 1e-3, 1e-3}, c[3] = {0, 0, 0.01};
+  add_gaussian_lattice(a, kQ, s, c, 10, 3.0);
+  add_gaussian_lattice(b, kQ, s, c, 10, 3.0);
+  const std::size_t on = a.size() / 3;  // an interior source particle
+  b.add(a.x[on], a.y[on], a.z[on], -1e-9);  // heavy: would change everything if it counted
+  b.active.back() = 2;
+  SpaceChargeSolver sa(config(32, true)), sb(config(32, true));
+  a.solve(sa);
+  b.solve(sb);
+  for (std::size_t p = 0; p < a.size(); ++p) {
+    ASSERT_EQ(a.Ex[p], b.Ex[p]);
+    ASSERT_EQ(a.Ez[p], b.Ez[p]);
+  }
+  const std::size_t probe = b.size() - 1;
+  EXPECT_NE(b.Ex[probe], 0.0);
+  EXPECT_EQ(b.Ex[probe], a.Ex[on]);
+  EXPECT_EQ(b.Ey[probe], a.Ey[on]);
+  EXPECT_EQ(b.Ez[probe], a.Ez[on]);
+  EXPECT_EQ(b.By[probe], a.By[on]);
 }
 
 // Physics: with energy bins every bin is solved in its own rest frame on a grid covering the whole bunch, and the

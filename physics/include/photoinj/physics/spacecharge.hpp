@@ -21,7 +21,7 @@ struct SpaceChargeConfig {
   bool image_charge = true;             ///< mirror bunch behind the cathode (z = 0)
   double image_charge_until_z_m = 0.1;  ///< image charge switched off once the bunch's mean z exceeds this, m
   int energy_bins = 1;                  ///< solve per energy bin when the spread demands it
-  double interval_s = 0.0;              ///< solve interval for split kicks, s (0: tracker's default)
+  double interval_s = 0.0;              ///< fixed solve interval, s (0: the tracker's gamma^2 schedule)
   /// Grid spacing is kept (and the Green's function's FFT reused) while the bunch still fits and fills at least
   /// 1/(1+2 slack) of the grid; a new spacing is the bunch's extent times (1 + slack). 0: fit exactly every solve.
   double grid_slack = 0.05;
@@ -41,7 +41,9 @@ struct SpaceChargeInput {
   const double* uy = nullptr;  ///< gamma * beta_y
   const double* uz = nullptr;  ///< gamma * beta_z
   const double* charge_C = nullptr;          ///< macroparticle charge, C (electrons negative)
-  const unsigned char* active = nullptr;     ///< 1: emitted and not lost; others neither source nor feel a field
+  /// 1: emitted and not lost (a source that feels the field); 2: a probe (feels the field, carries no charge: a
+  /// particle about to be emitted); others neither source nor feel a field. Null: all are 1.
+  const unsigned char* active = nullptr;
   std::size_t n = 0;
 };
 
@@ -95,8 +97,8 @@ class SpaceChargeSolver {
   SpaceChargeSolver(const SpaceChargeSolver&) = delete;
   SpaceChargeSolver& operator=(const SpaceChargeSolver&) = delete;
 
-  /// Fields of the whole ensemble (and its image while near the cathode) at every active particle; zero at
-  /// inactive ones. Uses the OpenMP threads of the caller.
+  /// Fields of the whole ensemble (and its image while near the cathode) at every active particle and probe; zero
+  /// at the others. Uses the OpenMP threads of the caller.
   void solve(const SpaceChargeInput& in, const SpaceChargeOutput& out);
 
   const SpaceChargeConfig& config() const;

@@ -7,8 +7,9 @@
 //
 // Without space charge every particle is integrated independently with its own adaptive steps, from its own start
 // time (a particle not yet emitted does not move), until it crosses the last screen or is lost. With space charge the
-// ensemble is synchronized on a kick schedule (Strang splitting: half kick of the collective field, external-field
-// flow over the interval, half kick). Screens record each particle's state where it crosses the plane z = z_screen,
+// ensemble is synchronized on a schedule of solve intervals: the collective field solved at an interval's start is
+// held, per particle, in its equations of motion over the interval (particles emitted inside it feel the field at
+// their emission point). Screens record each particle's state where it crosses the plane z = z_screen,
 // found on the integrator's dense output. docs/tracker.md gives the equations, the numerics and their sources.
 
 #include <cstdint>
@@ -32,7 +33,7 @@ struct Plane {
 
 /// Integrator work, summed over particles (and SUNDIALS re-initializations).
 struct SolverStats {
-  std::int64_t particles = 0;            ///< particle integrations (a particle once per kick interval with space charge)
+  std::int64_t particles = 0;            ///< particle integrations (a particle once per solve interval with space charge)
   std::int64_t groups = 0;               ///< integrator runs (groups of particles integrated together)
   std::int64_t steps = 0;                ///< accepted steps of the groups
   std::int64_t particle_steps = 0;       ///< steps times the particles they advanced
@@ -41,7 +42,7 @@ struct SolverStats {
   std::int64_t error_test_failures = 0;  ///< rejected steps
   std::int64_t interpolations = 0;       ///< dense-output evaluations (screen and loss crossings)
   std::int64_t failures = 0;             ///< particles lost because the integrator failed
-  std::int64_t sc_solves = 0;            ///< space-charge solves (kicks)
+  std::int64_t sc_solves = 0;            ///< space-charge solves
   double wall_s = 0.0;                   ///< wall time of track(), s
   void add(const SolverStats& o);
   /// Multi-line human-readable summary (printed with --verbose).
@@ -70,7 +71,7 @@ class Tracker {
 
   /// Tracks every particle from its own state (each starts moving at its own t) until it has crossed the last
   /// screen or is lost. Screens need not be sorted. Uses the caller's OpenMP threads; the result does not depend on
-  /// their number. With `space_charge`, its collective field kicks the ensemble on the schedule of docs/tracker.md.
+  /// their number. With `space_charge`, its collective field acts on the ensemble on the schedule of docs/tracker.md.
   TrackOutput track(const Bunch& initial, const std::vector<Plane>& screens,
                     SpaceChargeSolver* space_charge = nullptr) const;
 

@@ -47,11 +47,11 @@ struct TrackingConfig {
   std::int64_t max_steps = 200000;       ///< steps per particle before it is marked lost (step limit)
   double max_time_s = 100e-9;            ///< a particle short of the last screen at this time is lost (time limit)
   EmissionConfig emission;
-  /// Space-charge split-kick schedule (used when SpaceChargeConfig::interval_s is 0): the kick interval is
-  /// sc_interval_s * <gamma>^2 of the active particles, capped at sc_interval_max_s (space-charge forces fall as
-  /// 1/gamma^2 in the lab).
+  /// Space-charge schedule (used when SpaceChargeConfig::interval_s is 0): the field of one solve is held over an
+  /// interval of sc_interval_s * <gamma>^2 of the active particles, capped at sc_interval_max_s (space-charge
+  /// forces fall as 1/gamma^2 in the lab). Halving both changes the FAST emittances by < 1% (docs/spacecharge.md).
   double sc_interval_s = 1e-12;
-  double sc_interval_max_s = 20e-12;
+  double sc_interval_max_s = 40e-12;
   /// Auto-phasing: coarse scan over 360 deg with this many points, then Brent to phase_tolerance_deg.
   int phase_scan_points = 72;
   double phase_tolerance_deg = 1e-4;
