@@ -188,7 +188,7 @@ TEST(ScanEngine, SigkillAtRandomMomentsThenResumeEqualsUninterruptedRun) {
   run(f.config, options(f.path("reference.h5")));
   const std::string out = f.path("killed.h5");
   scantest::FakeRunner slow;
-  slow.sleep_ms = 4;
+  slow.sleep_ms = 10;  // long enough that finishing takes several attempts, even on an idle machine
   std::mt19937 rng(2024);
   std::uniform_int_distribution<int> delay_us(0, 60000);
   std::size_t durable_before = 0;
