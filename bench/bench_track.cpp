@@ -1,9 +1,11 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
-// Benchmark of the tracker (not a test): the nominal FAST case, 5000 particles, no space charge, 2 threads, wall time
-// of simulate() to gun_exit and to cc2_exit (auto-phasing included, and separately the tracking alone), the median of
-// several runs, and the cost per particle-step. Figures go to docs/perf/tracker.md.
+// Benchmark of the tracker (not a test): the nominal FAST case, 5000 particles, 2 threads, wall time of simulate() to
+// gun_exit and to cc2_exit (auto-phasing included, and separately the tracking alone), the median of several runs,
+// and the cost per particle-step. Without space charge by default (docs/perf/tracker.md); --space-charge on with 1 nC
+// for issue 4's whole-track targets (docs/perf/spacecharge.md).
 //
-//   bench_track [--particles N] [--threads T] [--runs R] [--table NAME] [--group G]
+//   bench_track [--particles N] [--threads T] [--runs R] [--table NAME] [--group G] [--space-charge on|off]
+//               [--laser SPEC] [--charge C]
 #include <omp.h>
 
 #include <algorithm>
@@ -33,7 +35,9 @@ double median(std::vector<double> v) {
 int main(int argc, char** argv) {
   std::size_t particles = 5000;
   int threads = 2, runs = 5, group = 0;
-  std::string table;
+  std::string table, laser = TrackSettings{}.laser;
+  bool space_charge = false;
+  double charge_C = 1e-9;
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string a = argv[i];
     if (a == "--particles") particles = std::strtoul(argv[i + 1], nullptr, 10);
@@ -41,6 +45,9 @@ int main(int argc, char** argv) {
     else if (a == "--runs") runs = std::atoi(argv[i + 1]);
     else if (a == "--table") table = argv[i + 1];
     else if (a == "--group") group = std::atoi(argv[i + 1]);
+    else if (a == "--space-charge") space_charge = std::strcmp(argv[i + 1], "on") == 0;
+    else if (a == "--laser") laser = argv[i + 1];
+    else if (a == "--charge") charge_C = std::atof(argv[i + 1]);
     else {
       std::fprintf(stderr, "unknown option %s\n", argv[i]);
       return 2;
@@ -55,14 +62,18 @@ int main(int argc, char** argv) {
     b.physics_tables.insert_or_assign("tracking", t);
   }
   const TrackingConfig cfg = TrackingConfig::from_beamline(b);
-  std::printf("bench_track: FAST nominal, %zu particles, no space charge, %d threads, %d runs; %s, rtol %g, group %d\n",
-              particles, threads, runs, cfg.erk_table_name().c_str(), cfg.rtol, cfg.group_size);
+  std::printf("bench_track: FAST nominal, %zu particles, laser %s, space charge %s (%g C), %d threads, %d runs; %s, "
+              "rtol %g, group %d\n",
+              particles, laser.c_str(), space_charge ? "on" : "off", charge_C, threads, runs,
+              cfg.erk_table_name().c_str(), cfg.rtol, cfg.group_size);
   for (const std::string screen : {"gun_exit", "cc2_exit"}) {
     std::vector<double> total, tracking, per_step, cpu, cpu_step;
     SolverStats last;
     for (int r = 0; r < runs; ++r) {
       TrackSettings s;
-      s.space_charge = false;
+      s.space_charge = space_charge;
+      s.charge_C = charge_C;
+      s.laser = laser;
       s.particles = particles;
       s.screens = {screen};
       const auto t0 = std::chrono::steady_clock::now();
@@ -77,8 +88,10 @@ int main(int argc, char** argv) {
       cpu_step.push_back(1e9 * cpu.back() / particle_steps);
       last = d.track.stats;
       if (r == 0)
-        std::printf("  %s: %.0f transmitted, energy %.4f MeV, emit_nx %.4e m\n", screen.c_str(),
-                    d.result.screens[0].n_particles, d.result.screens[0].energy_MeV, d.result.screens[0].emit_nx_m);
+        std::printf("  %s: %.0f transmitted, energy %.4f MeV, emit_nx %.4e m, emit_ny %.4e m, %lld space-charge solves\n",
+                    screen.c_str(), d.result.screens[0].n_particles, d.result.screens[0].energy_MeV,
+                    d.result.screens[0].emit_nx_m, d.result.screens[0].emit_ny_m,
+                    static_cast<long long>(d.track.stats.sc_solves));
     }
     std::printf("  to %-8s: simulate() CPU time (all threads) median %.3f s, %.0f ns CPU per particle-step "
                 "(auto-phasing included), %lld particle-steps\n",
