@@ -431,8 +431,8 @@ void SpaceChargeSolver::Impl::solve(const SpaceChargeInput& in, const SpaceCharg
     stats.fft_s += seconds_since(t0) - t_green_in_fft;
 
     // Interpolation to every active particle and probe (E' = -grad phi' by centred differences at the 8 nodes of its
-    // cell, which are never outermost nodes; a probe outside the grid takes the field of the nearest boundary cell)
-    // and the lab-frame transformation.
+    // cell, which are never outermost nodes; the grid's extents cover the probes too) and the lab-frame
+    // transformation.
     t0 = Clock::now();
     const long na = static_cast<long>(targets.size());
     const double bx = f.beta_x, by = f.beta_y, bz = f.beta_z, gf = f.gamma;
