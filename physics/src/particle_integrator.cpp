@@ -241,13 +241,15 @@ int GroupRhs::eval(double tau, const double* y, double* ydot) {
       return 1;  // recoverable: the integrator retries with a smaller step
     const double bx = ux / gamma, by = uy / gamma, bz = uz / gamma;
     fieldmaps::FieldEB f = beamline->field(s[0], s[1], s[2], sigma + offset_s[i]);
-    const double* h = &held_eb[6 * i];
-    f.E[0] += h[0];
-    f.E[1] += h[1];
-    f.E[2] += h[2];
-    f.B[0] += h[3];
-    f.B[1] += h[4];
-    f.B[2] += h[5];
+    if (any_held) {
+      const double* h = &held_eb[6 * i];
+      f.E[0] += h[0];
+      f.E[1] += h[1];
+      f.E[2] += h[2];
+      f.B[0] += h[3];
+      f.B[1] += h[4];
+      f.B[2] += h[5];
+    }
     d[0] = bx;
     d[1] = by;
     d[2] = bz;
@@ -375,9 +377,11 @@ void GroupIntegrator::advance(std::vector<Member>& members, double sigma0_s, dou
     m.p->lost_t_s = tau_s / c + m.offset_s;
   };
   std::size_t moving = 0;
+  rhs_.any_held = false;
   for (std::size_t i = 0; i < n; ++i) {
     Member& m = members[i];
     rhs_.offset_s[i] = m.offset_s;
+    rhs_.any_held = rhs_.any_held || m.held_eb != nullptr;
     for (std::size_t j = 0; j < 6; ++j) rhs_.held_eb[6 * i + j] = m.held_eb ? m.held_eb[j] : 0.0;
     to_block(*m.p, &y_[S * i]);
     if (!m.p->alive()) continue;

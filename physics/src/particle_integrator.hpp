@@ -35,6 +35,7 @@ struct GroupRhs {
   /// Per member, an extra lab-frame field held constant over the advance (the space-charge field of the last solve):
   /// E_x, E_y, E_z in V/m then B_x, B_y, B_z in T. Zero without space charge.
   std::vector<double> held_eb;
+  bool any_held = false;  ///< some member has a held field (else held_eb is all zero and skipped)
   std::exception_ptr error;
   int eval(double tau, const double* y, double* ydot);
   void fail(std::exception_ptr e) { error = std::move(e); }

@@ -351,11 +351,24 @@ TEST(SpaceChargeImage, SwitchedOffBeyondTheConfiguredDistance) {
 
 // Physics: inactive particles (not yet emitted, lost) neither source a field nor feel one. Reference: the same
 // ensemble without them, bitwise; zero fields at the inactive ones.
-TEST(SpaceChargeFields, InactiveParticlesAreIgnored) {
-  Ensemble a, b;
+/// Two copies of a 1 mm Gaussian lattice at z = 1 cm: `b` gets extra particles that must not act as sources.
+void same_lattice(Ensemble& a, Ensemble& b) {
   const double s[3] = {1e-3, 1e-3, 1e-3}, c[3] = {0, 0, 0.01};
   add_gaussian_lattice(a, kQ, s, c, 10, 3.0);
   add_gaussian_lattice(b, kQ, s, c, 10, 3.0);
+}
+
+/// The fields at a's particles are bitwise those at the same particles of b.
+void expect_same_fields_at(const Ensemble& a, const Ensemble& b) {
+  for (std::size_t p = 0; p < a.size(); ++p) {
+    ASSERT_EQ(a.Ex[p], b.Ex[p]);
+    ASSERT_EQ(a.Ez[p], b.Ez[p]);
+  }
+}
+
+TEST(SpaceChargeFields, InactiveParticlesAreIgnored) {
+  Ensemble a, b;
+  same_lattice(a, b);
   b.add(0.5, 0.5, 3.0, -1e-9);  // far away and heavy: would change everything if it counted
   b.active.back() = 0;
   b.add(0.0, 0.0, 0.0, -1e-9);
@@ -363,10 +376,7 @@ TEST(SpaceChargeFields, InactiveParticlesAreIgnored) {
   SpaceChargeSolver sa(config(32, true)), sb(config(32, true));
   a.solve(sa);
   b.solve(sb);
-  for (std::size_t p = 0; p < a.size(); ++p) {
-    ASSERT_EQ(a.Ex[p], b.Ex[p]);
-    ASSERT_EQ(a.Ez[p], b.Ez[p]);
-  }
+  expect_same_fields_at(a, b);
   for (std::size_t p = a.size(); p < b.size(); ++p) {
     EXPECT_EQ(b.Ex[p], 0.0);
     EXPECT_EQ(b.Ey[p], 0.0);
@@ -380,19 +390,14 @@ TEST(SpaceChargeFields, InactiveParticlesAreIgnored) {
 // the bunch, so the grid is unchanged) gets exactly that particle's field (the same CIC interpolation).
 TEST(SpaceChargeFields, ProbesFeelTheFieldAndCarryNoCharge) {
   Ensemble a, b;
-  const double s[3] = {1e-3, 1e-3, 1e-3}, c[3] = {0, 0, 0.01};
-  add_gaussian_lattice(a, kQ, s, c, 10, 3.0);
-  add_gaussian_lattice(b, kQ, s, c, 10, 3.0);
+  same_lattice(a, b);
   const std::size_t on = a.size() / 3;  // an interior source particle
   b.add(a.x[on], a.y[on], a.z[on], -1e-9);  // heavy: would change everything if it counted
   b.active.back() = 2;
   SpaceChargeSolver sa(config(32, true)), sb(config(32, true));
   a.solve(sa);
   b.solve(sb);
-  for (std::size_t p = 0; p < a.size(); ++p) {
-    ASSERT_EQ(a.Ex[p], b.Ex[p]);
-    ASSERT_EQ(a.Ez[p], b.Ez[p]);
-  }
+  expect_same_fields_at(a, b);
   const std::size_t probe = b.size() - 1;
   EXPECT_NE(b.Ex[probe], 0.0);
   EXPECT_EQ(b.Ex[probe], a.Ex[on]);
