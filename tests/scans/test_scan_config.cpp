@@ -185,3 +185,24 @@ TEST(ScanShard, ParsesAndRejects) {
   EXPECT_THROW(Shard::parse("a/2"), InputError);
   EXPECT_THROW(Shard::parse("0/0"), InputError);
 }
+
+TEST(ScanConfig, ShippedScanFilesParseAndThePaperScansHaveThePaperSizes) {
+  // Every scan under scans/ is one a user is told to run (README); a typo in one must fail here, not after an hour.
+  // The paper's grids: gun 3 top-hats x 73 phases x 21 solenoid values; CC2 9 distributions x 37 x 11.
+  const auto dir = photoinj::testing::source_dir() / "scans";
+  ASSERT_TRUE(std::filesystem::is_directory(dir)) << dir;
+  int parsed = 0;
+  for (const auto& e : std::filesystem::directory_iterator(dir)) {
+    if (e.path().extension() != ".toml") continue;
+    SCOPED_TRACE(e.path().string());
+    const ScanConfig c = parse_scan_file(e.path().string());
+    EXPECT_GT(c.n_points(), 0u);
+    if (e.path().filename() == "gun_fine.toml") {
+      EXPECT_EQ(c.n_points(), 3u * 73u * 21u);
+    } else if (e.path().filename() == "cc2_coarse.toml") {
+      EXPECT_EQ(c.n_points(), 9u * 37u * 11u);
+    }
+    ++parsed;
+  }
+  EXPECT_GE(parsed, 4);
+}

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 
 #include "photoinj/common/error.hpp"
@@ -215,6 +216,26 @@ TEST(TrainConfigFile, BadKeysAndValuesNameFileLineAndKey) {
   expect_error("[optimizer]\nschedule = \"sgd\"\n", "'optimizer.schedule'");
   expect_error("[data]\ntransmission_min = 2\n", "'data.transmission_min'");
   EXPECT_THROW(TrainConfig::parse_file("/nonexistent/train.toml"), photoinj::InputError);
+}
+
+TEST(TrainConfigFile, ShippedRecipesParseWithThePaperSplits) {
+  // surrogate/configs/ holds the recipes of docs/results.md; each must parse (unknown keys are errors), and the
+  // paper-split ones must carry the paper's validation counts (gun 200, CC2 600) and no test set.
+  const auto dir = pt::source_dir() / "surrogate" / "configs";
+  ASSERT_TRUE(std::filesystem::is_directory(dir)) << dir;
+  int parsed = 0;
+  for (const auto& e : std::filesystem::directory_iterator(dir)) {
+    if (e.path().extension() != ".toml") continue;
+    SCOPED_TRACE(e.path().string());
+    const TrainConfig c = TrainConfig::parse_file(e.path().string());
+    const std::string name = e.path().stem().string();
+    const double validation = name.rfind("gun", 0) == 0 ? 200 : 600;
+    EXPECT_EQ(c.split.validation.kind, SplitSize::Kind::Count);
+    EXPECT_EQ(c.split.validation.value, validation);
+    EXPECT_EQ(c.split.test, name.find("_split") != std::string::npos ? "none" : "auto");
+    ++parsed;
+  }
+  EXPECT_GE(parsed, 4);
 }
 
 TEST(Sha256, KnownVectors) {
