@@ -47,7 +47,10 @@ double parameter(const BeamParameters& p, const std::string& key);
 struct TrackSettings {
   double phase_deg = 0.0;       ///< gun phase relative to crest, deg, in [-180, 180]
   double solenoid = 1.0;        ///< relative solenoid strength, > 0
-  std::string laser = "tophat:r=0.6mm";
+  /// Laser spot (interface.md "Laser spec"). Default: FAST's nominal spot, radially uniform with rms 0.6 mm, i.e.
+  /// hard edge 1.2 mm (../shared/fast-reference, round_1nC.in); a 0.6 mm hard edge at 1 nC is beyond the
+  /// space-charge limit of emission (docs/spacecharge.md, "The spot and the space-charge limit").
+  std::string laser = "tophat:r=1.2mm";
   std::size_t particles = 5000;
   double charge_C = 1e-9;       ///< bunch charge magnitude, C
   std::uint64_t seed = 1;
