@@ -20,6 +20,15 @@ std::string block_group(const Architecture& a, int layer) {
   std::snprintf(buf, sizeof buf, "/weights/layer%02d_%s", layer, to_string(a.layers[layer].kind).c_str());
   return buf;
 }
+
+/// One member of every row: the column a model file stores for a table of layers or epochs.
+template <class Out, class Row, class Member>
+std::vector<Out> column(const std::vector<Row>& rows, Member Row::*member) {
+  std::vector<Out> v;
+  v.reserve(rows.size());
+  for (const Row& r : rows) v.push_back(static_cast<Out>(r.*member));
+  return v;
+}
 }  // namespace
 
 Model::Model(Architecture arch, Normalization norm) : net_(std::move(arch)), norm_(norm) {}
@@ -86,19 +95,12 @@ void Model::save(const std::string& path) const {
     h5::set_attr(g, "input_w", static_cast<std::int64_t>(a.input.w));
     h5::set_attr(g, "n_scalars", static_cast<std::int64_t>(a.n_scalars));
     std::vector<std::string> kinds;
-    std::vector<std::int32_t> units, kernel, stride, pad;
-    for (const auto& l : a.layers) {
-      kinds.push_back(to_string(l.kind));
-      units.push_back(l.units);
-      kernel.push_back(l.kernel);
-      stride.push_back(l.stride);
-      pad.push_back(l.pad);
-    }
+    for (const auto& l : a.layers) kinds.push_back(to_string(l.kind));
     h5::write_strings(f, "/architecture/kind", kinds);
-    h5::write(f, "/architecture/units", units);
-    h5::write(f, "/architecture/kernel", kernel);
-    h5::write(f, "/architecture/stride", stride);
-    h5::write(f, "/architecture/pad", pad);
+    h5::write(f, "/architecture/units", column<std::int32_t>(a.layers, &LayerSpec::units));
+    h5::write(f, "/architecture/kernel", column<std::int32_t>(a.layers, &LayerSpec::kernel));
+    h5::write(f, "/architecture/stride", column<std::int32_t>(a.layers, &LayerSpec::stride));
+    h5::write(f, "/architecture/pad", column<std::int32_t>(a.layers, &LayerSpec::pad));
   }
 
   const Vec<double> p = params();
@@ -138,23 +140,12 @@ void Model::save(const std::string& path) const {
   h5::write(f, "/training/splits/validation", r.validation);
   h5::write(f, "/training/splits/test", r.test);
   h5::write(f, "/training/test_lasers", r.test_lasers);
-  std::vector<std::int32_t> epoch;
-  std::vector<std::string> opt;
-  std::vector<double> lr, tl, vl, wall;
-  for (const auto& e : r.log) {
-    epoch.push_back(e.epoch);
-    opt.push_back(e.optimizer);
-    lr.push_back(e.learning_rate);
-    tl.push_back(e.train_loss);
-    vl.push_back(e.validation_loss);
-    wall.push_back(e.wall_s);
-  }
-  h5::write(f, "/training/log/epoch", epoch);
-  h5::write_strings(f, "/training/log/optimizer", opt);
-  h5::write(f, "/training/log/learning_rate", lr);
-  h5::write(f, "/training/log/train_loss", tl);
-  h5::write(f, "/training/log/validation_loss", vl);
-  h5::write(f, "/training/log/wall_s", wall);
+  h5::write(f, "/training/log/epoch", column<std::int32_t>(r.log, &EpochRecord::epoch));
+  h5::write_strings(f, "/training/log/optimizer", column<std::string>(r.log, &EpochRecord::optimizer));
+  h5::write(f, "/training/log/learning_rate", column<double>(r.log, &EpochRecord::learning_rate));
+  h5::write(f, "/training/log/train_loss", column<double>(r.log, &EpochRecord::train_loss));
+  h5::write(f, "/training/log/validation_loss", column<double>(r.log, &EpochRecord::validation_loss));
+  h5::write(f, "/training/log/wall_s", column<double>(r.log, &EpochRecord::wall_s));
   h5::flush(f);
 }
 
