@@ -85,6 +85,20 @@ TEST_F(PipelineFixture, WritesDatasetModelOnnxReportAndFigures) {
   std::string report((std::istreambuf_iterator<char>(r)), std::istreambuf_iterator<char>());
   for (const char* section : {"Table 1", "Table 2 analog", "Surrogate against tracker", "Figures", "Run time"})
     EXPECT_NE(report.find(section), std::string::npos) << section;
+
+  // The comparison figure for a chosen distribution (the paper's Figure 4 bottom is the asymmetric Gaussian), by
+  // its spec; an unknown spec or an index past the compare scan's one laser is an error that names it.
+  const std::string fig = "/usr/bin/python3 " + (photoinj::testing::source_dir() / "tools/plots/figures.py").string() +
+                          " compare " + (out / "compare.h5").string() + " ";
+  auto by_spec = run(fig + (dir / "fig4_by_spec.png").string() + " tophat:r=1.0mm");
+  EXPECT_EQ(by_spec.status, 0) << by_spec.output;
+  EXPECT_TRUE(is_png(dir / "fig4_by_spec.png"));
+  for (const char* bad : {"donut:r=1mm", "1"}) {
+    auto res = run(fig + (dir / "fig4_none.png").string() + " " + bad);
+    EXPECT_EQ(res.status, 1) << res.output;
+    EXPECT_NE(res.output.find(std::string("'") + bad + "'"), std::string::npos) << res.output;
+  }
+  EXPECT_FALSE(fs::exists(dir / "fig4_none.png"));
 }
 
 // The surrogate has learned the tracker's dependence on the settings: on points between the training grid lines,

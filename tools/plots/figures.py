@@ -6,7 +6,8 @@ Uses only Debian's python3-h5py, python3-numpy and python3-matplotlib (run with 
 
   figures.py cathode  DATA.h5            OUT.png   virtual-cathode images of every distribution (Figure 1)
   figures.py emittance DATA.h5 SCREEN    OUT.png   emittance x/y vs solenoid, three phases, tophat + asym. Gaussian (Fig. 2)
-  figures.py compare  COMPARE.h5         OUT.png   surrogate against tracker vs solenoid at one phase (Figure 4)
+  figures.py compare  COMPARE.h5 OUT.png [LASER]  surrogate against tracker vs solenoid at the phase nearest 0
+                                                  (Figure 4), for LASER (a spec of /lasers or its index; default 0)
   figures.py loss     MODEL.h5           OUT.png   training and validation loss against epoch
 
 Every bad input (missing file, missing dataset, nothing to plot) is a one-line error and exit status 1.
@@ -138,7 +139,7 @@ def fig_emittance(data_path, screen, out):
     fig.savefig(out, dpi=110)
 
 
-def fig_compare(compare_path, out):
+def fig_compare(compare_path, out, laser=None):
     with open_h5(compare_path) as f:
         lasers = decode(need(f, "/lasers"))
         li = need(f, "/points/laser_index")
@@ -150,7 +151,17 @@ def fig_compare(compare_path, out):
         screen = screen.decode() if isinstance(screen, bytes) else str(screen)
     if len(li) == 0:
         raise FigureError(f"{compare_path}: no comparison points")
-    l = li[0]
+    if laser is None:
+        l = li[0]
+    elif laser in lasers:
+        l = lasers.index(laser)
+    elif laser.isdigit() and int(laser) < len(lasers):
+        l = int(laser)
+    else:
+        raise FigureError(f"{compare_path}: no laser '{laser}' (known: {', '.join(lasers)})")
+    if not np.any(li == l):
+        raise FigureError(f"{compare_path}: no comparison points for laser '{lasers[l]}'")
+    ph = np.where(li == l, ph, np.inf)
     phase = ph[np.argmin(np.abs(ph))]
     m = (li == l) & (ph == phase)
     o = np.argsort(so[m])
@@ -199,17 +210,17 @@ def fig_loss(model_path, out):
 
 
 def main(argv):
-    usage = __doc__.strip().splitlines()[2:7]
+    usage = __doc__.strip().splitlines()[2:9]
     if len(argv) < 2:
         raise FigureError("usage:\n" + "\n".join(usage))
     kind, args = argv[1], argv[2:]
-    table = {"cathode": (fig_cathode, 2), "emittance": (fig_emittance, 3), "compare": (fig_compare, 2),
-             "loss": (fig_loss, 2)}
+    table = {"cathode": (fig_cathode, (2,)), "emittance": (fig_emittance, (3,)), "compare": (fig_compare, (2, 3)),
+             "loss": (fig_loss, (2,))}
     if kind not in table:
         raise FigureError(f"unknown figure '{kind}' (known: {', '.join(table)})")
     fn, nargs = table[kind]
-    if len(args) != nargs:
-        raise FigureError(f"figure '{kind}' takes {nargs} arguments, got {len(args)}")
+    if len(args) not in nargs:
+        raise FigureError(f"figure '{kind}' takes {' or '.join(map(str, nargs))} arguments, got {len(args)}")
     fn(*args)
 
 
