@@ -219,8 +219,9 @@ TEST(TrainConfigFile, BadKeysAndValuesNameFileLineAndKey) {
 }
 
 TEST(TrainConfigFile, ShippedRecipesParseWithThePaperSplits) {
-  // surrogate/configs/ holds the recipes of docs/results.md; each must parse (unknown keys are errors), and the
-  // paper-split ones must carry the paper's validation counts (gun 200, CC2 600) and no test set.
+  // surrogate/configs/ holds the recipes of docs/results.md; each must parse (unknown keys are errors) and carry the
+  // paper's validation share: gun 200 points (its count, of 1595), CC2 40% (its 600 of 1494, as a ratio: our scan
+  // has fewer points passing at cc2_exit); the "_split" ones have no test set, the others hold distributions out.
   const auto dir = pt::source_dir() / "surrogate" / "configs";
   ASSERT_TRUE(std::filesystem::is_directory(dir)) << dir;
   int parsed = 0;
@@ -229,9 +230,13 @@ TEST(TrainConfigFile, ShippedRecipesParseWithThePaperSplits) {
     SCOPED_TRACE(e.path().string());
     const TrainConfig c = TrainConfig::parse_file(e.path().string());
     const std::string name = e.path().stem().string();
-    const double validation = name.rfind("gun", 0) == 0 ? 200 : 600;
-    EXPECT_EQ(c.split.validation.kind, SplitSize::Kind::Count);
-    EXPECT_EQ(c.split.validation.value, validation);
+    if (name.rfind("gun", 0) == 0) {
+      EXPECT_EQ(c.split.validation.kind, SplitSize::Kind::Count);
+      EXPECT_EQ(c.split.validation.value, 200);
+    } else {
+      EXPECT_EQ(c.split.validation.kind, SplitSize::Kind::Fraction);
+      EXPECT_NEAR(c.split.validation.value, 600.0 / 1494.0, 0.005);
+    }
     EXPECT_EQ(c.split.test, name.find("_split") != std::string::npos ? "none" : "auto");
     ++parsed;
   }

@@ -177,7 +177,8 @@ def fig_compare(compare_path, out, laser=None):
         ax.set_ylabel(label)
         ax.legend(fontsize=8)
         ax.grid(alpha=0.3)
-    fig.suptitle(f"Surrogate against tracker at {screen}, phase {phase:+.0f} deg, held-out {lasers[l]}")
+    fig.suptitle(f"Surrogate against tracker at {screen}, phase {phase:+.0f} deg\n{lasers[l]} (not trained on)",
+                 fontsize=11)
     fig.tight_layout()
     fig.savefig(out, dpi=110)
 
