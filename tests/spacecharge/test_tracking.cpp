@@ -166,9 +166,14 @@ TEST(SpaceChargeTracking, FreeExpansionFollowsTheEnvelopeEquation) {
 }
 
 // ---------------------------------------------------------------------------------------------------------------
-// The FAST nominal case (built-in beamline, on crest, tophat r = 0.6 mm, 3 ps, 0.55 eV, image charge on).
+// The FAST nominal case (built-in beamline, on crest, tophat r = 0.6 mm, 3 ps, 0.55 eV, image charge on). The spot
+// is given, not the default (now FAST's r = 1.2 mm): these tests were set on the 0.6 mm hard edge, where space
+// charge dominates at every charge tested, so the emittance orders with charge at the fixed nominal solenoid. On
+// 1.2 mm the nominal solenoid compensates the 1 nC bunch and that ordering does not hold (cc2_exit, 2000
+// particles: 4.07, 3.34, 3.33 um at 0.1, 0.5, 1 nC): the compensated minimum would have to be searched.
 TrackSettings fast_settings(double solenoid, double charge_C, std::size_t particles) {
   TrackSettings ts;
+  ts.laser = "tophat:r=0.6mm";
   ts.solenoid = solenoid;
   ts.charge_C = charge_C;
   ts.particles = particles;
