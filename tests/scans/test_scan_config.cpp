@@ -201,6 +201,8 @@ TEST(ScanConfig, ShippedScanFilesParseAndThePaperScansHaveThePaperSizes) {
       EXPECT_EQ(c.n_points(), 3u * 73u * 21u);
     } else if (e.path().filename() == "cc2_coarse.toml") {
       EXPECT_EQ(c.n_points(), 9u * 37u * 11u);
+    } else if (e.path().filename() == "cc2_fine.toml") {  // the transmitting window, 5 deg x 0.05
+      EXPECT_EQ(c.n_points(), 9u * 23u * 21u);
     }
     ++parsed;
   }
