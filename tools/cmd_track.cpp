@@ -60,6 +60,7 @@ void run(TrackArgs& a) {
                      {"charge_C", s.charge_C},       {"space_charge", s.space_charge},
                      {"seed", s.seed},               {"beamline", beamline.name}};
     if (!s.beam_file.empty()) j["settings"]["beam"] = s.beam_file;
+    if (s.energy_window > 0.0) j["settings"]["energy_window"] = s.energy_window;
     Json ref;
     ref["crest_phase_deg"] = number(r.crest_phase_deg);
     ref["energy_MeV"] = Json::object();
@@ -141,6 +142,11 @@ void setup(CLI::App& root) {
   cmd->add_option("--dump", a->s.dump_dir,
                   "Write one openPMD-beamphysics HDF5 file per screen, DIR/<screen>.h5, with every particle and its "
                   "status (1 alive, 2 cathode, 3 aperture, 4 integrator failure, 5 step limit, 6 time limit)");
+  cmd->add_option("--energy-window", a->s.energy_window,
+                  "Relative energy acceptance of the screen parameters, in [0, 1): only particles within this fraction "
+                  "of the median kinetic energy count (0, the default: the whole transmitted beam). Tracking is "
+                  "unchanged; it cuts the low-energy tail that otherwise dominates the rms emittance after CC2")
+      ->capture_default_str();
   cmd->add_flag("--json", a->json, "Print one JSON object (settings, reference, screens, wall_s) on stdout");
   cmd->callback([a] { run(*a); });
 }

@@ -7,8 +7,10 @@
 //   energy_MeV = <gamma - 1> m c^2 (mean kinetic energy); sigma_t the rms arrival time at the plane.
 #include "photoinj/physics/diagnostics.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
+#include <vector>
 
 #include "photoinj/common/units.hpp"
 
@@ -20,16 +22,36 @@ struct Moments2 {
 };
 }  // namespace
 
-BeamParameters beam_parameters(const Bunch& particles, const std::string& name, double z_m) {
+BeamParameters beam_parameters(const Bunch& particles, const std::string& name, double z_m, double energy_window) {
   BeamParameters b;
   b.name = name;
   b.z_m = z_m;
   const double nan = std::numeric_limits<double>::quiet_NaN();
+  // The energy acceptance [E_lo, E_hi] around the median kinetic energy (the whole axis when the window is off).
+  double e_lo = -std::numeric_limits<double>::infinity(), e_hi = std::numeric_limits<double>::infinity();
+  if (energy_window > 0.0) {
+    std::vector<double> ek;
+    for (const Particle& p : particles)
+      if (p.alive()) ek.push_back(p.kinetic_eV());
+    if (!ek.empty()) {
+      const std::size_t mid = ek.size() / 2;
+      std::nth_element(ek.begin(), ek.begin() + static_cast<std::ptrdiff_t>(mid), ek.end());
+      double median = ek[mid];
+      if (ek.size() % 2 == 0) median = 0.5 * (median + *std::max_element(ek.begin(), ek.begin() + static_cast<std::ptrdiff_t>(mid)));
+      e_lo = median * (1.0 - energy_window);
+      e_hi = median * (1.0 + energy_window);
+    }
+  }
+  const auto counts = [&](const Particle& p) {
+    if (!p.alive()) return false;
+    const double e = p.kinetic_eV();
+    return e >= e_lo && e <= e_hi;
+  };
   double wsum = 0.0;
   std::size_t count = 0;
   double mx = 0, my = 0, mux = 0, muy = 0, mxp = 0, myp = 0, mt = 0, mek = 0;
   for (const Particle& p : particles) {
-    if (!p.alive()) continue;
+    if (!counts(p)) continue;
     const double w = p.weight_C;
     ++count;
     wsum += w;
@@ -61,7 +83,7 @@ BeamParameters beam_parameters(const Bunch& particles, const std::string& name, 
   Moments2 xu, yu, xq, yq;
   double tt = 0;
   for (const Particle& p : particles) {
-    if (!p.alive()) continue;
+    if (!counts(p)) continue;
     const double w = p.weight_C;
     const double dx = p.x - mx, dy = p.y - my, dux = p.ux - mux, duy = p.uy - muy;
     const double dxp = p.ux / p.uz - mxp, dyp = p.uy / p.uz - myp, dt = p.t - mt;

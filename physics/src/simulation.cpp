@@ -92,6 +92,10 @@ void validate_settings(const TrackSettings& s) {
     throw InputError("--phase: " + fmt(s.phase_deg) + " deg is outside [-180, 180]");
   finite(s.solenoid, "solenoid");
   if (!(s.solenoid > 0.0)) throw InputError("--solenoid: must be > 0, got " + fmt(s.solenoid));
+  finite(s.energy_window, "energy-window");
+  if (!(s.energy_window >= 0.0 && s.energy_window < 1.0))
+    throw InputError("--energy-window: is a relative half-width of the energy acceptance, in [0, 1) (0 = off), got " +
+                     fmt(s.energy_window));
   if (s.beam_file.empty()) {
     if (s.particles == 0) throw InputError("--particles: must be at least 1");
     finite(s.charge_C, "charge");
@@ -173,7 +177,8 @@ DetailedTrackResult simulate_detailed(const fieldmaps::Beamline& beamline_in, co
       std::cerr << "tracker: particle " << f.index << " lost, integrator failed: " << f.message << "\n";
   }
   for (std::size_t k = 0; k < out.track.screens.size(); ++k)
-    r.screens.push_back(beam_parameters(out.track.at_screen[k], out.track.screens[k].name, out.track.screens[k].z_m));
+    r.screens.push_back(beam_parameters(out.track.at_screen[k], out.track.screens[k].name, out.track.screens[k].z_m,
+                                        settings.energy_window));
   if (!settings.dump_dir.empty()) {
     std::error_code ec;
     std::filesystem::create_directories(settings.dump_dir, ec);

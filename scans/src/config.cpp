@@ -173,7 +173,10 @@ std::string ScanConfig::resolved_toml() const {
      << "charge_C     = " << format_double(charge_C) << "\n"
      << "space_charge = " << (space_charge ? "true" : "false") << "\n"
      << "seed         = " << seed << "\n"
-     << "min_transmission = " << format_double(min_transmission) << "\n"
+     << "min_transmission = " << format_double(min_transmission) << "\n";
+  // Written only when set, so that datasets made before the key existed still --resume.
+  if (energy_window > 0.0) os << "energy_window = " << format_double(energy_window) << "\n";
+  os
      << "phase_deg    = " << toml_grid(phase_deg) << "\n"
      << "solenoid     = " << toml_grid(solenoid) << "\n"
      << "[image]\n"
@@ -188,7 +191,7 @@ ScanConfig parse_scan_text(std::string_view text, const std::string& source_name
   ScanConfig c;
   c.source_file = source_name;
   for (const char* key : {"beamline", "screens", "lasers", "particles", "charge_C", "space_charge", "seed",
-                          "phase_deg", "solenoid", "image", "min_transmission", "description"})
+                          "phase_deg", "solenoid", "image", "min_transmission", "description", "energy_window"})
     c.locations[key] = root.where(key);
 
   c.description = root.get<std::string>("description", "");
@@ -241,6 +244,9 @@ ScanConfig parse_scan_text(std::string_view text, const std::string& source_name
   if (c.min_transmission < 0.0 || c.min_transmission > 1.0)
     root.fail("min_transmission", "is a fraction of the launched particles: must be in [0, 1]");
 
+  c.energy_window = root.get<double>("energy_window", 0.0);
+  if (!(c.energy_window >= 0.0 && c.energy_window < 1.0))
+    root.fail("energy_window", "is the screens' relative energy acceptance: must be in [0, 1) (0 = off)");
   constexpr double inf = std::numeric_limits<double>::infinity();
   c.phase_deg = parse_grid(root, "phase_deg", -180.0, 180.0, false);
   c.solenoid = parse_grid(root, "solenoid", 0.0, inf, true);
@@ -290,6 +296,7 @@ physics::TrackSettings track_settings(const ScanConfig& config, std::size_t inde
   s.seed = point_seed(config.seed, index);
   s.space_charge = config.space_charge;
   s.screens = config.screens;
+  s.energy_window = config.energy_window;
   return s;
 }
 

@@ -13,6 +13,16 @@ namespace photoinj::physics {
 
 /// Beam parameters of `particles` (each on the plane z = z_m) named `name`. With no transmitted particle every
 /// parameter except n_particles and charge_C (both 0) is NaN; with one, the spreads are 0 and Twiss NaN.
-BeamParameters beam_parameters(const Bunch& particles, const std::string& name, double z_m);
+///
+/// `energy_window` (dimensionless, >= 0; 0 = off, the whole transmitted beam): when positive, only transmitted
+/// particles whose kinetic energy is within energy_window x E_med of the median kinetic energy E_med of the
+/// transmitted particles count, in every parameter including n_particles and charge_C: the beam inside a relative
+/// energy acceptance of +-energy_window. The median (of the macroparticles, unweighted) is used because it does not
+/// move with the tail being cut. Why: after the capture cavities a few per cent of the particles, emitted near the
+/// space-charge limit and lagging the bunch, form a low-energy tail that dominates the rms emittance of the whole
+/// beam, and whether a few of them reach the screen changes the emittance by up to 5x from one emission seed to the
+/// next (docs/results.md, "Label noise at CC2").
+BeamParameters beam_parameters(const Bunch& particles, const std::string& name, double z_m,
+                               double energy_window = 0.0);
 
 }  // namespace photoinj::physics

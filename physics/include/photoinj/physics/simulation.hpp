@@ -56,6 +56,10 @@ struct TrackSettings {
   std::uint64_t seed = 1;
   bool space_charge = true;
   std::vector<std::string> screens;  ///< names or NAME@Z; empty: all of the beamline's screens
+  /// Relative energy acceptance of the screen diagnostics, dimensionless in [0, 1); 0 = the whole transmitted beam
+  /// (openPMD-beamphysics' definitions). See beam_parameters(): it only selects what the parameters are computed
+  /// over; no particle is removed from tracking or from --dump.
+  double energy_window = 0.0;
   std::string beam_file;             ///< openPMD-beamphysics file to start from instead of emission ("" = emit)
   std::string dump_dir;              ///< write DIR/<screen>.h5 when not empty
   bool verbose = false;              ///< solver statistics to stderr

@@ -43,6 +43,9 @@ struct ScanConfig {
   /// in training and in `describe` (default 0.2: the paper's minimum N_p of about 1000 of 5000). Never deletes data.
   double min_transmission = 0.2;
   std::string description;  ///< added key: free text recorded in the dataset
+  /// Added key: the screens' relative energy acceptance (physics::TrackSettings::energy_window), in [0, 1);
+  /// 0 (default) = the whole transmitted beam.
+  double energy_window = 0.0;
 
   struct Point {
     int laser_index = 0;

@@ -1,0 +1,161 @@
+#!/usr/bin/env python3
+"""Macroparticle noise in a scan's labels: the validation error a perfect surrogate would still have.
+
+A scan point's eight outputs are computed from a finite number of macroparticles, so they carry sampling noise:
+the same setting tracked with another emission seed gives other numbers. A surrogate is scored against these
+noisy labels, so its validation MAE cannot go below E|e|, the mean absolute noise of one label. With two
+independent labels y1, y2 of the same setting, e = y1 - y_true has E|y1 - y2| = sqrt(2) E|e| when the noise is
+Gaussian (the difference of two iid normals has sqrt(2) times the spread; the mean absolute value scales the same
+way), so the floor is estimated as mean|y1 - y2| / sqrt(2), in the units of the label and as % of the dataset's
+range (the paper's Tables 2 and 3 measure).
+
+This script draws K points at random (seeded) among the points of DATA that pass the paper's 20% transmission
+filter at SCREEN, re-tracks each with `photoinj track` under a different emission seed (same particles, charge,
+laser, phase, solenoid, beamline), optionally also with more particles, and prints the floor per parameter.
+The dataset's own label is one of the pair. With --particles-high N it also reports the floor at N particles
+(two fresh runs at N) so the 1/sqrt(N) scaling can be checked.
+
+--reuse OUT.json recomputes the table from an earlier run's JSON without tracking again.
+
+Usage:
+  tools/analysis/label_noise.py --photoinj build/release/tools/photoinj --data cc2_coarse.h5 --screen cc2_exit \
+      --points 48 --jobs 2 --out noise_cc2.json [--particles-high 20000 --points-high 16]
+"""
+import argparse
+import json
+import math
+import subprocess
+import sys
+from concurrent.futures import ThreadPoolExecutor
+
+import h5py
+import numpy as np
+
+PARAMS = ["n_particles", "emit_nx_m", "emit_ny_m", "alpha_x", "alpha_y", "beta_x_m", "beta_y_m", "energy_MeV"]
+
+
+def track(photoinj, beamline, laser, phase, sol, particles, charge, sc, seed, screens, screen):
+    cmd = [photoinj, "track", "--beamline", beamline, "--laser", laser, "--phase", repr(phase), "--solenoid",
+           repr(sol), "--particles", str(particles), "--charge", repr(charge), "--space-charge",
+           "on" if sc else "off", "--seed", str(seed), "--screens", ",".join(screens), "--json"]
+    out = subprocess.run(cmd, check=True, capture_output=True, text=True, env={"OMP_NUM_THREADS": "1"}).stdout
+    j = json.loads(out)
+    for s in j["screens"]:
+        if s["name"] == screen:
+            return {p: s[p] for p in PARAMS}, j["wall_s"]
+    raise RuntimeError(f"screen {screen} missing in track output")
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--photoinj", required=True)
+    ap.add_argument("--data", required=True)
+    ap.add_argument("--screen", default="cc2_exit")
+    ap.add_argument("--points", type=int, default=48)
+    ap.add_argument("--points-high", type=int, default=0)
+    ap.add_argument("--particles-high", type=int, default=0)
+    ap.add_argument("--transmission-min", type=float, default=0.2)
+    ap.add_argument("--seed", type=int, default=1, help="selects the points and the new emission seeds")
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--out", required=True, help="JSON with every run and the table")
+    ap.add_argument("--reuse", help="take the runs from this earlier --out instead of tracking (same selection)")
+    a = ap.parse_args()
+
+    f = h5py.File(a.data, "r")
+    cfg = f.attrs["config"]
+    cfg = cfg.decode() if isinstance(cfg, bytes) else cfg
+    # The scan's settings, from the resolved config the dataset records (scans/SCHEMA.md).
+    import tomllib
+    c = tomllib.loads(cfg)
+    lasers = [x.decode() if isinstance(x, bytes) else x for x in f["lasers"][:]]
+    screens = list(c["screens"])
+    particles, charge, sc, beamline = int(c["particles"]), float(c["charge_C"]), bool(c["space_charge"]), c["beamline"]
+    out = {p: f[f"outputs/{a.screen}/{p}"][:] for p in PARAMS}
+    status = f["points/status"][:]
+    passed = np.where((status == 1) & (out["n_particles"] >= a.transmission_min * particles))[0]
+    ranges = {p: float(np.ptp(out[p][passed])) for p in PARAMS}
+    rng = np.random.default_rng(a.seed)
+    pick = rng.choice(passed, size=min(a.points, len(passed)), replace=False)
+    pick_high = pick[: min(a.points_high, len(pick))] if a.particles_high else []
+    li, ph, so = f["points/laser_index"][:], f["points/phase_deg"][:], f["points/solenoid"][:]
+
+    def job(spec):
+        i, n, seed = spec
+        y, wall = track(a.photoinj, beamline, lasers[li[i]], float(ph[i]), float(so[i]), n, charge, sc, seed,
+                        screens, a.screen)
+        return {"index": int(i), "particles": n, "seed": seed, "wall_s": wall, **y}
+
+    specs = [(i, particles, 1_000_003 * a.seed + int(i)) for i in pick]
+    for i in pick_high:
+        specs += [(i, a.particles_high, 2_000_003 * a.seed + int(i)), (i, a.particles_high, 3_000_017 * a.seed + int(i))]
+    runs = []
+    if a.reuse:
+        old = {(r["index"], r["particles"], r["seed"]): r for r in json.load(open(a.reuse))["runs"]}
+        missing = [sp for sp in specs if (int(sp[0]), sp[1], sp[2]) not in old]
+        if missing:
+            sys.exit(f"{a.reuse}: has no run for {len(missing)} of the {len(specs)} selected (point, N, seed); "
+                     "give the same --data, --points, --points-high, --particles-high and --seed")
+        runs = [old[(int(sp[0]), sp[1], sp[2])] for sp in specs]
+        specs = []
+    with ThreadPoolExecutor(a.jobs) as ex:
+        for k, r in enumerate(ex.map(job, specs)):
+            runs.append(r)
+            print(f"  run {k + 1}/{len(specs)}: point {r['index']} N={r['particles']} {r['wall_s']:.1f} s",
+                  file=sys.stderr, flush=True)
+
+    def floor(pairs, scale_count=1.0):
+        # scale_count puts a count from another launched number into the dataset's units (n_particles only).
+        return {p: float(np.mean([abs(u[p] - v[p]) for u, v in pairs]) / math.sqrt(2)) *
+                (scale_count if p == "n_particles" else 1.0) for p in PARAMS}
+
+    # A point must transmit (>= the filter) in both labels of a pair, as a validation point would.
+    low = []
+    for r in runs:
+        if r["particles"] != particles:
+            continue
+        ds = {p: float(out[p][r["index"]]) for p in PARAMS}
+        if r["n_particles"] >= a.transmission_min * particles:
+            low.append((ds, r))
+    # Uncertainty of the floor from the finite sample of pairs: the 5-95% band of a seeded bootstrap.
+    boot = np.random.default_rng(a.seed + 1)
+    band = {p: [] for p in PARAMS}
+    for _ in range(2000):
+        fb = floor([low[k] for k in boot.integers(0, len(low), len(low))])
+        for p in PARAMS:
+            band[p].append(fb[p])
+    band = {p: [float(np.percentile(v, 5)), float(np.percentile(v, 95))] for p, v in band.items()}
+    table = {"data": a.data, "screen": a.screen, "particles": particles, "pairs": len(low), "ranges": ranges,
+             "floor": floor(low) if low else None, "floor_band_5_95": band}
+    if a.particles_high:
+        hi = {}
+        for r in runs:
+            if r["particles"] == a.particles_high:
+                hi.setdefault(r["index"], []).append(r)
+        pairs = [(u, v) for u, v in hi.values() if min(u["n_particles"], v["n_particles"]) >= a.transmission_min * a.particles_high]
+        # The same points at the scan's particle count, for a like-for-like ratio.
+        idx = {u["index"] for u, _ in pairs}
+        low_same = [(d, r) for d, r in low if r["index"] in idx]
+        table["high"] = {"particles": a.particles_high, "pairs": len(pairs), "floor": floor(pairs, particles / a.particles_high) if pairs else None,
+                         "floor_low_same_points": floor(low_same) if low_same else None}
+    with open(a.out, "w") as fo:
+        json.dump({"table": table, "runs": runs}, fo, indent=1)
+
+    print(f"Label noise at {a.screen} ({a.data}): mean |y1 - y2| / sqrt(2) over {len(low)} re-seeded points, "
+          f"{particles} particles")
+    if a.particles_high:
+        print(f"(N={a.particles_high}: {table['high']['pairs']} points, two fresh runs each; n_particles scaled to "
+              f"{particles} launched)")
+    print(f"{'param':<12} {'floor':>11} {'% range':>8} {'5-95% band':>14}" + (f" | N={a.particles_high}: {'floor':>9} {'% range':>8}"
+                                                          f" (N={particles} same pts)" if a.particles_high else ""))
+    for p in PARAMS:
+        fl = table["floor"][p]
+        lo5, hi95 = (100 * v / ranges[p] for v in band[p])
+        line = f"{p:<12} {fl:11.4g} {100 * fl / ranges[p]:7.2f}% {lo5:6.2f}-{hi95:5.2f}%"
+        if a.particles_high and table["high"]["floor"]:
+            h, hl = table["high"]["floor"][p], table["high"]["floor_low_same_points"][p]
+            line += f" | {h:16.4g} {100 * h / ranges[p]:7.2f}% ({100 * hl / ranges[p]:.2f}%)"
+        print(line)
+
+
+if __name__ == "__main__":
+    main()
