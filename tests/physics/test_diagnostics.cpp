@@ -76,3 +76,52 @@ TEST(Diagnostics, NoTransmittedParticle) {
   EXPECT_TRUE(std::isnan(p.emit_nx_m));
   EXPECT_TRUE(std::isnan(p.energy_MeV));
 }
+
+// The energy window (beam_parameters' energy_window): only transmitted particles within +-window x the median
+// kinetic energy count. Physics: a low-energy tail far from the core dominates <x'^2> and so the rms emittance;
+// cutting it must give exactly the parameters of the core alone, and a window wide enough to hold every particle
+// must change nothing. Reference: an independent code path, beam_parameters of a bunch holding only the core
+// particles (bitwise: the same particles summed in the same order). The tail particle here has 1/3 of the core's
+// energy and 30x its divergence, so without the window the emittance grows by more than 10x, which the test
+// also checks (it would fail if the window were ignored).
+TEST(Diagnostics, EnergyWindowKeepsTheCoreOnly) {
+  const double uz_core = 90.0;  // about 45 MeV
+  Bunch full, core;
+  for (int i = 0; i < 40; ++i) {
+    Particle p;
+    p.x = 1e-4 * ((i % 7) - 3);
+    p.ux = 1e-3 * ((i % 5) - 2) + 2e-4 * p.x * 1e4;
+    p.y = -p.x;
+    p.uy = -p.ux;
+    p.uz = uz_core * (1.0 + 1e-3 * ((i % 3) - 1));  // +-0.1% energy spread
+    p.t = 1e-12 * (i % 4);
+    p.weight_C = 1e-12;
+    full.push_back(p);
+    core.push_back(p);
+  }
+  Particle tail = full[3];
+  tail.uz = uz_core / 3.0;
+  tail.ux = 30.0 * 4e-3;  // x' = ux/uz: ~90x the core's largest
+  tail.x = 2e-3;
+  full.insert(full.begin() + 17, tail);  // anywhere in the bunch
+  Particle lost = tail;                  // a lost particle is never counted, window or not
+  lost.status = Status::LostAperture;
+  full.push_back(lost);
+  core.push_back(lost);
+
+  const BeamParameters all = beam_parameters(full, "s", 6.2);
+  const BeamParameters cut = beam_parameters(full, "s", 6.2, 0.05);
+  const BeamParameters ref = beam_parameters(core, "s", 6.2);
+  EXPECT_EQ(all.n_particles, 41);
+  EXPECT_GT(all.emit_nx_m, 10.0 * ref.emit_nx_m);
+  EXPECT_EQ(cut.n_particles, 40);
+  EXPECT_EQ(cut.charge_C, ref.charge_C);
+  for (const char* key : {"emit_nx_m", "emit_ny_m", "alpha_x", "alpha_y", "beta_x_m", "beta_y_m", "energy_MeV",
+                          "sigma_x_m", "sigma_y_m", "sigma_t_s"})
+    EXPECT_EQ(parameter(cut, key), parameter(ref, key)) << key;
+  // A window of 0.7 holds the tail (E_tail/E_med = 0.33 is outside 0.05 but inside 0.7); 0 is off.
+  const BeamParameters wide = beam_parameters(full, "s", 6.2, 0.7);
+  EXPECT_EQ(wide.n_particles, 41);
+  EXPECT_EQ(wide.emit_nx_m, all.emit_nx_m);
+  EXPECT_EQ(beam_parameters(full, "s", 6.2, 0.0).emit_nx_m, all.emit_nx_m);
+}

@@ -80,6 +80,24 @@ TEST(ScanConfig, ResolvedTomlParsesBackToTheSameConfig) {
   EXPECT_NE(text.find("fov_m   = 0.004"), std::string::npos);
 }
 
+TEST(ScanConfig, EnergyWindowIsPassedToTheTrackerAndRecordedOnlyWhenSet) {
+  // Default 0 (the whole beam) and absent from the resolved TOML, so datasets made before the key existed resume.
+  const ScanConfig off = parse_scan_text(scantest::tiny_scan_text(), "s.toml", "/tmp");
+  EXPECT_EQ(off.energy_window, 0.0);
+  EXPECT_EQ(off.resolved_toml().find("energy_window"), std::string::npos);
+  EXPECT_EQ(track_settings(off, 0).energy_window, 0.0);
+  const ScanConfig on = parse_scan_text("energy_window = 0.05\n" + scantest::tiny_scan_text(), "s.toml", "/tmp");
+  EXPECT_EQ(track_settings(on, 3).energy_window, 0.05);
+  const ScanConfig again = parse_scan_text(on.resolved_toml(), "resolved", "/tmp");
+  EXPECT_EQ(again.energy_window, 0.05);
+  EXPECT_NE(on.resolved_toml(), off.resolved_toml());  // --resume tells the two apart
+  for (const char* bad : {"-0.1", "1.0", "nan"}) {
+    const std::string e = error_of(std::string("energy_window = ") + bad + "\n" + scantest::tiny_scan_text());
+    EXPECT_NE(e.find("energy_window"), std::string::npos) << bad << ": " << e;
+    EXPECT_NE(e.find("s.toml"), std::string::npos) << e;
+  }
+}
+
 TEST(ScanConfig, RelativeImagePathsAreRelativeToTheScanFile) {
   const auto dir = photoinj::testing::temp_dir("scan_relpath");
   scantest::write_text((dir / "spot.png").string(), "not read at parse time");
@@ -203,6 +221,13 @@ TEST(ScanConfig, ShippedScanFilesParseAndThePaperScansHaveThePaperSizes) {
       EXPECT_EQ(c.n_points(), 9u * 37u * 11u);
     } else if (e.path().filename() == "cc2_fine.toml") {  // the transmitting window, 5 deg x 0.05
       EXPECT_EQ(c.n_points(), 9u * 23u * 21u);
+    } else if (e.path().filename() == "cc2_window.toml") {  // the paper's CC2 grid over -40..70 deg, 5% window
+      EXPECT_EQ(c.n_points(), 9u * 12u * 11u);
+      EXPECT_EQ(c.energy_window, 0.05);
+      const ScanConfig coarse = parse_scan_file((dir / "cc2_coarse.toml").string());
+      EXPECT_EQ(c.lasers, coarse.lasers);
+      EXPECT_EQ(c.particles, coarse.particles);
+      EXPECT_EQ(c.image.fov_m, coarse.image.fov_m);
     }
     ++parsed;
   }
