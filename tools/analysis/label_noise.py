@@ -11,7 +11,7 @@ range (the paper's Tables 2 and 3 measure).
 
 This script draws K points at random (seeded) among the points of DATA that pass the paper's 20% transmission
 filter at SCREEN, re-tracks each with `photoinj track` under a different emission seed (same particles, charge,
-laser, phase, solenoid, beamline), optionally also with more particles, and prints the floor per parameter.
+laser, phase, solenoid, beamline, energy window), optionally also with more particles, and prints the floor per parameter.
 The dataset's own label is one of the pair. With --particles-high N it also reports the floor at N particles
 (two fresh runs at N) so the 1/sqrt(N) scaling can be checked.
 
@@ -34,10 +34,12 @@ import numpy as np
 PARAMS = ["n_particles", "emit_nx_m", "emit_ny_m", "alpha_x", "alpha_y", "beta_x_m", "beta_y_m", "energy_MeV"]
 
 
-def track(photoinj, beamline, laser, phase, sol, particles, charge, sc, seed, screens, screen):
+def track(photoinj, beamline, laser, phase, sol, particles, charge, sc, seed, screens, screen, window):
     cmd = [photoinj, "track", "--beamline", beamline, "--laser", laser, "--phase", repr(phase), "--solenoid",
            repr(sol), "--particles", str(particles), "--charge", repr(charge), "--space-charge",
            "on" if sc else "off", "--seed", str(seed), "--screens", ",".join(screens), "--json"]
+    if window > 0:
+        cmd += ["--energy-window", repr(window)]
     out = subprocess.run(cmd, check=True, capture_output=True, text=True, env={"OMP_NUM_THREADS": "1"}).stdout
     j = json.loads(out)
     for s in j["screens"]:
@@ -70,6 +72,7 @@ def main():
     lasers = [x.decode() if isinstance(x, bytes) else x for x in f["lasers"][:]]
     screens = list(c["screens"])
     particles, charge, sc, beamline = int(c["particles"]), float(c["charge_C"]), bool(c["space_charge"]), c["beamline"]
+    window = float(c.get("energy_window", 0.0))  # the scan's energy acceptance, if it had one
     out = {p: f[f"outputs/{a.screen}/{p}"][:] for p in PARAMS}
     status = f["points/status"][:]
     passed = np.where((status == 1) & (out["n_particles"] >= a.transmission_min * particles))[0]
@@ -82,7 +85,7 @@ def main():
     def job(spec):
         i, n, seed = spec
         y, wall = track(a.photoinj, beamline, lasers[li[i]], float(ph[i]), float(so[i]), n, charge, sc, seed,
-                        screens, a.screen)
+                        screens, a.screen, window)
         return {"index": int(i), "particles": n, "seed": seed, "wall_s": wall, **y}
 
     specs = [(i, particles, 1_000_003 * a.seed + int(i)) for i in pick]
