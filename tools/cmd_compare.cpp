@@ -56,6 +56,7 @@ void run(const CompareArgs& a) {
     throw InputError(config.where("image.size_px") + ": " + std::to_string(config.image.size_px) +
                      " px, but the model " + a.model + " takes " + std::to_string(model.image_height()) + "x" +
                      std::to_string(model.image_width()) + " images");
+  model.check_energy_window(config.energy_window, a.model, config.where("energy_window"));
   if (model.fov_m > 0 && std::abs(config.image.fov_m - model.fov_m) > 1e-9 * model.fov_m)
     throw InputError(config.where("image.fov_m") + ": " + std::to_string(config.image.fov_m) +
                      " m, but the model " + a.model + " was trained on images of " + std::to_string(model.fov_m) +

@@ -18,6 +18,7 @@ void run(const EvaluateArgs& a) {
   using namespace photoinj::surrogate;
   const Model model = Model::load(a.model);
   const Dataset data = Dataset::read(a.data, model.record.screen);
+  model.check_energy_window(data.energy_window, a.model, a.data);
   Evaluation e = evaluate(model, data, sha256_file(a.data));
   e.model_path = a.model;
   if (!e.note.empty()) std::fprintf(stderr, "evaluate: note: %s\n", e.note.c_str());

@@ -112,6 +112,7 @@ Dataset Dataset::read(const std::string& path, const std::string& screen) {
     if (auto p = t["particles"].value<std::int64_t>()) d.particles = *p;
     if (auto s = t["image"]["size_px"].value<std::int64_t>()) d.size_px = static_cast<int>(*s);
     if (auto fv = t["image"]["fov_m"].value<double>()) d.fov_m = *fv;
+    if (auto w = t["energy_window"].value<double>()) d.energy_window = *w;
   }
   // The attributes of scans/SCHEMA.md take precedence over the config text.
   if (h5::has_attr(f, "particles")) d.particles = h5::get_attr_int(f, "particles");

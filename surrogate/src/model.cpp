@@ -38,6 +38,17 @@ void Model::set_params(const Vec<double>& p) {
   net_.params() = p.cast<float>();
 }
 
+void Model::check_energy_window(double data_window, const std::string& model_path,
+                                const std::string& data_what) const {
+  if (std::abs(data_window - energy_window) <= 1e-12) return;
+  auto describe = [](double w) {
+    return w > 0 ? "energy_window = " + std::to_string(w) : std::string("the whole beam (no energy_window)");
+  };
+  throw InputError(data_what + " has screen parameters of " + describe(data_window) + ", but the model " +
+                   model_path + " was trained on " + describe(energy_window) +
+                   ": the labels are different quantities (docs/tracker.md, \"Energy window\")");
+}
+
 void Model::normalize_image(const float* image, float* out) const {
   const std::size_t n = static_cast<std::size_t>(image_height()) * image_width();
   const double inv = 1.0 / norm_.image_std;
@@ -86,6 +97,7 @@ void Model::save(const std::string& path) const {
   h5::set_attr(f, "image_height", static_cast<std::int64_t>(image_height()));
   h5::set_attr(f, "image_width", static_cast<std::int64_t>(image_width()));
   h5::set_attr(f, "fov_m", fov_m);
+  h5::set_attr(f, "energy_window", energy_window);
   h5::set_attr(f, "architecture", a.str());
 
   {
@@ -223,6 +235,9 @@ Model load_model(const std::string& path) {
   }
   m.set_params(p);
   m.fov_m = h5::get_attr_double(f, "fov_m");
+  m.energy_window = h5::has_attr(f, "energy_window") ? h5::get_attr_double(f, "energy_window") : 0.0;
+  if (!(m.energy_window >= 0.0 && m.energy_window < 1.0))
+    throw InputError("attribute energy_window = " + std::to_string(m.energy_window) + " is not in [0, 1)");
 
   TrainingRecord& r = m.record;
   {

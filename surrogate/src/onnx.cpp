@@ -99,6 +99,10 @@ void write_onnx(const Model& model, const std::string& path) {
   fov.precision(17);
   fov << model.fov_m;
   metadata(m, "fov_m", fov.str());
+  std::ostringstream window;
+  window.precision(17);
+  window << model.energy_window;
+  metadata(m, "energy_window", window.str());  // the labels' energy acceptance (0: the whole beam)
   metadata(m, "data_sha256", model.record.data_sha256);
 
   onnx::GraphProto* g = m.mutable_graph();

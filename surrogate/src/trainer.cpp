@@ -221,6 +221,7 @@ Model train(const TrainInputs& in) {
 
   Model model(arch, fit_normalization(d, splits.train));
   model.fov_m = d.fov_m;
+  model.energy_window = d.energy_window;
   Network<float>& net = model.network();
   if (in.init)
     net.params() = in.init->network().params();

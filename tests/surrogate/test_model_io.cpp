@@ -40,6 +40,7 @@ void expect_same_model(const Model& a, const Model& b) {
   EXPECT_TRUE(a.network().params() == b.network().params()) << "weights differ";
   EXPECT_EQ(a.normalization(), b.normalization());
   EXPECT_EQ(a.fov_m, b.fov_m);
+  EXPECT_EQ(a.energy_window, b.energy_window);
   const TrainingRecord &r = a.record, &s = b.record;
   EXPECT_EQ(r.data_file, s.data_file);
   EXPECT_EQ(r.data_sha256, s.data_sha256);
@@ -85,6 +86,31 @@ TEST(ModelFile, SaveLoadRoundTripIsBitwise) {
   EXPECT_EQ(h5::read<double>(f, "/training/log/train_loss").size(), m.record.log.size());
   EXPECT_EQ(h5::shape(f, "/weights/layer00_conv/W"), (std::vector<hsize_t>{4, 1, 5, 5}));
   EXPECT_EQ(h5::get_attr_string(h5::group(f, "/training", false), "data_sha256"), sha256_file(data_path));
+}
+
+// The labels' energy window travels with the model, and data made with another window is refused by name:
+// whole-beam and windowed emittances differ by up to 5x at CC2 (docs/results.md), so scoring one against the other
+// would give meaningless tables without any error.
+TEST(ModelFile, EnergyWindowRoundTripsAndMismatchesAreRefused) {
+  const auto dir = pt::temp_dir("surrogate_io_window");
+  Model m = trained_model(dir, nullptr);
+  EXPECT_EQ(m.energy_window, 0.0);  // the synthetic dataset's config has no energy_window
+  m.energy_window = 0.05;
+  const std::string p = (dir / "w.h5").string();
+  m.save(p);
+  const Model l = Model::load(p);
+  EXPECT_EQ(l.energy_window, 0.05);
+  EXPECT_NO_THROW(l.check_energy_window(0.05, p, "data.h5"));
+  try {
+    l.check_energy_window(0.0, p, "data.h5");
+    ADD_FAILURE() << "a whole-beam dataset was accepted for a windowed model";
+  } catch (const photoinj::InputError& e) {
+    const std::string w = e.what();
+    EXPECT_NE(w.find("data.h5"), std::string::npos) << w;
+    EXPECT_NE(w.find(p), std::string::npos) << w;
+    EXPECT_NE(w.find("energy_window"), std::string::npos) << w;
+  }
+  std::filesystem::remove_all(dir);
 }
 
 TEST(ModelFile, CorruptOrForeignFilesAreClearErrors) {

@@ -38,6 +38,9 @@ struct Dataset {
   double min_transmission = std::nan("");
   int size_px = 0;                   ///< /images attribute size_px, else [image] size_px of the config; 0 if absent
   double fov_m = 0.0;                ///< /images attribute fov_m, else [image] fov_m of the config, m; 0 if absent
+  /// The scan's relative energy acceptance of the screen parameters (`energy_window` of the config; 0 = the whole
+  /// beam, also when the config does not have the key). Labels made with another window are other quantities.
+  double energy_window = 0.0;
 
   /// Reads the file for `screen` ("" reads no outputs: they are NaN). Throws InputError naming the file and
   /// dataset for a missing or inconsistent dataset, and listing the screens present when `screen` is not one.

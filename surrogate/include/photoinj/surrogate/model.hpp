@@ -72,7 +72,13 @@ class Model {
   int image_width() const { return architecture().input.w; }
   /// The dataset's virtual-cathode image field of view (full width, m); 0 if the dataset did not record it.
   double fov_m = 0.0;
+  /// The training dataset's energy window (Dataset::energy_window): root attribute `energy_window`, 0 when absent.
+  double energy_window = 0.0;
   TrainingRecord record;
+
+  /// Throws InputError naming `model_path`, `data_what` and both windows when `data_window` differs from the
+  /// model's: its labels would be another quantity (e.g. whole-beam emittances against energy-windowed ones).
+  void check_energy_window(double data_window, const std::string& model_path, const std::string& data_what) const;
 
   /// Normalized network inputs of one point: image pixels (image_height*image_width) and the two scalars.
   void normalize_image(const float* image, float* out) const;
