@@ -34,10 +34,11 @@ BeamParameters beam_parameters(const Bunch& particles, const std::string& name, 
     for (const Particle& p : particles)
       if (p.alive()) ek.push_back(p.kinetic_eV());
     if (!ek.empty()) {
-      const std::size_t mid = ek.size() / 2;
-      std::nth_element(ek.begin(), ek.begin() + static_cast<std::ptrdiff_t>(mid), ek.end());
-      double median = ek[mid];
-      if (ek.size() % 2 == 0) median = 0.5 * (median + *std::max_element(ek.begin(), ek.begin() + static_cast<std::ptrdiff_t>(mid)));
+      const auto mid = ek.begin() + static_cast<std::ptrdiff_t>(ek.size() / 2);
+      std::nth_element(ek.begin(), mid, ek.end());
+      double median = *mid;
+      // Even count: the mean of the two middle values; the lower one is the largest of the lower half.
+      if (ek.size() % 2 == 0) median = 0.5 * (median + *std::max_element(ek.begin(), mid));
       e_lo = median * (1.0 - energy_window);
       e_hi = median * (1.0 + energy_window);
     }

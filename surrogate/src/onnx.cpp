@@ -95,14 +95,14 @@ void write_onnx(const Model& model, const std::string& path) {
   metadata(m, "output_keys", keys);
   metadata(m, "scalar_keys", "phase_deg,solenoid");
   metadata(m, "screen", model.record.screen);
-  std::ostringstream fov;
-  fov.precision(17);
-  fov << model.fov_m;
-  metadata(m, "fov_m", fov.str());
-  std::ostringstream window;
-  window.precision(17);
-  window << model.energy_window;
-  metadata(m, "energy_window", window.str());  // the labels' energy acceptance (0: the whole beam)
+  const auto exact = [](double v) {  // 17 significant digits: the double round-trips
+    std::ostringstream os;
+    os.precision(17);
+    os << v;
+    return os.str();
+  };
+  metadata(m, "fov_m", exact(model.fov_m));
+  metadata(m, "energy_window", exact(model.energy_window));  // the labels' energy acceptance (0: the whole beam)
   metadata(m, "data_sha256", model.record.data_sha256);
 
   onnx::GraphProto* g = m.mutable_graph();
