@@ -19,7 +19,7 @@ from concurrent.futures import ThreadPoolExecutor
 import h5py
 import numpy as np
 
-PARAMS = ["n_particles", "emit_nx_m", "emit_ny_m", "alpha_x", "alpha_y", "beta_x_m", "beta_y_m", "energy_MeV"]
+from scan_data import PARAMS, passing
 
 
 def main():
@@ -34,11 +34,8 @@ def main():
     a = ap.parse_args()
 
     f = h5py.File(a.data, "r")
-    out = {k: f[f"outputs/{a.screen}/{k}"][:] for k in PARAMS}
-    particles = int(f.attrs["particles"])
-    passed = (f["points/status"][:] == 1) & (out["n_particles"] >= a.transmission_min * particles)
-    ranges = {k: float(np.ptp(out[k][passed])) for k in PARAMS}
-    test = np.where(passed & (f["points/laser_index"][:] == a.test_laser))[0]
+    out, passed, ranges = passing(f, a.screen, a.transmission_min)
+    test = passed[f["points/laser_index"][:][passed] == a.test_laser]
     if len(test) == 0:
         raise SystemExit(f"{a.data}: no passing point of laser {a.test_laser}")
 

@@ -26,12 +26,13 @@ import json
 import math
 import subprocess
 import sys
+import tomllib
 from concurrent.futures import ThreadPoolExecutor
 
 import h5py
 import numpy as np
 
-PARAMS = ["n_particles", "emit_nx_m", "emit_ny_m", "alpha_x", "alpha_y", "beta_x_m", "beta_y_m", "energy_MeV"]
+from scan_data import PARAMS, passing
 
 
 def track(photoinj, beamline, laser, phase, sol, particles, charge, sc, seed, screens, screen, window):
@@ -67,16 +68,12 @@ def main():
     cfg = f.attrs["config"]
     cfg = cfg.decode() if isinstance(cfg, bytes) else cfg
     # The scan's settings, from the resolved config the dataset records (scans/SCHEMA.md).
-    import tomllib
     c = tomllib.loads(cfg)
     lasers = [x.decode() if isinstance(x, bytes) else x for x in f["lasers"][:]]
     screens = list(c["screens"])
     particles, charge, sc, beamline = int(c["particles"]), float(c["charge_C"]), bool(c["space_charge"]), c["beamline"]
     window = float(c.get("energy_window", 0.0))  # the scan's energy acceptance, if it had one
-    out = {p: f[f"outputs/{a.screen}/{p}"][:] for p in PARAMS}
-    status = f["points/status"][:]
-    passed = np.where((status == 1) & (out["n_particles"] >= a.transmission_min * particles))[0]
-    ranges = {p: float(np.ptp(out[p][passed])) for p in PARAMS}
+    out, passed, ranges = passing(f, a.screen, a.transmission_min)
     rng = np.random.default_rng(a.seed)
     pick = rng.choice(passed, size=min(a.points, len(passed)), replace=False)
     pick_high = pick[: min(a.points_high, len(pick))] if a.particles_high else []
