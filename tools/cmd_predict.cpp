@@ -74,22 +74,34 @@ void run(const PredictArgs& a, const CLI::App& cmd) {
     if (d.status[i] == 1) truth = d.outputs[i];
     source = d.lasers[l];
   }
-  const auto p = model.predict(image.data(), phase, solenoid);
+  const Prediction pred = model.predict_with_spread({image.data()}, {phase}, {solenoid})[0];
+  const auto& p = pred.mean;
+  const bool ensemble = model.n_members() > 1;
   if (a.json) {
     nlohmann::ordered_json j = nlohmann::ordered_json::object();
     for (std::size_t k = 0; k < kOutputs; ++k) j[output_keys()[k]] = p[k];
+    if (ensemble) {  // the members' standard deviation, same units as the values
+      nlohmann::ordered_json spread = nlohmann::ordered_json::object();
+      for (std::size_t k = 0; k < kOutputs; ++k) spread[output_keys()[k]] = pred.spread[k];
+      j["spread"] = spread;
+      j["ensemble_members"] = model.n_members();
+    }
     std::cout << j.dump(2) << "\n";
     return;
   }
   std::printf("surrogate at %s: laser %s, phase %g deg, solenoid %g\n", model.record.screen.c_str(), source.c_str(),
               phase, solenoid);
+  if (ensemble)
+    std::printf("ensemble of %zu networks: mean, and the members' standard deviation as 'spread'\n",
+                model.n_members());
   const bool with_truth = std::isfinite(truth[0]);
-  if (with_truth) std::printf("%-12s %14s %14s\n", "param", "surrogate", "dataset");
+  std::printf("%-12s %14s%s%s\n", "param", "surrogate", ensemble ? "         spread" : "",
+              with_truth ? "        dataset" : "");
   for (std::size_t k = 0; k < kOutputs; ++k) {
-    if (with_truth)
-      std::printf("%-12s %14.6g %14.6g\n", output_keys()[k].c_str(), p[k], truth[k]);
-    else
-      std::printf("%-12s %14.6g\n", output_keys()[k].c_str(), p[k]);
+    std::printf("%-12s %14.6g", output_keys()[k].c_str(), p[k]);
+    if (ensemble) std::printf(" %14.3g", pred.spread[k]);
+    if (with_truth) std::printf(" %14.6g", truth[k]);
+    std::printf("\n");
   }
 }
 
@@ -105,7 +117,8 @@ void setup(CLI::App& root) {
   cmd->add_option("--solenoid", a->solenoid, "Relative solenoid strength (1 = nominal)");
   cmd->add_option("--data", a->data, "Dataset file")->check(CLI::ExistingFile);
   cmd->add_option("--point", a->point, "Point index into the dataset's /points");
-  cmd->add_flag("--json", a->json, "One JSON object {\"<key>\": value, ...} on stdout");
+  cmd->add_flag("--json", a->json, "One JSON object {\"<key>\": value, ...} on stdout (an ensemble adds "
+                                   "\"spread\": {\"<key>\": std over its members})");
   cmd->callback([a, cmd] { run(*a, *cmd); });
 }
 

@@ -1,6 +1,6 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
 // `photoinj train --data DATA.h5 --screen NAME --out MODEL.h5 [--epochs N] [--init-from MODEL.h5]
-//                 [--onnx FILE.onnx] [--seed K] [--config TRAIN.toml]`: trains the CNN surrogate (docs/surrogate.md).
+//                 [--onnx FILE.onnx] [--seed K] [--ensemble K] [--config TRAIN.toml]`: trains the CNN surrogate (docs/surrogate.md).
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -17,7 +17,7 @@ namespace {
 
 struct TrainArgs {
   std::string data, screen, out, init_from, onnx, config;
-  int epochs = 0;
+  int epochs = 0, ensemble = 0;
   std::int64_t seed = 0;
   bool quiet = false;
 };
@@ -38,6 +38,7 @@ void run(const TrainArgs& a, const CLI::App& cmd) {
   in.config = a.config.empty() ? TrainConfig{} : TrainConfig::parse_file(a.config);
   if (cmd.count("--epochs")) in.config.epochs = a.epochs;
   if (cmd.count("--seed")) in.config.seed = static_cast<std::uint64_t>(a.seed);
+  if (cmd.count("--ensemble")) in.config.ensemble = a.ensemble;
   const Dataset data = Dataset::read(a.data, a.screen);
   in.data = &data;
   in.data_sha256 = sha256_file(a.data);
@@ -52,6 +53,9 @@ void run(const TrainArgs& a, const CLI::App& cmd) {
   const int every = in.config.log_every;
   if (!a.quiet) {
     in.on_info = [](const std::string& s) { std::fprintf(stderr, "%s\n", s.c_str()); };
+    in.on_member = [](int k, int K, std::uint64_t seed) {
+      std::fprintf(stderr, "ensemble member %d/%d (seed %llu)\n", k + 1, K, static_cast<unsigned long long>(seed));
+    };
     in.on_epoch = [every, verbose, total = in.config.epochs](const EpochRecord& e, bool best) {
       if (!verbose && (every == 0 || e.epoch % every != 0) && e.epoch != 1) return;
       std::fprintf(stderr, "epoch %5d/%d  %-8s lr %.2e  train %.4e  validation %.4e%s  %.1f s\n", e.epoch, total,
@@ -63,11 +67,16 @@ void run(const TrainArgs& a, const CLI::App& cmd) {
   model.save(a.out);
   if (!a.onnx.empty()) write_onnx(model, a.onnx);
   const auto& r = model.record;
-  std::printf("photoinj train: wrote %s%s%s: %zu epochs in %.1f s, best %s loss %.4e at epoch %d; %zu train, %zu "
+  std::string members;
+  if (!r.members.empty()) {
+    members = "; " + std::to_string(r.members.size() + 1) + " members, best epochs " + std::to_string(r.best_epoch);
+    for (const auto& m : r.members) members += " " + std::to_string(m.best_epoch);
+  }
+  std::printf("photoinj train: wrote %s%s%s: %zu epochs in %.1f s, best %s loss %.4e at epoch %d%s; %zu train, %zu "
               "validation, %zu test points\n",
-              a.out.c_str(), a.onnx.empty() ? "" : " and ", a.onnx.c_str(), r.log.size(), r.wall_s,
+              a.out.c_str(), a.onnx.empty() ? "" : " and ", a.onnx.c_str(), r.log.size(), r.total_wall_s(),
               r.validation.empty() ? "training" : "validation", r.best_validation_loss, r.best_epoch,
-              r.train.size(), r.validation.size(), r.test.size());
+              members.c_str(), r.train.size(), r.validation.size(), r.test.size());
 }
 
 void setup(CLI::App& root) {
@@ -89,6 +98,9 @@ void setup(CLI::App& root) {
   cmd->add_option("--onnx", a->onnx, "Also write the network as ONNX (opset 13, batch 1)");
   cmd->add_option("--seed", a->seed, "Seed of the weights, shuffling and validation split (default 1)")
       ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--ensemble", a->ensemble, "Train a deep ensemble of K networks (own seeds, same splits); "
+                                             "predictions are their mean, with their spread (default 1)")
+      ->check(CLI::Range(1, 64));
   cmd->add_option("--config", a->config, "Training settings (TOML; unknown keys are errors)")
       ->check(CLI::ExistingFile);
   cmd->add_flag("-q,--quiet", a->quiet, "No progress on stderr");

@@ -19,6 +19,7 @@ Evaluation evaluate(const Model& model, const Dataset& data, const std::string& 
     throw InputError(data.path + ": images are " + std::to_string(data.height) + "x" + std::to_string(data.width) +
                      ", the model takes " + std::to_string(model.image_height()) + "x" +
                      std::to_string(model.image_width()));
+  e.members = model.n_members();
   e.same_data = !model.record.data_sha256.empty() && model.record.data_sha256 == data_sha256;
   // On the training data, exactly the training filter (its particle count); elsewhere the dataset's own count.
   const FilterResult filtered =
@@ -67,7 +68,7 @@ Evaluation evaluate(const Model& model, const Dataset& data, const std::string& 
       ph.push_back(data.phase_deg[i]);
       so.push_back(data.solenoid[i]);
     }
-    const auto pred = s.points.empty() ? std::vector<std::array<double, kOutputs>>{} : model.predict(images, ph, so);
+    const auto pred = s.points.empty() ? std::vector<Prediction>{} : model.predict_with_spread(images, ph, so);
     for (std::size_t k = 0; k < kOutputs; ++k) {
       ParamStats& p = s.params[k];
       p.range = hi[k] - lo[k];
@@ -77,14 +78,24 @@ Evaluation evaluate(const Model& model, const Dataset& data, const std::string& 
         continue;
       }
       double sum = 0;
-      for (std::size_t j = 0; j < s.points.size(); ++j) sum += std::abs(pred[j][k] - data.outputs[s.points[j]][k]);
+      for (std::size_t j = 0; j < s.points.size(); ++j)
+        sum += std::abs(pred[j].mean[k] - data.outputs[s.points[j]][k]);
       p.mae = sum / n;
       double var = 0;
       for (std::size_t j = 0; j < s.points.size(); ++j) {
-        const double d = std::abs(pred[j][k] - data.outputs[s.points[j]][k]) - p.mae;
+        const double d = std::abs(pred[j].mean[k] - data.outputs[s.points[j]][k]) - p.mae;
         var += d * d;
       }
       p.std = std::sqrt(var / n);
+      if (e.members > 1) {
+        double spread = 0, within = 0;
+        for (std::size_t j = 0; j < s.points.size(); ++j) {
+          spread += pred[j].spread[k];
+          within += std::abs(pred[j].mean[k] - data.outputs[s.points[j]][k]) <= 2.0 * pred[j].spread[k];
+        }
+        p.spread_mean = spread / n;
+        p.within_2_spread = within / n;
+      }
       p.mae_pct_of_range = p.range > 0 ? 100.0 * p.mae / p.range : std::numeric_limits<double>::quiet_NaN();
     }
   }
@@ -105,10 +116,15 @@ nlohmann::ordered_json to_json(const Evaluation& e) {
                                {"std", num(p.std)},
                                {"range", num(p.range)},
                                {"mae_pct_of_range", num(p.mae_pct_of_range)}};
+        if (e.members > 1) {
+          j[output_keys()[k]]["spread_mean"] = num(p.spread_mean);
+          j[output_keys()[k]]["within_2_spread"] = num(p.within_2_spread);
+        }
       }
     splits[s.name] = j;
   }
   nlohmann::ordered_json out{{"screen", e.screen}, {"splits", splits}};
+  if (e.members > 1) out["ensemble_members"] = e.members;
   return out;
 }
 
@@ -162,6 +178,28 @@ std::string format_tables(const Evaluation& e) {
          << pct(r > 0 ? 100.0 * s.params[k].std / r : std::numeric_limits<double>::quiet_NaN());
     }
     os << "\n";
+  }
+  if (e.members > 1) {
+    // Calibration of the ensemble's uncertainty: its mean spread against the MAE, and how often the error is
+    // within two spreads (about 95% if the errors were normal with that standard deviation).
+    os << "\nensemble of " << e.members << ": spread (members' sd) as % of range, and share of |error| <= 2 spread\n";
+    os << std::string(13, ' ');
+    for (const SplitStats& s : e.splits) os << " | " << centred(s.name, 13);
+    os << "\n" << std::string(13, ' ');
+    for (std::size_t i = 0; i < e.splits.size(); ++i) os << " | spread  <=2sd";
+    os << "\n";
+    for (std::size_t k = 0; k < kOutputs; ++k) {
+      std::snprintf(buf, sizeof buf, "%-13s", output_keys()[k].c_str());
+      os << buf;
+      for (const SplitStats& s : e.splits) {
+        const double r = s.params[k].range;
+        const double w = s.params[k].within_2_spread;
+        os << " | " << pct(r > 0 ? 100.0 * s.params[k].spread_mean / r : std::numeric_limits<double>::quiet_NaN())
+           << " " << (std::isfinite(w) ? (std::snprintf(buf, sizeof buf, "%5.0f%%", 100.0 * w), std::string(buf))
+                                        : std::string("     -"));
+      }
+      os << "\n";
+    }
   }
   return os.str();
 }

@@ -15,10 +15,18 @@ namespace {
 constexpr const char* kFormat = "photoinj-surrogate-model";
 constexpr std::int64_t kFormatVersion = 1;
 
-std::string block_group(const Architecture& a, int layer) {
+/// Where member k's weights live: /weights for member 0 (the single-network layout), /ensemble/memberNN/weights
+/// for the others.
+std::string member_group(std::size_t k) {
+  char buf[48];
+  std::snprintf(buf, sizeof buf, "/ensemble/member%02zu", k);
+  return buf;
+}
+
+std::string block_group(const Architecture& a, int layer, std::size_t member) {
   char buf[64];
   std::snprintf(buf, sizeof buf, "/weights/layer%02d_%s", layer, to_string(a.layers[layer].kind).c_str());
-  return buf;
+  return member == 0 ? std::string(buf) : member_group(member) + buf;
 }
 
 /// One member of every row: the column a model file stores for a table of layers or epochs.
@@ -29,13 +37,42 @@ std::vector<Out> column(const std::vector<Row>& rows, Member Row::*member) {
   for (const Row& r : rows) v.push_back(static_cast<Out>(r.*member));
   return v;
 }
+void write_log(hid_t f, const std::string& g, const std::vector<EpochRecord>& log) {
+  h5::write(f, g + "/epoch", column<std::int32_t>(log, &EpochRecord::epoch));
+  h5::write_strings(f, g + "/optimizer", column<std::string>(log, &EpochRecord::optimizer));
+  h5::write(f, g + "/learning_rate", column<double>(log, &EpochRecord::learning_rate));
+  h5::write(f, g + "/train_loss", column<double>(log, &EpochRecord::train_loss));
+  h5::write(f, g + "/validation_loss", column<double>(log, &EpochRecord::validation_loss));
+  h5::write(f, g + "/wall_s", column<double>(log, &EpochRecord::wall_s));
+}
+
+std::vector<EpochRecord> read_log(hid_t f, const std::string& g) {
+  const auto epoch = h5::read<std::int32_t>(f, g + "/epoch");
+  const auto opt = h5::read_strings(f, g + "/optimizer");
+  const auto lr = h5::read<double>(f, g + "/learning_rate");
+  const auto tl = h5::read<double>(f, g + "/train_loss");
+  const auto vl = h5::read<double>(f, g + "/validation_loss");
+  const auto wall = h5::read<double>(f, g + "/wall_s");
+  const std::size_t ne = epoch.size();
+  if (opt.size() != ne || lr.size() != ne || tl.size() != ne || vl.size() != ne || wall.size() != ne)
+    throw InputError(g + ": columns differ in length");
+  std::vector<EpochRecord> log;
+  for (std::size_t i = 0; i < ne; ++i) log.push_back({epoch[i], opt[i], lr[i], tl[i], vl[i], wall[i]});
+  return log;
+}
 }  // namespace
 
-Model::Model(Architecture arch, Normalization norm) : net_(std::move(arch)), norm_(norm) {}
+Model::Model(Architecture arch, Normalization norm) : norm_(norm) { nets_.emplace_back(std::move(arch)); }
 
 void Model::set_params(const Vec<double>& p) {
-  if (p.size() != net_.n_params()) throw Error("Model::set_params: wrong parameter count");
-  net_.params() = p.cast<float>();
+  if (p.size() != network().n_params()) throw Error("Model::set_params: wrong parameter count");
+  network().params() = p.cast<float>();
+}
+
+Network<float>& Model::add_member() {
+  nets_.emplace_back(architecture());
+  nets_.back().params().setZero();
+  return nets_.back();
 }
 
 void Model::check_energy_window(double data_window, const std::string& model_path,
@@ -60,23 +97,47 @@ void Model::normalize_scalars(double phase_deg, double solenoid, float* out) con
   out[1] = static_cast<float>((solenoid - norm_.scalar_mean[1]) / norm_.scalar_std[1]);
 }
 
-std::vector<std::array<double, kOutputs>> Model::predict(const std::vector<const float*>& images,
-                                                         const std::vector<double>& phase_deg,
-                                                         const std::vector<double>& solenoid) const {
+std::vector<Prediction> Model::predict_with_spread(const std::vector<const float*>& images,
+                                                   const std::vector<double>& phase_deg,
+                                                   const std::vector<double>& solenoid) const {
   const Index B = static_cast<Index>(images.size());
   if (phase_deg.size() != images.size() || solenoid.size() != images.size())
     throw Error("Model::predict: images, phases and solenoids differ in number");
-  const Index HW = net_.input_size();
+  const Index HW = network().input_size();
   Mat<float> x(HW, B), s(2, B), y;
   for (Index b = 0; b < B; ++b) {
     normalize_image(images[static_cast<std::size_t>(b)], x.col(b).data());
     normalize_scalars(phase_deg[static_cast<std::size_t>(b)], solenoid[static_cast<std::size_t>(b)], s.col(b).data());
   }
-  net_.predict(x, s, y);
-  std::vector<std::array<double, kOutputs>> out(static_cast<std::size_t>(B));
+  // Standardized outputs of every member, summed in double; the mean (and one member's output exactly, K = 1)
+  // is then de-standardized. Spread: sample standard deviation over the members (ddof 1), two passes.
+  const std::size_t K = nets_.size();
+  std::vector<Mat<float>> ys(K);
+  Eigen::MatrixXd sum = Eigen::MatrixXd::Zero(Index(kOutputs), B);
+  for (std::size_t k = 0; k < K; ++k) {
+    nets_[k].predict(x, s, ys[k]);
+    sum += ys[k].cast<double>();
+  }
+  const Eigen::MatrixXd mean = sum / double(K);
+  Eigen::MatrixXd ss = Eigen::MatrixXd::Zero(Index(kOutputs), B);
+  if (K > 1)
+    for (std::size_t k = 0; k < K; ++k) ss += (ys[k].cast<double>() - mean).cwiseAbs2();
+  std::vector<Prediction> out(static_cast<std::size_t>(B));
   for (Index b = 0; b < B; ++b)
-    for (std::size_t k = 0; k < kOutputs; ++k)
-      out[static_cast<std::size_t>(b)][k] = norm_.output_mean[k] + norm_.output_std[k] * double(y(Index(k), b));
+    for (std::size_t k = 0; k < kOutputs; ++k) {
+      Prediction& p = out[static_cast<std::size_t>(b)];
+      p.mean[k] = norm_.output_mean[k] + norm_.output_std[k] * mean(Index(k), b);
+      p.spread[k] = K > 1 ? norm_.output_std[k] * std::sqrt(ss(Index(k), b) / double(K - 1)) : 0.0;
+    }
+  return out;
+}
+
+std::vector<std::array<double, kOutputs>> Model::predict(const std::vector<const float*>& images,
+                                                         const std::vector<double>& phase_deg,
+                                                         const std::vector<double>& solenoid) const {
+  const std::vector<Prediction> p = predict_with_spread(images, phase_deg, solenoid);
+  std::vector<std::array<double, kOutputs>> out(p.size());
+  for (std::size_t b = 0; b < p.size(); ++b) out[b] = p[b].mean;
   return out;
 }
 
@@ -115,10 +176,13 @@ void Model::save(const std::string& path) const {
     h5::write(f, "/architecture/pad", column<std::int32_t>(a.layers, &LayerSpec::pad));
   }
 
-  const Vec<double> p = params();
-  for (const ParamBlock& b : net_.blocks()) {
-    std::vector<hsize_t> dims(b.dims.begin(), b.dims.end());
-    h5::write(f, block_group(a, b.layer) + (b.bias ? "/b" : "/W"), p.data() + b.offset, dims);
+  h5::set_attr(f, "ensemble_members", static_cast<std::int64_t>(nets_.size()));
+  for (std::size_t k = 0; k < nets_.size(); ++k) {
+    const Vec<double> p = nets_[k].params().cast<double>();
+    for (const ParamBlock& b : nets_[k].blocks()) {
+      std::vector<hsize_t> dims(b.dims.begin(), b.dims.end());
+      h5::write(f, block_group(a, b.layer, k) + (b.bias ? "/b" : "/W"), p.data() + b.offset, dims);
+    }
   }
 
   h5::write(f, "/normalization/image_mean", std::vector<double>{norm_.image_mean});
@@ -152,12 +216,19 @@ void Model::save(const std::string& path) const {
   h5::write(f, "/training/splits/validation", r.validation);
   h5::write(f, "/training/splits/test", r.test);
   h5::write(f, "/training/test_lasers", r.test_lasers);
-  h5::write(f, "/training/log/epoch", column<std::int32_t>(r.log, &EpochRecord::epoch));
-  h5::write_strings(f, "/training/log/optimizer", column<std::string>(r.log, &EpochRecord::optimizer));
-  h5::write(f, "/training/log/learning_rate", column<double>(r.log, &EpochRecord::learning_rate));
-  h5::write(f, "/training/log/train_loss", column<double>(r.log, &EpochRecord::train_loss));
-  h5::write(f, "/training/log/validation_loss", column<double>(r.log, &EpochRecord::validation_loss));
-  h5::write(f, "/training/log/wall_s", column<double>(r.log, &EpochRecord::wall_s));
+  write_log(f, "/training/log", r.log);
+  if (r.members.size() + 1 != nets_.size())
+    throw Error("Model::save: " + std::to_string(nets_.size()) + " members but " +
+                std::to_string(r.members.size() + 1) + " training records");
+  for (std::size_t k = 1; k < nets_.size(); ++k) {
+    const MemberRecord& m = r.members[k - 1];
+    h5::Handle g = h5::group(f, member_group(k));
+    h5::set_attr(g, "seed", static_cast<std::int64_t>(m.seed));
+    h5::set_attr(g, "best_epoch", static_cast<std::int64_t>(m.best_epoch));
+    h5::set_attr(g, "best_validation_loss", m.best_validation_loss);
+    h5::set_attr(g, "wall_s", m.wall_s);
+    write_log(f, member_group(k) + "/log", m.log);
+  }
   h5::flush(f);
 }
 
@@ -222,18 +293,24 @@ Model load_model(const std::string& path) {
   if (!ok) throw InputError("/normalization holds a non-finite or non-positive scale");
 
   Model m(a, n);
-  Vec<double> p(m.network().n_params());
-  for (const ParamBlock& b : m.network().blocks()) {
-    const std::string obj = block_group(a, b.layer) + (b.bias ? "/b" : "/W");
-    std::vector<hsize_t> dims;
-    std::vector<double> v = h5::read<double>(f, obj, &dims);
-    const std::vector<hsize_t> want(b.dims.begin(), b.dims.end());
-    if (dims != want) throw InputError(obj + ": shape does not match the architecture");
-    for (double x : v)
-      if (!std::isfinite(x)) throw InputError(obj + ": non-finite weight");
-    std::copy(v.begin(), v.end(), p.data() + b.offset);
+  const std::int64_t members = h5::has_attr(f, "ensemble_members") ? h5::get_attr_int(f, "ensemble_members") : 1;
+  if (members < 1 || members > 64)
+    throw InputError("attribute ensemble_members = " + std::to_string(members) + " is not in 1..64");
+  for (std::size_t k = 0; k < static_cast<std::size_t>(members); ++k) {
+    Network<float>& net = k == 0 ? m.network() : m.add_member();
+    Vec<double> p(net.n_params());
+    for (const ParamBlock& b : net.blocks()) {
+      const std::string obj = block_group(a, b.layer, k) + (b.bias ? "/b" : "/W");
+      std::vector<hsize_t> dims;
+      std::vector<double> v = h5::read<double>(f, obj, &dims);
+      const std::vector<hsize_t> want(b.dims.begin(), b.dims.end());
+      if (dims != want) throw InputError(obj + ": shape does not match the architecture");
+      for (double x : v)
+        if (!std::isfinite(x)) throw InputError(obj + ": non-finite weight");
+      std::copy(v.begin(), v.end(), p.data() + b.offset);
+    }
+    net.params() = p.cast<float>();
   }
-  m.set_params(p);
   m.fov_m = h5::get_attr_double(f, "fov_m");
   m.energy_window = h5::has_attr(f, "energy_window") ? h5::get_attr_double(f, "energy_window") : 0.0;
   if (!(m.energy_window >= 0.0 && m.energy_window < 1.0))
@@ -261,16 +338,17 @@ Model load_model(const std::string& path) {
   r.validation = h5::read<std::int64_t>(f, "/training/splits/validation");
   r.test = h5::read<std::int64_t>(f, "/training/splits/test");
   r.test_lasers = h5::read<std::int64_t>(f, "/training/test_lasers");
-  const auto epoch = h5::read<std::int32_t>(f, "/training/log/epoch");
-  const auto opt = h5::read_strings(f, "/training/log/optimizer");
-  const auto lr = h5::read<double>(f, "/training/log/learning_rate");
-  const auto tl = h5::read<double>(f, "/training/log/train_loss");
-  const auto vl = h5::read<double>(f, "/training/log/validation_loss");
-  const auto wall = h5::read<double>(f, "/training/log/wall_s");
-  const std::size_t ne = epoch.size();
-  if (opt.size() != ne || lr.size() != ne || tl.size() != ne || vl.size() != ne || wall.size() != ne)
-    throw InputError("/training/log: columns differ in length");
-  for (std::size_t i = 0; i < ne; ++i) r.log.push_back({epoch[i], opt[i], lr[i], tl[i], vl[i], wall[i]});
+  r.log = read_log(f, "/training/log");
+  for (std::size_t k = 1; k < static_cast<std::size_t>(members); ++k) {
+    MemberRecord mr;
+    h5::Handle g = h5::group(f, member_group(k), false);
+    mr.seed = static_cast<std::uint64_t>(h5::get_attr_int(g, "seed"));
+    mr.best_epoch = static_cast<int>(h5::get_attr_int(g, "best_epoch"));
+    mr.best_validation_loss = h5::get_attr_double(g, "best_validation_loss");
+    mr.wall_s = h5::get_attr_double(g, "wall_s");
+    mr.log = read_log(f, member_group(k) + "/log");
+    r.members.push_back(std::move(mr));
+  }
   if (r.screen != h5::get_attr_string(f, "screen")) throw InputError("/@screen and /training/@screen differ");
   return m;
 }

@@ -70,63 +70,25 @@ void metadata(onnx::ModelProto& m, const std::string& key, const std::string& va
   p->set_value(value);
 }
 
-}  // namespace
+/// `stem` followed by k and `suffix` (appended piecewise: GCC 12 warns falsely, -Wrestrict, on literal + string).
+std::string numbered(const char* stem, std::size_t k, const char* suffix = "") {
+  std::string s(stem);
+  s += std::to_string(k);
+  s += suffix;
+  return s;
+}
 
-void write_onnx(const Model& model, const std::string& path) {
-  const Architecture& a = model.architecture();
-  const Normalization& nm = model.normalization();
-  const Vec<float>& p = model.network().params();
-  const std::vector<Shape> shapes = a.shapes();
-
-  onnx::ModelProto m;
-  m.set_ir_version(kIrVersion);
-  m.set_producer_name("photoinj");
-  m.set_producer_version(photoinj::version());
-  m.set_domain("photoinj.surrogate");
-  m.set_model_version(1);
-  m.set_doc_string("photoinj CNN surrogate of screen '" + model.record.screen + "' (" + a.str() +
-                   "): inputs image [1,1,H,W] as in the dataset's /images and scalars [1,2] = phase_deg, solenoid "
-                   "(raw); output params [1,8] in physical units");
-  onnx::OperatorSetIdProto* op = m.add_opset_import();
-  op->set_domain("");
-  op->set_version(kOpset);
-  std::string keys;
-  for (const auto& k : output_keys()) keys += (keys.empty() ? "" : ",") + k;
-  metadata(m, "output_keys", keys);
-  metadata(m, "scalar_keys", "phase_deg,solenoid");
-  metadata(m, "screen", model.record.screen);
-  const auto exact = [](double v) {  // 17 significant digits: the double round-trips
-    std::ostringstream os;
-    os.precision(17);
-    os << v;
-    return os.str();
-  };
-  metadata(m, "fov_m", exact(model.fov_m));
-  metadata(m, "energy_window", exact(model.energy_window));  // the labels' energy acceptance (0: the whole beam)
-  metadata(m, "data_sha256", model.record.data_sha256);
-
-  onnx::GraphProto* g = m.mutable_graph();
-  g->set_name("photoinj_surrogate");
-  value_info(g->add_input(), "image", {1, 1, a.input.h, a.input.w}, "virtual-cathode image as in /images");
-  value_info(g->add_input(), "scalars", {1, 2}, "phase_deg, solenoid (raw)");
-  value_info(g->add_output(), "params", {1, static_cast<std::int64_t>(kOutputs)}, keys);
-
-  // Input normalization, as Model::normalize_image / normalize_scalars.
-  add_initializer(g, "image_mean", {1}, std::vector<double>{nm.image_mean});
-  add_initializer(g, "image_std", {1}, std::vector<double>{nm.image_std});
-  add_initializer(g, "scalar_mean", {1, 2}, std::vector<double>(nm.scalar_mean.begin(), nm.scalar_mean.end()));
-  add_initializer(g, "scalar_std", {1, 2}, std::vector<double>(nm.scalar_std.begin(), nm.scalar_std.end()));
-  add_node(g, "Sub", {"image", "image_mean"}, "image_centred");
-  add_node(g, "Div", {"image_centred", "image_std"}, "image_normalized");
-  add_node(g, "Sub", {"scalars", "scalar_mean"}, "scalars_centred");
-  add_node(g, "Div", {"scalars_centred", "scalar_std"}, "scalars_normalized");
-
+/// One network on "image_normalized" and "scalars_normalized"; names (nodes, weights) start with `prefix`.
+/// Returns the name of its standardized output.
+std::string add_network(onnx::GraphProto* g, const Network<float>& net, const std::string& prefix) {
+  const Architecture& a = net.architecture();
+  const Vec<float>& p = net.params();
   std::string x = "image_normalized";
   std::size_t block = 0;
-  const auto& blocks = model.network().blocks();
+  const auto& blocks = net.blocks();
   for (std::size_t i = 0; i < a.layers.size(); ++i) {
     const LayerSpec& l = a.layers[i];
-    const std::string y = "layer" + std::to_string(i) + "_" + to_string(l.kind);
+    const std::string y = prefix + "layer" + std::to_string(i) + "_" + to_string(l.kind);
     switch (l.kind) {
       case LayerKind::Conv:
       case LayerKind::Dense: {
@@ -168,12 +130,107 @@ void write_onnx(const Model& model, const std::string& path) {
     }
     x = y;
   }
-  // Output de-standardization: params = y * std + mean.
+  return x;
+}
+
+}  // namespace
+
+void write_onnx(const Model& model, const std::string& path) {
+  const Architecture& a = model.architecture();
+  const Normalization& nm = model.normalization();
+
+  onnx::ModelProto m;
+  m.set_ir_version(kIrVersion);
+  m.set_producer_name("photoinj");
+  m.set_producer_version(photoinj::version());
+  m.set_domain("photoinj.surrogate");
+  m.set_model_version(1);
+  m.set_doc_string("photoinj CNN surrogate of screen '" + model.record.screen + "' (" + a.str() +
+                   "): inputs image [1,1,H,W] as in the dataset's /images and scalars [1,2] = phase_deg, solenoid "
+                   "(raw); output params [1,8] in physical units" +
+                   (model.n_members() > 1 ? ", the mean of an ensemble of " + std::to_string(model.n_members()) +
+                                                " networks, and params_std [1,8], their standard deviation"
+                                          : std::string()));
+  onnx::OperatorSetIdProto* op = m.add_opset_import();
+  op->set_domain("");
+  op->set_version(kOpset);
+  std::string keys;
+  for (const auto& k : output_keys()) keys += (keys.empty() ? "" : ",") + k;
+  metadata(m, "output_keys", keys);
+  metadata(m, "scalar_keys", "phase_deg,solenoid");
+  metadata(m, "screen", model.record.screen);
+  const auto exact = [](double v) {  // 17 significant digits: the double round-trips
+    std::ostringstream os;
+    os.precision(17);
+    os << v;
+    return os.str();
+  };
+  metadata(m, "fov_m", exact(model.fov_m));
+  metadata(m, "energy_window", exact(model.energy_window));  // the labels' energy acceptance (0: the whole beam)
+  metadata(m, "data_sha256", model.record.data_sha256);
+  metadata(m, "ensemble_members", std::to_string(model.n_members()));
+
+  onnx::GraphProto* g = m.mutable_graph();
+  g->set_name("photoinj_surrogate");
+  value_info(g->add_input(), "image", {1, 1, a.input.h, a.input.w}, "virtual-cathode image as in /images");
+  value_info(g->add_input(), "scalars", {1, 2}, "phase_deg, solenoid (raw)");
+  value_info(g->add_output(), "params", {1, static_cast<std::int64_t>(kOutputs)}, keys);
+
+  // Input normalization, as Model::normalize_image / normalize_scalars.
+  add_initializer(g, "image_mean", {1}, std::vector<double>{nm.image_mean});
+  add_initializer(g, "image_std", {1}, std::vector<double>{nm.image_std});
+  add_initializer(g, "scalar_mean", {1, 2}, std::vector<double>(nm.scalar_mean.begin(), nm.scalar_mean.end()));
+  add_initializer(g, "scalar_std", {1, 2}, std::vector<double>(nm.scalar_std.begin(), nm.scalar_std.end()));
+  add_node(g, "Sub", {"image", "image_mean"}, "image_centred");
+  add_node(g, "Div", {"image_centred", "image_std"}, "image_normalized");
+  add_node(g, "Sub", {"scalars", "scalar_mean"}, "scalars_centred");
+  add_node(g, "Div", {"scalars_centred", "scalar_std"}, "scalars_normalized");
+
+  // Each member's network on the normalized inputs; a single network keeps the unprefixed names.
+  const std::size_t K = model.n_members();
+  std::vector<std::string> outs;
+  for (std::size_t k = 0; k < K; ++k)
+    outs.push_back(add_network(g, model.member(k), K == 1 ? std::string() : numbered("m", k, "_")));
+
+  // Output de-standardization of the members' mean: params = mean_k(y_k) * std + mean.
   add_initializer(g, "output_std", {1, static_cast<std::int64_t>(kOutputs)},
                   std::vector<double>(nm.output_std.begin(), nm.output_std.end()));
   add_initializer(g, "output_mean", {1, static_cast<std::int64_t>(kOutputs)},
                   std::vector<double>(nm.output_mean.begin(), nm.output_mean.end()));
-  add_node(g, "Mul", {x, "output_std"}, "params_scaled");
+  std::string y = outs[0];
+  if (K > 1) {
+    // Pairwise Add nodes (rather than one variadic Sum) for the widest support among runtimes.
+    std::string sum = outs[0];
+    for (std::size_t k = 1; k < K; ++k) {
+      const std::string next = numbered("members_sum", k);
+      add_node(g, "Add", {sum, outs[k]}, next);
+      sum = next;
+    }
+    add_initializer(g, "inv_members", {1}, std::vector<double>{1.0 / double(K)});
+    add_node(g, "Mul", {sum, "inv_members"}, "members_mean");
+    y = "members_mean";
+    // The members' spread, sqrt(sum_k (y_k - mean)^2 / (K - 1)) * std, as Model::predict_with_spread.
+    std::string ss;
+    for (std::size_t k = 0; k < K; ++k) {
+      const std::string dev = numbered("m", k, "_deviation");
+      add_node(g, "Sub", {outs[k], y}, dev);
+      add_node(g, "Mul", {dev, dev}, dev + "2");
+      if (k == 0) {
+        ss = dev + "2";
+      } else {
+        const std::string next = numbered("deviation2_sum", k);
+        add_node(g, "Add", {ss, dev + "2"}, next);
+        ss = next;
+      }
+    }
+    add_initializer(g, "inv_members_minus_1", {1}, std::vector<double>{1.0 / double(K - 1)});
+    add_node(g, "Mul", {ss, "inv_members_minus_1"}, "members_variance");
+    add_node(g, "Sqrt", {"members_variance"}, "members_sd");
+    add_node(g, "Mul", {"members_sd", "output_std"}, "params_std");
+    value_info(g->add_output(), "params_std", {1, static_cast<std::int64_t>(kOutputs)},
+               "the ensemble members' standard deviation (ddof 1) of " + keys);
+  }
+  add_node(g, "Mul", {y, "output_std"}, "params_scaled");
   add_node(g, "Add", {"params_scaled", "output_mean"}, "params");
 
   std::ofstream out(path, std::ios::binary | std::ios::trunc);

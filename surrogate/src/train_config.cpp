@@ -5,6 +5,7 @@
 
 #include "photoinj/common/config.hpp"
 #include "photoinj/common/error.hpp"
+#include "photoinj/surrogate/rng.hpp"
 
 namespace photoinj::surrogate {
 
@@ -67,6 +68,8 @@ TrainConfig parse(const toml::table& root, const std::string& file) {
   c.batch_size = positive_int(t, "batch_size", c.batch_size);
   c.patience = positive_int(t, "patience", c.patience);
   c.log_every = positive_int(t, "log_every", c.log_every, 0);
+  c.ensemble = positive_int(t, "ensemble", c.ensemble);
+  if (c.ensemble > 64) t.fail("ensemble", "at most 64 networks");
 
   if (auto d = t.table("data")) {
     c.data.transmission_min = d->get<double>("transmission_min", c.data.transmission_min);
@@ -179,7 +182,8 @@ TrainConfig TrainConfig::parse_string(const std::string& text, const std::string
 std::string TrainConfig::to_toml() const {
   std::ostringstream os;
   os << "seed = " << static_cast<std::int64_t>(seed) << "\nepochs = " << epochs << "\nbatch_size = " << batch_size
-     << "\npatience = " << patience << "\nlog_every = " << log_every << "\n\n[data]\n"
+     << "\npatience = " << patience << "\nlog_every = " << log_every << "\nensemble = " << ensemble
+     << "\n\n[data]\n"
      << (data.transmission_min >= 0 ? "transmission_min = " + num(data.transmission_min) + "\n" : "")
      << "particles = " << data.particles << "\n\n[split]\ntrain = " << split.train.str()
      << "\nvalidation = " << split.validation.str() << "\ntest = \"" << split.test << "\"\n";
@@ -207,6 +211,12 @@ std::string TrainConfig::to_toml() const {
      << "\nbeta1 = " << num(optimizer.adam.beta1) << "\nbeta2 = " << num(optimizer.adam.beta2)
      << "\neps = " << num(optimizer.adam.eps) << "\n";
   return os.str();
+}
+
+std::uint64_t member_seed(std::uint64_t seed, int k) {
+  if (k == 0) return seed;
+  // Streams 1000 + k are used for nothing else (initialization, shuffling and splits use streams 0-3).
+  return Rng(seed, 1000 + static_cast<std::uint64_t>(k)).next();
 }
 
 int resolve_input_pool(int configured, int height, int width) {

@@ -194,6 +194,90 @@ std::vector<Stage> stages_of(const TrainConfig& c) {
   return s;
 }
 
+/// What every member's training shares.
+struct MemberContext {
+  const TrainInputs& in;
+  const TrainConfig& cfg;
+  const Splits& splits;
+  const Gatherer& gather;
+  const Batch& val;  ///< the validation points, gathered once
+  std::chrono::steady_clock::time_point t0;
+};
+
+/// Trains one network (already initialized) with the optimizer stages, early stopping on the validation loss and
+/// the best epoch's weights kept; `seed` drives the shuffling. Returns its log and best epoch.
+MemberRecord train_member(Network<float>& net, std::uint64_t seed, const MemberContext& c) {
+  const auto t_member = std::chrono::steady_clock::now();
+  const TrainConfig& cfg = c.cfg;
+  const bool has_val = !c.splits.validation.empty();
+  MemberRecord r;
+  r.seed = seed;
+  Rng shuffle(seed, kStreamShuffle);
+  std::vector<std::size_t> order = c.splits.train;
+  Batch batch;
+  Vec<float> grad, best_params = net.params();
+  double best = std::numeric_limits<double>::infinity();
+  int epoch = 0;
+  for (const Stage& stage : stages_of(cfg)) {
+    std::unique_ptr<Optimizer<float>> opt;
+    if (stage.optimizer == "adam")
+      opt = std::make_unique<Adam<float>>(net.n_params(), cfg.optimizer.adam);
+    else
+      opt = std::make_unique<Adadelta<float>>(net.n_params(), cfg.optimizer.adadelta);
+    int wait = 0, lr_wait = 0;
+    for (int e = 0; e < stage.epochs; ++e) {
+      ++epoch;
+      shuffle.shuffle(order);
+      double sum = 0;
+      for (std::size_t i0 = 0; i0 < order.size(); i0 += static_cast<std::size_t>(cfg.batch_size)) {
+        const std::size_t n = std::min(order.size() - i0, static_cast<std::size_t>(cfg.batch_size));
+        c.gather.gather(order.data() + i0, n, batch);
+        const double loss = net.loss_gradient(batch.images, batch.scalars, batch.targets, grad);
+        if (!std::isfinite(loss))
+          throw NumericalError("training diverged at epoch " + std::to_string(epoch) + " (" + stage.optimizer +
+                               "): the loss is not finite; lower the learning rate");
+        opt->step(net.params(), grad);
+        sum += loss * double(n);
+      }
+      EpochRecord rec;
+      rec.epoch = epoch;
+      rec.optimizer = stage.optimizer;
+      rec.learning_rate = opt->learning_rate();
+      rec.train_loss = sum / double(order.size());
+      rec.validation_loss = has_val ? double(net.loss(c.val.images, c.val.scalars, c.val.targets))
+                                    : std::numeric_limits<double>::quiet_NaN();
+      rec.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - c.t0).count();
+      const double monitored = has_val ? rec.validation_loss : rec.train_loss;
+      if (!std::isfinite(monitored))
+        throw NumericalError("training diverged at epoch " + std::to_string(epoch) + " (" + stage.optimizer +
+                             "): the validation loss is not finite; lower the learning rate");
+      const bool improved = monitored < best;
+      if (improved) {
+        best = monitored;
+        best_params = net.params();
+        r.best_epoch = epoch;
+        wait = lr_wait = 0;
+      } else {
+        ++wait;
+        ++lr_wait;
+      }
+      r.log.push_back(rec);
+      if (c.in.on_epoch) c.in.on_epoch(rec, improved);
+      if (wait >= cfg.patience) break;
+      if (stage.optimizer == "adam" && cfg.optimizer.lr_decay_patience > 0 &&
+          lr_wait >= cfg.optimizer.lr_decay_patience && opt->learning_rate() > cfg.optimizer.min_lr) {
+        opt->set_learning_rate(std::max(cfg.optimizer.min_lr, opt->learning_rate() * cfg.optimizer.lr_decay_factor));
+        lr_wait = 0;
+      }
+    }
+    // Each stage (and the result) continues from the best weights so far.
+    net.params() = best_params;
+  }
+  r.best_validation_loss = best;
+  r.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_member).count();
+  return r;
+}
+
 }  // namespace
 
 Model train(const TrainInputs& in) {
@@ -223,10 +307,6 @@ Model train(const TrainInputs& in) {
   model.fov_m = d.fov_m;
   model.energy_window = d.energy_window;
   Network<float>& net = model.network();
-  if (in.init)
-    net.params() = in.init->network().params();
-  else
-    net.initialize(cfg.seed);
 
   TrainingRecord& r = model.record;
   r.data_file = d.path;
@@ -255,7 +335,7 @@ Model train(const TrainInputs& in) {
     for (std::size_t l : splits.test_lasers) os << " " << d.lasers[l];
     os << ")\nnetwork: " << arch.str() << " (" << net.n_params() << " parameters)"
        << (in.init ? ", weights from " + in.init_path : ", Glorot-uniform weights, N(0, 0.01) biases") << "\n";
-    os << "training: ";
+    os << "training: " << (cfg.ensemble > 1 ? "an ensemble of " + std::to_string(cfg.ensemble) + " networks, each " : "");
     for (const Stage& s : stages_of(cfg)) os << s.optimizer << " up to " << s.epochs << " epochs; ";
     os << "batch " << cfg.batch_size << ", early stopping after " << cfg.patience
        << " epochs without a better validation loss";
@@ -263,72 +343,30 @@ Model train(const TrainInputs& in) {
   }
 
   const Gatherer gather(d, model);
-  Batch val, batch;
+  Batch val;
   if (!splits.validation.empty()) gather.gather(splits.validation.data(), splits.validation.size(), val);
-  const bool has_val = !splits.validation.empty();
+  const MemberContext ctx{in, cfg, splits, gather, val, t0};
 
-  Rng shuffle(cfg.seed, kStreamShuffle);
-  std::vector<std::size_t> order = splits.train;
-  Vec<float> grad, best_params = net.params();
-  double best = std::numeric_limits<double>::infinity();
-  int epoch = 0;
-  for (const Stage& stage : stages_of(cfg)) {
-    std::unique_ptr<Optimizer<float>> opt;
-    if (stage.optimizer == "adam")
-      opt = std::make_unique<Adam<float>>(net.n_params(), cfg.optimizer.adam);
+  const int K = cfg.ensemble;
+  for (int k = 0; k < K; ++k) {
+    Network<float>& member = k == 0 ? model.network() : model.add_member();
+    const std::uint64_t seed = member_seed(cfg.seed, k);
+    // Transfer: member k starts from the initial model's member k (cycling when it has fewer).
+    if (in.init)
+      member.params() = in.init->member(static_cast<std::size_t>(k) % in.init->n_members()).params();
     else
-      opt = std::make_unique<Adadelta<float>>(net.n_params(), cfg.optimizer.adadelta);
-    int wait = 0, lr_wait = 0;
-    for (int e = 0; e < stage.epochs; ++e) {
-      ++epoch;
-      shuffle.shuffle(order);
-      double sum = 0;
-      for (std::size_t i0 = 0; i0 < order.size(); i0 += static_cast<std::size_t>(cfg.batch_size)) {
-        const std::size_t n = std::min(order.size() - i0, static_cast<std::size_t>(cfg.batch_size));
-        gather.gather(order.data() + i0, n, batch);
-        const double loss = net.loss_gradient(batch.images, batch.scalars, batch.targets, grad);
-        if (!std::isfinite(loss))
-          throw NumericalError("training diverged at epoch " + std::to_string(epoch) + " (" + stage.optimizer +
-                               "): the loss is not finite; lower the learning rate");
-        opt->step(net.params(), grad);
-        sum += loss * double(n);
-      }
-      EpochRecord rec;
-      rec.epoch = epoch;
-      rec.optimizer = stage.optimizer;
-      rec.learning_rate = opt->learning_rate();
-      rec.train_loss = sum / double(order.size());
-      rec.validation_loss = has_val ? double(net.loss(val.images, val.scalars, val.targets))
-                                    : std::numeric_limits<double>::quiet_NaN();
-      rec.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-      const double monitored = has_val ? rec.validation_loss : rec.train_loss;
-      if (!std::isfinite(monitored))
-        throw NumericalError("training diverged at epoch " + std::to_string(epoch) + " (" + stage.optimizer +
-                             "): the validation loss is not finite; lower the learning rate");
-      const bool improved = monitored < best;
-      if (improved) {
-        best = monitored;
-        best_params = net.params();
-        r.best_epoch = epoch;
-        wait = lr_wait = 0;
-      } else {
-        ++wait;
-        ++lr_wait;
-      }
-      r.log.push_back(rec);
-      if (in.on_epoch) in.on_epoch(rec, improved);
-      if (wait >= cfg.patience) break;
-      if (stage.optimizer == "adam" && cfg.optimizer.lr_decay_patience > 0 &&
-          lr_wait >= cfg.optimizer.lr_decay_patience && opt->learning_rate() > cfg.optimizer.min_lr) {
-        opt->set_learning_rate(std::max(cfg.optimizer.min_lr, opt->learning_rate() * cfg.optimizer.lr_decay_factor));
-        lr_wait = 0;
-      }
+      member.initialize(seed);
+    if (in.on_member && K > 1) in.on_member(k, K, seed);
+    MemberRecord rec = train_member(member, seed, ctx);
+    if (k == 0) {
+      r.log = std::move(rec.log);
+      r.best_epoch = rec.best_epoch;
+      r.best_validation_loss = rec.best_validation_loss;
+      r.wall_s = rec.wall_s;
+    } else {
+      r.members.push_back(std::move(rec));
     }
-    // Each stage (and the result) continues from the best weights so far.
-    net.params() = best_params;
   }
-  r.best_validation_loss = best;
-  r.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return model;
 }
 

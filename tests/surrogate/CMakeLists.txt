@@ -4,6 +4,8 @@ photoinj_add_test(NAME test_surrogate_training SOURCES test_training.cpp LIBS ph
 photoinj_add_test(NAME test_surrogate_optimizers SOURCES test_optimizers.cpp LIBS photoinj::surrogate LABELS surrogate)
 photoinj_add_test(NAME test_surrogate_onnx SOURCES test_onnx.cpp LIBS photoinj::surrogate opencv_core opencv_dnn
                   LABELS surrogate)
+photoinj_add_test(NAME test_surrogate_ensemble SOURCES test_ensemble.cpp LIBS photoinj::surrogate
+                  LABELS surrogate)
 photoinj_add_test(NAME test_surrogate_model_io SOURCES test_model_io.cpp LIBS photoinj::surrogate LABELS surrogate)
 photoinj_add_test(NAME test_surrogate_accuracy SOURCES test_accuracy.cpp LIBS photoinj::surrogate
                   LABELS surrogate slow)

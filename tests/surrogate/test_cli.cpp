@@ -138,6 +138,36 @@ TEST(Cli, TransferAndThreadIndependence) {
   EXPECT_TRUE(ma.network().params() == mb.network().params()) << "1 and 2 threads give different models";
 }
 
+TEST(Cli, EnsembleTrainsPredictsWithSpreadAndEvaluatesCoverage) {
+  // `train --ensemble 2`: the model file holds two members; predict --json adds "spread" (the members' sd, same
+  // units, positive for two differently seeded networks) beside the interface's eight keys, whose values equal the
+  // library's mean; evaluate --json adds spread_mean and within_2_spread per parameter.
+  const Fixture& f = fixture();
+  const std::string model = (f.dir / "ens.h5").string();
+  const auto r = pt::run(pt::exe() + " train --data " + f.data + " --screen gun_exit --out " + model +
+                         " --epochs 3 --ensemble 2 --config " + f.config);
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find("ensemble member 2/2"), std::string::npos) << r.output;
+  const Model m = Model::load(model);
+  ASSERT_EQ(m.n_members(), 2u);
+  const auto j = run_json(pt::exe() + " predict --model " + model + " --data " + f.data + " --point 7 --json");
+  const Dataset d = Dataset::read(f.data, "gun_exit");
+  const Prediction p = m.predict_with_spread({d.image(static_cast<std::size_t>(d.laser_index[7]))},
+                                             {d.phase_deg[7]}, {d.solenoid[7]})[0];
+  for (std::size_t k = 0; k < kOutputs; ++k) {
+    EXPECT_EQ(j[output_keys()[k]].get<double>(), p.mean[k]) << output_keys()[k];
+    EXPECT_EQ(j["spread"][output_keys()[k]].get<double>(), p.spread[k]) << output_keys()[k];
+    EXPECT_GT(p.spread[k], 0.0) << output_keys()[k];
+  }
+  EXPECT_EQ(j["ensemble_members"], 2);
+  const auto e = run_json(pt::exe() + " evaluate --model " + model + " --data " + f.data + " --json");
+  EXPECT_TRUE(e["splits"]["train"]["alpha_x"].contains("within_2_spread")) << e.dump();
+  const auto bad = pt::run(pt::exe() + " train --data " + f.data + " --screen gun_exit --out " + model +
+                           " --ensemble 0");
+  EXPECT_NE(bad.status, 0);
+  EXPECT_NE(bad.output.find("--ensemble"), std::string::npos) << bad.output;
+}
+
 TEST(Cli, BadInputIsAClearError) {
   const Fixture& f = fixture();
   auto expect_error = [](const std::string& args, const std::string& fragment) {

@@ -180,6 +180,7 @@ TEST(TrainConfigFile, DefaultsParseAndRoundTrip) {
 seed = 7
 epochs = 300
 batch_size = 16
+ensemble = 5
 [data]
 transmission_min = 0.25
 [split]
@@ -201,6 +202,8 @@ lr = 3e-4
   EXPECT_EQ(c.seed, 7u);
   EXPECT_EQ(c.epochs, 300);
   EXPECT_EQ(c.batch_size, 16);
+  EXPECT_EQ(c.ensemble, 5);
+  EXPECT_EQ(d.ensemble, 1);
   EXPECT_DOUBLE_EQ(c.data.transmission_min, 0.25);
   EXPECT_EQ(c.split.train.kind, SplitSize::Kind::Count);
   EXPECT_EQ(c.split.train.value, 1395);
@@ -241,6 +244,9 @@ TEST(TrainConfigFile, BadKeysAndValuesNameFileLineAndKey) {
   expect_error("[model]\npool = \"median\"\n", "'model.pool'");
   expect_error("[optimizer]\nschedule = \"sgd\"\n", "'optimizer.schedule'");
   expect_error("[data]\ntransmission_min = 2\n", "'data.transmission_min'");
+  expect_error("ensemble = 0\n", "'ensemble'");
+  expect_error("ensemble = 65\n", "'ensemble'");
+  expect_error("ensemble = \"five\"\n", "'ensemble'");
   EXPECT_THROW(TrainConfig::parse_file("/nonexistent/train.toml"), photoinj::InputError);
 }
 

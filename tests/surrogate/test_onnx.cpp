@@ -107,6 +107,47 @@ TEST(Onnx, OpenCvMatchesPredictOtherLayerOptions) {
   std::printf("  avg pool, valid padding, stride 2, 64x56: largest difference %.2e\n", worst);
 }
 
+TEST(Onnx, OpenCvMatchesAnEnsemblesMeanAndSpread) {
+  // Three members of the default 32x32 network: `params` is their mean and `params_std` their sample standard
+  // deviation, both compared with Model::predict_with_spread within 1e-5 of the parameter's output_std (the spread
+  // is O(output_std) here: the members are independent random networks).
+  Model m = random_model(paper_architecture(32, 32), 4);
+  m.add_member().initialize(5, 0.3);
+  m.add_member().initialize(6, 0.3);
+  const auto dir = pt::temp_dir("surrogate_onnx_ensemble");
+  const std::string path = (dir / "m.onnx").string();
+  write_onnx(m, path);
+  const double worst_mean = compare_with_opencv(m, path, 3);
+  cv::dnn::Net cvnet = cv::dnn::readNetFromONNX(path);
+  double worst = 0;
+  for (int p = 0; p < 3; ++p) {
+    pt::SyntheticLaser l{false, (0.5 + 0.2 * p) * 1e-3};
+    std::vector<float> img = pt::render_synthetic(l, 32, 4e-3);
+    const double phase = -20.0 + 15.0 * p, sol = 0.7 + 0.2 * p;
+    const Prediction want = m.predict_with_spread({img.data()}, {phase}, {sol})[0];
+    const int dims[4] = {1, 1, 32, 32};
+    cv::Mat image(4, dims, CV_32F, img.data());
+    float s[2] = {static_cast<float>(phase), static_cast<float>(sol)};
+    cv::Mat scalars(1, 2, CV_32F, s);
+    cvnet.setInput(image, "image");
+    cvnet.setInput(scalars, "scalars");
+    std::vector<cv::Mat> outs;
+    cvnet.forward(outs, std::vector<cv::String>{"params", "params_std"});
+    ASSERT_EQ(outs.size(), 2u);
+    ASSERT_EQ(outs[1].total(), kOutputs);
+    for (std::size_t k = 0; k < kOutputs; ++k) {
+      const double sd = m.normalization().output_std[k];
+      EXPECT_GT(want.spread[k], 0.01 * sd) << output_keys()[k];
+      const double err = std::abs(double(outs[1].ptr<float>()[k]) - want.spread[k]) / sd;
+      worst = std::max(worst, err);
+      EXPECT_LE(err, 1e-5) << output_keys()[k] << ": OpenCV " << outs[1].ptr<float>()[k] << ", predict "
+                           << want.spread[k];
+    }
+  }
+  std::printf("  ensemble of 3, 32x32: largest difference of the mean %.2e, of the spread %.2e\n", worst_mean,
+              worst);
+}
+
 TEST(Onnx, FileIsValidOnnxForTheOnnxChecker) {
   // When Debian's python3-onnx is installed, its checker validates the file (opset 13, IR 7) and its shapes.
   if (pt::run("/usr/bin/python3 -c 'import onnx'").status != 0) GTEST_SKIP() << "python3-onnx not installed";

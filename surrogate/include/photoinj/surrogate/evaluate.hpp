@@ -5,6 +5,7 @@
 // and as % of the parameter's range (max - min over the dataset's points that pass the filter, as Table 1).
 
 #include <array>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -19,6 +20,10 @@ struct ParamStats {
   double mae = 0, std = 0;       ///< mean and population standard deviation of |predicted - true|
   double range = 0;              ///< max - min of the parameter over the filtered points
   double mae_pct_of_range = 0;   ///< 100 * mae / range (NaN if the range is 0)
+  /// Ensembles only (NaN otherwise): the mean of the members' spread (Prediction::spread) over the split's points,
+  /// and the fraction of points whose |error| is within 2 spreads (0.95 if errors were normal with that sd).
+  double spread_mean = std::numeric_limits<double>::quiet_NaN();
+  double within_2_spread = std::numeric_limits<double>::quiet_NaN();
 };
 
 struct SplitStats {
@@ -31,6 +36,7 @@ struct Evaluation {
   std::string screen, model_path, data_path;
   bool same_data = true;         ///< the dataset is the one the model was trained on (same SHA-256)
   std::size_t filtered = 0;      ///< points that pass the filter
+  std::size_t members = 1;       ///< networks in the model (ensemble)
   std::vector<SplitStats> splits;
   std::string note;              ///< e.g. why every point is in "test"
 };

@@ -35,6 +35,17 @@ struct EpochRecord {
   bool operator==(const EpochRecord&) const = default;
 };
 
+/// How one further member of a deep ensemble was trained (members 1..K-1; member 0's record is the
+/// TrainingRecord's own seed, log, best_epoch, best_validation_loss and wall_s).
+struct MemberRecord {
+  std::uint64_t seed = 0;       ///< of its weights and shuffling (member_seed); the splits are the ensemble's
+  std::vector<EpochRecord> log;
+  int best_epoch = 0;
+  double best_validation_loss = 0;
+  double wall_s = 0;            ///< its own training time
+  bool operator==(const MemberRecord&) const = default;
+};
+
 /// How the model was made.
 struct TrainingRecord {
   std::string data_file;        ///< the dataset path as given
@@ -52,21 +63,42 @@ struct TrainingRecord {
   std::vector<EpochRecord> log;
   int best_epoch = 0;
   double best_validation_loss = 0;
-  double wall_s = 0;
+  double wall_s = 0;             ///< member 0's training time (all members: total_wall_s())
+  std::vector<MemberRecord> members;  ///< members 1..K-1 of an ensemble; empty for a single network
+  double total_wall_s() const {
+    double t = wall_s;
+    for (const MemberRecord& m : members) t += m.wall_s;
+    return t;
+  }
 };
 
+/// One prediction of the eight beam parameters in physical units: the ensemble mean and the spread (sample
+/// standard deviation over the members, ddof 1; 0 for a single network), a measure of the model's uncertainty
+/// where the members disagree (they agree where the training data pins them down).
+struct Prediction {
+  std::array<double, kOutputs> mean{}, spread{};
+};
+
+/// A trained surrogate: one network, or a deep ensemble of K networks of one architecture sharing one
+/// normalization (TrainConfig::ensemble), whose prediction is the members' mean.
 class Model {
  public:
   Model(Architecture arch, Normalization norm);
 
-  const Architecture& architecture() const { return net_.architecture(); }
+  const Architecture& architecture() const { return nets_.front().architecture(); }
   const Normalization& normalization() const { return norm_; }
   Normalization& normalization() { return norm_; }
-  /// Parameters in double (the saved values; exact images of the float network's).
-  Vec<double> params() const { return net_.params().cast<double>(); }
+  /// Parameters of member 0 in double (the saved values; exact images of the float network's).
+  Vec<double> params() const { return nets_.front().params().cast<double>(); }
   void set_params(const Vec<double>& p);
-  const Network<float>& network() const { return net_; }
-  Network<float>& network() { return net_; }
+  /// Member 0 (the only one of a single-network model).
+  const Network<float>& network() const { return nets_.front(); }
+  Network<float>& network() { return nets_.front(); }
+  std::size_t n_members() const { return nets_.size(); }
+  const Network<float>& member(std::size_t k) const { return nets_.at(k); }
+  Network<float>& member(std::size_t k) { return nets_.at(k); }
+  /// Appends a member of the same architecture (weights zero until set) and returns it.
+  Network<float>& add_member();
 
   int image_height() const { return architecture().input.h; }
   int image_width() const { return architecture().input.w; }
@@ -84,12 +116,16 @@ class Model {
   void normalize_image(const float* image, float* out) const;
   void normalize_scalars(double phase_deg, double solenoid, float* out) const;
 
-  /// The eight beam parameters in physical units for one image and setting.
+  /// The eight beam parameters in physical units (the ensemble mean) for one image and setting.
   std::array<double, kOutputs> predict(const float* image, double phase_deg, double solenoid) const;
   /// B points: images[b] points at an image (image_height*image_width floats); out is B rows of 8.
   std::vector<std::array<double, kOutputs>> predict(const std::vector<const float*>& images,
                                                     const std::vector<double>& phase_deg,
                                                     const std::vector<double>& solenoid) const;
+  /// The same with the members' spread. The mean is bitwise what predict() returns.
+  std::vector<Prediction> predict_with_spread(const std::vector<const float*>& images,
+                                              const std::vector<double>& phase_deg,
+                                              const std::vector<double>& solenoid) const;
 
   /// Writes the model file (HDF5). Throws InputError if the path cannot be written.
   void save(const std::string& path) const;
@@ -97,7 +133,7 @@ class Model {
   static Model load(const std::string& path);
 
  private:
-  Network<float> net_;
+  std::vector<Network<float>> nets_;  ///< the members; never empty
   Normalization norm_;
 };
 

@@ -28,6 +28,10 @@ struct TrainConfig {
   int batch_size = 32;         ///< mini-batch size
   int patience = 150;          ///< early stopping: epochs without a new best validation loss
   int log_every = 10;          ///< progress line every this many epochs (0: none)
+  /// Networks in the deep ensemble (Lakshminarayanan, Pritzel and Blundell, NeurIPS 2017): this many networks,
+  /// each from its own initialization and shuffling (member_seed) on the same splits and normalization, each with
+  /// its own early stopping; the model predicts their mean and reports their spread. 1: a single network.
+  int ensemble = 1;
 
   struct Data {
     /// Keep points with n_particles >= this fraction of the particles launched; negative (the default): the
@@ -71,6 +75,10 @@ struct TrainConfig {
   /// The resolved settings as TOML (what parse_string reads back to the same config); kept in the model file.
   std::string to_toml() const;
 };
+
+/// The seed of ensemble member k's weights and shuffling: `seed` itself for k = 0 (so a one-member ensemble is
+/// the single network of that seed), the first draw of Rng(seed, stream 1000 + k) otherwise. The splits always use `seed`.
+std::uint64_t member_seed(std::uint64_t seed, int k);
 
 /// The input pooling factor for an image of `size` pixels given the config value (0 = automatic).
 int resolve_input_pool(int configured, int height, int width);

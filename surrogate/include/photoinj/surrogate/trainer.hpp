@@ -5,6 +5,8 @@
 //   -> normalization over the training points -> mini-batch MSE on standardized outputs with ADADELTA, then Adam
 //   (the paper's combination), early stopping on the validation loss, the best epoch's weights kept.
 // Deterministic for a seed: the same model, bit for bit, for any number of threads.
+// An ensemble (TrainConfig::ensemble = K) repeats the optimization K times on the same splits and normalization,
+// member k from its own initialization and shuffling (member_seed); member 0 is the single network of the seed.
 
 #include <cstddef>
 #include <functional>
@@ -37,6 +39,8 @@ struct TrainInputs {
   std::string init_path, init_sha256;
   /// Called after every epoch; `best` tells whether this epoch set a new best monitored loss.
   std::function<void(const EpochRecord& epoch, bool best)> on_epoch;
+  /// With an ensemble (TrainConfig::ensemble > 1): called before member k of K starts, with its seed.
+  std::function<void(int k, int K, std::uint64_t seed)> on_member;
   /// Called once before the first epoch with a one-line description of the data, splits and network.
   std::function<void(const std::string& line)> on_info;
 };

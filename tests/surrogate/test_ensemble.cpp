@@ -1,0 +1,259 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// Deep ensembles (TrainConfig::ensemble, `train --ensemble K`): K networks trained from their own seeds on the same
+// splits and normalization; the model predicts their mean and reports their spread (sample standard deviation).
+// References checked here: member 0 is the single network of the seed (an independent training run); the mean and
+// spread equal the statistics of the members' own predictions (computed member by member, another code path);
+// the file round trip is bitwise; evaluate's spread statistics match a direct count; deterministic for 1 and 2
+// threads.
+#include <gtest/gtest.h>
+#include <omp.h>
+
+#include <cmath>
+#include <filesystem>
+
+#include "photoinj/common/error.hpp"
+#include "photoinj/common/h5.hpp"
+#include "photoinj/surrogate/evaluate.hpp"
+#include "photoinj/surrogate/trainer.hpp"
+#include "synthetic.hpp"
+#include "test_support.hpp"
+
+using namespace photoinj::surrogate;
+namespace pt = photoinj::testing;
+namespace h5 = photoinj::h5;
+
+namespace {
+
+TrainConfig small_config(int epochs, int members) {
+  TrainConfig c;
+  c.epochs = epochs;
+  c.log_every = 0;
+  c.batch_size = 16;
+  c.ensemble = members;
+  c.model.net.conv_filters = {4, 4, 3};
+  c.model.net.dense = {16, 12};
+  return c;
+}
+
+Model train_on(const Dataset& d, const TrainConfig& c, int threads = 2, const Model* init = nullptr,
+               const std::string& data_sha256 = "") {
+  const int saved = omp_get_max_threads();
+  omp_set_num_threads(threads);
+  TrainInputs in;
+  in.data = &d;
+  in.config = c;
+  in.init = init;
+  in.init_path = init ? "init.h5" : "";
+  in.data_sha256 = data_sha256;
+  Model m = train(in);
+  omp_set_num_threads(saved);
+  return m;
+}
+
+struct Fixture {
+  std::filesystem::path dir;
+  std::string path;
+  Dataset data;
+  explicit Fixture(const std::string& name) : dir(pt::temp_dir(name)), path((dir / "d.h5").string()) {
+    pt::write_synthetic(path, pt::small_spec(3, 1, pt::range_inclusive(-30, 50, 10), pt::range_inclusive(0.6, 1.4, 0.2)));
+    data = Dataset::read(path, "gun_exit");
+  }
+};
+
+/// The losses of two training logs are equal epoch by epoch (the wall-clock column is not compared).
+void expect_same_losses(const std::vector<EpochRecord>& a, const std::vector<EpochRecord>& b) {
+  ASSERT_EQ(a.size(), b.size());
+  for (std::size_t e = 0; e < a.size(); ++e) {
+    EXPECT_EQ(a[e].train_loss, b[e].train_loss) << "epoch " << e + 1;
+    EXPECT_EQ(a[e].validation_loss, b[e].validation_loss) << "epoch " << e + 1;
+    EXPECT_EQ(a[e].optimizer, b[e].optimizer) << "epoch " << e + 1;
+  }
+}
+
+/// Member k of `m` as a model of its own (same normalization).
+Model single_member(const Model& m, std::size_t k) {
+  Model s(m.architecture(), m.normalization());
+  s.network().params() = m.member(k).params();
+  return s;
+}
+
+}  // namespace
+
+TEST(Ensemble, MemberZeroIsTheSingleNetworkOfTheSeed) {
+  Fixture f("ensemble_member0");
+  const Model one = train_on(f.data, small_config(5, 1));
+  const Model three = train_on(f.data, small_config(5, 3));
+  ASSERT_EQ(one.n_members(), 1u);
+  ASSERT_EQ(three.n_members(), 3u);
+  EXPECT_TRUE(three.member(0).params() == one.network().params()) << "member 0 is not the single network";
+  expect_same_losses(three.record.log, one.record.log);
+  EXPECT_EQ(three.normalization(), one.normalization());
+  // Same splits for every member (the seed's), but other initializations and shuffles.
+  EXPECT_EQ(three.record.validation, one.record.validation);
+  EXPECT_EQ(three.record.train, one.record.train);
+  ASSERT_EQ(three.record.members.size(), 2u);
+  for (std::size_t k = 1; k < 3; ++k) {
+    EXPECT_FALSE(three.member(k).params() == three.member(0).params()) << "member " << k;
+    EXPECT_EQ(three.record.members[k - 1].seed, member_seed(1, static_cast<int>(k)));
+    EXPECT_EQ(three.record.members[k - 1].log.size(), 5u);
+  }
+  EXPECT_NE(member_seed(1, 1), member_seed(1, 2));
+  EXPECT_EQ(member_seed(9, 0), 9u);
+}
+
+TEST(Ensemble, MeanAndSpreadAreTheMembersStatistics) {
+  Fixture f("ensemble_stats");
+  const Model m = train_on(f.data, small_config(4, 3));
+  std::vector<const float*> images;
+  std::vector<double> ph, so;
+  for (std::size_t i = 0; i < f.data.n_points(); i += 5) {
+    images.push_back(f.data.image(static_cast<std::size_t>(f.data.laser_index[i])));
+    ph.push_back(f.data.phase_deg[i]);
+    so.push_back(f.data.solenoid[i]);
+  }
+  const auto pred = m.predict_with_spread(images, ph, so);
+  const auto mean_only = m.predict(images, ph, so);
+  std::vector<std::vector<std::array<double, kOutputs>>> per(3);
+  for (std::size_t k = 0; k < 3; ++k) per[k] = single_member(m, k).predict(images, ph, so);
+  for (std::size_t b = 0; b < images.size(); ++b) {
+    EXPECT_EQ(pred[b].mean, mean_only[b]);
+    for (std::size_t j = 0; j < kOutputs; ++j) {
+      // The reference de-standardizes each member, then averages: the same algebra in another order, so they
+      // agree to double rounding of values of size output_mean + output_std (1e-12 of that).
+      const double scale = std::abs(m.normalization().output_mean[j]) + m.normalization().output_std[j];
+      const double mu = (per[0][b][j] + per[1][b][j] + per[2][b][j]) / 3.0;
+      double ss = 0;
+      for (std::size_t k = 0; k < 3; ++k) ss += (per[k][b][j] - mu) * (per[k][b][j] - mu);
+      EXPECT_NEAR(pred[b].mean[j], mu, 1e-12 * scale) << output_keys()[j];
+      EXPECT_NEAR(pred[b].spread[j], std::sqrt(ss / 2.0), 1e-10 * scale) << output_keys()[j];
+      EXPECT_GT(pred[b].spread[j], 0.0);
+    }
+  }
+  // A single network: spread 0, and the mean is its prediction bit for bit.
+  const Model s = single_member(m, 0);
+  const auto p1 = s.predict_with_spread(images, ph, so);
+  for (std::size_t b = 0; b < images.size(); ++b) {
+    EXPECT_EQ(p1[b].mean, per[0][b]);
+    for (double v : p1[b].spread) EXPECT_EQ(v, 0.0);
+  }
+}
+
+TEST(Ensemble, DeterministicForOneAndTwoThreads) {
+  Fixture f("ensemble_threads");
+  const Model a = train_on(f.data, small_config(4, 2), 1), b = train_on(f.data, small_config(4, 2), 2);
+  for (std::size_t k = 0; k < 2; ++k) EXPECT_TRUE(a.member(k).params() == b.member(k).params()) << "member " << k;
+  ASSERT_EQ(a.record.members.size(), 1u);
+  ASSERT_EQ(b.record.members.size(), 1u);
+  EXPECT_EQ(a.record.members[0].seed, b.record.members[0].seed);
+  EXPECT_EQ(a.record.members[0].best_epoch, b.record.members[0].best_epoch);
+  expect_same_losses(a.record.members[0].log, b.record.members[0].log);
+}
+
+TEST(Ensemble, SaveLoadRoundTripIsBitwiseAndDamageIsNamed) {
+  Fixture f("ensemble_io");
+  const Model m = train_on(f.data, small_config(3, 3));
+  const std::string p = (f.dir / "m.h5").string();
+  m.save(p);
+  const Model l = Model::load(p);
+  ASSERT_EQ(l.n_members(), 3u);
+  for (std::size_t k = 0; k < 3; ++k) EXPECT_TRUE(l.member(k).params() == m.member(k).params()) << "member " << k;
+  EXPECT_EQ(l.record.members, m.record.members);
+  EXPECT_EQ(l.record.log, m.record.log);
+  EXPECT_EQ(l.record.total_wall_s(), m.record.total_wall_s());
+  {
+    h5::Handle h = h5::open_file(p);
+    EXPECT_EQ(h5::get_attr_int(h, "ensemble_members"), 3);
+    EXPECT_TRUE(h5::exists(h, "/ensemble/member02/weights/layer00_conv/W"));
+    EXPECT_TRUE(h5::exists(h, "/ensemble/member01/log/validation_loss"));
+  }
+  const Dataset& d = f.data;
+  const auto a = m.predict_with_spread({d.image(0)}, {d.phase_deg[0]}, {d.solenoid[0]});
+  const auto b = l.predict_with_spread({d.image(0)}, {d.phase_deg[0]}, {d.solenoid[0]});
+  EXPECT_EQ(a[0].mean, b[0].mean);
+  EXPECT_EQ(a[0].spread, b[0].spread);
+
+  auto expect_error = [&](const std::string& fragment) {
+    try {
+      Model::load(p);
+      ADD_FAILURE() << "no error";
+    } catch (const photoinj::InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(p), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << e.what();
+    }
+  };
+  // A member's weight missing.
+  {
+    h5::Handle h = h5::open_file(p, true);
+    H5Ldelete(h, "/ensemble/member02/weights/layer03_conv/b", H5P_DEFAULT);
+  }
+  expect_error("/ensemble/member02/weights/layer03_conv/b");
+  // An impossible member count.
+  m.save(p);
+  {
+    h5::Handle h = h5::open_file(p, true);
+    h5::set_attr(h, "ensemble_members", static_cast<std::int64_t>(0));
+  }
+  expect_error("ensemble_members");
+  // A file written before ensembles existed (no ensemble_members attribute) is one network.
+  Model s = single_member(m, 0);
+  s.record = m.record;
+  s.record.members.clear();
+  s.save(p);
+  {
+    h5::Handle h = h5::open_file(p, true);
+    H5Adelete(h, "ensemble_members");
+  }
+  const Model old = Model::load(p);
+  EXPECT_EQ(old.n_members(), 1u);
+  EXPECT_TRUE(old.network().params() == m.member(0).params());
+}
+
+TEST(Ensemble, TransferStartsEachMemberFromTheInitialModelsMembers) {
+  Fixture f("ensemble_transfer");
+  const Model init = train_on(f.data, small_config(3, 2));
+  // With a vanishing step size one epoch leaves every member where it started: member k from the initial
+  // model's member k mod 2 (to 1e-6 of the weights' norm).
+  TrainConfig c = small_config(1, 3);
+  c.optimizer.adadelta.lr = 1e-12;
+  const Model m = train_on(f.data, c, 2, &init);
+  ASSERT_EQ(m.n_members(), 3u);
+  for (std::size_t k = 0; k < 3; ++k) {
+    const auto& want = init.member(k % 2).params();
+    EXPECT_LT((m.member(k).params() - want).norm() / want.norm(), 1e-6) << "member " << k;
+  }
+}
+
+TEST(Ensemble, EvaluateReportsTheSpreadAndItsCoverage) {
+  Fixture f("ensemble_eval");
+  const Model m = train_on(f.data, small_config(4, 3), 2, nullptr, sha256_file(f.path));
+  const Evaluation e = evaluate(m, f.data, m.record.data_sha256);
+  EXPECT_EQ(e.members, 3u);
+  const SplitStats& v = e.splits[1];
+  ASSERT_EQ(v.name, "validation");
+  ASSERT_FALSE(v.points.empty());
+  // Direct count over the validation points.
+  std::vector<const float*> images;
+  std::vector<double> ph, so;
+  for (std::size_t i : v.points) {
+    images.push_back(f.data.image(static_cast<std::size_t>(f.data.laser_index[i])));
+    ph.push_back(f.data.phase_deg[i]);
+    so.push_back(f.data.solenoid[i]);
+  }
+  const auto pred = m.predict_with_spread(images, ph, so);
+  for (std::size_t k = 0; k < kOutputs; ++k) {
+    double spread = 0, within = 0;
+    for (std::size_t j = 0; j < v.points.size(); ++j) {
+      spread += pred[j].spread[k];
+      within += std::abs(pred[j].mean[k] - f.data.outputs[v.points[j]][k]) <= 2 * pred[j].spread[k];
+    }
+    EXPECT_DOUBLE_EQ(v.params[k].spread_mean, spread / double(v.points.size()));
+    EXPECT_DOUBLE_EQ(v.params[k].within_2_spread, within / double(v.points.size()));
+  }
+  const auto j = to_json(e);
+  EXPECT_EQ(j["ensemble_members"], 3);
+  EXPECT_TRUE(j["splits"]["validation"]["energy_MeV"].contains("spread_mean"));
+  // A single network has no spread keys (the interface's JSON unchanged).
+  const auto j1 = to_json(evaluate(single_member(m, 0), f.data, ""));
+  EXPECT_FALSE(j1.contains("ensemble_members"));
+  EXPECT_FALSE(j1["splits"]["test"]["energy_MeV"].contains("spread_mean"));
+}
