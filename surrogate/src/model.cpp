@@ -109,25 +109,30 @@ std::vector<Prediction> Model::predict_with_spread(const std::vector<const float
     normalize_image(images[static_cast<std::size_t>(b)], x.col(b).data());
     normalize_scalars(phase_deg[static_cast<std::size_t>(b)], solenoid[static_cast<std::size_t>(b)], s.col(b).data());
   }
-  // Standardized outputs of every member, summed in double; the mean (and one member's output exactly, K = 1)
-  // is then de-standardized. Spread: sample standard deviation over the members (ddof 1), two passes.
+  // Every member's output in physical units (ln-learned outputs exponentiated member by member), then their
+  // mean and sample standard deviation (ddof 1, two passes). One member: its values, bit for bit.
   const std::size_t K = nets_.size();
-  std::vector<Mat<float>> ys(K);
-  Eigen::MatrixXd sum = Eigen::MatrixXd::Zero(Index(kOutputs), B);
+  std::vector<Eigen::MatrixXd> phys(K, Eigen::MatrixXd(Index(kOutputs), B));
   for (std::size_t k = 0; k < K; ++k) {
-    nets_[k].predict(x, s, ys[k]);
-    sum += ys[k].cast<double>();
+    nets_[k].predict(x, s, y);
+    for (Index b = 0; b < B; ++b)
+      for (std::size_t j = 0; j < kOutputs; ++j) phys[k](Index(j), b) = norm_.physical_output(j, double(y(Index(j), b)));
   }
-  const Eigen::MatrixXd mean = sum / double(K);
-  Eigen::MatrixXd ss = Eigen::MatrixXd::Zero(Index(kOutputs), B);
-  if (K > 1)
-    for (std::size_t k = 0; k < K; ++k) ss += (ys[k].cast<double>() - mean).cwiseAbs2();
   std::vector<Prediction> out(static_cast<std::size_t>(B));
   for (Index b = 0; b < B; ++b)
-    for (std::size_t k = 0; k < kOutputs; ++k) {
+    for (std::size_t j = 0; j < kOutputs; ++j) {
       Prediction& p = out[static_cast<std::size_t>(b)];
-      p.mean[k] = norm_.output_mean[k] + norm_.output_std[k] * mean(Index(k), b);
-      p.spread[k] = K > 1 ? norm_.output_std[k] * std::sqrt(ss(Index(k), b) / double(K - 1)) : 0.0;
+      if (K == 1) {
+        p.mean[j] = phys[0](Index(j), b);
+        continue;
+      }
+      double sum = 0;
+      for (std::size_t k = 0; k < K; ++k) sum += phys[k](Index(j), b);
+      const double mean = sum / double(K);
+      double ss = 0;
+      for (std::size_t k = 0; k < K; ++k) ss += (phys[k](Index(j), b) - mean) * (phys[k](Index(j), b) - mean);
+      p.mean[j] = mean;
+      p.spread[j] = std::sqrt(ss / double(K - 1));
     }
   return out;
 }
@@ -193,6 +198,8 @@ void Model::save(const std::string& path) const {
   h5::write_strings(f, "/normalization/output_keys", {output_keys().begin(), output_keys().end()});
   h5::write(f, "/normalization/output_mean", std::vector<double>(norm_.output_mean.begin(), norm_.output_mean.end()));
   h5::write(f, "/normalization/output_std", std::vector<double>(norm_.output_std.begin(), norm_.output_std.end()));
+  h5::write(f, "/normalization/log_outputs",
+            std::vector<std::int32_t>(norm_.log_output.begin(), norm_.log_output.end()));
 
   const TrainingRecord& r = record;
   {
@@ -283,6 +290,15 @@ Model load_model(const std::string& path) {
   n.scalar_std = read_array<2>(f, "/normalization/scalar_std");
   n.output_mean = read_array<kOutputs>(f, "/normalization/output_mean");
   n.output_std = read_array<kOutputs>(f, "/normalization/output_std");
+  if (h5::exists(f, "/normalization/log_outputs")) {  // absent in files written before ln-learned outputs
+    const auto flags = h5::read<std::int32_t>(f, "/normalization/log_outputs");
+    if (flags.size() != kOutputs) throw InputError("/normalization/log_outputs has " + std::to_string(flags.size()) +
+                                                   " entries, not " + std::to_string(kOutputs));
+    for (std::size_t k = 0; k < kOutputs; ++k) {
+      if (flags[k] != 0 && flags[k] != 1) throw InputError("/normalization/log_outputs: entries must be 0 or 1");
+      n.log_output[k] = flags[k] == 1;
+    }
+  }
   const auto keys = h5::read_strings(f, "/normalization/output_keys");
   if (keys.size() != kOutputs || !std::equal(keys.begin(), keys.end(), output_keys().begin()))
     throw InputError("/normalization/output_keys are not the eight beam parameters in order");

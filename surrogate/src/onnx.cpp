@@ -3,6 +3,7 @@
 
 #include <onnx/onnx_pb.h>
 
+#include <algorithm>
 #include <fstream>
 #include <sstream>
 
@@ -169,6 +170,10 @@ void write_onnx(const Model& model, const std::string& path) {
   metadata(m, "energy_window", exact(model.energy_window));  // the labels' energy acceptance (0: the whole beam)
   metadata(m, "data_sha256", model.record.data_sha256);
   metadata(m, "ensemble_members", std::to_string(model.n_members()));
+  std::string logs;  // the outputs learned as ln(value) (exponentiated inside the graph)
+  for (std::size_t k = 0; k < kOutputs; ++k)
+    if (nm.log_output[k]) logs += (logs.empty() ? "" : ",") + output_keys()[k];
+  metadata(m, "log_outputs", logs);
 
   onnx::GraphProto* g = m.mutable_graph();
   g->set_name("photoinj_surrogate");
@@ -192,28 +197,59 @@ void write_onnx(const Model& model, const std::string& path) {
   for (std::size_t k = 0; k < K; ++k)
     outs.push_back(add_network(g, model.member(k), K == 1 ? std::string() : numbered("m", k, "_")));
 
-  // Output de-standardization of the members' mean: params = mean_k(y_k) * std + mean.
+  // Each member's output in physical units, as Normalization::physical_output: z = y * std + mean, and for the
+  // ln-learned outputs exp(z), selected by a 0/1 mask as mask * exp(mask * z) + (1 - mask) * z (the linear columns
+  // see exp(0), so no overflow; both terms are exact for a mask of 0 or 1).
   add_initializer(g, "output_std", {1, static_cast<std::int64_t>(kOutputs)},
                   std::vector<double>(nm.output_std.begin(), nm.output_std.end()));
   add_initializer(g, "output_mean", {1, static_cast<std::int64_t>(kOutputs)},
                   std::vector<double>(nm.output_mean.begin(), nm.output_mean.end()));
-  std::string y = outs[0];
-  if (K > 1) {
-    // Pairwise Add nodes (rather than one variadic Sum) for the widest support among runtimes.
-    std::string sum = outs[0];
+  const bool any_log = std::find(nm.log_output.begin(), nm.log_output.end(), true) != nm.log_output.end();
+  if (any_log) {
+    std::vector<double> mask(kOutputs), linear(kOutputs);
+    for (std::size_t j = 0; j < kOutputs; ++j) {
+      mask[j] = nm.log_output[j] ? 1.0 : 0.0;
+      linear[j] = 1.0 - mask[j];
+    }
+    add_initializer(g, "log_mask", {1, static_cast<std::int64_t>(kOutputs)}, mask);
+    add_initializer(g, "linear_mask", {1, static_cast<std::int64_t>(kOutputs)}, linear);
+  }
+  auto physical = [&](const std::string& y, const std::string& prefix, const std::string& out) {
+    add_node(g, "Mul", {y, "output_std"}, prefix + "params_scaled");
+    if (!any_log) {
+      add_node(g, "Add", {prefix + "params_scaled", "output_mean"}, out);
+      return;
+    }
+    add_node(g, "Add", {prefix + "params_scaled", "output_mean"}, prefix + "params_z");
+    add_node(g, "Mul", {prefix + "params_z", "log_mask"}, prefix + "params_logz");
+    add_node(g, "Exp", {prefix + "params_logz"}, prefix + "params_exp");
+    add_node(g, "Mul", {prefix + "params_exp", "log_mask"}, prefix + "params_exp_part");
+    add_node(g, "Mul", {prefix + "params_z", "linear_mask"}, prefix + "params_linear_part");
+    add_node(g, "Add", {prefix + "params_exp_part", prefix + "params_linear_part"}, out);
+  };
+  if (K == 1) {
+    physical(outs[0], "", "params");
+  } else {
+    std::vector<std::string> phys;
+    for (std::size_t k = 0; k < K; ++k) {
+      phys.push_back(numbered("m", k, "_params"));
+      physical(outs[k], numbered("m", k, "_"), phys.back());
+    }
+    // The mean (pairwise Add nodes rather than one variadic Sum, for the widest support among runtimes, then
+    // Mul by 1/K) and the sample standard deviation sqrt(sum_k (p_k - mean)^2 / (K - 1)), as
+    // Model::predict_with_spread.
+    std::string sum = phys[0];
     for (std::size_t k = 1; k < K; ++k) {
       const std::string next = numbered("members_sum", k);
-      add_node(g, "Add", {sum, outs[k]}, next);
+      add_node(g, "Add", {sum, phys[k]}, next);
       sum = next;
     }
     add_initializer(g, "inv_members", {1}, std::vector<double>{1.0 / double(K)});
-    add_node(g, "Mul", {sum, "inv_members"}, "members_mean");
-    y = "members_mean";
-    // The members' spread, sqrt(sum_k (y_k - mean)^2 / (K - 1)) * std, as Model::predict_with_spread.
+    add_node(g, "Mul", {sum, "inv_members"}, "params");
     std::string ss;
     for (std::size_t k = 0; k < K; ++k) {
       const std::string dev = numbered("m", k, "_deviation");
-      add_node(g, "Sub", {outs[k], y}, dev);
+      add_node(g, "Sub", {phys[k], "params"}, dev);
       add_node(g, "Mul", {dev, dev}, dev + "2");
       if (k == 0) {
         ss = dev + "2";
@@ -225,13 +261,10 @@ void write_onnx(const Model& model, const std::string& path) {
     }
     add_initializer(g, "inv_members_minus_1", {1}, std::vector<double>{1.0 / double(K - 1)});
     add_node(g, "Mul", {ss, "inv_members_minus_1"}, "members_variance");
-    add_node(g, "Sqrt", {"members_variance"}, "members_sd");
-    add_node(g, "Mul", {"members_sd", "output_std"}, "params_std");
+    add_node(g, "Sqrt", {"members_variance"}, "params_std");
     value_info(g->add_output(), "params_std", {1, static_cast<std::int64_t>(kOutputs)},
                "the ensemble members' standard deviation (ddof 1) of " + keys);
   }
-  add_node(g, "Mul", {y, "output_std"}, "params_scaled");
-  add_node(g, "Add", {"params_scaled", "output_mean"}, "params");
 
   std::ofstream out(path, std::ios::binary | std::ios::trunc);
   if (!out) throw InputError(path + ": cannot create the ONNX file (is the directory writable?)");

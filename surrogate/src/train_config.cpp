@@ -1,10 +1,12 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
 #include "photoinj/surrogate/train_config.hpp"
 
+#include <algorithm>
 #include <sstream>
 
 #include "photoinj/common/config.hpp"
 #include "photoinj/common/error.hpp"
+#include "photoinj/surrogate/dataset.hpp"
 #include "photoinj/surrogate/rng.hpp"
 
 namespace photoinj::surrogate {
@@ -121,6 +123,18 @@ TrainConfig parse(const toml::table& root, const std::string& file) {
     n.dense = int_list(*m, "dense", n.dense);
     m->finish();
   }
+  if (auto g = t.table("targets")) {
+    if (g->contains("log")) {
+      c.targets.log = g->array<std::string>("log");
+      for (const std::string& key : c.targets.log) {
+        if (std::find(output_keys().begin(), output_keys().end(), key) == output_keys().end())
+          g->fail("log", "'" + key + "' is not a beam parameter (n_particles, emit_nx_m, emit_ny_m, alpha_x, "
+                                    "alpha_y, beta_x_m, beta_y_m, energy_MeV)");
+        if (std::count(c.targets.log.begin(), c.targets.log.end(), key) > 1) g->fail("log", "'" + key + "' twice");
+      }
+    }
+    g->finish();
+  }
   if (auto o = t.table("optimizer")) {
     c.optimizer.schedule = o->get<std::string>("schedule", c.optimizer.schedule);
     if (c.optimizer.schedule != "adadelta+adam" && c.optimizer.schedule != "adam" &&
@@ -202,7 +216,9 @@ std::string TrainConfig::to_toml() const {
      << "\nconv_kernels = " << ints(n.conv_kernels) << "\nconv_strides = " << ints(n.conv_strides)
      << "\npadding = \"" << (n.same_padding ? "same" : "valid") << "\"\npool = \""
      << (n.pool == LayerKind::MaxPool ? "max" : n.pool == LayerKind::AvgPool ? "avg" : "none")
-     << "\"\ndense = " << ints(n.dense) << "\n\n[optimizer]\nschedule = \"" << optimizer.schedule
+     << "\"\ndense = " << ints(n.dense) << "\n\n[targets]\nlog = [";
+  for (std::size_t i = 0; i < targets.log.size(); ++i) os << (i ? ", " : "") << toml::value<std::string>(targets.log[i]);
+  os << "]\n\n[optimizer]\nschedule = \"" << optimizer.schedule
      << "\"\nadadelta_fraction = " << num(optimizer.adadelta_fraction)
      << "\nlr_decay_factor = " << num(optimizer.lr_decay_factor)
      << "\nlr_decay_patience = " << optimizer.lr_decay_patience << "\nmin_lr = " << num(optimizer.min_lr)
@@ -211,6 +227,13 @@ std::string TrainConfig::to_toml() const {
      << "\nbeta1 = " << num(optimizer.adam.beta1) << "\nbeta2 = " << num(optimizer.adam.beta2)
      << "\neps = " << num(optimizer.adam.eps) << "\n";
   return os.str();
+}
+
+std::array<bool, kOutputs> TrainConfig::Targets::log_flags() const {
+  std::array<bool, kOutputs> f{};
+  for (const std::string& key : log)
+    for (std::size_t k = 0; k < kOutputs; ++k) f[k] = f[k] || output_keys()[k] == key;
+  return f;
 }
 
 std::uint64_t member_seed(std::uint64_t seed, int k) {

@@ -98,8 +98,10 @@ Splits make_splits(const Dataset& data, const FilterResult& filtered, const Trai
   return s;
 }
 
-Normalization fit_normalization(const Dataset& data, const std::vector<std::size_t>& points) {
+Normalization fit_normalization(const Dataset& data, const std::vector<std::size_t>& points,
+                                const std::array<bool, kOutputs>& log_output) {
   Normalization n;
+  n.log_output = log_output;
   if (points.empty()) throw Error("fit_normalization: no points");
   // Standard deviation from the centred sum of squares; a constant input or output carries no information and
   // keeps a unit scale (it is 0 after normalization).
@@ -140,7 +142,8 @@ Normalization fit_normalization(const Dataset& data, const std::vector<std::size
   fit([&](std::size_t i) { return data.phase_deg[i]; }, n.scalar_mean[0], n.scalar_std[0]);
   fit([&](std::size_t i) { return data.solenoid[i]; }, n.scalar_mean[1], n.scalar_std[1]);
   for (std::size_t k = 0; k < kOutputs; ++k)
-    fit([&](std::size_t i) { return data.outputs[i][k]; }, n.output_mean[k], n.output_std[k]);
+    fit([&](std::size_t i) { return log_output[k] ? std::log(data.outputs[i][k]) : data.outputs[i][k]; },
+        n.output_mean[k], n.output_std[k]);
   return n;
 }
 
@@ -169,7 +172,7 @@ class Gatherer {
       b.images.col(j) = laser_images_.col(d_.laser_index[i]);
       m_.normalize_scalars(d_.phase_deg[i], d_.solenoid[i], b.scalars.col(j).data());
       for (std::size_t k = 0; k < kOutputs; ++k)
-        b.targets(Index(k), j) = static_cast<float>((d_.outputs[i][k] - nm.output_mean[k]) / nm.output_std[k]);
+        b.targets(Index(k), j) = static_cast<float>(nm.standardized_output(k, d_.outputs[i][k]));
     }
   }
 
@@ -303,7 +306,18 @@ Model train(const TrainInputs& in) {
     arch = paper_architecture(d.height, d.width, o);
   }
 
-  Model model(arch, fit_normalization(d, splits.train));
+  // ln-learned outputs must be positive wherever a loss is taken (training and validation points).
+  const std::array<bool, kOutputs> log_output = cfg.targets.log_flags();
+  for (std::size_t k = 0; k < kOutputs; ++k) {
+    if (!log_output[k]) continue;
+    for (const auto* split : {&splits.train, &splits.validation})
+      for (std::size_t i : *split)
+        if (!(d.outputs[i][k] > 0))
+          throw InputError(d.path + ": [targets] log asks for ln(" + output_keys()[k] + ") but point " +
+                           std::to_string(i) + " has " + output_keys()[k] + " = " + std::to_string(d.outputs[i][k]) +
+                           " at screen '" + d.screen + "' (only positive quantities can be learned as logs)");
+  }
+  Model model(arch, fit_normalization(d, splits.train, log_output));
   model.fov_m = d.fov_m;
   model.energy_window = d.energy_window;
   Network<float>& net = model.network();

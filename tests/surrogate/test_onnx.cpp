@@ -66,7 +66,9 @@ double compare_with_opencv(const Model& m, const std::string& onnx_path, int n_p
     EXPECT_EQ(out.total(), kOutputs);
     const float* got = out.ptr<float>();
     for (std::size_t k = 0; k < kOutputs; ++k) {
-      const double scale = std::max(std::abs(want[k]), m.normalization().output_std[k]);
+      // A ln-learned output is compared relative to its value (its output_std is in ln units).
+      const double scale = m.normalization().log_output[k] ? std::abs(want[k])
+                                                          : std::max(std::abs(want[k]), m.normalization().output_std[k]);
       const double err = std::abs(double(got[k]) - want[k]) / scale;
       worst = std::max(worst, err);
       EXPECT_LE(err, 1e-5) << output_keys()[k] << ": OpenCV " << got[k] << ", predict " << want[k];
@@ -146,6 +148,26 @@ TEST(Onnx, OpenCvMatchesAnEnsemblesMeanAndSpread) {
   }
   std::printf("  ensemble of 3, 32x32: largest difference of the mean %.2e, of the spread %.2e\n", worst_mean,
               worst);
+}
+
+TEST(Onnx, OpenCvMatchesLnLearnedOutputs) {
+  // Emittances and beta functions learned as ln(value) (their mean and std in ln units, as a training would set):
+  // the graph's masked Exp matches predict within 1e-5 relative, for one network and for an ensemble.
+  Model m = random_model(paper_architecture(32, 32), 7);
+  Normalization& n = m.normalization();
+  for (std::size_t k : {1u, 2u, 5u, 6u}) n.log_output[k] = true;
+  n.output_mean[1] = n.output_mean[2] = std::log(2e-5);
+  n.output_std[1] = n.output_std[2] = 0.8;
+  n.output_mean[5] = n.output_mean[6] = std::log(30.0);
+  n.output_std[5] = n.output_std[6] = 1.1;
+  const auto dir = pt::temp_dir("surrogate_onnx_log");
+  const std::string path = (dir / "m.onnx").string();
+  write_onnx(m, path);
+  const double single = compare_with_opencv(m, path, 3);
+  m.add_member().initialize(8, 0.3);
+  write_onnx(m, path);
+  const double pair = compare_with_opencv(m, path, 3);
+  std::printf("  ln-learned outputs: largest difference %.2e (one network), %.2e (two)\n", single, pair);
 }
 
 TEST(Onnx, FileIsValidOnnxForTheOnnxChecker) {

@@ -7,6 +7,7 @@
 // done in double.
 
 #include <array>
+#include <cmath>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -22,6 +23,18 @@ struct Normalization {
   double image_mean = 0.0, image_std = 1.0;  ///< over every pixel of the training points' images
   std::array<double, 2> scalar_mean{0, 0}, scalar_std{1, 1};  ///< phase_deg, solenoid over the training points
   std::array<double, kOutputs> output_mean{}, output_std{};   ///< per beam parameter over the training points
+  /// Outputs learned as ln(value) (TrainConfig::Targets::log): output_mean / output_std are then those of
+  /// ln(value), and the prediction exp(mean + std * y) is positive whatever the network says.
+  std::array<bool, kOutputs> log_output{};
+  /// The network's target for output k: (value or ln(value) - mean) / std.
+  double standardized_output(std::size_t k, double value) const {
+    return ((log_output[k] ? std::log(value) : value) - output_mean[k]) / output_std[k];
+  }
+  /// Output k in physical units from the network's standardized value y.
+  double physical_output(std::size_t k, double y) const {
+    const double v = output_mean[k] + output_std[k] * y;
+    return log_output[k] ? std::exp(v) : v;
+  }
   bool operator==(const Normalization&) const = default;
 };
 

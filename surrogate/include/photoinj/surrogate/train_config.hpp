@@ -3,10 +3,12 @@
 // Every setting of `photoinj train`, with its default, parsed in one place from an optional TOML file
 // (`--config TRAIN.toml`; unknown keys are errors that name file, line and key). docs/surrogate.md lists them.
 
+#include <array>
 #include <cstdint>
 #include <string>
 #include <vector>
 
+#include "photoinj/surrogate/dataset.hpp"
 #include "photoinj/surrogate/network.hpp"
 #include "photoinj/surrogate/optimizer.hpp"
 
@@ -56,6 +58,14 @@ struct TrainConfig {
     int input_pool = 0;
     PaperNetOptions net;  ///< conv filters/kernels/strides, padding, pooling, dense widths (the paper's by default)
   } model;
+
+  struct Targets {
+    /// Beam parameters (output_keys names) learned as ln(value): positive quantities spanning decades (the
+    /// emittances and beta functions at CC2: 3-120 um, 1-260 m), whose linear prediction can go negative near a
+    /// minimum. The loss then weighs relative errors. Empty (the default, the paper's): all linear.
+    std::vector<std::string> log;
+    std::array<bool, kOutputs> log_flags() const;
+  } targets;
 
   struct Optimizer {
     std::string schedule = "adadelta+adam";  ///< "adadelta+adam" (the paper's), "adam" or "adadelta"

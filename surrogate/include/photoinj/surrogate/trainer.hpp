@@ -29,7 +29,9 @@ Splits make_splits(const Dataset& data, const FilterResult& filtered, const Trai
 
 /// Normalization fitted on the given (training) points: means and standard deviations (population, ddof 0);
 /// a standard deviation that is zero (a constant input or output) is replaced by 1.
-Normalization fit_normalization(const Dataset& data, const std::vector<std::size_t>& points);
+/// Outputs flagged in `log_output` are fitted as ln(value) (all must be positive).
+Normalization fit_normalization(const Dataset& data, const std::vector<std::size_t>& points,
+                                const std::array<bool, kOutputs>& log_output = {});
 
 struct TrainInputs {
   const Dataset* data = nullptr;
