@@ -88,11 +88,34 @@ void PredictOneAtATime(benchmark::State& state) {
   state.counters["predictions_per_s"] = benchmark::Counter(double(state.iterations()), benchmark::Counter::kIsRate);
 }
 
+void PredictEnsembleBatched(benchmark::State& state) {
+  // A deep ensemble of K networks through Model::predict_with_spread (mean and spread), batches of 256: the cost
+  // of the uncertainty, about K times one network.
+  const int members = int(state.range(0));
+  const Index batch = 256;
+  Normalization n;
+  n.output_std.fill(1.0);
+  Model m(Setup::make_arch(64, 2), n);
+  m.network().initialize(1);
+  for (int k = 1; k < members; ++k) m.add_member().initialize(static_cast<std::uint64_t>(k + 1));
+  std::vector<float> img(64 * 64, 0.5f);
+  std::vector<const float*> images(batch, img.data());
+  std::vector<double> phase(batch, -10.0), sol(batch, 1.0);
+  for (auto _ : state) {
+    auto p = m.predict_with_spread(images, phase, sol);
+    benchmark::DoNotOptimize(p.data());
+  }
+  state.counters["predictions_per_s"] =
+      benchmark::Counter(double(state.iterations() * batch), benchmark::Counter::kIsRate);
+  state.counters["threads"] = omp_get_max_threads();
+}
+
 // {image size, input pool}: the default for 64 px images, convolutions at full 64 px, 32 px images.
 #define SURROGATE_SIZES ->Args({64, 2})->Args({64, 1})->Args({32, 1})->Unit(benchmark::kMillisecond)->UseRealTime()
 BENCHMARK(Train) SURROGATE_SIZES;
 BENCHMARK(PredictBatched) SURROGATE_SIZES;
 BENCHMARK(PredictOneAtATime) SURROGATE_SIZES;
+BENCHMARK(PredictEnsembleBatched)->Arg(1)->Arg(5)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 }  // namespace
 
