@@ -39,6 +39,7 @@ struct CompareArgs {
 /// Per-parameter absolute errors of the surrogate over the compared points.
 struct ParamError {
   double mae = 0, max_abs = 0, range = 0, mae_pct_of_range = 0;
+  double spread_mean = 0, within_2_spread = 0;  ///< ensembles: mean members' sd, share of |err| <= 2 sd
 };
 
 void run(const CompareArgs& a) {
@@ -88,12 +89,16 @@ void run(const CompareArgs& a) {
     if (l >= 0 && static_cast<std::size_t>(l) < model.record.lasers.size()) held_out.insert(model.record.lasers[l]);
 
   const std::size_t n = kept.kept.size();
-  std::vector<std::array<double, sg::kOutputs>> predicted(n);
+  std::vector<std::array<double, sg::kOutputs>> predicted(n), spread(n);
   const auto t0 = std::chrono::steady_clock::now();
   for (std::size_t k = 0; k < n; ++k) {
     const std::size_t p = kept.kept[k];
-    predicted[k] = model.predict(data.image(data.laser_index[p]), data.phase_deg[p], data.solenoid[p]);
+    const sg::Prediction pr =
+        model.predict_with_spread({data.image(data.laser_index[p])}, {data.phase_deg[p]}, {data.solenoid[p]})[0];
+    predicted[k] = pr.mean;
+    spread[k] = pr.spread;
   }
+  const bool ensemble = model.n_members() > 1;
   const double surrogate_s =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() / static_cast<double>(n);
 
@@ -139,6 +144,8 @@ void run(const CompareArgs& a) {
       const double e = std::abs(predicted[k][j] - data.outputs[kept.kept[k]][j]);
       err[j].mae += e / static_cast<double>(n);
       err[j].max_abs = std::max(err[j].max_abs, e);
+      err[j].spread_mean += spread[k][j] / static_cast<double>(n);
+      err[j].within_2_spread += (e <= 2.0 * spread[k][j]) / static_cast<double>(n);
     }
     err[j].range = hi[j] - lo[j];
     err[j].mae_pct_of_range = err[j].range > 0 ? 100.0 * err[j].mae / err[j].range : std::nan("");
@@ -174,6 +181,10 @@ void run(const CompareArgs& a) {
       }
       photoinj::h5::write(f, "/tracker/" + sg::output_keys()[j], t);
       photoinj::h5::write(f, "/surrogate/" + sg::output_keys()[j], s);
+      if (ensemble) {
+        for (std::size_t k = 0; k < n; ++k) s[k] = spread[k][j];
+        photoinj::h5::write(f, "/spread/" + sg::output_keys()[j], s);
+      }
     }
   }
   if (a.data_out.empty()) fs::remove(data_path), fs::remove(data_path.string() + ".journal");
@@ -190,6 +201,13 @@ void run(const CompareArgs& a) {
                                  {"max_abs", err[k].max_abs},
                                  {"range", err[k].range},
                                  {"mae_pct_of_range", err[k].mae_pct_of_range}};
+    if (ensemble) {
+      j["ensemble_members"] = model.n_members();
+      for (std::size_t k = 0; k < sg::kOutputs; ++k) {
+        j[sg::output_keys()[k]]["spread_mean"] = err[k].spread_mean;
+        j[sg::output_keys()[k]]["within_2_spread"] = err[k].within_2_spread;
+      }
+    }
     j["tracker_s_per_point"] = tracker_s;
     j["tracker_scan_wall_s"] = summary.wall_s;
     j["surrogate_s_per_point"] = surrogate_s;
@@ -200,10 +218,16 @@ void run(const CompareArgs& a) {
   std::printf("Surrogate %s against the tracker at %s on %zu points of %s (%zu from distributions not trained on)\n",
               a.model.c_str(), screen.c_str(), n, a.scan.c_str(), unseen_distribution);
   std::printf("(%% of range: over the %s)\n", range_source.c_str());
-  std::printf("%-12s %14s %14s %14s %10s\n", "parameter", "MAE", "max |err|", "range", "MAE % rng");
-  for (std::size_t k = 0; k < sg::kOutputs; ++k)
-    std::printf("%-12s %14.4g %14.4g %14.4g %10.2f\n", sg::output_keys()[k].c_str(), err[k].mae, err[k].max_abs,
+  std::printf("%-12s %14s %14s %14s %10s%s\n", "parameter", "MAE", "max |err|", "range", "MAE % rng",
+              ensemble ? "  spread % rng  |err|<=2spread" : "");
+  for (std::size_t k = 0; k < sg::kOutputs; ++k) {
+    std::printf("%-12s %14.4g %14.4g %14.4g %10.2f", sg::output_keys()[k].c_str(), err[k].mae, err[k].max_abs,
                 err[k].range, err[k].mae_pct_of_range);
+    if (ensemble)
+      std::printf(" %13.2f %14.0f%%", err[k].range > 0 ? 100.0 * err[k].spread_mean / err[k].range : std::nan(""),
+                  100.0 * err[k].within_2_spread);
+    std::printf("\n");
+  }
   std::printf("time per point: tracker %.3g s, surrogate %.3g s (speed-up %.3g)\n", tracker_s, surrogate_s,
               tracker_s / surrogate_s);
 }

@@ -137,6 +137,40 @@ TEST_F(PipelineFixture, SurrogatePredictsTrackerOnUnseenSettings) {
   }
 }
 
+// An ensemble through compare: the JSON adds per parameter the members' mean spread and the share of points whose
+// error is within two spreads, and --out the spread per point; both are the statistics of the stored arrays
+// (recomputed here from /tracker, /surrogate and /spread).
+TEST_F(PipelineFixture, CompareReportsAnEnsemblesSpread) {
+  ASSERT_EQ(pipeline.status, 0) << pipeline.output;
+  const fs::path out = dir / "out";
+  const std::string model = (dir / "ens.h5").string();
+  auto tr = run(exe() + " train --data " + (out / "dataset.h5").string() + " --screen gun_exit --out " + model +
+                " --epochs 30 --ensemble 2 -q");
+  ASSERT_EQ(tr.status, 0) << tr.output;
+  const std::string cmp = (dir / "cmp_ens.h5").string();
+  auto res = run(exe() + " compare --model " + model + " --scan " + (dir / "compare_scan.toml").string() +
+                     " --json --progress off --out " + cmp,
+                 false);
+  ASSERT_EQ(res.status, 0) << res.output;
+  const auto j = nlohmann::json::parse(res.output);
+  EXPECT_EQ(j["ensemble_members"].get<int>(), 2);
+  auto f = photoinj::h5::open_file(cmp);
+  for (const char* key : {"energy_MeV", "beta_x_m", "alpha_y"}) {
+    const auto t = photoinj::h5::read<double>(f, std::string("/tracker/") + key);
+    const auto p = photoinj::h5::read<double>(f, std::string("/surrogate/") + key);
+    const auto sd = photoinj::h5::read<double>(f, std::string("/spread/") + key);
+    ASSERT_EQ(sd.size(), t.size());
+    double mean_sd = 0, within = 0;
+    for (std::size_t i = 0; i < t.size(); ++i) {
+      EXPECT_GT(sd[i], 0.0) << key;
+      mean_sd += sd[i] / double(t.size());
+      within += (std::abs(p[i] - t[i]) <= 2 * sd[i]) / double(t.size());
+    }
+    EXPECT_NEAR(j[key]["spread_mean"].get<double>(), mean_sd, 1e-12 * mean_sd) << key;
+    EXPECT_NEAR(j[key]["within_2_spread"].get<double>(), within, 1e-12) << key;
+  }
+}
+
 TEST(Figures, BadInputFailsLoudly) {
   const std::string script = (photoinj::testing::source_dir() / "tools/plots/figures.py").string();
   const auto dir = photoinj::testing::temp_dir("figures_bad");
