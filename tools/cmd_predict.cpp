@@ -71,7 +71,13 @@ void run(const PredictArgs& a, const CLI::App& cmd) {
     image.assign(d.image(l), d.image(l) + d.image_size());
     phase = d.phase_deg[i];
     solenoid = d.solenoid[i];
-    if (d.status[i] == 1) truth = d.outputs[i];
+    // The dataset's values are shown beside only when they are the quantity the model predicts: a dataset made
+    // with another energy window (docs/tracker.md) has other labels, though its images and settings serve.
+    const bool same_labels = std::abs(d.energy_window - model.energy_window) <= 1e-12;
+    if (d.status[i] == 1 && has_screen && same_labels) truth = d.outputs[i];
+    if (!same_labels)
+      std::fprintf(stderr, "predict: note: %s has energy_window %g, the model %g; its values are not shown\n",
+                   a.data.c_str(), d.energy_window, model.energy_window);
     source = d.lasers[l];
   }
   const Prediction pred = model.predict_with_spread({image.data()}, {phase}, {solenoid})[0];

@@ -168,6 +168,23 @@ TEST(Cli, EnsembleTrainsPredictsWithSpreadAndEvaluatesCoverage) {
   EXPECT_NE(bad.output.find("--ensemble"), std::string::npos) << bad.output;
 }
 
+TEST(Cli, PredictShowsDatasetValuesOnlyForTheSameLabels) {
+  // A model of energy-windowed labels predicting a point of a whole-beam dataset: the prediction is made (images
+  // and settings serve), but the dataset's values, another quantity, are not printed beside it.
+  const Fixture& f = fixture();
+  Model m = Model::load(f.model);
+  const auto same = pt::run(pt::exe() + " predict --model " + f.model + " --data " + f.data + " --point 7");
+  ASSERT_EQ(same.status, 0) << same.output;
+  EXPECT_NE(same.output.find("dataset"), std::string::npos) << same.output;
+  m.energy_window = 0.05;
+  const std::string windowed = (f.dir / "windowed.h5").string();
+  m.save(windowed);
+  const auto other = pt::run(pt::exe() + " predict --model " + windowed + " --data " + f.data + " --point 7");
+  ASSERT_EQ(other.status, 0) << other.output;
+  EXPECT_NE(other.output.find("not shown"), std::string::npos) << other.output;
+  EXPECT_EQ(other.output.find("       dataset"), std::string::npos) << other.output;
+}
+
 TEST(Cli, BadInputIsAClearError) {
   const Fixture& f = fixture();
   auto expect_error = [](const std::string& args, const std::string& fragment) {
