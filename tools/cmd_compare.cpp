@@ -22,6 +22,7 @@
 #include "photoinj/scans/config.hpp"
 #include "photoinj/scans/scan.hpp"
 #include "photoinj/surrogate/dataset.hpp"
+#include "photoinj/surrogate/evaluate.hpp"
 #include "photoinj/surrogate/model.hpp"
 
 namespace {
@@ -203,6 +204,7 @@ void run(const CompareArgs& a) {
                                  {"mae_pct_of_range", err[k].mae_pct_of_range}};
     if (ensemble) {
       j["ensemble_members"] = model.n_members();
+      j["within_2_spread_calibrated"] = sg::calibrated_within_2_spread(model.n_members());
       for (std::size_t k = 0; k < sg::kOutputs; ++k) {
         j[sg::output_keys()[k]]["spread_mean"] = err[k].spread_mean;
         j[sg::output_keys()[k]]["within_2_spread"] = err[k].within_2_spread;
@@ -228,6 +230,9 @@ void run(const CompareArgs& a) {
                   100.0 * err[k].within_2_spread);
     std::printf("\n");
   }
+  if (ensemble)
+    std::printf("(ensemble of %zu: a calibrated one has %.0f%% of |err| within 2 spreads)\n", model.n_members(),
+                100.0 * sg::calibrated_within_2_spread(model.n_members()));
   std::printf("time per point: tracker %.3g s, surrogate %.3g s (speed-up %.3g)\n", tracker_s, surrogate_s,
               tracker_s / surrogate_s);
 }

@@ -11,6 +11,20 @@
 
 namespace photoinj::surrogate {
 
+double calibrated_within_2_spread(std::size_t members) {
+  if (members < 2) return std::numeric_limits<double>::quiet_NaN();
+  const double nu = double(members - 1);
+  const double a = 2.0 / std::sqrt(1.0 + 1.0 / double(members));
+  // Student's t density, integrated over [0, a] by Simpson's rule (2000 intervals: error ~1e-12 for nu >= 1).
+  const double c = std::exp(std::lgamma((nu + 1) / 2) - std::lgamma(nu / 2)) / std::sqrt(nu * M_PI);
+  auto density = [&](double x) { return c * std::pow(1 + x * x / nu, -(nu + 1) / 2); };
+  const int n = 2000;
+  const double h = a / n;
+  double sum = density(0) + density(a);
+  for (int i = 1; i < n; ++i) sum += (i % 2 ? 4 : 2) * density(i * h);
+  return 2 * sum * h / 3;
+}
+
 Evaluation evaluate(const Model& model, const Dataset& data, const std::string& data_sha256) {
   Evaluation e;
   e.screen = data.screen;
@@ -124,7 +138,10 @@ nlohmann::ordered_json to_json(const Evaluation& e) {
     splits[s.name] = j;
   }
   nlohmann::ordered_json out{{"screen", e.screen}, {"splits", splits}};
-  if (e.members > 1) out["ensemble_members"] = e.members;
+  if (e.members > 1) {
+    out["ensemble_members"] = e.members;
+    out["within_2_spread_calibrated"] = calibrated_within_2_spread(e.members);
+  }
   return out;
 }
 
@@ -181,8 +198,10 @@ std::string format_tables(const Evaluation& e) {
   }
   if (e.members > 1) {
     // Calibration of the ensemble's uncertainty: its mean spread against the MAE, and how often the error is
-    // within two spreads (about 95% if the errors were normal with that standard deviation).
-    os << "\nensemble of " << e.members << ": spread (members' sd) as % of range, and share of |error| <= 2 spread\n";
+    // within two spreads, against what a calibrated ensemble of this size gives (calibrated_within_2_spread).
+    std::snprintf(buf, sizeof buf, "%.0f%%", 100.0 * calibrated_within_2_spread(e.members));
+    os << "\nensemble of " << e.members << ": spread (members' sd) as % of range, and share of |error| <= 2 spread"
+       << " (calibrated: " << buf << ")\n";
     os << std::string(13, ' ');
     for (const SplitStats& s : e.splits) os << " | " << centred(s.name, 13);
     os << "\n" << std::string(13, ' ');

@@ -2,6 +2,7 @@
 // The model: normalization, inference, and the HDF5 model file (layout in docs/surrogate.md).
 #include "photoinj/surrogate/model.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 
@@ -13,7 +14,9 @@ namespace photoinj::surrogate {
 
 namespace {
 constexpr const char* kFormat = "photoinj-surrogate-model";
-constexpr std::int64_t kFormatVersion = 1;
+// Version 2 adds ensembles (ensemble_members, /ensemble) and ln-learned outputs (/normalization/log_outputs); a
+// model that uses neither is still written as version 1, which older readers load with the same meaning.
+constexpr std::int64_t kFormatVersion = 2;
 
 /// Where member k's weights live: /weights for member 0 (the single-network layout), /ensemble/memberNN/weights
 /// for the others.
@@ -102,7 +105,7 @@ std::vector<Prediction> Model::predict_with_spread(const std::vector<const float
                                                    const std::vector<double>& solenoid) const {
   const Index B = static_cast<Index>(images.size());
   if (phase_deg.size() != images.size() || solenoid.size() != images.size())
-    throw Error("Model::predict: images, phases and solenoids differ in number");
+    throw Error("Model::predict_with_spread: images, phases and solenoids differ in number");
   const Index HW = network().input_size();
   Mat<float> x(HW, B), s(2, B), y;
   for (Index b = 0; b < B; ++b) {
@@ -154,10 +157,15 @@ std::array<double, kOutputs> Model::predict(const float* image, double phase_deg
 // Model file
 
 void Model::save(const std::string& path) const {
+  if (record.members.size() + 1 != nets_.size())  // before the file is created: a failed save leaves no file
+    throw Error("Model::save: " + std::to_string(nets_.size()) + " members but " +
+                std::to_string(record.members.size() + 1) + " training records");
+  const bool any_log = std::find(norm_.log_output.begin(), norm_.log_output.end(), true) != norm_.log_output.end();
+  const std::int64_t format_version = nets_.size() > 1 || any_log ? kFormatVersion : 1;
   h5::Handle f = h5::create_file(path);
   const Architecture& a = architecture();
   h5::set_attr(f, "format", std::string(kFormat));
-  h5::set_attr(f, "format_version", kFormatVersion);
+  h5::set_attr(f, "format_version", format_version);
   h5::set_attr(f, "photoinj_version", std::string(photoinj::version()));
   h5::set_attr(f, "screen", record.screen);
   h5::set_attr(f, "image_height", static_cast<std::int64_t>(image_height()));
@@ -224,9 +232,6 @@ void Model::save(const std::string& path) const {
   h5::write(f, "/training/splits/test", r.test);
   h5::write(f, "/training/test_lasers", r.test_lasers);
   write_log(f, "/training/log", r.log);
-  if (r.members.size() + 1 != nets_.size())
-    throw Error("Model::save: " + std::to_string(nets_.size()) + " members but " +
-                std::to_string(r.members.size() + 1) + " training records");
   for (std::size_t k = 1; k < nets_.size(); ++k) {
     const MemberRecord& m = r.members[k - 1];
     h5::Handle g = h5::group(f, member_group(k));
@@ -257,8 +262,8 @@ Model load_model(const std::string& path) {
   if (!h5::has_attr(f, "format") || h5::get_attr_string(f, "format") != kFormat)
     throw InputError("no attribute format = \"" + std::string(kFormat) + "\" (not a photoinj surrogate model)");
   const std::int64_t fv = h5::get_attr_int(f, "format_version");
-  if (fv != kFormatVersion)
-    throw InputError("format_version " + std::to_string(fv) + " (this photoinj reads " +
+  if (fv < 1 || fv > kFormatVersion)
+    throw InputError("format_version " + std::to_string(fv) + " (this photoinj reads 1.." +
                      std::to_string(kFormatVersion) + ")");
 
   Architecture a;
@@ -312,6 +317,9 @@ Model load_model(const std::string& path) {
   const std::int64_t members = h5::has_attr(f, "ensemble_members") ? h5::get_attr_int(f, "ensemble_members") : 1;
   if (members < 1 || members > 64)
     throw InputError("attribute ensemble_members = " + std::to_string(members) + " is not in 1..64");
+  if (h5::exists(f, member_group(static_cast<std::size_t>(std::max<std::int64_t>(members, 1)))))
+    throw InputError("attribute ensemble_members = " + std::to_string(members) + " but the file holds " +
+                     member_group(static_cast<std::size_t>(members)) + " (a damaged or edited file)");
   for (std::size_t k = 0; k < static_cast<std::size_t>(members); ++k) {
     Network<float>& net = k == 0 ? m.network() : m.add_member();
     Vec<double> p(net.n_params());
@@ -363,6 +371,9 @@ Model load_model(const std::string& path) {
     mr.best_validation_loss = h5::get_attr_double(g, "best_validation_loss");
     mr.wall_s = h5::get_attr_double(g, "wall_s");
     mr.log = read_log(f, member_group(k) + "/log");
+    if (mr.best_epoch < 0 || static_cast<std::size_t>(mr.best_epoch) > mr.log.size())
+      throw InputError(member_group(k) + ": best_epoch " + std::to_string(mr.best_epoch) + " is beyond its " +
+                       std::to_string(mr.log.size()) + " logged epochs");
     r.members.push_back(std::move(mr));
   }
   if (r.screen != h5::get_attr_string(f, "screen")) throw InputError("/@screen and /training/@screen differ");

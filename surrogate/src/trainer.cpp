@@ -320,8 +320,6 @@ Model train(const TrainInputs& in) {
   Model model(arch, fit_normalization(d, splits.train, log_output));
   model.fov_m = d.fov_m;
   model.energy_window = d.energy_window;
-  Network<float>& net = model.network();
-
   TrainingRecord& r = model.record;
   r.data_file = d.path;
   r.data_sha256 = in.data_sha256;
@@ -347,8 +345,13 @@ Model train(const TrainInputs& in) {
        << splits.test.size() << " test (held-out distributions:";
     if (splits.test_lasers.empty()) os << " none";
     for (std::size_t l : splits.test_lasers) os << " " << d.lasers[l];
-    os << ")\nnetwork: " << arch.str() << " (" << net.n_params() << " parameters)"
+    os << ")\nnetwork: " << arch.str() << " (" << model.network().n_params() << " parameters)"
        << (in.init ? ", weights from " + in.init_path : ", Glorot-uniform weights, N(0, 0.01) biases") << "\n";
+    if (in.init && cfg.ensemble > 1 && in.init->n_members() < static_cast<std::size_t>(cfg.ensemble))
+      os << "note: " << in.init_path << " has " << in.init->n_members() << " member(s) for " << cfg.ensemble
+         << ": members k and k + " << in.init->n_members()
+         << " start from the same weights and differ only in their batch order (a smaller spread); "
+            "an ensemble gun model gives each its own start\n";
     os << "training: " << (cfg.ensemble > 1 ? "an ensemble of " + std::to_string(cfg.ensemble) + " networks, each " : "");
     for (const Stage& s : stages_of(cfg)) os << s.optimizer << " up to " << s.epochs << " epochs; ";
     os << "batch " << cfg.batch_size << ", early stopping after " << cfg.patience

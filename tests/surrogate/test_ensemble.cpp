@@ -101,9 +101,16 @@ TEST(Ensemble, MemberZeroIsTheSingleNetworkOfTheSeed) {
   EXPECT_EQ(member_seed(9, 0), 9u);
 }
 
-TEST(Ensemble, MeanAndSpreadAreTheMembersStatistics) {
-  Fixture f("ensemble_stats");
-  const Model m = train_on(f.data, small_config(4, 3));
+class EnsembleStats : public ::testing::TestWithParam<bool> {};
+
+// Linear outputs, and (parameter true) beta_x and emit_ny learned as ln(value): the spread is then that of the
+// exponentiated member predictions, as the ONNX graph computes it.
+TEST_P(EnsembleStats, MeanAndSpreadAreTheMembersStatistics) {
+  Fixture f(GetParam() ? "ensemble_stats_log" : "ensemble_stats");
+  TrainConfig c = small_config(4, 3);
+  if (GetParam()) c.targets.log = {"beta_x_m", "emit_ny_m"};
+  const Model m = train_on(f.data, c);
+  EXPECT_EQ(m.normalization().log_output[5], GetParam());
   std::vector<const float*> images;
   std::vector<double> ph, so;
   for (std::size_t i = 0; i < f.data.n_points(); i += 5) {
@@ -136,6 +143,24 @@ TEST(Ensemble, MeanAndSpreadAreTheMembersStatistics) {
     EXPECT_EQ(p1[b].mean, per[0][b]);
     for (double v : p1[b].spread) EXPECT_EQ(v, 0.0);
   }
+}
+
+INSTANTIATE_TEST_SUITE_P(LinearAndLog, EnsembleStats, ::testing::Bool());
+
+TEST(Ensemble, CalibratedCoverageReference) {
+  // P(|t_{K-1}| <= 2 / sqrt(1 + 1/K)) against closed forms: t_1 is Cauchy, P(|t_1| <= a) = (2/pi) atan(a); t_2 has
+  // P(|t_2| <= a) = a / sqrt(2 + a^2). Tolerance 1e-9: Simpson's rule with 2000 intervals on a smooth density.
+  const double a2 = 2.0 / std::sqrt(1.5), a3 = 2.0 / std::sqrt(1.0 + 1.0 / 3.0);
+  EXPECT_NEAR(calibrated_within_2_spread(2), 2.0 / M_PI * std::atan(a2), 1e-9);
+  EXPECT_NEAR(calibrated_within_2_spread(3), a3 / std::sqrt(2.0 + a3 * a3), 1e-9);
+  EXPECT_NEAR(calibrated_within_2_spread(5), 0.858, 0.002);
+  // K = 64: the normal value at a = 2 / sqrt(1 + 1/64), less the t tail correction, which to first order in 1/nu is
+  // 2 phi(a) (a^3 + a) / (4 nu) = 0.0044 for nu = 63 (Abramowitz and Stegun 26.7.5); tolerance 0.001 about it.
+  const double a64 = 2.0 / std::sqrt(1.0 + 1.0 / 64.0);
+  const double phi = std::exp(-a64 * a64 / 2) / std::sqrt(2 * M_PI);
+  EXPECT_NEAR(calibrated_within_2_spread(64),
+              std::erf(a64 / std::sqrt(2.0)) - 2 * phi * (a64 * a64 * a64 + a64) / (4 * 63.0), 0.001);
+  EXPECT_TRUE(std::isnan(calibrated_within_2_spread(1)));
 }
 
 TEST(Ensemble, DeterministicForOneAndTwoThreads) {
@@ -194,6 +219,28 @@ TEST(Ensemble, SaveLoadRoundTripIsBitwiseAndDamageIsNamed) {
     h5::set_attr(h, "ensemble_members", static_cast<std::int64_t>(0));
   }
   expect_error("ensemble_members");
+  // More member groups than ensemble_members says (an edited file) is named, not silently cut.
+  m.save(p);
+  {
+    h5::Handle h = h5::open_file(p, true);
+    h5::set_attr(h, "ensemble_members", static_cast<std::int64_t>(2));
+  }
+  expect_error("/ensemble/member02");
+  // Ensembles are format version 2 (older readers refuse them rather than read member 0 alone); a version this
+  // reader does not know is refused.
+  m.save(p);
+  {
+    h5::Handle h = h5::open_file(p, true);
+    EXPECT_EQ(h5::get_attr_int(h, "format_version"), 2);
+    h5::set_attr(h, "format_version", static_cast<std::int64_t>(3));
+  }
+  expect_error("format_version 3");
+  // A model whose records do not match its members is not saved, and no file is left behind.
+  Model bad = m;
+  bad.record.members.pop_back();
+  const std::string q = (f.dir / "never.h5").string();
+  EXPECT_THROW(bad.save(q), photoinj::Error);
+  EXPECT_FALSE(std::filesystem::exists(q));
   // A file written before ensembles existed (no ensemble_members attribute) is one network.
   Model s = single_member(m, 0);
   s.record = m.record;
@@ -202,6 +249,10 @@ TEST(Ensemble, SaveLoadRoundTripIsBitwiseAndDamageIsNamed) {
   {
     h5::Handle h = h5::open_file(p, true);
     H5Adelete(h, "ensemble_members");
+  }
+  {
+    h5::Handle h = h5::open_file(p);
+    EXPECT_EQ(h5::get_attr_int(h, "format_version"), 1);  // one linear network: readable by older versions
   }
   const Model old = Model::load(p);
   EXPECT_EQ(old.n_members(), 1u);
@@ -251,6 +302,7 @@ TEST(Ensemble, EvaluateReportsTheSpreadAndItsCoverage) {
   }
   const auto j = to_json(e);
   EXPECT_EQ(j["ensemble_members"], 3);
+  EXPECT_DOUBLE_EQ(j["within_2_spread_calibrated"].get<double>(), calibrated_within_2_spread(3));
   EXPECT_TRUE(j["splits"]["validation"]["energy_MeV"].contains("spread_mean"));
   // A single network has no spread keys (the interface's JSON unchanged).
   const auto j1 = to_json(evaluate(single_member(m, 0), f.data, ""));

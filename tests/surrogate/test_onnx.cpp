@@ -167,6 +167,23 @@ TEST(Onnx, OpenCvMatchesLnLearnedOutputs) {
   m.add_member().initialize(8, 0.3);
   write_onnx(m, path);
   const double pair = compare_with_opencv(m, path, 3);
+  // The spread of the exponentiated members (params_std), relative to the predicted value for the ln-learned
+  // outputs and to output_std for the others.
+  cv::dnn::Net cvnet = cv::dnn::readNetFromONNX(path);
+  pt::SyntheticLaser l{false, 0.8e-3};
+  std::vector<float> img = pt::render_synthetic(l, 32, 4e-3);
+  const Prediction want = m.predict_with_spread({img.data()}, {5.0}, {0.9})[0];
+  const int dims[4] = {1, 1, 32, 32};
+  cv::Mat image(4, dims, CV_32F, img.data());
+  float sc[2] = {5.0f, 0.9f};
+  cvnet.setInput(image, "image");
+  cvnet.setInput(cv::Mat(1, 2, CV_32F, sc), "scalars");
+  std::vector<cv::Mat> outs;
+  cvnet.forward(outs, std::vector<cv::String>{"params", "params_std"});
+  for (std::size_t k = 0; k < kOutputs; ++k) {
+    const double scale = n.log_output[k] ? std::abs(want.mean[k]) : n.output_std[k];
+    EXPECT_LE(std::abs(double(outs[1].ptr<float>()[k]) - want.spread[k]) / scale, 1e-5) << output_keys()[k];
+  }
   std::printf("  ln-learned outputs: largest difference %.2e (one network), %.2e (two)\n", single, pair);
 }
 
@@ -183,6 +200,15 @@ TEST(Onnx, FileIsValidOnnxForTheOnnxChecker) {
                          "m.graph.output[0].type.tensor_type.shape.dim], [i.name for i in m.graph.input])\"");
   EXPECT_EQ(r.status, 0) << r.output;
   EXPECT_NE(r.output.find("13 [1, 8] ['image', 'scalars']"), std::string::npos) << r.output;
+  // An ensemble with ln-learned outputs: both outputs, every member's nodes.
+  Model e = random_model(paper_architecture(32, 32), 4);
+  e.add_member().initialize(9, 0.3);
+  e.normalization().log_output[5] = true;
+  write_onnx(e, path);
+  const auto r2 = pt::run("/usr/bin/python3 -c \"import onnx; m = onnx.load('" + path +
+                          "'); onnx.checker.check_model(m, full_check=True); print([o.name for o in m.graph.output])\"");
+  EXPECT_EQ(r2.status, 0) << r2.output;
+  EXPECT_NE(r2.output.find("['params', 'params_std']"), std::string::npos) << r2.output;
 }
 
 TEST(Onnx, UnwritablePathIsAClearError) {

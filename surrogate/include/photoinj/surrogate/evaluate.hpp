@@ -41,6 +41,12 @@ struct Evaluation {
   std::string note;              ///< e.g. why every point is in "test"
 };
 
+/// The share of |error| <= 2 spreads expected of a calibrated ensemble of K members: one whose truth behaves like
+/// one more member (the K members and the truth independent draws of one normal distribution). Then
+/// (truth - mean) / (spread sqrt(1 + 1/K)) follows Student's t with K - 1 degrees of freedom, so the share is
+/// P(|t_{K-1}| <= 2 / sqrt(1 + 1/K)): 0.64 for K = 2, 0.86 for K = 5, 0.95 only as K grows without bound.
+double calibrated_within_2_spread(std::size_t members);
+
 /// Evaluates `model` on `data` (which must hold the model's screen). On the training dataset the stored splits are
 /// used; on another dataset every filtered point is reported under "test" and train/validation are empty.
 Evaluation evaluate(const Model& model, const Dataset& data, const std::string& data_sha256);
