@@ -158,9 +158,9 @@ std::string format_tables(const Evaluation& e) {
     std::snprintf(buf, sizeof buf, "%8.3g", v);
     return std::string(buf);
   };
-  auto pct = [&](double v) {
+  auto pct = [&](double v, int decimals = 2) {
     if (!std::isfinite(v)) return std::string("     -");
-    std::snprintf(buf, sizeof buf, "%5.2f%%", v);
+    std::snprintf(buf, sizeof buf, "%5.*f%%", decimals, v);
     return std::string(buf);
   };
   auto centred = [](const std::string& t, std::size_t width) {
@@ -180,45 +180,38 @@ std::string format_tables(const Evaluation& e) {
     for (const SplitStats& s : e.splits) os << " | " << cell(s.params[k].mae) << " " << cell(s.params[k].std);
     os << " | " << cell(e.splits.front().params[k].range) << "\n";
   }
-  // The same as % of each parameter's range.
-  os << "\nas % of range";
-  for (const SplitStats& s : e.splits) os << " | " << centred(s.name, 13);
-  os << "\n" << std::string(13, ' ');
-  for (std::size_t i = 0; i < e.splits.size(); ++i) os << " |    MAE    STD";
-  os << "\n";
-  for (std::size_t k = 0; k < kOutputs; ++k) {
-    std::snprintf(buf, sizeof buf, "%-13s", output_keys()[k].c_str());
-    os << buf;
-    for (const SplitStats& s : e.splits) {
-      const double r = s.params[k].range;
-      os << " | " << pct(s.params[k].mae_pct_of_range) << " "
-         << pct(r > 0 ? 100.0 * s.params[k].std / r : std::numeric_limits<double>::quiet_NaN());
-    }
-    os << "\n";
-  }
-  if (e.members > 1) {
-    // Calibration of the ensemble's uncertainty: its mean spread against the MAE, and how often the error is
-    // within two spreads, against what a calibrated ensemble of this size gives (calibrated_within_2_spread).
-    std::snprintf(buf, sizeof buf, "%.0f%%", 100.0 * calibrated_within_2_spread(e.members));
-    os << "\nensemble of " << e.members << ": spread (members' sd) as % of range, and share of |error| <= 2 spread"
-       << " (calibrated: " << buf << ")\n";
-    os << std::string(13, ' ');
+  // Tables of two % columns per split, a row per parameter: `cells(split, k)` gives a row's cells of one split.
+  auto percent_table = [&](const std::string& title, const char* columns, auto cells) {
+    os << title;
     for (const SplitStats& s : e.splits) os << " | " << centred(s.name, 13);
     os << "\n" << std::string(13, ' ');
-    for (std::size_t i = 0; i < e.splits.size(); ++i) os << " | spread  <=2sd";
+    for (std::size_t i = 0; i < e.splits.size(); ++i) os << columns;
     os << "\n";
     for (std::size_t k = 0; k < kOutputs; ++k) {
       std::snprintf(buf, sizeof buf, "%-13s", output_keys()[k].c_str());
       os << buf;
-      for (const SplitStats& s : e.splits) {
-        const double r = s.params[k].range;
-        const double w = s.params[k].within_2_spread;
-        os << " | " << pct(r > 0 ? 100.0 * s.params[k].spread_mean / r : std::numeric_limits<double>::quiet_NaN())
-           << " " << (std::isfinite(w) ? (std::snprintf(buf, sizeof buf, "%5.0f%%", 100.0 * w), std::string(buf))
-                                        : std::string("     -"));
-      }
+      for (const SplitStats& s : e.splits) os << " | " << cells(s, k);
       os << "\n";
     }
+  };
+  auto of_range = [](double v, double range) {
+    return range > 0 ? 100.0 * v / range : std::numeric_limits<double>::quiet_NaN();
+  };
+  // The same as % of each parameter's range.
+  percent_table("\nas % of range", " |    MAE    STD", [&](const SplitStats& s, std::size_t k) {
+    return pct(s.params[k].mae_pct_of_range) + " " + pct(of_range(s.params[k].std, s.params[k].range));
+  });
+  if (e.members > 1) {
+    // Calibration of the ensemble's uncertainty: its mean spread against the MAE, and how often the error is
+    // within two spreads, against what a calibrated ensemble of this size gives (calibrated_within_2_spread).
+    std::snprintf(buf, sizeof buf, "%.0f%%", 100.0 * calibrated_within_2_spread(e.members));
+    const std::string title = "\nensemble of " + std::to_string(e.members) +
+                              ": spread (members' sd) as % of range, and share of |error| <= 2 spread (calibrated: " +
+                              buf + ")\n" + std::string(13, ' ');
+    percent_table(title, " | spread  <=2sd", [&](const SplitStats& s, std::size_t k) {
+      const double w = s.params[k].within_2_spread;
+      return pct(of_range(s.params[k].spread_mean, s.params[k].range)) + " " + pct(100.0 * w, 0);
+    });
   }
   return os.str();
 }

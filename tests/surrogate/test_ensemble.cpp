@@ -6,7 +6,6 @@
 // the file round trip is bitwise; evaluate's spread statistics match a direct count; deterministic for 1 and 2
 // threads.
 #include <gtest/gtest.h>
-#include <omp.h>
 
 #include <cmath>
 #include <filesystem>
@@ -15,8 +14,7 @@
 #include "photoinj/common/h5.hpp"
 #include "photoinj/surrogate/evaluate.hpp"
 #include "photoinj/surrogate/trainer.hpp"
-#include "synthetic.hpp"
-#include "test_support.hpp"
+#include "training_support.hpp"
 
 using namespace photoinj::surrogate;
 namespace pt = photoinj::testing;
@@ -24,41 +22,14 @@ namespace h5 = photoinj::h5;
 
 namespace {
 
-TrainConfig small_config(int epochs, int members) {
-  TrainConfig c;
-  c.epochs = epochs;
-  c.log_every = 0;
-  c.batch_size = 16;
-  c.ensemble = members;
-  c.model.net.conv_filters = {4, 4, 3};
-  c.model.net.dense = {16, 12};
-  return c;
-}
+TrainConfig small_config(int epochs, int members) { return pt::small_train_config(epochs, members); }
 
 Model train_on(const Dataset& d, const TrainConfig& c, int threads = 2, const Model* init = nullptr,
                const std::string& data_sha256 = "") {
-  const int saved = omp_get_max_threads();
-  omp_set_num_threads(threads);
-  TrainInputs in;
-  in.data = &d;
-  in.config = c;
-  in.init = init;
-  in.init_path = init ? "init.h5" : "";
-  in.data_sha256 = data_sha256;
-  Model m = train(in);
-  omp_set_num_threads(saved);
-  return m;
+  return pt::train_with_threads(d, c, threads, init, data_sha256);
 }
 
-struct Fixture {
-  std::filesystem::path dir;
-  std::string path;
-  Dataset data;
-  explicit Fixture(const std::string& name) : dir(pt::temp_dir(name)), path((dir / "d.h5").string()) {
-    pt::write_synthetic(path, pt::small_spec(3, 1, pt::range_inclusive(-30, 50, 10), pt::range_inclusive(0.6, 1.4, 0.2)));
-    data = Dataset::read(path, "gun_exit");
-  }
-};
+using Fixture = pt::SyntheticGunData;
 
 /// The losses of two training logs are equal epoch by epoch (the wall-clock column is not compared).
 void expect_same_losses(const std::vector<EpochRecord>& a, const std::vector<EpochRecord>& b) {

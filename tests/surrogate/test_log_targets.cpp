@@ -11,8 +11,7 @@
 #include "photoinj/common/error.hpp"
 #include "photoinj/common/h5.hpp"
 #include "photoinj/surrogate/trainer.hpp"
-#include "synthetic.hpp"
-#include "test_support.hpp"
+#include "training_support.hpp"
 
 using namespace photoinj::surrogate;
 namespace pt = photoinj::testing;
@@ -20,33 +19,15 @@ namespace h5 = photoinj::h5;
 
 namespace {
 
-struct Fixture {
-  std::filesystem::path dir;
-  std::string path;
-  Dataset data;
-  explicit Fixture(const std::string& name) : dir(pt::temp_dir(name)), path((dir / "d.h5").string()) {
-    pt::write_synthetic(path, pt::small_spec(3, 1, pt::range_inclusive(-30, 50, 10), pt::range_inclusive(0.6, 1.4, 0.2)));
-    data = Dataset::read(path, "gun_exit");
-  }
-};
+using Fixture = pt::SyntheticGunData;
 
 TrainConfig small_config(std::vector<std::string> log) {
-  TrainConfig c;
-  c.epochs = 4;
-  c.log_every = 0;
-  c.batch_size = 16;
-  c.model.net.conv_filters = {4, 4, 3};
-  c.model.net.dense = {16, 12};
+  TrainConfig c = pt::small_train_config(4);
   c.targets.log = std::move(log);
   return c;
 }
 
-Model train_on(const Dataset& d, const TrainConfig& c) {
-  TrainInputs in;
-  in.data = &d;
-  in.config = c;
-  return train(in);
-}
+Model train_on(const Dataset& d, const TrainConfig& c) { return pt::train_with_threads(d, c, 2); }
 
 }  // namespace
 

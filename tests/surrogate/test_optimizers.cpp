@@ -11,6 +11,7 @@
 #include "photoinj/surrogate/rng.hpp"
 #include "photoinj/surrogate/trainer.hpp"
 #include "synthetic.hpp"
+#include "training_support.hpp"
 #include "test_support.hpp"
 
 using namespace photoinj::surrogate;
@@ -142,27 +143,10 @@ TEST(Determinism, PredictionDoesNotDependOnTheBatch) {
 
 namespace {
 
-TrainConfig small_config(int epochs) {
-  TrainConfig c;
-  c.epochs = epochs;
-  c.log_every = 0;
-  c.batch_size = 16;
-  c.model.net.conv_filters = {4, 4, 3};
-  c.model.net.dense = {16, 12};
-  return c;
-}
+TrainConfig small_config(int epochs) { return pt::small_train_config(epochs); }
 
 Model train_on(const Dataset& d, const TrainConfig& c, int threads, const Model* init = nullptr) {
-  const int saved = omp_get_max_threads();
-  omp_set_num_threads(threads);
-  TrainInputs in;
-  in.data = &d;
-  in.config = c;
-  in.init = init;
-  in.init_path = init ? "init.h5" : "";
-  Model m = train(in);
-  omp_set_num_threads(saved);
-  return m;
+  return pt::train_with_threads(d, c, threads, init);
 }
 
 }  // namespace
