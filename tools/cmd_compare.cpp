@@ -145,8 +145,17 @@ void run(const CompareArgs& a) {
       const double e = std::abs(predicted[k][j] - data.outputs[kept.kept[k]][j]);
       err[j].mae += e / static_cast<double>(n);
       err[j].max_abs = std::max(err[j].max_abs, e);
-      err[j].spread_mean += spread[k][j] / static_cast<double>(n);
-      err[j].within_2_spread += (e <= 2.0 * spread[k][j]) / static_cast<double>(n);
+    }
+    if (ensemble) {
+      std::vector<double> mean(n), sd(n), truth(n);
+      for (std::size_t k = 0; k < n; ++k) {
+        mean[k] = predicted[k][j];
+        sd[k] = spread[k][j];
+        truth[k] = data.outputs[kept.kept[k]][j];
+      }
+      const sg::SpreadCoverage c = sg::spread_coverage(mean, sd, truth);
+      err[j].spread_mean = c.spread_mean;
+      err[j].within_2_spread = c.within_2_spread;
     }
     err[j].range = hi[j] - lo[j];
     err[j].mae_pct_of_range = err[j].range > 0 ? 100.0 * err[j].mae / err[j].range : std::nan("");

@@ -73,7 +73,7 @@ void run(const PredictArgs& a, const CLI::App& cmd) {
     solenoid = d.solenoid[i];
     // The dataset's values are shown beside only when they are the quantity the model predicts: a dataset made
     // with another energy window (docs/tracker.md) has other labels, though its images and settings serve.
-    const bool same_labels = std::abs(d.energy_window - model.energy_window) <= 1e-12;
+    const bool same_labels = model.same_energy_window(d.energy_window);
     if (d.status[i] == 1 && has_screen && same_labels) truth = d.outputs[i];
     if (!same_labels)
       std::fprintf(stderr, "predict: note: %s has energy_window %g, the model %g; its values are not shown\n",

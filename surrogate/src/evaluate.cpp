@@ -11,6 +11,17 @@
 
 namespace photoinj::surrogate {
 
+SpreadCoverage spread_coverage(const std::vector<double>& predicted, const std::vector<double>& spread,
+                               const std::vector<double>& truth) {
+  double sum = 0, within = 0;
+  for (std::size_t i = 0; i < truth.size(); ++i) {
+    sum += spread[i];
+    within += std::abs(predicted[i] - truth[i]) <= 2.0 * spread[i];
+  }
+  const double n = double(truth.size());
+  return {sum / n, within / n};
+}
+
 double calibrated_within_2_spread(std::size_t members) {
   if (members < 2) return std::numeric_limits<double>::quiet_NaN();
   const double nu = double(members - 1);
@@ -102,13 +113,15 @@ Evaluation evaluate(const Model& model, const Dataset& data, const std::string& 
       }
       p.std = std::sqrt(var / n);
       if (e.members > 1) {
-        double spread = 0, within = 0;
+        std::vector<double> mean, spread, truth;
         for (std::size_t j = 0; j < s.points.size(); ++j) {
-          spread += pred[j].spread[k];
-          within += std::abs(pred[j].mean[k] - data.outputs[s.points[j]][k]) <= 2.0 * pred[j].spread[k];
+          mean.push_back(pred[j].mean[k]);
+          spread.push_back(pred[j].spread[k]);
+          truth.push_back(data.outputs[s.points[j]][k]);
         }
-        p.spread_mean = spread / n;
-        p.within_2_spread = within / n;
+        const SpreadCoverage c = spread_coverage(mean, spread, truth);
+        p.spread_mean = c.spread_mean;
+        p.within_2_spread = c.within_2_spread;
       }
       p.mae_pct_of_range = p.range > 0 ? 100.0 * p.mae / p.range : std::numeric_limits<double>::quiet_NaN();
     }

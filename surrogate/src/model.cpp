@@ -80,7 +80,7 @@ Network<float>& Model::add_member() {
 
 void Model::check_energy_window(double data_window, const std::string& model_path,
                                 const std::string& data_what) const {
-  if (std::abs(data_window - energy_window) <= 1e-12) return;
+  if (same_energy_window(data_window)) return;
   auto describe = [](double w) {
     return w > 0 ? "energy_window = " + std::to_string(w) : std::string("the whole beam (no energy_window)");
   };

@@ -41,6 +41,14 @@ struct Evaluation {
   std::string note;              ///< e.g. why every point is in "test"
 };
 
+/// An ensemble's uncertainty against the truth for one parameter over some points: the mean spread and the share
+/// of points with |predicted - truth| <= 2 spread. The three vectors have one entry per point (not empty).
+struct SpreadCoverage {
+  double spread_mean = 0, within_2_spread = 0;
+};
+SpreadCoverage spread_coverage(const std::vector<double>& predicted, const std::vector<double>& spread,
+                               const std::vector<double>& truth);
+
 /// The share of |error| <= 2 spreads expected of a calibrated ensemble of K members: one whose truth behaves like
 /// one more member (the K members and the truth independent draws of one normal distribution). Then
 /// (truth - mean) / (spread sqrt(1 + 1/K)) follows Student's t with K - 1 degrees of freedom, so the share is

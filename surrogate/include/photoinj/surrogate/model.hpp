@@ -121,6 +121,8 @@ class Model {
   double energy_window = 0.0;
   TrainingRecord record;
 
+  /// Whether labels made with `data_window` are the quantity this model predicts (the same energy window).
+  bool same_energy_window(double data_window) const { return std::abs(data_window - energy_window) <= 1e-12; }
   /// Throws InputError naming `model_path`, `data_what` and both windows when `data_window` differs from the
   /// model's: its labels would be another quantity (e.g. whole-beam emittances against energy-windowed ones).
   void check_energy_window(double data_window, const std::string& model_path, const std::string& data_what) const;
