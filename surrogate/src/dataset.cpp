@@ -22,6 +22,7 @@ const std::array<std::string, 2>& scalar_keys() {
   return keys;
 }
 
+
 namespace {
 
 std::vector<std::string> group_members(hid_t loc, const std::string& path) {
@@ -177,20 +178,45 @@ FilterResult filter_points(const Dataset& data, double transmission_min, std::in
   return r;
 }
 
-double image_rms_px(const float* image, int height, int width) {
-  double s = 0, sx = 0, sy = 0, sxx = 0, syy = 0;
-  for (int y = 0; y < height; ++y)
-    for (int x = 0; x < width; ++x) {
-      const double v = std::max(0.0f, image[static_cast<std::size_t>(y) * width + x]);
+namespace {
+/// Intensity-weighted central second moments of an image (px^2, x over columns, y over rows) and its total
+/// intensity; negative pixel values (camera noise below the pedestal) count as 0. Coordinates from the image
+/// centre, so that <x^2> - <x>^2 cancels little for a centred spot.
+struct ImageMoments {
+  double total = 0, var_x = 0, var_y = 0;
+};
+ImageMoments image_moments(const float* image, int height, int width) {
+  const double xc = 0.5 * (width - 1), yc = 0.5 * (height - 1);
+  double s = 0, sx = 0, sxx = 0, sy = 0, syy = 0;
+  for (int r = 0; r < height; ++r) {
+    const double y = r - yc;
+    for (int c = 0; c < width; ++c) {
+      const float p = image[static_cast<std::size_t>(r) * width + c];
+      const double v = p < 0 ? 0.0 : double(p), x = c - xc;  // a NaN stays NaN (and is refused)
       s += v;
       sx += v * x;
-      sy += v * y;
       sxx += v * x * x;
+      sy += v * y;
       syy += v * y * y;
     }
-  if (s <= 0) return 0;
+  }
+  if (!(s > 0) || !std::isfinite(s)) return {s, 0, 0};
   const double mx = sx / s, my = sy / s;
-  return std::sqrt(std::max(0.0, sxx / s - mx * mx) + std::max(0.0, syy / s - my * my));
+  return {s, std::max(0.0, sxx / s - mx * mx), std::max(0.0, syy / s - my * my)};
+}
+}  // namespace
+
+double image_rms_px(const float* image, int height, int width) {
+  const ImageMoments m = image_moments(image, height, width);
+  return m.total > 0 ? std::sqrt(m.var_x + m.var_y) : 0.0;
+}
+
+std::array<double, 2> image_rms_widths_px(const float* image, int height, int width) {
+  const ImageMoments m = image_moments(image, height, width);
+  if (!(m.total > 0) || !std::isfinite(m.total))
+    throw InputError("image_rms_widths_px: the image's total intensity is " + std::to_string(m.total) +
+                     ": no width to compute (an empty or corrupt image)");
+  return {std::sqrt(m.var_x), std::sqrt(m.var_y)};
 }
 
 std::string laser_kind(const std::string& spec) { return spec.substr(0, spec.find(':')); }

@@ -14,8 +14,9 @@ namespace photoinj::surrogate {
 
 namespace {
 constexpr const char* kFormat = "photoinj-surrogate-model";
-// Version 2 adds ensembles (ensemble_members, /ensemble) and ln-learned outputs (/normalization/log_outputs); a
-// model that uses neither is still written as version 1, which older readers load with the same meaning.
+// Version 2 adds ensembles (ensemble_members, /ensemble), ln-learned outputs (/normalization/log_outputs) and
+// image-moment inputs (n_scalars = 4, /normalization/moment_*); a model that uses none of them is still written
+// as version 1, which older readers load with the same meaning.
 constexpr std::int64_t kFormatVersion = 2;
 
 /// Where member k's weights live: /weights for member 0 (the single-network layout), /ensemble/memberNN/weights
@@ -65,7 +66,13 @@ std::vector<EpochRecord> read_log(hid_t f, const std::string& g) {
 }
 }  // namespace
 
-Model::Model(Architecture arch, Normalization norm) : norm_(norm) { nets_.emplace_back(std::move(arch)); }
+Model::Model(Architecture arch, Normalization norm) : norm_(norm) {
+  if (arch.n_scalars != norm_.n_scalar_inputs())
+    throw Error("Model: the architecture has " + std::to_string(arch.n_scalars) + " scalar inputs but the " +
+                "normalization " + std::to_string(norm_.n_scalar_inputs()) +
+                (norm_.image_moments ? " (phase, solenoid, image rms x, y)" : " (phase, solenoid)"));
+  nets_.emplace_back(std::move(arch));
+}
 
 void Model::set_params(const Vec<double>& p) {
   if (p.size() != network().n_params()) throw Error("Model::set_params: wrong parameter count");
@@ -95,9 +102,12 @@ void Model::normalize_image(const float* image, float* out) const {
   for (std::size_t i = 0; i < n; ++i) out[i] = static_cast<float>((double(image[i]) - norm_.image_mean) * inv);
 }
 
-void Model::normalize_scalars(double phase_deg, double solenoid, float* out) const {
+void Model::normalize_scalars(const float* image, double phase_deg, double solenoid, float* out) const {
   out[0] = static_cast<float>((phase_deg - norm_.scalar_mean[0]) / norm_.scalar_std[0]);
   out[1] = static_cast<float>((solenoid - norm_.scalar_mean[1]) / norm_.scalar_std[1]);
+  if (!norm_.image_moments) return;
+  const std::array<double, 2> rms = image_rms_widths_px(image, image_height(), image_width());
+  for (std::size_t k = 0; k < 2; ++k) out[2 + k] = static_cast<float>((rms[k] - norm_.moment_mean[k]) / norm_.moment_std[k]);
 }
 
 std::vector<Prediction> Model::predict_with_spread(const std::vector<const float*>& images,
@@ -107,10 +117,11 @@ std::vector<Prediction> Model::predict_with_spread(const std::vector<const float
   if (phase_deg.size() != images.size() || solenoid.size() != images.size())
     throw Error("Model::predict_with_spread: images, phases and solenoids differ in number");
   const Index HW = network().input_size();
-  Mat<float> x(HW, B), s(2, B), y;
+  Mat<float> x(HW, B), s(norm_.n_scalar_inputs(), B), y;
   for (Index b = 0; b < B; ++b) {
-    normalize_image(images[static_cast<std::size_t>(b)], x.col(b).data());
-    normalize_scalars(phase_deg[static_cast<std::size_t>(b)], solenoid[static_cast<std::size_t>(b)], s.col(b).data());
+    const std::size_t i = static_cast<std::size_t>(b);
+    normalize_image(images[i], x.col(b).data());
+    normalize_scalars(images[i], phase_deg[i], solenoid[i], s.col(b).data());
   }
   // Every member's output in physical units (ln-learned outputs exponentiated member by member), then their
   // mean and sample standard deviation (ddof 1, two passes). One member: its values, bit for bit.
@@ -161,7 +172,7 @@ void Model::save(const std::string& path) const {
     throw Error("Model::save: " + std::to_string(nets_.size()) + " members but " +
                 std::to_string(record.members.size() + 1) + " training records");
   const bool any_log = std::find(norm_.log_output.begin(), norm_.log_output.end(), true) != norm_.log_output.end();
-  const std::int64_t format_version = nets_.size() > 1 || any_log ? kFormatVersion : 1;
+  const std::int64_t format_version = nets_.size() > 1 || any_log || norm_.image_moments ? kFormatVersion : 1;
   h5::Handle f = h5::create_file(path);
   const Architecture& a = architecture();
   h5::set_attr(f, "format", std::string(kFormat));
@@ -208,6 +219,11 @@ void Model::save(const std::string& path) const {
   h5::write(f, "/normalization/output_std", std::vector<double>(norm_.output_std.begin(), norm_.output_std.end()));
   h5::write(f, "/normalization/log_outputs",
             std::vector<std::int32_t>(norm_.log_output.begin(), norm_.log_output.end()));
+  if (norm_.image_moments) {  // scalar inputs 3 and 4: the image's rms widths x, y (px)
+    h5::write_strings(f, "/normalization/moment_keys", {"image_rms_x_px", "image_rms_y_px"});
+    h5::write(f, "/normalization/moment_mean", std::vector<double>(norm_.moment_mean.begin(), norm_.moment_mean.end()));
+    h5::write(f, "/normalization/moment_std", std::vector<double>(norm_.moment_std.begin(), norm_.moment_std.end()));
+  }
 
   const TrainingRecord& r = record;
   {
@@ -284,9 +300,9 @@ Model load_model(const std::string& path) {
       a.layers.push_back({layer_kind_from_string(kinds[i]), units[i], kernel[i], stride[i], pad[i]});
   }
   a.shapes();  // validates
-  if (a.n_scalars != 2 || a.n_outputs() != static_cast<Index>(kOutputs))
+  if ((a.n_scalars != 2 && a.n_scalars != 4) || a.n_outputs() != static_cast<Index>(kOutputs))
     throw InputError("architecture has " + std::to_string(a.n_scalars) + " scalar inputs and " +
-                     std::to_string(a.n_outputs()) + " outputs; a surrogate has 2 and 8");
+                     std::to_string(a.n_outputs()) + " outputs; a surrogate has 2 (or 4 with image moments) and 8");
 
   Normalization n;
   n.image_mean = read_one(f, "/normalization/image_mean");
@@ -304,12 +320,20 @@ Model load_model(const std::string& path) {
       n.log_output[k] = flags[k] == 1;
     }
   }
+  n.image_moments = a.n_scalars == 4;
+  if (n.image_moments) {
+    if (!h5::exists(f, "/normalization/moment_mean") || !h5::exists(f, "/normalization/moment_std"))
+      throw InputError("the architecture has 4 scalar inputs but /normalization/moment_mean or moment_std is missing");
+    n.moment_mean = read_array<2>(f, "/normalization/moment_mean");
+    n.moment_std = read_array<2>(f, "/normalization/moment_std");
+  }
   const auto keys = h5::read_strings(f, "/normalization/output_keys");
   if (keys.size() != kOutputs || !std::equal(keys.begin(), keys.end(), output_keys().begin()))
     throw InputError("/normalization/output_keys are not the eight beam parameters in order");
   auto positive = [](double v) { return std::isfinite(v) && v > 0; };
   bool ok = positive(n.image_std) && positive(n.scalar_std[0]) && positive(n.scalar_std[1]) &&
-            std::isfinite(n.image_mean);
+            std::isfinite(n.image_mean) && positive(n.moment_std[0]) && positive(n.moment_std[1]) &&
+            std::isfinite(n.moment_mean[0]) && std::isfinite(n.moment_mean[1]);
   for (std::size_t k = 0; k < kOutputs; ++k) ok = ok && positive(n.output_std[k]) && std::isfinite(n.output_mean[k]);
   if (!ok) throw InputError("/normalization holds a non-finite or non-positive scale");
 

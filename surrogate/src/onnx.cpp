@@ -174,6 +174,7 @@ void write_onnx(const Model& model, const std::string& path) {
   for (std::size_t k = 0; k < kOutputs; ++k)
     if (nm.log_output[k]) logs += (logs.empty() ? "" : ",") + output_keys()[k];
   metadata(m, "log_outputs", logs);
+  metadata(m, "image_moments", nm.image_moments ? "image_rms_x_px,image_rms_y_px" : "");
 
   onnx::GraphProto* g = m.mutable_graph();
   g->set_name("photoinj_surrogate");
@@ -189,7 +190,48 @@ void write_onnx(const Model& model, const std::string& path) {
   add_node(g, "Sub", {"image", "image_mean"}, "image_centred");
   add_node(g, "Div", {"image_centred", "image_std"}, "image_normalized");
   add_node(g, "Sub", {"scalars", "scalar_mean"}, "scalars_centred");
-  add_node(g, "Div", {"scalars_centred", "scalar_std"}, "scalars_normalized");
+  const bool moments = nm.image_moments;
+  add_node(g, "Div", {"scalars_centred", "scalar_std"}, moments ? "settings_normalized" : "scalars_normalized");
+  if (moments) {
+    // The image's rms widths (image_rms_widths_px) from its intensity sums: three Gemms against constant rows (1, x, x^2
+    // for x over columns; 1, y, y^2 over rows; coordinates from the image centre), then
+    // sqrt(max(0, S2 / S0 - (S1 / S0)^2)), normalized and appended to the two settings.
+    const int H = a.input.h, W = a.input.w;
+    const std::size_t HW = static_cast<std::size_t>(H) * W;
+    std::vector<double> ones(2 * HW), first(2 * HW), second(2 * HW);
+    for (int r = 0; r < H; ++r)
+      for (int c = 0; c < W; ++c) {
+        const std::size_t i = static_cast<std::size_t>(r) * W + c;
+        const double x = c - 0.5 * (W - 1), y = r - 0.5 * (H - 1);
+        ones[i] = ones[HW + i] = 1.0;
+        first[i] = x;
+        first[HW + i] = y;
+        second[i] = x * x;
+        second[HW + i] = y * y;
+      }
+    const std::vector<std::int64_t> dims{2, static_cast<std::int64_t>(HW)};
+    add_initializer(g, "moment_rows_ones", dims, ones);
+    add_initializer(g, "moment_rows_first", dims, first);
+    add_initializer(g, "moment_rows_second", dims, second);
+    add_initializer(g, "moment_zero_bias", {2}, std::vector<double>{0.0, 0.0});
+    add_initializer(g, "moment_mean", {1, 2}, std::vector<double>(nm.moment_mean.begin(), nm.moment_mean.end()));
+    add_initializer(g, "moment_std", {1, 2}, std::vector<double>(nm.moment_std.begin(), nm.moment_std.end()));
+    add_node(g, "Relu", {"image"}, "image_nonnegative");  // negative pixels count as 0, as in image_rms_widths_px
+    attr_int(add_node(g, "Flatten", {"image_nonnegative"}, "image_flat"), "axis", 1);
+    for (const char* k : {"ones", "first", "second"})
+      attr_int(add_node(g, "Gemm", {"image_flat", std::string("moment_rows_") + k, "moment_zero_bias"},
+                        std::string("image_sum_") + k),
+               "transB", 1);
+    add_node(g, "Div", {"image_sum_first", "image_sum_ones"}, "image_centroid_px");
+    add_node(g, "Div", {"image_sum_second", "image_sum_ones"}, "image_mean_square_px2");
+    add_node(g, "Mul", {"image_centroid_px", "image_centroid_px"}, "image_centroid_square_px2");
+    add_node(g, "Sub", {"image_mean_square_px2", "image_centroid_square_px2"}, "image_variance_raw_px2");
+    add_node(g, "Relu", {"image_variance_raw_px2"}, "image_variance_px2");
+    add_node(g, "Sqrt", {"image_variance_px2"}, "image_rms_px");
+    add_node(g, "Sub", {"image_rms_px", "moment_mean"}, "image_rms_centred");
+    add_node(g, "Div", {"image_rms_centred", "moment_std"}, "moments_normalized");
+    attr_int(add_node(g, "Concat", {"settings_normalized", "moments_normalized"}, "scalars_normalized"), "axis", 1);
+  }
 
   // Each member's network on the normalized inputs; a single network keeps the unprefixed names.
   const std::size_t K = model.n_members();

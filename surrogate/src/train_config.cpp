@@ -121,6 +121,7 @@ TrainConfig parse(const toml::table& root, const std::string& file) {
     else if (pool == "none") n.pool = LayerKind::Flatten;
     else m->fail("pool", "must be \"max\", \"avg\" or \"none\"");
     n.dense = int_list(*m, "dense", n.dense);
+    c.model.image_moments = m->get<bool>("image_moments", c.model.image_moments);
     m->finish();
   }
   if (auto g = t.table("targets")) {
@@ -216,7 +217,8 @@ std::string TrainConfig::to_toml() const {
      << "\nconv_kernels = " << ints(n.conv_kernels) << "\nconv_strides = " << ints(n.conv_strides)
      << "\npadding = \"" << (n.same_padding ? "same" : "valid") << "\"\npool = \""
      << (n.pool == LayerKind::MaxPool ? "max" : n.pool == LayerKind::AvgPool ? "avg" : "none")
-     << "\"\ndense = " << ints(n.dense) << "\n\n[targets]\nlog = [";
+     << "\"\ndense = " << ints(n.dense) << "\nimage_moments = " << (model.image_moments ? "true" : "false")
+     << "\n\n[targets]\nlog = [";
   for (std::size_t i = 0; i < targets.log.size(); ++i) os << (i ? ", " : "") << toml::value<std::string>(targets.log[i]);
   os << "]\n\n[optimizer]\nschedule = \"" << optimizer.schedule
      << "\"\nadadelta_fraction = " << num(optimizer.adadelta_fraction)

@@ -99,9 +99,10 @@ Splits make_splits(const Dataset& data, const FilterResult& filtered, const Trai
 }
 
 Normalization fit_normalization(const Dataset& data, const std::vector<std::size_t>& points,
-                                const std::array<bool, kOutputs>& log_output) {
+                                const std::array<bool, kOutputs>& log_output, bool image_moments) {
   Normalization n;
   n.log_output = log_output;
+  n.image_moments = image_moments;
   if (points.empty()) throw Error("fit_normalization: no points");
   // Standard deviation from the centred sum of squares; a constant input or output carries no information and
   // keeps a unit scale (it is 0 after normalization).
@@ -141,6 +142,14 @@ Normalization fit_normalization(const Dataset& data, const std::vector<std::size
   };
   fit([&](std::size_t i) { return data.phase_deg[i]; }, n.scalar_mean[0], n.scalar_std[0]);
   fit([&](std::size_t i) { return data.solenoid[i]; }, n.scalar_mean[1], n.scalar_std[1]);
+  if (image_moments) {  // each point weighted by its laser's rms widths, like the images above
+    std::vector<std::array<double, 2>> rms(data.n_lasers());
+    for (std::size_t l = 0; l < data.n_lasers(); ++l)
+      if (uses[l] > 0) rms[l] = image_rms_widths_px(data.image(l), data.height, data.width);
+    for (std::size_t k = 0; k < 2; ++k)
+      fit([&](std::size_t i) { return rms[static_cast<std::size_t>(data.laser_index[i])][k]; }, n.moment_mean[k],
+          n.moment_std[k]);
+  }
   for (std::size_t k = 0; k < kOutputs; ++k)
     fit([&](std::size_t i) { return log_output[k] ? std::log(data.outputs[i][k]) : data.outputs[i][k]; },
         n.output_mean[k], n.output_std[k]);
@@ -164,13 +173,14 @@ class Gatherer {
   void gather(const std::size_t* idx, std::size_t n, Batch& b) const {
     const Index B = static_cast<Index>(n);
     b.images.resize(laser_images_.rows(), B);
-    b.scalars.resize(2, B);
+    b.scalars.resize(m_.normalization().n_scalar_inputs(), B);
     b.targets.resize(Index(kOutputs), B);
     const Normalization& nm = m_.normalization();
     for (Index j = 0; j < B; ++j) {
       const std::size_t i = idx[j];
       b.images.col(j) = laser_images_.col(d_.laser_index[i]);
-      m_.normalize_scalars(d_.phase_deg[i], d_.solenoid[i], b.scalars.col(j).data());
+      m_.normalize_scalars(d_.image(static_cast<std::size_t>(d_.laser_index[i])), d_.phase_deg[i], d_.solenoid[i],
+                           b.scalars.col(j).data());
       for (std::size_t k = 0; k < kOutputs; ++k)
         b.targets(Index(k), j) = static_cast<float>(nm.standardized_output(k, d_.outputs[i][k]));
     }
@@ -296,6 +306,9 @@ Model train(const TrainInputs& in) {
   Architecture arch;
   if (in.init) {
     arch = in.init->architecture();
+    if (cfg.model.image_moments && arch.n_scalars != 4)
+      throw InputError(in.init_path + ": [model] image_moments = true, but the model it starts from has no "
+                       "image-moment inputs (transfer keeps the starting model's architecture)");
     if (arch.input.h != d.height || arch.input.w != d.width)
       throw InputError(in.init_path + ": the model starts from " + std::to_string(arch.input.h) + "x" +
                        std::to_string(arch.input.w) + " images but " + d.path + " has " + std::to_string(d.height) +
@@ -303,6 +316,7 @@ Model train(const TrainInputs& in) {
   } else {
     PaperNetOptions o = cfg.model.net;
     o.input_pool = resolve_input_pool(cfg.model.input_pool, d.height, d.width);
+    o.n_scalars = cfg.model.image_moments ? 4 : 2;
     arch = paper_architecture(d.height, d.width, o);
   }
 
@@ -317,7 +331,8 @@ Model train(const TrainInputs& in) {
                            std::to_string(i) + " has " + output_keys()[k] + " = " + std::to_string(d.outputs[i][k]) +
                            " at screen '" + d.screen + "' (only positive quantities can be learned as logs)");
   }
-  Model model(arch, fit_normalization(d, splits.train, log_output));
+  // Image-moment inputs as the architecture has them (with --init-from, the starting model's choice).
+  Model model(arch, fit_normalization(d, splits.train, log_output, arch.n_scalars == 4));
   model.fov_m = d.fov_m;
   model.energy_window = d.energy_window;
   TrainingRecord& r = model.record;

@@ -33,6 +33,9 @@ Model random_model(const Architecture& arch, std::uint64_t seed) {
   // Offsets and scales like the paper's Table 1 (particles, emittances in m, Twiss, energy in MeV).
   n.output_mean = {3500, 2e-5, 2.1e-5, -40, -42, 80, 85, 4.2};
   n.output_std = {900, 3e-5, 3.1e-5, 90, 95, 150, 140, 0.3};
+  n.image_moments = arch.n_scalars == 4;  // rms widths of the test's top-hats: ~3-9 px
+  n.moment_mean = {5.5, 5.0};
+  n.moment_std = {1.5, 2.0};
   Model m(arch, n);
   Network<float>& net = m.network();
   net.initialize(seed, 0.3);
@@ -107,6 +110,21 @@ TEST(Onnx, OpenCvMatchesPredictOtherLayerOptions) {
   write_onnx(m, path);
   const double worst = compare_with_opencv(m, path, 4);
   std::printf("  avg pool, valid padding, stride 2, 64x56: largest difference %.2e\n", worst);
+}
+
+TEST(Onnx, OpenCvMatchesPredictWithImageMoments) {
+  // Image-moment inputs: the graph computes the image's rms widths from `image` (intensity sums by Gemm, then
+  // sqrt(S2/S0 - (S1/S0)^2) in float) where predict uses image_rms_widths_px in double; the widths enter normalized
+  // (O(1)), so float rounding moves the outputs by ~1e-7 of their scale, well inside the 1e-5.
+  PaperNetOptions o;
+  o.n_scalars = 4;
+  o.dense = {30, 20};
+  const Model m = random_model(paper_architecture(32, 40, o), 7);
+  const auto dir = pt::temp_dir("surrogate_onnx_moments");
+  const std::string path = (dir / "m.onnx").string();
+  write_onnx(m, path);
+  const double worst = compare_with_opencv(m, path, 6);
+  std::printf("  image moments, 32x40: largest difference %.2e\n", worst);
 }
 
 TEST(Onnx, OpenCvMatchesAnEnsemblesMeanAndSpread) {

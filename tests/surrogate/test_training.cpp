@@ -185,7 +185,7 @@ TEST(Normalization, FitAndRoundTrip) {
   double s0 = 0, s1 = 0, q0 = 0, q1 = 0;
   for (std::size_t i : pts) {
     float z[2];
-    m.normalize_scalars(d.phase_deg[i], d.solenoid[i], z);
+    m.normalize_scalars(d.image(static_cast<std::size_t>(d.laser_index[i])), d.phase_deg[i], d.solenoid[i], z);
     s0 += z[0];
     s1 += z[1];
     q0 += double(z[0]) * z[0];

@@ -67,8 +67,14 @@ struct FilterResult {
 /// min_transmission (0.2 when it records none).
 FilterResult filter_points(const Dataset& data, double transmission_min, std::int64_t particles_override = 0);
 
-/// rms size of an image about its centroid, in pixels: sqrt(<(x-xc)^2> + <(y-yc)^2>) weighted by intensity.
+/// rms size of an image about its centroid, in pixels: sqrt(<(x-xc)^2> + <(y-yc)^2>) weighted by intensity
+/// (negative pixel values count as 0); 0 for an empty image.
 double image_rms_px(const float* image, int height, int width);
+/// rms widths of an image about its centroid (px): {sqrt(<(x-xc)^2>), sqrt(<(y-yc)^2>)}, x over columns, y over
+/// rows, weighted by intensity (negative pixel values, camera noise below the pedestal, count as 0). The optional
+/// image-moment inputs of the network (TrainConfig::Model::image_moments); the ONNX graph computes the same.
+/// Throws InputError when the image's total intensity is not positive and finite (empty or corrupt).
+std::array<double, 2> image_rms_widths_px(const float* image, int height, int width);
 /// "tophat", "gaussian", "image": the part of a laser spec before ':'.
 std::string laser_kind(const std::string& spec);
 

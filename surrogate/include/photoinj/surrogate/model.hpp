@@ -22,6 +22,12 @@ namespace photoinj::surrogate {
 struct Normalization {
   double image_mean = 0.0, image_std = 1.0;  ///< over every pixel of the training points' images
   std::array<double, 2> scalar_mean{0, 0}, scalar_std{1, 1};  ///< phase_deg, solenoid over the training points
+  /// Whether the network has two more scalar inputs, the image's rms widths x, y (image_rms_widths_px, px), normalized
+  /// by moment_mean / moment_std over the training points (TrainConfig::Model::image_moments).
+  bool image_moments = false;
+  std::array<double, 2> moment_mean{0, 0}, moment_std{1, 1};
+  /// Scalar inputs of the network: 2, or 4 with the image moments.
+  int n_scalar_inputs() const { return image_moments ? 4 : 2; }
   std::array<double, kOutputs> output_mean{}, output_std{};   ///< per beam parameter over the training points
   /// Outputs learned as ln(value) (TrainConfig::Targets::log): output_mean / output_std are then those of
   /// ln(value), and the prediction exp(mean + std * y) is positive whatever the network says.
@@ -127,9 +133,10 @@ class Model {
   /// model's: its labels would be another quantity (e.g. whole-beam emittances against energy-windowed ones).
   void check_energy_window(double data_window, const std::string& model_path, const std::string& data_what) const;
 
-  /// Normalized network inputs of one point: image pixels (image_height*image_width) and the two scalars.
+  /// Normalized network inputs of one point: image pixels (image_height*image_width), and the scalars
+  /// (Normalization::n_scalar_inputs(): phase, solenoid, and the image's rms widths when the model has them).
   void normalize_image(const float* image, float* out) const;
-  void normalize_scalars(double phase_deg, double solenoid, float* out) const;
+  void normalize_scalars(const float* image, double phase_deg, double solenoid, float* out) const;
 
   /// The eight beam parameters in physical units (the ensemble mean) for one image and setting.
   std::array<double, kOutputs> predict(const float* image, double phase_deg, double solenoid) const;

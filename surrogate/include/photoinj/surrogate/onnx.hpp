@@ -3,9 +3,10 @@
 // ONNX export of a surrogate (../shared/interface.md, "Model file"): opset 13, batch fixed at 1, inputs `image`
 // [1, 1, H, W] (as stored in a dataset's /images) and `scalars` [1, 2] (raw phase_deg and solenoid), the input
 // normalization and the output de-standardization inside the graph, output `params` [1, 8] in physical units in
-// the order of output_keys(). Only operators that OpenCV 4.6's ONNX importer supports are used: Sub, Div, Conv,
-// Tanh, MaxPool, AveragePool, Flatten, Concat, Gemm, Mul, Add. Written through the ONNX project's own protobuf
-// messages (Debian's libonnx-dev).
+// the order of output_keys(); an ensemble adds `params_std`. A model with image-moment inputs computes the image's
+// rms widths inside the graph from `image`, so the inputs are the same. Only operators that OpenCV 4.6's ONNX
+// importer supports are used: Sub, Div, Conv, Tanh, MaxPool, AveragePool, Flatten, Concat, Gemm, Mul, Add, Exp,
+// Sqrt, Relu. Written through the ONNX project's own protobuf messages (Debian's libonnx-dev).
 
 #include <string>
 

@@ -57,6 +57,11 @@ struct TrainConfig {
     /// that divides the image size and leaves at least 32 pixels (64 -> 2, 32 -> 1, 128 -> 4).
     int input_pool = 0;
     PaperNetOptions net;  ///< conv filters/kernels/strides, padding, pooling, dense widths (the paper's by default)
+    /// Also give the dense layers the image's rms width in x and in y (image_rms_widths_px) as two more scalar inputs
+    /// beside phase and solenoid, bypassing the convolutions. Not the paper's (false): a feature that pins down
+    /// how the beam depends on the spot size where the training images are few (docs/surrogate.md, "Image
+    /// moments"). With --init-from, the starting model's choice is kept.
+    bool image_moments = false;
   } model;
 
   struct Targets {

@@ -29,9 +29,10 @@ Splits make_splits(const Dataset& data, const FilterResult& filtered, const Trai
 
 /// Normalization fitted on the given (training) points: means and standard deviations (population, ddof 0);
 /// a standard deviation that is zero (a constant input or output) is replaced by 1.
-/// Outputs flagged in `log_output` are fitted as ln(value) (all must be positive).
+/// Outputs flagged in `log_output` are fitted as ln(value) (all must be positive). With `image_moments`, also
+/// the rms widths of the points' images (image_rms_widths_px), the network's scalar inputs 3 and 4.
 Normalization fit_normalization(const Dataset& data, const std::vector<std::size_t>& points,
-                                const std::array<bool, kOutputs>& log_output = {});
+                                const std::array<bool, kOutputs>& log_output = {}, bool image_moments = false);
 
 struct TrainInputs {
   const Dataset* data = nullptr;
