@@ -247,6 +247,9 @@ void set_attr(hid_t obj, const std::string& name, std::int64_t value) { set_nume
 void set_attr(hid_t obj, const std::string& name, const std::vector<double>& values) {
   set_numeric_attr(obj, name, values.data(), values.size());
 }
+void set_attr_uint64(hid_t obj, const std::string& name, std::uint64_t value) {
+  set_numeric_attr(obj, name, &value, 1);
+}
 
 bool has_attr(hid_t obj, const std::string& name) { return H5Aexists(obj, name.c_str()) > 0; }
 
@@ -282,6 +285,21 @@ std::int64_t get_attr_int(hid_t obj, const std::string& name) {
   Handle attr = open_attr(obj, name);
   std::int64_t v = 0;
   check(H5Aread(attr, H5T_NATIVE_INT64, &v), "H5Aread", name_of(obj) + "@" + name);
+  return v;
+}
+
+std::uint64_t get_attr_uint64(hid_t obj, const std::string& name) {
+  Handle attr = open_attr(obj, name);
+  Handle ftype(H5Aget_type(attr));
+  const std::string what = name_of(obj) + "@" + name;
+  if (H5Tget_class(ftype) != H5T_INTEGER) throw InputError(what + ": not an integer attribute");
+  if (H5Tget_sign(ftype) == H5T_SGN_2) {
+    std::int64_t v = 0;
+    check(H5Aread(attr, H5T_NATIVE_INT64, &v), "H5Aread", what);
+    return static_cast<std::uint64_t>(v);
+  }
+  std::uint64_t v = 0;
+  check(H5Aread(attr, H5T_NATIVE_UINT64, &v), "H5Aread", what);
   return v;
 }
 

@@ -231,7 +231,7 @@ void Model::save(const std::string& path) const {
     h5::set_attr(g, "data_file", r.data_file);
     h5::set_attr(g, "data_sha256", r.data_sha256);
     h5::set_attr(g, "screen", r.screen);
-    h5::set_attr(g, "seed", static_cast<std::int64_t>(r.seed));
+    h5::set_attr_uint64(g, "seed", r.seed);
     h5::set_attr(g, "config", r.config_toml);
     h5::set_attr(g, "init_from", r.init_from);
     h5::set_attr(g, "init_from_sha256", r.init_from_sha256);
@@ -251,7 +251,7 @@ void Model::save(const std::string& path) const {
   for (std::size_t k = 1; k < nets_.size(); ++k) {
     const MemberRecord& m = r.members[k - 1];
     h5::Handle g = h5::group(f, member_group(k));
-    h5::set_attr(g, "seed", static_cast<std::int64_t>(m.seed));
+    h5::set_attr_uint64(g, "seed", m.seed);
     h5::set_attr(g, "best_epoch", static_cast<std::int64_t>(m.best_epoch));
     h5::set_attr(g, "best_validation_loss", m.best_validation_loss);
     h5::set_attr(g, "wall_s", m.wall_s);
@@ -370,7 +370,7 @@ Model load_model(const std::string& path) {
     r.data_file = h5::get_attr_string(g, "data_file");
     r.data_sha256 = h5::get_attr_string(g, "data_sha256");
     r.screen = h5::get_attr_string(g, "screen");
-    r.seed = static_cast<std::uint64_t>(h5::get_attr_int(g, "seed"));
+    r.seed = h5::get_attr_uint64(g, "seed");
     r.config_toml = h5::get_attr_string(g, "config");
     r.init_from = h5::get_attr_string(g, "init_from");
     r.init_from_sha256 = h5::get_attr_string(g, "init_from_sha256");
@@ -390,7 +390,7 @@ Model load_model(const std::string& path) {
   for (std::size_t k = 1; k < static_cast<std::size_t>(members); ++k) {
     MemberRecord mr;
     h5::Handle g = h5::group(f, member_group(k), false);
-    mr.seed = static_cast<std::uint64_t>(h5::get_attr_int(g, "seed"));
+    mr.seed = h5::get_attr_uint64(g, "seed");
     mr.best_epoch = static_cast<int>(h5::get_attr_int(g, "best_epoch"));
     mr.best_validation_loss = h5::get_attr_double(g, "best_validation_loss");
     mr.wall_s = h5::get_attr_double(g, "wall_s");

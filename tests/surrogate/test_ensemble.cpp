@@ -162,6 +162,20 @@ TEST(Ensemble, SaveLoadRoundTripIsBitwiseAndDamageIsNamed) {
     EXPECT_TRUE(h5::exists(h, "/ensemble/member02/weights/layer00_conv/W"));
     EXPECT_TRUE(h5::exists(h, "/ensemble/member01/log/validation_loss"));
   }
+  // Member seeds are full 64-bit values: stored unsigned, read back exactly; a file that kept them as int64
+  // (written before 2026-12-13) reads back the same seed from the bit pattern.
+  {
+    h5::Handle h = h5::open_file(p, true);
+    h5::Handle g = h5::group(h, "/ensemble/member01", false);
+    EXPECT_EQ(h5::get_attr_uint64(g, "seed"), m.record.members[0].seed);
+    h5::set_attr(g, "seed", static_cast<std::int64_t>(0xF00DFACECAFEBEEFull));
+  }
+  EXPECT_EQ(Model::load(p).record.members[0].seed, 0xF00DFACECAFEBEEFull);
+  {
+    h5::Handle h = h5::open_file(p, true);
+    h5::Handle g = h5::group(h, "/ensemble/member01", false);
+    h5::set_attr_uint64(g, "seed", m.record.members[0].seed);
+  }
   const Dataset& d = f.data;
   const auto a = m.predict_with_spread({d.image(0)}, {d.phase_deg[0]}, {d.solenoid[0]});
   const auto b = l.predict_with_spread({d.image(0)}, {d.phase_deg[0]}, {d.solenoid[0]});

@@ -79,11 +79,16 @@ std::vector<std::string> read_strings(hid_t loc, const std::string& path);
 void set_attr(hid_t obj, const std::string& name, const std::string& value);
 void set_attr(hid_t obj, const std::string& name, double value);
 void set_attr(hid_t obj, const std::string& name, std::int64_t value);
+/// An unsigned 64-bit attribute (seeds: h5py reads it as numpy.uint64).
+void set_attr_uint64(hid_t obj, const std::string& name, std::uint64_t value);
 void set_attr(hid_t obj, const std::string& name, const std::vector<double>& values);
 bool has_attr(hid_t obj, const std::string& name);
 std::string get_attr_string(hid_t obj, const std::string& name);
 double get_attr_double(hid_t obj, const std::string& name);
 std::int64_t get_attr_int(hid_t obj, const std::string& name);
+/// An unsigned 64-bit attribute; one stored as a signed integer is taken by its bit pattern (files that kept a
+/// uint64 seed as int64).
+std::uint64_t get_attr_uint64(hid_t obj, const std::string& name);
 std::vector<double> get_attr_doubles(hid_t obj, const std::string& name);
 
 /// Name of a file/object for error messages.
