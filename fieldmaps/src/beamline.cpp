@@ -68,6 +68,14 @@ Beamline make_fast_beamline() {
   return parse_beamline_toml(builtin_fast_toml(), "<built-in beamline fast>", "", "fast");
 }
 
+const toml::table* Beamline::physics_table(std::string_view key) const {
+  const toml::table* current = physics_tables[key].as_table();
+  if (!current) return nullptr;
+  if (document)
+    if (const toml::table* original = (*document)[key].as_table(); original && *original == *current) return original;
+  return current;
+}
+
 Beamline make_drift_beamline() {
   return parse_beamline_toml(builtin_drift_toml(), "<built-in beamline drift>", "", "drift");
 }
@@ -78,17 +86,17 @@ Beamline load_beamline(const std::string& name_or_path) {
   namespace fs = std::filesystem;
   if (!fs::exists(name_or_path))
     throw InputError("beamline '" + name_or_path + "': no such file and not a built-in name (fast, drift)");
-  const toml::table t = parse_toml_file(name_or_path);
+  toml::table t = parse_toml_file(name_or_path);
   const fs::path p(name_or_path);
-  Beamline b = build_beamline(t, name_or_path, p.parent_path().string(), p.stem().string());
+  Beamline b = build_beamline(std::move(t), name_or_path, p.parent_path().string(), p.stem().string());
   b.source_file = name_or_path;
   return b;
 }
 
 Beamline parse_beamline_toml(std::string_view text, const std::string& source_name, const std::string& base_dir,
                              const std::string& default_name) {
-  const toml::table t = parse_toml_string(text, source_name);
-  return build_beamline(t, source_name, base_dir, default_name);
+  toml::table t = parse_toml_string(text, source_name);
+  return build_beamline(std::move(t), source_name, base_dir, default_name);
 }
 
 namespace {
@@ -275,7 +283,7 @@ Element read_element(ConfigTable& c, const std::string& base_dir, toml::table& r
 
 }  // namespace
 
-Beamline build_beamline(const toml::table& table, const std::string& file, const std::string& base_dir,
+Beamline build_beamline(toml::table table, const std::string& file, const std::string& base_dir,
                         const std::string& default_name) {
   ConfigTable root(table, file);
   Beamline b;
@@ -351,6 +359,7 @@ Beamline build_beamline(const toml::table& table, const std::string& file, const
   std::ostringstream os;
   os << "# resolved beamline '" << b.name << "' from " << file << "\n" << resolved << "\n";
   b.source = os.str();
+  b.document = std::make_shared<const toml::table>(std::move(table));  // a move keeps the source positions
   return b;
 }
 

@@ -121,7 +121,7 @@ DetailedTrackResult simulate_detailed(const fieldmaps::Beamline& beamline_in, co
     if (const toml::node* node = beamline.physics_tables.get("space_charge")) {
       const toml::table* tab = node->as_table();
       if (!tab) throw InputError(file + ": [space_charge] must be a table");
-      ConfigTable t(*tab, file, "space_charge");
+      ConfigTable t(*beamline.physics_table("space_charge"), file, "space_charge");  // with line numbers
       scc = SpaceChargeConfig::parse(t);
     }
   }

@@ -100,7 +100,7 @@ TrackingConfig TrackingConfig::from_beamline(const fieldmaps::Beamline& beamline
   if (const toml::node* node = beamline.physics_tables.get("tracking")) {
     const toml::table* tab = node->as_table();
     if (!tab) throw InputError(file + ": [tracking] must be a table");
-    ConfigTable t(*tab, file, "tracking");
+    ConfigTable t(*beamline.physics_table("tracking"), file, "tracking");  // with line numbers
     return parse(t);
   }
   return TrackingConfig{};

@@ -80,3 +80,21 @@ TEST(TrackingConfig, RejectsUnknownKeysAndBadValues) {
   e = error_of("[tracking]\nsc_interval_s = 1e-11\nsc_interval_max_s = 1e-12\n");
   EXPECT_NE(e.find("sc_interval_max_s"), std::string::npos) << e;
 }
+
+TEST(TrackingConfig, ErrorsThroughABeamlineKeepTheLine) {
+  // The beamline keeps the file's own [tracking] node (toml++ copies drop source positions), so an error names
+  // file:line even after the Beamline was copied; a table changed since falls back to the copy's values.
+  const std::string text = "name = \"d\"\nz_end_m = 1.0\n\n[tracking]\nrtol = 1e-6\nrtoll = 3\n";
+  const fieldmaps::Beamline original = fieldmaps::parse_beamline_toml(text, "bl.toml");
+  const fieldmaps::Beamline copy = original;  // NOLINT(performance-unnecessary-copy-initialization): the point
+  try {
+    TrackingConfig::from_beamline(copy);
+    ADD_FAILURE() << "no error";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find(":6:"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("tracking.rtoll"), std::string::npos) << e.what();
+  }
+  fieldmaps::Beamline changed = original;
+  changed.physics_tables.insert_or_assign("tracking", toml::table{{"rtol", 1e-7}});
+  EXPECT_DOUBLE_EQ(TrackingConfig::from_beamline(changed).rtol, 1e-7);
+}

@@ -6,6 +6,7 @@
 //
 // PUBLIC CONTRACT used by physics/ and tools/: keep these names; add freely.
 
+#include <memory>
 #include <string>
 #include <string_view>
 #include <variant>
@@ -47,8 +48,13 @@ struct Beamline {
   /// The file the beamline came from ("" for built-ins), for error messages about its tables.
   std::string source_file;
   /// Tables of the beamline file that belong to physics/ ([tracking], [space_charge]): kept unparsed here and
-  /// parsed (unknown keys rejected) by physics/'s own config structs.
+  /// parsed (unknown keys rejected) by physics/'s own config structs. Read them through physics_table().
   toml::table physics_tables;
+  /// The beamline file as parsed, with source positions (a toml++ copy drops them); shared by copies.
+  std::shared_ptr<const toml::table> document;
+  /// physics_tables[key] as a table (null if absent); the file's own node, which carries line numbers for error
+  /// messages, while it still holds the same values (a caller may have changed physics_tables since).
+  const toml::table* physics_table(std::string_view key) const;
 
   /// Sum of every element's field at (x, y, z) in m and t in s.
   FieldEB field(double x, double y, double z, double t) const;
@@ -91,8 +97,9 @@ Beamline load_beamline(const std::string& name_or_path);
 /// `base_dir`, and `default_name` is used when the text has no `name`.
 Beamline parse_beamline_toml(std::string_view text, const std::string& source_name, const std::string& base_dir = "",
                              const std::string& default_name = "beamline");
-/// A beamline from a parsed TOML table (the one place the beamline schema is read; unknown keys rejected).
-Beamline build_beamline(const toml::table& table, const std::string& file, const std::string& base_dir,
+/// A beamline from a parsed TOML table (the one place the beamline schema is read; unknown keys rejected). Taken
+/// by value: it is kept as Beamline::document, with its source positions.
+Beamline build_beamline(toml::table table, const std::string& file, const std::string& base_dir,
                         const std::string& default_name);
 
 }  // namespace photoinj::fieldmaps
