@@ -2,6 +2,7 @@
 #include "photoinj/surrogate/train_config.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <sstream>
 
 #include "photoinj/common/config.hpp"
@@ -136,6 +137,14 @@ TrainConfig parse(const toml::table& root, const std::string& file) {
     }
     g->finish();
   }
+  if (auto a = t.table("augment")) {
+    c.augment.mixup = a->get<double>("mixup", c.augment.mixup);
+    if (!(c.augment.mixup >= 0.0 && c.augment.mixup <= 1.0)) a->fail("mixup", "is a probability: must be in [0, 1]");
+    c.augment.mixup_alpha = a->get<double>("mixup_alpha", c.augment.mixup_alpha);
+    if (!(c.augment.mixup_alpha > 0.0 && std::isfinite(c.augment.mixup_alpha)))
+      a->fail("mixup_alpha", "is the Beta distribution's parameter: must be positive and finite");
+    a->finish();
+  }
   if (auto o = t.table("optimizer")) {
     c.optimizer.schedule = o->get<std::string>("schedule", c.optimizer.schedule);
     if (c.optimizer.schedule != "adadelta+adam" && c.optimizer.schedule != "adam" &&
@@ -220,7 +229,8 @@ std::string TrainConfig::to_toml() const {
      << "\"\ndense = " << ints(n.dense) << "\nimage_moments = " << (model.image_moments ? "true" : "false")
      << "\n\n[targets]\nlog = [";
   for (std::size_t i = 0; i < targets.log.size(); ++i) os << (i ? ", " : "") << toml::value<std::string>(targets.log[i]);
-  os << "]\n\n[optimizer]\nschedule = \"" << optimizer.schedule
+  os << "]\n\n[augment]\nmixup = " << num(augment.mixup) << "\nmixup_alpha = " << num(augment.mixup_alpha)
+     << "\n\n[optimizer]\nschedule = \"" << optimizer.schedule
      << "\"\nadadelta_fraction = " << num(optimizer.adadelta_fraction)
      << "\nlr_decay_factor = " << num(optimizer.lr_decay_factor)
      << "\nlr_decay_patience = " << optimizer.lr_decay_patience << "\nmin_lr = " << num(optimizer.min_lr)

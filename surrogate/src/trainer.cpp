@@ -28,7 +28,7 @@ std::size_t resolve(const SplitSize& s, std::size_t available) {
 }
 
 // Random-stream identifiers of one seed (see Rng).
-constexpr std::uint64_t kStreamSplit = 3, kStreamShuffle = 2;
+constexpr std::uint64_t kStreamSplit = 3, kStreamShuffle = 2, kStreamMixup = 4;
 
 }  // namespace
 
@@ -156,6 +156,18 @@ Normalization fit_normalization(const Dataset& data, const std::vector<std::size
   return n;
 }
 
+std::vector<std::vector<std::size_t>> mixup_partners(const Dataset& data, const std::vector<std::size_t>& train) {
+  std::map<std::pair<long long, long long>, std::vector<std::size_t>> by_setting;
+  for (std::size_t i : train)
+    by_setting[{std::llround(data.phase_deg[i] * 1e6), std::llround(data.solenoid[i] * 1e9)}].push_back(i);
+  std::vector<std::vector<std::size_t>> partners(data.n_points());
+  for (const auto& [setting, points] : by_setting)
+    for (std::size_t i : points)
+      for (std::size_t j : points)
+        if (data.laser_index[j] != data.laser_index[i]) partners[i].push_back(j);
+  return partners;
+}
+
 namespace {
 
 /// The normalized inputs and standardized targets of a set of points, gathered column by column.
@@ -169,6 +181,16 @@ class Gatherer {
     const Index hw = static_cast<Index>(d.image_size());
     laser_images_.resize(hw, static_cast<Index>(d.n_lasers()));
     for (std::size_t l = 0; l < d.n_lasers(); ++l) m.normalize_image(d.image(l), laser_images_.col(Index(l)).data());
+  }
+  /// Mixup: column j of `b` (gathered for some point) becomes lam * itself + (1 - lam) * point `partner`'s inputs
+  /// and standardized targets. The normalization is affine, so mixing normalized images is normalizing the mix.
+  void mix(Batch& b, Index j, std::size_t partner, double lam) const {
+    Batch p;
+    gather(&partner, 1, p);
+    const float l = static_cast<float>(lam), m = 1.0f - l;
+    b.images.col(j) = l * b.images.col(j) + m * p.images.col(0);
+    b.scalars.col(j) = l * b.scalars.col(j) + m * p.scalars.col(0);
+    b.targets.col(j) = l * b.targets.col(j) + m * p.targets.col(0);
   }
   void gather(const std::size_t* idx, std::size_t n, Batch& b) const {
     const Index B = static_cast<Index>(n);
@@ -214,6 +236,7 @@ struct MemberContext {
   const Splits& splits;
   const Gatherer& gather;
   const Batch& val;  ///< the validation points, gathered once
+  const std::vector<std::vector<std::size_t>>& partners;  ///< mixup partners per point (empty without mixup)
   std::chrono::steady_clock::time_point t0;
 };
 
@@ -226,6 +249,8 @@ MemberRecord train_member(Network<float>& net, std::uint64_t seed, const MemberC
   MemberRecord r;
   r.seed = seed;
   Rng shuffle(seed, kStreamShuffle);
+  Rng mixing(seed, kStreamMixup);  // drawn from only with mixup, so that without it nothing changes
+  const double mixup = cfg.augment.mixup, alpha = cfg.augment.mixup_alpha;
   std::vector<std::size_t> order = c.splits.train;
   Batch batch;
   Vec<float> grad, best_params = net.params();
@@ -245,6 +270,13 @@ MemberRecord train_member(Network<float>& net, std::uint64_t seed, const MemberC
       for (std::size_t i0 = 0; i0 < order.size(); i0 += static_cast<std::size_t>(cfg.batch_size)) {
         const std::size_t n = std::min(order.size() - i0, static_cast<std::size_t>(cfg.batch_size));
         c.gather.gather(order.data() + i0, n, batch);
+        if (mixup > 0)
+          for (std::size_t j = 0; j < n; ++j) {
+            const std::vector<std::size_t>& pool = c.partners[order[i0 + j]];
+            if (pool.empty() || !(mixing.uniform() < mixup)) continue;
+            const std::size_t partner = pool[mixing.below(pool.size())];
+            c.gather.mix(batch, static_cast<Index>(j), partner, mixing.beta(alpha, alpha));
+          }
         const double loss = net.loss_gradient(batch.images, batch.scalars, batch.targets, grad);
         if (!std::isfinite(loss))
           throw NumericalError("training diverged at epoch " + std::to_string(epoch) + " (" + stage.optimizer +
@@ -377,7 +409,23 @@ Model train(const TrainInputs& in) {
   const Gatherer gather(d, model);
   Batch val;
   if (!splits.validation.empty()) gather.gather(splits.validation.data(), splits.validation.size(), val);
-  const MemberContext ctx{in, cfg, splits, gather, val, t0};
+  const std::vector<std::vector<std::size_t>> partners =
+      cfg.augment.mixup > 0 ? mixup_partners(d, splits.train) : std::vector<std::vector<std::size_t>>{};
+  if (cfg.augment.mixup > 0) {
+    std::size_t with = 0;
+    for (std::size_t i : splits.train) with += partners[i].empty() ? 0 : 1;
+    if (with == 0)
+      throw InputError(d.path + ": [augment] mixup = " + std::to_string(cfg.augment.mixup) +
+                       ", but no training point has a point of another distribution at its phase and solenoid");
+    if (in.on_info) {
+      std::ostringstream os;
+      os << "mixup: probability " << cfg.augment.mixup << ", lambda ~ Beta(" << cfg.augment.mixup_alpha << ", "
+         << cfg.augment.mixup_alpha << "); " << with << " of " << splits.train.size()
+         << " training points have a partner of another distribution at their setting";
+      in.on_info(os.str());
+    }
+  }
+  const MemberContext ctx{in, cfg, splits, gather, val, partners, t0};
 
   const int K = cfg.ensemble;
   for (int k = 0; k < K; ++k) {

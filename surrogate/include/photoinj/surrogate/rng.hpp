@@ -4,7 +4,8 @@
 // out here rather than taken from <random>'s distributions (whose algorithms the C++ standard leaves to each
 // library), so that a seed gives the same weights, shuffles and splits with any compiler and any thread count.
 // References: D. Blackman and S. Vigna, "Scrambled linear pseudorandom number generators", ACM TOMS 47 (2021);
-// G. Marsaglia and T. Bray, "A convenient method for generating normal variables", SIAM Review 6 (1964).
+// G. Marsaglia and T. Bray, "A convenient method for generating normal variables", SIAM Review 6 (1964);
+// G. Marsaglia and W. W. Tsang, "A simple method for generating gamma variables", ACM TOMS 26 (2000).
 
 #include <cmath>
 #include <cstdint>
@@ -61,6 +62,31 @@ class Rng {
     spare_ = v * f;
     has_spare_ = true;
     return u * f;
+  }
+  /// Gamma(shape, 1) (Marsaglia and Tsang, ACM TOMS 26 (2000) 363; for shape < 1, Gamma(shape + 1) * U^(1/shape),
+  /// their eq. 5). shape > 0.
+  double gamma(double shape) {
+    if (shape < 1.0) {
+      const double u = uniform();
+      return gamma(shape + 1.0) * std::pow(u > 0 ? u : 0x1.0p-53, 1.0 / shape);
+    }
+    const double d = shape - 1.0 / 3.0, c = 1.0 / std::sqrt(9.0 * d);
+    for (;;) {
+      double x, v;
+      do {
+        x = normal();
+        v = 1.0 + c * x;
+      } while (v <= 0.0);
+      v = v * v * v;
+      const double u = uniform();
+      if (u < 1.0 - 0.0331 * x * x * x * x) return d * v;
+      if (u > 0 && std::log(u) < 0.5 * x * x + d * (1.0 - v + std::log(v))) return d * v;
+    }
+  }
+  /// Beta(a, b) as G_a / (G_a + G_b) of two Gamma draws; a, b > 0.
+  double beta(double a, double b) {
+    const double x = gamma(a), y = gamma(b);
+    return x + y > 0 ? x / (x + y) : 0.5;
   }
   /// Fisher-Yates shuffle.
   template <class T>

@@ -72,6 +72,16 @@ struct TrainConfig {
     std::array<bool, kOutputs> log_flags() const;
   } targets;
 
+  /// Mixup (Zhang, Cisse, Dauphin and Lopez-Paz, ICLR 2018) across laser distributions at one setting: each
+  /// training sample is, with probability `mixup`, replaced by lam * (its image, targets) + (1 - lam) * (those of a
+  /// training point at the same phase and solenoid from another distribution), lam ~ Beta(mixup_alpha,
+  /// mixup_alpha), drawn anew every epoch. The settings are the same, so the network is taught to vary linearly
+  /// between distributions where the data has only a few (docs/surrogate.md, "Mixup"). 0 (the default): off.
+  struct Augment {
+    double mixup = 0.0;        ///< probability in [0, 1]
+    double mixup_alpha = 1.0;  ///< Beta parameter, > 0 (1: lam uniform)
+  } augment;
+
   struct Optimizer {
     std::string schedule = "adadelta+adam";  ///< "adadelta+adam" (the paper's), "adam" or "adadelta"
     double adadelta_fraction = 0.25;         ///< share of `epochs` for the ADADELTA stage of "adadelta+adam"

@@ -34,6 +34,11 @@ Splits make_splits(const Dataset& data, const FilterResult& filtered, const Trai
 Normalization fit_normalization(const Dataset& data, const std::vector<std::size_t>& points,
                                 const std::array<bool, kOutputs>& log_output = {}, bool image_moments = false);
 
+/// Mixup partners (TrainConfig::Augment): for each point index of `train`, the other training points at the same
+/// phase and solenoid (to 1e-6 deg and 1e-9) from another laser distribution; empty for every other index. Indexed
+/// by point (size data.n_points()).
+std::vector<std::vector<std::size_t>> mixup_partners(const Dataset& data, const std::vector<std::size_t>& train);
+
 struct TrainInputs {
   const Dataset* data = nullptr;
   std::string data_sha256;          ///< of the dataset file (recorded in the model)
