@@ -31,6 +31,18 @@ std::vector<Plane> sorted_screens(const std::vector<Plane>& screens) {
   return s;
 }
 
+/// The output both tracking modes start from: the screens sorted by z, every screen's record and the final bunch
+/// set to the initial bunch (particles that never reach a screen keep their start there), and the screens' z (m).
+TrackOutput start_output(const Bunch& initial, const std::vector<Plane>& screens, std::vector<double>& screen_z) {
+  TrackOutput out;
+  out.screens = sorted_screens(screens);
+  screen_z.resize(out.screens.size());
+  for (std::size_t k = 0; k < out.screens.size(); ++k) screen_z[k] = out.screens[k].z_m;
+  out.at_screen.assign(out.screens.size(), initial);
+  out.final = initial;
+  return out;
+}
+
 /// Index of the first screen a particle starting at z can still cross, and whether it sits on that screen already
 /// (a beam file written at a screen starts exactly on its plane).
 std::size_t first_screen(const std::vector<double>& screen_z, double z, bool& on_plane) {
@@ -103,13 +115,9 @@ TrackOutput Tracker::track(const Bunch& initial, const std::vector<Plane>& scree
 }
 
 TrackOutput Tracker::track_independent(const Bunch& initial, const std::vector<Plane>& screens_in) const {
-  TrackOutput out;
-  out.screens = sorted_screens(screens_in);
+  std::vector<double> screen_z;
+  TrackOutput out = start_output(initial, screens_in, screen_z);
   const std::size_t ns = out.screens.size(), n = initial.size();
-  std::vector<double> screen_z(ns);
-  for (std::size_t k = 0; k < ns; ++k) screen_z[k] = out.screens[k].z_m;
-  out.at_screen.assign(ns, initial);
-  out.final = initial;
   std::vector<std::size_t> next(n, ns);
   // Groups: alive particles in order of start time (then index), so that a group's members follow nearly the same
   // orbit in RF phase; chunks of group_size. Fixed by the particles alone: the same for any thread count.
@@ -233,13 +241,9 @@ Bunch Tracker::track_one(const Particle& particle, const std::vector<Plane>& pla
 
 TrackOutput Tracker::track_collective(const Bunch& initial, const std::vector<Plane>& screens_in,
                                       SpaceChargeSolver& sc) const {
-  TrackOutput out;
-  out.screens = sorted_screens(screens_in);
+  std::vector<double> screen_z;
+  TrackOutput out = start_output(initial, screens_in, screen_z);
   const std::size_t ns = out.screens.size(), n = initial.size();
-  std::vector<double> screen_z(ns);
-  for (std::size_t k = 0; k < ns; ++k) screen_z[k] = out.screens[k].z_m;
-  out.at_screen.assign(ns, initial);
-  out.final = initial;
   Bunch& cur = out.final;
 
   std::vector<std::size_t> next(n, ns);
