@@ -5,6 +5,7 @@
 #include <memory>
 
 #include "command.hpp"
+#include "photoinj/common/error.hpp"
 #include "photoinj/surrogate/evaluate.hpp"
 
 namespace {
@@ -12,11 +13,17 @@ namespace {
 struct EvaluateArgs {
   std::string model, data;
   bool json = false;
+  int member = -1;  ///< -1: the whole model (an ensemble's mean); k: member k alone
 };
 
 void run(const EvaluateArgs& a) {
   using namespace photoinj::surrogate;
-  const Model model = Model::load(a.model);
+  const Model loaded = Model::load(a.model);
+  if (a.member >= static_cast<int>(loaded.n_members()))
+    throw photoinj::InputError(a.model + ": --member " + std::to_string(a.member) + ": the model has " +
+                               std::to_string(loaded.n_members()) + " member(s), 0.." +
+                               std::to_string(loaded.n_members() - 1));
+  const Model model = a.member >= 0 ? loaded.member_model(static_cast<std::size_t>(a.member)) : loaded;
   const Dataset data = Dataset::read(a.data, model.record.screen);
   model.check_energy_window(data.energy_window, a.model, a.data);
   Evaluation e = evaluate(model, data, sha256_file(a.data));
@@ -39,6 +46,10 @@ void setup(CLI::App& root) {
   cmd->add_option("--model", a->model, "Model file (photoinj train --out)")->required()->check(CLI::ExistingFile);
   cmd->add_option("--data", a->data, "Dataset file")->required()->check(CLI::ExistingFile);
   cmd->add_flag("--json", a->json, "One JSON object on stdout (../shared/interface.md)");
+  cmd->add_option("--member", a->member,
+                  "Evaluate member K (0-based) of a deep ensemble alone, on the ensemble's splits (default: the "
+                  "ensemble's mean)")
+      ->check(CLI::NonNegativeNumber);
   cmd->callback([a] { run(*a); });
 }
 

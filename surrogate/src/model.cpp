@@ -85,6 +85,27 @@ Network<float>& Model::add_member() {
   return nets_.back();
 }
 
+Model Model::member_model(std::size_t k) const {
+  if (k >= nets_.size())
+    throw Error("Model::member_model: member " + std::to_string(k) + " of a model of " +
+                std::to_string(nets_.size()) + (nets_.size() == 1 ? " network" : " networks"));
+  Model m(architecture(), norm_);
+  m.network().params() = nets_[k].params();
+  m.fov_m = fov_m;
+  m.energy_window = energy_window;
+  m.record = record;
+  m.record.members.clear();
+  if (k > 0) {
+    const MemberRecord& r = record.members.at(k - 1);
+    m.record.seed = r.seed;
+    m.record.log = r.log;
+    m.record.best_epoch = r.best_epoch;
+    m.record.best_validation_loss = r.best_validation_loss;
+    m.record.wall_s = r.wall_s;
+  }
+  return m;
+}
+
 void Model::check_energy_window(double data_window, const std::string& model_path,
                                 const std::string& data_what) const {
   if (same_energy_window(data_window)) return;

@@ -10,6 +10,7 @@
 #include <fstream>
 
 #include "photoinj/physics/laser.hpp"
+#include "photoinj/surrogate/evaluate.hpp"
 #include "photoinj/surrogate/model.hpp"
 #include "synthetic.hpp"
 #include "test_support.hpp"
@@ -162,6 +163,15 @@ TEST(Cli, EnsembleTrainsPredictsWithSpreadAndEvaluatesCoverage) {
   EXPECT_EQ(j["ensemble_members"], 2);
   const auto e = run_json(pt::exe() + " evaluate --model " + model + " --data " + f.data + " --json");
   EXPECT_TRUE(e["splits"]["train"]["alpha_x"].contains("within_2_spread")) << e.dump();
+  // evaluate --member 1: member 1 alone on the ensemble's splits, as the library's member_model evaluates it.
+  const auto e1 = run_json(pt::exe() + " evaluate --model " + model + " --data " + f.data + " --member 1 --json");
+  const Evaluation ref1 = evaluate(m.member_model(1), d, sha256_file(f.data));
+  const auto j1 = to_json(ref1);
+  EXPECT_EQ(e1["splits"]["validation"]["alpha_x"]["mae"], j1["splits"]["validation"]["alpha_x"]["mae"]);
+  EXPECT_NE(e1["splits"]["validation"]["alpha_x"]["mae"], e["splits"]["validation"]["alpha_x"]["mae"]);
+  const auto no_member = pt::run(pt::exe() + " evaluate --model " + model + " --data " + f.data + " --member 2");
+  EXPECT_NE(no_member.status, 0);
+  EXPECT_NE(no_member.output.find("--member 2: the model has 2 member(s)"), std::string::npos) << no_member.output;
   const auto bad = pt::run(pt::exe() + " train --data " + f.data + " --screen gun_exit --out " + model +
                            " --ensemble 0");
   EXPECT_NE(bad.status, 0);

@@ -41,13 +41,6 @@ void expect_same_losses(const std::vector<EpochRecord>& a, const std::vector<Epo
   }
 }
 
-/// Member k of `m` as a model of its own (same normalization).
-Model single_member(const Model& m, std::size_t k) {
-  Model s(m.architecture(), m.normalization());
-  s.network().params() = m.member(k).params();
-  return s;
-}
-
 }  // namespace
 
 TEST(Ensemble, MemberZeroIsTheSingleNetworkOfTheSeed) {
@@ -72,6 +65,29 @@ TEST(Ensemble, MemberZeroIsTheSingleNetworkOfTheSeed) {
   EXPECT_EQ(member_seed(9, 0), 9u);
 }
 
+// Model::member_model (`evaluate --member K`): member k alone, with its own training record and the ensemble's
+// splits and normalization; reference: the ensemble's stored members and records (what save/load keeps).
+TEST(Ensemble, MemberModelIsOneMemberWithItsOwnRecord) {
+  Fixture f("ensemble_member_model");
+  const Model m = train_on(f.data, small_config(4, 3));
+  for (std::size_t k = 0; k < 3; ++k) {
+    const Model s = m.member_model(k);
+    ASSERT_EQ(s.n_members(), 1u);
+    EXPECT_TRUE(s.network().params() == m.member(k).params()) << "member " << k;
+    EXPECT_EQ(s.normalization(), m.normalization());
+    EXPECT_EQ(s.record.train, m.record.train);
+    EXPECT_EQ(s.record.validation, m.record.validation);
+    EXPECT_EQ(s.record.test, m.record.test);
+    EXPECT_TRUE(s.record.members.empty());
+    const std::uint64_t seed = k == 0 ? m.record.seed : m.record.members[k - 1].seed;
+    const int best = k == 0 ? m.record.best_epoch : m.record.members[k - 1].best_epoch;
+    EXPECT_EQ(s.record.seed, seed);
+    EXPECT_EQ(s.record.best_epoch, best);
+    EXPECT_EQ(s.record.log.size(), 4u);
+  }
+  EXPECT_THROW(m.member_model(3), photoinj::Error);
+}
+
 class EnsembleStats : public ::testing::TestWithParam<bool> {};
 
 // Linear outputs, and (parameter true) beta_x and emit_ny learned as ln(value): the spread is then that of the
@@ -92,7 +108,7 @@ TEST_P(EnsembleStats, MeanAndSpreadAreTheMembersStatistics) {
   const auto pred = m.predict_with_spread(images, ph, so);
   const auto mean_only = m.predict(images, ph, so);
   std::vector<std::vector<std::array<double, kOutputs>>> per(3);
-  for (std::size_t k = 0; k < 3; ++k) per[k] = single_member(m, k).predict(images, ph, so);
+  for (std::size_t k = 0; k < 3; ++k) per[k] = m.member_model(k).predict(images, ph, so);
   for (std::size_t b = 0; b < images.size(); ++b) {
     EXPECT_EQ(pred[b].mean, mean_only[b]);
     for (std::size_t j = 0; j < kOutputs; ++j) {
@@ -108,7 +124,7 @@ TEST_P(EnsembleStats, MeanAndSpreadAreTheMembersStatistics) {
     }
   }
   // A single network: spread 0, and the mean is its prediction bit for bit.
-  const Model s = single_member(m, 0);
+  const Model s = m.member_model(0);
   const auto p1 = s.predict_with_spread(images, ph, so);
   for (std::size_t b = 0; b < images.size(); ++b) {
     EXPECT_EQ(p1[b].mean, per[0][b]);
@@ -227,7 +243,7 @@ TEST(Ensemble, SaveLoadRoundTripIsBitwiseAndDamageIsNamed) {
   EXPECT_THROW(bad.save(q), photoinj::Error);
   EXPECT_FALSE(std::filesystem::exists(q));
   // A file written before ensembles existed (no ensemble_members attribute) is one network.
-  Model s = single_member(m, 0);
+  Model s = m.member_model(0);
   s.record = m.record;
   s.record.members.clear();
   s.save(p);
@@ -290,7 +306,7 @@ TEST(Ensemble, EvaluateReportsTheSpreadAndItsCoverage) {
   EXPECT_DOUBLE_EQ(j["within_2_spread_calibrated"].get<double>(), calibrated_within_2_spread(3));
   EXPECT_TRUE(j["splits"]["validation"]["energy_MeV"].contains("spread_mean"));
   // A single network has no spread keys (the interface's JSON unchanged).
-  const auto j1 = to_json(evaluate(single_member(m, 0), f.data, ""));
+  const auto j1 = to_json(evaluate(m.member_model(0), f.data, ""));
   EXPECT_FALSE(j1.contains("ensemble_members"));
   EXPECT_FALSE(j1["splits"]["test"]["energy_MeV"].contains("spread_mean"));
 }

@@ -118,6 +118,11 @@ class Model {
   Network<float>& member(std::size_t k) { return nets_.at(k); }
   /// Appends a member of the same architecture (weights zero until set) and returns it.
   Network<float>& add_member();
+  /// Member k (0..n_members()-1) as a single-network model of its own: the same normalization, splits and
+  /// dataset record, with member k's weights and its own training record (seed, log, best epoch, wall time).
+  /// What `evaluate --member K` reports, to compare one network with the ensemble's mean.
+  /// Throws Error if k is out of range.
+  Model member_model(std::size_t k) const;
 
   int image_height() const { return architecture().input.h; }
   int image_width() const { return architecture().input.w; }
