@@ -1,8 +1,9 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
-// `photoinj evaluate --model MODEL.h5 --data DATA.h5 [--json]`: the paper's Tables 2 and 3 for a model.
+// `photoinj evaluate --model MODEL.h5 --data DATA.h5 [--range-of DATA.h5] [--member K] [--json]`: the paper's Tables 2 and 3 for a model.
 #include <cstdio>
 #include <iostream>
 #include <memory>
+#include <optional>
 
 #include "command.hpp"
 #include "photoinj/common/error.hpp"
@@ -12,6 +13,7 @@ namespace {
 
 struct EvaluateArgs {
   std::string model, data;
+  std::string range_of;  ///< dataset the ranges of "% of range" come from; "" = --data
   bool json = false;
   int member = -1;  ///< -1: the whole model (an ensemble's mean); k: member k alone
 };
@@ -26,7 +28,14 @@ void run(const EvaluateArgs& a) {
   const Model model = a.member >= 0 ? loaded.member_model(static_cast<std::size_t>(a.member)) : loaded;
   const Dataset data = Dataset::read(a.data, model.record.screen);
   model.check_energy_window(data.energy_window, a.model, a.data);
-  Evaluation e = evaluate(model, data, sha256_file(a.data));
+  std::optional<Dataset> range_data;
+  RangeSource range;
+  if (!a.range_of.empty()) {
+    range_data = Dataset::read(a.range_of, model.record.screen);
+    model.check_energy_window(range_data->energy_window, a.model, a.range_of);
+    range = {&*range_data, sha256_file(a.range_of)};
+  }
+  Evaluation e = evaluate(model, data, sha256_file(a.data), range);
   e.model_path = a.model;
   if (!e.note.empty()) std::fprintf(stderr, "evaluate: note: %s\n", e.note.c_str());
   if (a.json)
@@ -50,6 +59,11 @@ void setup(CLI::App& root) {
                   "Evaluate member K (0-based) of a deep ensemble alone, on the ensemble's splits (default: the "
                   "ensemble's mean)")
       ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--range-of", a->range_of,
+                  "Take each parameter's range (for % of range) over the filtered points of this dataset instead of "
+                  "--data: the training dataset, when --data is a test set of new distributions, so that test and "
+                  "validation % are of the same range")
+      ->check(CLI::ExistingFile);
   cmd->callback([a] { run(*a); });
 }
 

@@ -36,7 +36,24 @@ double calibrated_within_2_spread(std::size_t members) {
   return 2 * sum * h / 3;
 }
 
-Evaluation evaluate(const Model& model, const Dataset& data, const std::string& data_sha256) {
+namespace {
+bool is_training_data(const Model& model, const std::string& sha256) {
+  return !model.record.data_sha256.empty() && model.record.data_sha256 == sha256;
+}
+// On the training data, exactly the training filter (its particle count); elsewhere the dataset's own count.
+FilterResult model_filter(const Model& model, const Dataset& data, const std::string& sha256) {
+  FilterResult f = filter_points(data, model.record.transmission_min,
+                                 is_training_data(model, sha256)
+                                     ? static_cast<std::int64_t>(std::llround(model.record.particles_ref))
+                                     : 0);
+  if (f.kept.empty())
+    throw InputError(data.path + ": no point of screen '" + data.screen + "' passes the filter: " + f.summary());
+  return f;
+}
+}  // namespace
+
+Evaluation evaluate(const Model& model, const Dataset& data, const std::string& data_sha256,
+                    const RangeSource& range_of) {
   Evaluation e;
   e.screen = data.screen;
   e.data_path = data.path;
@@ -44,15 +61,13 @@ Evaluation evaluate(const Model& model, const Dataset& data, const std::string& 
     throw InputError(data.path + ": images are " + std::to_string(data.height) + "x" + std::to_string(data.width) +
                      ", the model takes " + std::to_string(model.image_height()) + "x" +
                      std::to_string(model.image_width()));
+  if (range_of.data && range_of.data->screen != data.screen)
+    throw InputError(range_of.data->path + ": holds screen '" + range_of.data->screen + "', the evaluated " +
+                     data.path + " holds '" + data.screen + "': ranges must be of the same parameters");
   e.members = model.n_members();
-  e.same_data = !model.record.data_sha256.empty() && model.record.data_sha256 == data_sha256;
-  // On the training data, exactly the training filter (its particle count); elsewhere the dataset's own count.
-  const FilterResult filtered =
-      filter_points(data, model.record.transmission_min,
-                    e.same_data ? static_cast<std::int64_t>(std::llround(model.record.particles_ref)) : 0);
+  e.same_data = is_training_data(model, data_sha256);
+  const FilterResult filtered = model_filter(model, data, data_sha256);
   e.filtered = filtered.kept.size();
-  if (filtered.kept.empty())
-    throw InputError(data.path + ": no point of screen '" + data.screen + "' passes the filter: " + filtered.summary());
 
   auto as_points = [&](const std::vector<std::int64_t>& v, const char* name) {
     std::vector<std::size_t> out;
@@ -76,13 +91,17 @@ Evaluation evaluate(const Model& model, const Dataset& data, const std::string& 
     e.splits.push_back({"test", filtered.kept, {}});
   }
 
+  const Dataset& range_data = range_of.data ? *range_of.data : data;
+  const FilterResult range_filtered = range_of.data ? model_filter(model, range_data, range_of.sha256) : filtered;
+  e.range_path = range_of.data ? range_data.path : "";
+  e.range_points = range_filtered.kept.size();
   std::array<double, kOutputs> lo, hi;
   lo.fill(std::numeric_limits<double>::infinity());
   hi.fill(-std::numeric_limits<double>::infinity());
-  for (std::size_t i : filtered.kept)
+  for (std::size_t i : range_filtered.kept)
     for (std::size_t k = 0; k < kOutputs; ++k) {
-      lo[k] = std::min(lo[k], data.outputs[i][k]);
-      hi[k] = std::max(hi[k], data.outputs[i][k]);
+      lo[k] = std::min(lo[k], range_data.outputs[i][k]);
+      hi[k] = std::max(hi[k], range_data.outputs[i][k]);
     }
 
   for (SplitStats& s : e.splits) {
@@ -151,6 +170,7 @@ nlohmann::ordered_json to_json(const Evaluation& e) {
     splits[s.name] = j;
   }
   nlohmann::ordered_json out{{"screen", e.screen}, {"splits", splits}};
+  if (!e.range_path.empty()) out["range_of"] = {{"data", e.range_path}, {"points", e.range_points}};
   if (e.members > 1) {
     out["ensemble_members"] = e.members;
     out["within_2_spread_calibrated"] = calibrated_within_2_spread(e.members);
@@ -166,6 +186,8 @@ std::string format_tables(const Evaluation& e) {
   for (const SplitStats& s : e.splits) os << "; " << s.name << " " << s.points.size();
   os << ")\n";
   if (!e.note.empty()) os << "note: " << e.note << "\n";
+  if (!e.range_path.empty())
+    os << "ranges: over the " << e.range_points << " points of " << e.range_path << " that pass the filter\n";
   auto cell = [&](double v) {
     if (!std::isfinite(v)) return std::string("       -");
     std::snprintf(buf, sizeof buf, "%8.3g", v);

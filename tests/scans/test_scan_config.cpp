@@ -3,6 +3,7 @@
 // file, the line and the key.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
 
 #include "photoinj/common/error.hpp"
@@ -229,6 +230,17 @@ TEST(ScanConfig, ShippedScanFilesParseAndThePaperScansHaveThePaperSizes) {
       EXPECT_EQ(c.lasers, coarse.lasers);
       EXPECT_EQ(c.particles, coarse.particles);
       EXPECT_EQ(c.image.fov_m, coarse.image.fov_m);
+    } else if (e.path().filename() == "gun_heldout.toml") {  // gun_fine's beam and image, other top-hats, 10 x 0.1
+      EXPECT_EQ(c.n_points(), 2u * 37u * 11u);
+      const ScanConfig fine = parse_scan_file((dir / "gun_fine.toml").string());
+      for (const std::string& l : c.lasers)
+        EXPECT_EQ(std::count(fine.lasers.begin(), fine.lasers.end(), l), 0) << l << " is a training distribution";
+      EXPECT_EQ(c.particles, fine.particles);
+      EXPECT_EQ(c.charge_C, fine.charge_C);
+      EXPECT_EQ(c.space_charge, fine.space_charge);
+      EXPECT_EQ(c.image.size_px, fine.image.size_px);
+      EXPECT_EQ(c.image.fov_m, fine.image.fov_m);
+      EXPECT_NE(c.seed, fine.seed);
     }
     ++parsed;
   }

@@ -96,6 +96,15 @@ TEST(Cli, EvaluateJsonHasTheInterfaceKeys) {
   EXPECT_EQ(r.status, 0) << r.output;
   for (const char* s : {"MAE", "STD", "train", "validation", "test", "energy_MeV", "% of range"})
     EXPECT_NE(r.output.find(s), std::string::npos) << s << "\n" << r.output;
+  // --range-of: the ranges of another dataset (here the same one, so the same numbers) and where they came from.
+  const auto jr =
+      run_json(pt::exe() + " evaluate --model " + f.model + " --data " + f.data + " --range-of " + f.data + " --json");
+  EXPECT_EQ(jr["range_of"]["data"], f.data);
+  EXPECT_EQ(jr["splits"], j["splits"]);
+  const auto bad = pt::run(pt::exe() + " evaluate --model " + f.model + " --data " + f.data +
+                           " --range-of /tmp/photoinj_no_such_range.h5");
+  EXPECT_NE(bad.status, 0);
+  EXPECT_NE(bad.output.find("photoinj_no_such_range.h5"), std::string::npos) << bad.output;
 }
 
 TEST(Cli, PredictDataPointEqualsTheLibrary) {

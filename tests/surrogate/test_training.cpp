@@ -277,4 +277,32 @@ TEST(Evaluate, MaeStdAndRangeAsThePaperTables) {
   EXPECT_EQ(j["splits"]["train"]["count"], 0);
   EXPECT_FALSE(j["splits"]["train"].contains("n_particles"));
   EXPECT_TRUE(j["splits"]["test"]["n_particles"]["mae"].is_number());
+  EXPECT_FALSE(j.contains("range_of"));
+
+  // A test set of other distributions, as % of the training data's range: the same absolute errors, each divided
+  // by the range over the training dataset's filtered points (lo, hi above), not over the test set's own.
+  const Evaluation er = evaluate(m, o, sha256_file(other), RangeSource{&d, in.data_sha256});
+  EXPECT_EQ(er.range_path, path);
+  EXPECT_EQ(er.range_points, e.filtered);
+  ASSERT_EQ(er.splits.size(), 3u);
+  EXPECT_EQ(er.splits[2].points, eo.splits[2].points);
+  for (std::size_t k = 0; k < kOutputs; ++k) {
+    const ParamStats& a = er.splits[2].params[k];
+    const ParamStats& b = eo.splits[2].params[k];
+    EXPECT_EQ(a.mae, b.mae) << output_keys()[k];
+    EXPECT_EQ(a.range, e.splits[1].params[k].range) << output_keys()[k];
+    EXPECT_DOUBLE_EQ(a.mae_pct_of_range, 100 * a.mae / a.range) << output_keys()[k];
+  }
+  EXPECT_EQ(to_json(er)["range_of"]["points"], e.filtered);
+  EXPECT_NE(format_tables(er).find("ranges: over the"), std::string::npos);
+  // Ranges of another screen's parameters are refused, naming both files.
+  Dataset other_screen = d;
+  other_screen.screen = "cc2_exit";
+  try {
+    evaluate(m, o, sha256_file(other), RangeSource{&other_screen, ""});
+    ADD_FAILURE() << "ranges of another screen were accepted";
+  } catch (const photoinj::InputError& x) {
+    EXPECT_NE(std::string(x.what()).find(path), std::string::npos) << x.what();
+    EXPECT_NE(std::string(x.what()).find(other), std::string::npos) << x.what();
+  }
 }

@@ -39,6 +39,16 @@ struct Evaluation {
   std::size_t members = 1;       ///< networks in the model (ensemble)
   std::vector<SplitStats> splits;
   std::string note;              ///< e.g. why every point is in "test"
+  std::string range_path;        ///< dataset whose filtered points give the ranges; "" = the evaluated one
+  std::size_t range_points = 0;  ///< points of that dataset that pass the filter
+};
+
+/// Where the range of "% of range" is taken. By default (data null) over the evaluated dataset's filtered points.
+/// A test set of new distributions (e.g. scans/gun_heldout.toml) spans a narrower range than the training data:
+/// its % would not be comparable with the validation %, so the range is then taken over the training dataset.
+struct RangeSource {
+  const Dataset* data = nullptr;
+  std::string sha256;  ///< of that dataset's file: on the model's training data its training filter is used
 };
 
 /// An ensemble's uncertainty against the truth for one parameter over some points: the mean spread and the share
@@ -57,7 +67,9 @@ double calibrated_within_2_spread(std::size_t members);
 
 /// Evaluates `model` on `data` (which must hold the model's screen). On the training dataset the stored splits are
 /// used; on another dataset every filtered point is reported under "test" and train/validation are empty.
-Evaluation evaluate(const Model& model, const Dataset& data, const std::string& data_sha256);
+/// Ranges come from `range_of` (default: `data` itself).
+Evaluation evaluate(const Model& model, const Dataset& data, const std::string& data_sha256,
+                    const RangeSource& range_of = {});
 
 /// The JSON of `photoinj evaluate --json` (../shared/interface.md), keys in the order of output_keys().
 nlohmann::ordered_json to_json(const Evaluation& e);
