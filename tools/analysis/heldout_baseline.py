@@ -16,8 +16,14 @@ trained without the held-out distribution has only the other distributions' valu
 where it beats these interpolations it has learned how the beam depends on the image, where it cannot it is the
 data, not the network, that sets the floor. Used in docs/results.md, "What the held-out radius allows".
 
+With --test-data the test distributions are those of another dataset scanned on the same grid lines (e.g.
+scans/gun_heldout.toml, new top-hats between gun_fine's): each of its passing points is interpolated from the two
+distributions of --data nearest in size at the same setting, and the range is --data's (as `photoinj evaluate
+--range-of`). Used in docs/results.md, "New top-hats as the test set".
+
 Usage:
   tools/analysis/heldout_baseline.py --data gun_fine.h5 --screen gun_exit --test-laser 1
+  tools/analysis/heldout_baseline.py --data gun_fine.h5 --screen gun_exit --test-data gun_heldout.h5
 """
 import argparse
 import tomllib
@@ -45,62 +51,87 @@ def image_rms_radius(image, fov_m):
     return float(np.sqrt(sx2 + sy2))
 
 
+def load(path, screen, transmission_min):
+    """The parts of a dataset the interpolation needs: outputs, passing mask, ranges, laser names, image sizes and
+    a (laser, phase, solenoid) -> point index lookup."""
+    f = h5py.File(path, "r")
+    out, passed, ranges = passing(f, screen, transmission_min)
+    config = f.attrs["config"]
+    fov_m = float(tomllib.loads(config.decode() if isinstance(config, bytes) else config)["image"]["fov_m"])
+    d = {
+        "out": out,
+        "passed": passed,
+        "ranges": ranges,
+        "lasers": [s.decode() for s in f["lasers"][:]],
+        "size": np.array([image_rms_radius(img, fov_m) for img in f["images"][:]]),
+        "laser": f["points/laser_index"][:],
+        "phase": np.round(f["points/phase_deg"][:], 6),
+        "sol": np.round(f["points/solenoid"][:], 6),
+    }
+    d["ok"] = np.zeros(len(d["laser"]), bool)
+    d["ok"][passed] = True
+    d["index"] = {(int(l), p, s): i for i, (l, p, s) in enumerate(zip(d["laser"], d["phase"], d["sol"]))}
+    return d
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--data", required=True)
     ap.add_argument("--screen", default="gun_exit")
-    ap.add_argument("--test-laser", type=int, required=True, help="index into the dataset's /lasers")
+    which = ap.add_mutually_exclusive_group(required=True)
+    which.add_argument("--test-laser", type=int, help="index into the dataset's /lasers")
+    which.add_argument("--test-data", help="a dataset of other distributions on the same grid lines")
     ap.add_argument("--transmission-min", type=float, default=0.2)
     a = ap.parse_args()
 
-    f = h5py.File(a.data, "r")
-    out, passed, ranges = passing(f, a.screen, a.transmission_min)
-    lasers = [s.decode() for s in f["lasers"][:]]
-    if not 0 <= a.test_laser < len(lasers):
-        raise SystemExit(f"{a.data}: --test-laser {a.test_laser}: the dataset has {len(lasers)} lasers")
-    config = f.attrs["config"]
-    fov_m = float(tomllib.loads(config.decode() if isinstance(config, bytes) else config)["image"]["fov_m"])
-    size = np.array([image_rms_radius(img, fov_m) for img in f["images"][:]])
-
-    laser = f["points/laser_index"][:]
-    phase = np.round(f["points/phase_deg"][:], 6)
-    sol = np.round(f["points/solenoid"][:], 6)
-    ok = np.zeros(len(laser), bool)
-    ok[passed] = True
-    index = {(int(l), p, s): i for i, (l, p, s) in enumerate(zip(laser, phase, sol))}
-
-    others = [k for k in range(len(lasers)) if k != a.test_laser]
-    near = sorted(others, key=lambda k: abs(size[k] - size[a.test_laser]))[:2]
-    if len(near) < 2:
+    train = load(a.data, a.screen, a.transmission_min)
+    ranges = train["ranges"]
+    if a.test_data is None:
+        if not 0 <= a.test_laser < len(train["lasers"]):
+            raise SystemExit(f"{a.data}: --test-laser {a.test_laser}: the dataset has {len(train['lasers'])} lasers")
+        test = train
+        test_lasers = [a.test_laser]
+        candidates = [k for k in range(len(train["lasers"])) if k != a.test_laser]
+    else:
+        test = load(a.test_data, a.screen, a.transmission_min)
+        test_lasers = list(range(len(test["lasers"])))
+        candidates = list(range(len(train["lasers"])))
+    if len(candidates) < 2:
         raise SystemExit(f"{a.data}: need two distributions besides the held-out one")
-    print(f"{a.data}, screen {a.screen}: held-out laser {a.test_laser} ({lasers[a.test_laser]}, "
-          f"rms radius {size[a.test_laser] * 1e3:.3f} mm) from {', '.join(f'{lasers[k]} ({size[k] * 1e3:.3f} mm)' for k in near)}")
 
-    test = [i for i in passed if laser[i] == a.test_laser]
-    rows = []
-    for i in test:
-        j = [index.get((k, phase[i], sol[i])) for k in near]
-        if any(x is None or not ok[x] for x in j):
-            continue
-        rows.append((i, j[0], j[1]))
-    print(f"{len(rows)} of {len(test)} passing held-out points have both neighbours passing\n")
+    # rows: (test point, its size, the two neighbours' sizes, their point indices in --data)
+    rows, n_test = [], 0
+    for t in test_lasers:
+        st = test["size"][t]
+        near = sorted(candidates, key=lambda k: (abs(train["size"][k] - st), k))[:2]
+        names = ", ".join(f"{train['lasers'][k]} ({train['size'][k] * 1e3:.3f} mm)" for k in near)
+        print(f"{a.test_data or a.data}, screen {a.screen}: held-out {test['lasers'][t]} "
+              f"(rms radius {st * 1e3:.3f} mm) from {names}")
+        pts = [i for i in test["passed"] if test["laser"][i] == t]
+        n_test += len(pts)
+        for i in pts:
+            j = [train["index"].get((k, test["phase"][i], test["sol"][i])) for k in near]
+            if any(x is None or not train["ok"][x] for x in j):
+                continue
+            rows.append((i, st, train["size"][near[0]], train["size"][near[1]], j[0], j[1]))
+    print(f"{len(rows)} of {n_test} passing held-out points have both neighbours passing\n")
     if not rows:
         return
 
     def interp(u0, u1, ut, v0, v1):
         return v0 + (v1 - v0) * (ut - u0) / (u1 - u0)
 
+    tr = train["out"]
     methods = {
-        "nearest": lambda p, i, j0, j1: out[p][j0],
-        "linear in r": lambda p, i, j0, j1: interp(size[near[0]], size[near[1]], size[a.test_laser], out[p][j0], out[p][j1]),
-        "linear in r^2": lambda p, i, j0, j1: interp(size[near[0]] ** 2, size[near[1]] ** 2, size[a.test_laser] ** 2,
-                                                     out[p][j0], out[p][j1]),
+        "nearest": lambda p, st, s0, s1, j0, j1: tr[p][j0],
+        "linear in r": lambda p, st, s0, s1, j0, j1: interp(s0, s1, st, tr[p][j0], tr[p][j1]),
+        "linear in r^2": lambda p, st, s0, s1, j0, j1: interp(s0**2, s1**2, st**2, tr[p][j0], tr[p][j1]),
     }
     print(f"{'MAE % of range':14s} | " + " | ".join(f"{m:>13s}" for m in methods))
     for p in PARAMS:
         cells = []
         for m, fn in methods.items():
-            err = [abs(fn(p, i, j0, j1) - out[p][i]) for i, j0, j1 in rows]
+            err = [abs(fn(p, st, s0, s1, j0, j1) - test["out"][p][i]) for i, st, s0, s1, j0, j1 in rows]
             cells.append(f"{100 * np.mean(err) / ranges[p]:12.2f}%")
         print(f"{p:14s} | " + " | ".join(cells))
 
