@@ -1,5 +1,6 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
-// `photoinj evaluate --model MODEL.h5 --data DATA.h5 [--range-of DATA.h5] [--member K] [--json]`: the paper's Tables 2 and 3 for a model.
+// `photoinj evaluate --model MODEL.h5 --data DATA.h5 [--range-of DATA.h5] [--member K] [--json]`: the paper's
+// Tables 2 and 3 for a model.
 #include <cstdio>
 #include <iostream>
 #include <memory>

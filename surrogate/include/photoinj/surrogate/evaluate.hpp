@@ -2,7 +2,8 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
 // Model performance as the paper's Tables 2 and 3: per beam parameter, the mean absolute error (MAE) and the
 // standard deviation of the absolute error (STD) on the training, validation and test points, in physical units
-// and as % of the parameter's range (max - min over the dataset's points that pass the filter, as Table 1).
+// and as % of the parameter's range (max - min over the dataset's points that pass the filter, as Table 1; or
+// over another dataset's, RangeSource).
 
 #include <array>
 #include <limits>
