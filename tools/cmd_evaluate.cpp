@@ -38,11 +38,14 @@ void run(const EvaluateArgs& a) {
   }
   Evaluation e = evaluate(model, data, sha256_file(a.data), range);
   e.model_path = a.model;
-  if (!e.note.empty()) std::fprintf(stderr, "evaluate: note: %s\n", e.note.c_str());
-  if (a.json)
+  // The table carries the note in its header; the JSON carries it as a key, and a reader of the JSON on a terminal
+  // sees it on stderr as well.
+  if (a.json) {
+    if (!e.note.empty()) std::fprintf(stderr, "evaluate: note: %s\n", e.note.c_str());
     std::cout << to_json(e).dump(2) << "\n";
-  else
+  } else {
     std::cout << format_tables(e);
+  }
 }
 
 void setup(CLI::App& root) {

@@ -170,6 +170,7 @@ nlohmann::ordered_json to_json(const Evaluation& e) {
     splits[s.name] = j;
   }
   nlohmann::ordered_json out{{"screen", e.screen}, {"splits", splits}};
+  if (!e.note.empty()) out["note"] = e.note;
   if (!e.range_path.empty()) out["range_of"] = {{"data", e.range_path}, {"points", e.range_points}};
   if (e.members > 1) {
     out["ensemble_members"] = e.members;

@@ -278,6 +278,8 @@ TEST(Evaluate, MaeStdAndRangeAsThePaperTables) {
   EXPECT_FALSE(j["splits"]["train"].contains("n_particles"));
   EXPECT_TRUE(j["splits"]["test"]["n_particles"]["mae"].is_number());
   EXPECT_FALSE(j.contains("range_of"));
+  EXPECT_EQ(j["note"], eo.note);                        // the JSON says the points are all test, as the table does
+  EXPECT_FALSE(to_json(e).contains("note"));            // and says nothing on the training data
 
   // A test set of other distributions, as % of the training data's range: the same absolute errors, each divided
   // by the range over the training dataset's filtered points (lo, hi above), not over the test set's own.
