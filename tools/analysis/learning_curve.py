@@ -23,7 +23,7 @@ import json
 import math
 import sys
 
-PARAMS = ["n_particles", "emit_nx_m", "emit_ny_m", "alpha_x", "alpha_y", "beta_x_m", "beta_y_m", "energy_MeV"]
+from scan_data import PARAMS
 
 
 def main():
