@@ -163,6 +163,7 @@ void write_contents(const std::string& tmp, const Dataset& ds) {
   h5::set_attr(f, "particles", ds.particles);
   h5::set_attr(f, "min_transmission", ds.min_transmission);
   if (!ds.shard.empty()) h5::set_attr(f, "shard", ds.shard);
+  if (!ds.combined_from.empty()) h5::set_attr(f, "combined_from", ds.combined_from);
 
   h5::write_strings(f, "/lasers", ds.lasers);
   const auto L = static_cast<hsize_t>(ds.lasers.size());
@@ -232,6 +233,7 @@ Dataset read_dataset(const std::string& path) {
   ds.particles = h5::has_attr(f, "particles") ? h5::get_attr_int(f, "particles") : 0;
   ds.min_transmission = h5::has_attr(f, "min_transmission") ? h5::get_attr_double(f, "min_transmission") : 0.2;
   ds.shard = h5::has_attr(f, "shard") ? h5::get_attr_string(f, "shard") : "";
+  ds.combined_from = h5::has_attr(f, "combined_from") ? h5::get_attr_string(f, "combined_from") : "";
 
   ds.lasers = h5::read_strings(f, "/lasers");
   std::vector<hsize_t> dims;

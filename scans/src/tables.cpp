@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
-// merge and describe (see tables.hpp).
+// merge, combine and describe (see tables.hpp).
 #include "photoinj/scans/tables.hpp"
 
 #include <algorithm>
@@ -8,9 +8,12 @@
 #include <cstdio>
 #include <filesystem>
 #include <limits>
+#include <set>
 #include <sstream>
+#include <tuple>
 
 #include "photoinj/common/error.hpp"
+#include "photoinj/common/version.hpp"
 #include "photoinj/scans/journal.hpp"
 #include "photoinj/scans/scan.hpp"
 
@@ -69,6 +72,147 @@ Dataset merge_datasets(const std::vector<std::string>& paths, std::size_t* not_r
     }
   }
   if (not_run) *not_run = out.count(kNotRun);
+  return out;
+}
+
+namespace {
+
+// The keys of a resolved scan config (ScanConfig::resolved_toml, one key per line) that may differ between the
+// inputs of combine_datasets: they choose which points run and with which random streams, not the physics.
+bool varies_between_combined_scans(const std::string& line) {
+  const std::size_t eq = line.find('=');
+  if (eq == std::string::npos) return false;
+  std::string key = line.substr(0, eq);
+  key.erase(key.find_last_not_of(" \t") + 1);
+  return key == "description" || key == "seed" || key == "phase_deg" || key == "solenoid";
+}
+
+// The lines of a stored config that fix the physics of a point: no comments, no blank lines, none of the keys above.
+std::vector<std::string> physics_lines(const std::string& config) {
+  std::vector<std::string> out;
+  std::istringstream in(config);
+  for (std::string line; std::getline(in, line);) {
+    const std::size_t first = line.find_first_not_of(" \t\r");
+    if (first == std::string::npos || line[first] == '#' || varies_between_combined_scans(line)) continue;
+    out.push_back(line);
+  }
+  return out;
+}
+
+void union_axis(std::vector<double>& axis, const std::vector<double>& more) {
+  axis.insert(axis.end(), more.begin(), more.end());
+  std::sort(axis.begin(), axis.end());
+  axis.erase(std::unique(axis.begin(), axis.end()), axis.end());
+}
+
+}  // namespace
+
+Dataset combine_datasets(const std::vector<std::string>& paths, bool allow_unfinished,
+                         std::vector<CombineSource>* report) {
+  if (paths.size() < 2) throw InputError("combine: at least two input files are needed (one is already a dataset)");
+  std::vector<CombineSource> sources;
+  Dataset out;
+  std::vector<std::string> physics;
+  // A setting: laser index, phase in 1e-6 deg, solenoid in 1e-9 (the rounding the trainer's mixup uses).
+  std::set<std::tuple<std::int32_t, long long, long long>> held;
+  nlohmann::json inputs = nlohmann::json::array();
+  for (std::size_t k = 0; k < paths.size(); ++k) {
+    const std::string& p = paths[k];
+    CombineSource src;
+    src.path = p;
+    std::error_code ec;
+    src.unfinished = std::filesystem::exists(Journal::path_for(p), ec);
+    if (src.unfinished && !allow_unfinished)
+      throw InputError(p + ": unfinished (its journal " + Journal::path_for(p) +
+                       " exists: the scan was interrupted or is still running); finish it first, or pass "
+                       "--allow-unfinished to take the points of its latest snapshot");
+    const Dataset in = read_dataset(p);
+    src.points = in.n_points();
+    if (k == 0) {
+      physics = physics_lines(in.config);
+      out.photoinj_version = version();
+      out.seed = in.seed;
+      out.particles = in.particles;
+      out.min_transmission = in.min_transmission;
+      out.lasers = in.lasers;
+      out.image_size_px = in.image_size_px;
+      out.image_fov_m = in.image_fov_m;
+      out.images = in.images;
+      out.screens = in.screens;
+      for (const auto& screen : out.screens) out.screen_z_m[screen] = std::numeric_limits<double>::quiet_NaN();
+    } else {
+      const std::vector<std::string> other = physics_lines(in.config);
+      if (other != physics) {
+        std::size_t i = 0;
+        while (i < other.size() && i < physics.size() && other[i] == physics[i]) ++i;
+        throw InputError(p + ": not the same physics as " + paths.front() + " ('" +
+                         (i < other.size() ? other[i] : std::string("<end>")) + "' against '" +
+                         (i < physics.size() ? physics[i] : std::string("<end>")) +
+                         "'); combine joins scans that differ only in seed, grid and description");
+      }
+      if (in.images != out.images || in.screens != out.screens || in.particles != out.particles ||
+          in.min_transmission != out.min_transmission)
+        throw InputError(p + ": its images, screens, particles or filter differ from " + paths.front() +
+                         " although the configs agree (an image file changed between the runs?)");
+    }
+    union_axis(out.grid_phase_deg, in.grid_phase_deg);
+    union_axis(out.grid_solenoid, in.grid_solenoid);
+    for (std::size_t i = 0; i < in.n_points(); ++i) {
+      if (in.status[i] == kNotRun) {
+        ++src.not_run;
+        continue;
+      }
+      const auto setting = std::make_tuple(in.laser_index[i], std::llround(in.phase_deg[i] * 1e6),
+                                           std::llround(in.solenoid[i] * 1e9));
+      if (!held.insert(setting).second) {
+        ++src.duplicates;
+        continue;
+      }
+      ++src.taken;
+      out.laser_index.push_back(in.laser_index[i]);
+      out.phase_deg.push_back(in.phase_deg[i]);
+      out.solenoid.push_back(in.solenoid[i]);
+      out.status.push_back(in.status[i]);
+      out.error.push_back(in.error[i]);
+      out.point_seed.push_back(in.point_seed[i]);
+      out.wall_s.push_back(in.wall_s[i]);
+      out.crest_phase_deg.push_back(in.crest_phase_deg[i]);
+      for (const auto& screen : out.screens) {
+        for (const auto& [key, v] : in.outputs.at(screen)) out.outputs[screen][key].push_back(v[i]);
+        out.reference_energy_MeV[screen].push_back(in.reference_energy_MeV.at(screen)[i]);
+      }
+    }
+    for (const auto& screen : out.screens) {
+      const double z = in.screen_z_m.at(screen);
+      double& zo = out.screen_z_m[screen];
+      if (!std::isnan(zo) && !std::isnan(z) && z != zo)
+        throw InputError(p + ": screen " + screen + " at z = " + std::to_string(z) + " m, not " +
+                         std::to_string(zo) + " m as in the inputs before it");
+      if (std::isnan(zo)) zo = z;
+    }
+    inputs.push_back({{"file", p},
+                      {"photoinj_version", in.photoinj_version},
+                      {"seed", in.seed},
+                      {"shard", in.shard},
+                      {"points", src.points},
+                      {"taken", src.taken},
+                      {"duplicates_left_out", src.duplicates},
+                      {"not_run_left_out", src.not_run},
+                      {"unfinished", src.unfinished},
+                      {"config", in.config}});
+    sources.push_back(src);
+  }
+  std::ostringstream config;
+  config << "# Combined by `photoinj combine` from " << paths.size()
+         << " datasets of the same physics (root attribute combined_from lists them with their configs). Their\n"
+            "# seeds and grids differ, so this is not a scan file: each point's setting is in /points, its seed in\n"
+            "# /points/seed. Inputs:\n";
+  for (const auto& s : sources)
+    config << "#   " << s.path << ": " << s.taken << " points taken" << (s.unfinished ? " (unfinished)" : "") << "\n";
+  for (const auto& line : physics) config << line << "\n";
+  out.config = config.str();
+  out.combined_from = inputs.dump();
+  if (report) *report = std::move(sources);
   return out;
 }
 

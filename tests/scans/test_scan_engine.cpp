@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
-// The scan engine with a fake point runner: failures recorded, determinism over jobs/threads/shards, merge,
+// The scan engine with a fake point runner: failures recorded, determinism over jobs/threads/shards, merge, combine,
 // --resume refusals, and the durability claim tested by really SIGKILLing a scanning process at random moments.
 #include <gtest/gtest.h>
 
@@ -10,6 +10,8 @@
 #include <cstdio>
 #include <filesystem>
 #include <random>
+
+#include <nlohmann/json.hpp>
 
 #include "photoinj/common/error.hpp"
 #include "photoinj/scans/journal.hpp"
@@ -143,6 +145,108 @@ TEST(ScanEngine, MergeRefusesOtherConfigsConflictsAndUnfinishedShards) {
   } catch (const photoinj::InputError& e) {
     EXPECT_NE(std::string(e.what()).find("unfinished"), std::string::npos) << e.what();
   }
+}
+
+namespace {
+// The tiny scan with another seed and another grid: phases -75, 0, 75 deg (0 is also on the tiny grid), solenoid
+// 1.0 (also on it) and 1.1.
+std::string other_grid_scan_text(std::uint64_t seed) {
+  std::string t = scantest::tiny_scan_text(seed);
+  auto swap = [&t](const std::string& from, const std::string& to) { t.replace(t.find(from), from.size(), to); };
+  swap("phase_deg = { start = -100.0, stop = 100.0, step = 50.0 }", "phase_deg = { values = [-75.0, 0.0, 75.0] }");
+  swap("solenoid = { values = [0.8, 1.0, 1.2] }", "solenoid = { values = [1.0, 1.1] }");
+  return t;
+}
+}  // namespace
+
+// combine joins two scans of one physics with other seeds and grids: every run point of the first, then those of
+// the second at settings the first does not hold, each with its own seed and its results bit for bit.
+TEST(ScanEngine, CombineJoinsScansOfOnePhysicsWithoutRepeatingASetting) {
+  Fixture f("engine_combine");
+  run(f.config, options(f.path("a.h5")));
+  const ScanConfig other = parse_scan_text(other_grid_scan_text(8), "other.toml", "/tmp");
+  run(other, options(f.path("b.h5")));
+  const Dataset a = read_dataset(f.path("a.h5")), b = read_dataset(f.path("b.h5"));
+  ASSERT_EQ(a.n_points(), 30u);
+  ASSERT_EQ(b.n_points(), 12u);
+
+  std::vector<CombineSource> report;
+  const Dataset c = combine_datasets({f.path("a.h5"), f.path("b.h5")}, false, &report);
+  // b's points at phase 0 deg, solenoid 1.0 (one per laser) are settings a holds.
+  ASSERT_EQ(report.size(), 2u);
+  EXPECT_EQ(report[0].taken, 30u);
+  EXPECT_EQ(report[0].duplicates, 0u);
+  EXPECT_EQ(report[1].taken, 10u);
+  EXPECT_EQ(report[1].duplicates, 2u);
+  ASSERT_EQ(c.n_points(), 40u);
+  EXPECT_EQ(c.images, a.images);
+  EXPECT_EQ(c.grid_phase_deg, (std::vector<double>{-100.0, -75.0, -50.0, 0.0, 50.0, 75.0, 100.0}));
+  EXPECT_EQ(c.grid_solenoid, (std::vector<double>{0.8, 1.0, 1.1, 1.2}));
+  std::size_t mismatches = 0;
+  for (std::size_t i = 0; i < c.n_points(); ++i) {
+    const Dataset& src = i < 30 ? a : b;
+    // The source point: a's in order, then b's without the two duplicates.
+    std::size_t j = i;
+    if (i >= 30) {
+      std::size_t seen = 29;
+      for (j = 0; j < b.n_points(); ++j) {
+        if (b.phase_deg[j] == 0.0 && b.solenoid[j] == 1.0) continue;
+        if (++seen == i) break;
+      }
+    }
+    mismatches += c.laser_index[i] != src.laser_index[j] || c.phase_deg[i] != src.phase_deg[j] ||
+                  c.solenoid[i] != src.solenoid[j] || c.point_seed[i] != src.point_seed[j];
+    for (const auto& [key, v] : src.outputs.at("cc2_exit"))
+      mismatches += !scantest::same_bits(c.outputs.at("cc2_exit").at(key)[i], v[j]);
+  }
+  EXPECT_EQ(mismatches, 0u);
+
+  // On disk: the record of the inputs survives, and the config is the shared physics without seed or grid, so
+  // that it cannot be resumed as if it were one scan.
+  write_dataset(f.path("c.h5"), c);
+  const Dataset back = read_dataset(f.path("c.h5"));
+  const nlohmann::json from = nlohmann::json::parse(back.combined_from);
+  ASSERT_EQ(from.size(), 2u);
+  EXPECT_EQ(from[1]["seed"], 8);
+  EXPECT_EQ(from[1]["duplicates_left_out"], 2);
+  EXPECT_EQ(from[1]["config"], b.config);
+  EXPECT_EQ(back.config.find("\nseed"), std::string::npos) << back.config;
+  EXPECT_EQ(back.config.find("\nphase_deg"), std::string::npos) << back.config;
+  EXPECT_NE(back.config.find("\nparticles   "), std::string::npos) << back.config;
+  auto o = options(f.path("c.h5"));
+  o.resume = true;
+  EXPECT_THROW(run(f.config, o), photoinj::InputError);
+}
+
+TEST(ScanEngine, CombineRefusesOtherPhysicsAndUnfinishedInputs) {
+  Fixture f("engine_combine_bad");
+  run(f.config, options(f.path("a.h5")));
+  std::string more_particles = other_grid_scan_text(8);
+  more_particles.replace(more_particles.find("particles = 100"), 15, "particles = 200");
+  run(parse_scan_text(more_particles, "p.toml", "/tmp"), options(f.path("p.h5")));
+  try {
+    combine_datasets({f.path("a.h5"), f.path("p.h5")}, false);
+    FAIL();
+  } catch (const photoinj::InputError& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find(f.path("p.h5")), std::string::npos) << m;
+    EXPECT_NE(m.find("not the same physics"), std::string::npos) << m;
+    EXPECT_NE(m.find("particles"), std::string::npos) << m;
+  }
+  EXPECT_THROW(combine_datasets({f.path("a.h5")}, false), photoinj::InputError);
+
+  // A scan still running (its journal beside the file) only with allow_unfinished, from its snapshot.
+  run(parse_scan_text(other_grid_scan_text(8), "b.toml", "/tmp"), options(f.path("b.h5")));
+  scantest::write_text(Journal::path_for(f.path("b.h5")), "x\n");
+  try {
+    combine_datasets({f.path("a.h5"), f.path("b.h5")}, false);
+    FAIL();
+  } catch (const photoinj::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("unfinished"), std::string::npos) << e.what();
+  }
+  std::vector<CombineSource> report;
+  EXPECT_EQ(combine_datasets({f.path("a.h5"), f.path("b.h5")}, true, &report).n_points(), 40u);
+  EXPECT_TRUE(report[1].unfinished);
 }
 
 TEST(ScanEngine, ResumeRefusesAnotherConfigOrShard) {

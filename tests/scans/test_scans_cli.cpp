@@ -109,6 +109,15 @@ TEST(ScanCli, SameFileForAnyJobsThreadsShardsAndMpiRanks) {
   const auto m = run(exe() + " merge " + (d / "s0.h5") + " " + (d / "s1.h5") + " --out " + (d / "merged.h5"));
   ASSERT_EQ(m.status, 0) << m.output;
   scantest::expect_same_results(ref, read_dataset(d / "merged.h5"));
+  // combine: the same scan twice holds every setting once (all of the second's are the first's), and one input
+  // alone is an error with a non-zero exit.
+  const auto c = run(exe() + " combine " + (d / "j1.h5") + " " + (d / "merged.h5") + " --out " + (d / "c.h5"));
+  ASSERT_EQ(c.status, 0) << c.output;
+  EXPECT_NE(c.output.find("0 of " + std::to_string(ref.n_points()) + " points taken"), std::string::npos) << c.output;
+  EXPECT_EQ(read_dataset(d / "c.h5").n_points(), ref.n_points());
+  const auto one = run(exe() + " combine " + (d / "j1.h5") + " --out " + (d / "c1.h5"));
+  EXPECT_NE(one.status, 0);
+  EXPECT_NE(one.output.find("at least two"), std::string::npos) << one.output;
   // MPI: two ranks share the points, rank 0 writes the file.
   const auto mpi = run("mpirun --allow-run-as-root --oversubscribe -np 2 -x OMP_WAIT_POLICY=passive " + exe() + " scan " +
                        (d / "s.toml") + " --out " + (d / "mpi.h5") + " --progress lines");

@@ -17,9 +17,15 @@ The dataset's own label is one of the pair. With --particles-high N it also repo
 
 --reuse OUT.json recomputes the table from an earlier run's JSON without tracking again.
 
+--pairs-from OTHER.h5 takes the second label of each pair from another scan of the same physics instead of
+tracking (e.g. scans/cc2_fine.toml, whose grid holds every point of scans/cc2_window.toml, with another seed):
+every setting (laser, phase, solenoid) that passes the filter in DATA and is done in OTHER is a pair. The two
+configs must agree on everything but the seed, the grid and the description.
+
 Usage:
   tools/analysis/label_noise.py --photoinj build/release/tools/photoinj --data cc2_coarse.h5 --screen cc2_exit \
       --points 48 --jobs 2 --out noise_cc2.json [--particles-high 20000 --points-high 16]
+  tools/analysis/label_noise.py --data cc2_window.h5 --pairs-from cc2_fine_s0of2.h5 --out noise_pairs.json
 """
 import argparse
 import json
@@ -49,9 +55,44 @@ def track(photoinj, beamline, laser, phase, sol, particles, charge, sc, seed, sc
     raise RuntimeError(f"screen {screen} missing in track output")
 
 
+def physics_lines(config):
+    """The lines of a resolved scan config that fix a point's physics (what `photoinj combine` compares)."""
+    keep = []
+    for line in config.splitlines():
+        t = line.strip()
+        if not t or t.startswith("#") or t.split("=")[0].strip() in ("description", "seed", "phase_deg", "solenoid"):
+            continue
+        keep.append(line)
+    return keep
+
+
+def pairs_from(f, other_path, screen, lasers, passed):
+    """Runs (as the tracking mode makes them) from another scan's points at the settings of DATA's passing points."""
+    g = h5py.File(other_path, "r")
+    cf, cg = (x.attrs["config"] for x in (f, g))
+    cf, cg = (c.decode() if isinstance(c, bytes) else c for c in (cf, cg))
+    if physics_lines(cf) != physics_lines(cg):
+        sys.exit(f"{other_path}: not the same physics as the data (its config differs beyond seed, grid and description)")
+    other_lasers = [x.decode() if isinstance(x, bytes) else x for x in g["lasers"][:]]
+    key = lambda laser, ph, so: (laser, round(float(ph) * 1e6), round(float(so) * 1e9))
+    st, li, ph, so = (g[f"points/{k}"][:] for k in ("status", "laser_index", "phase_deg", "solenoid"))
+    seeds = g["points/seed"][:]
+    other = {key(other_lasers[li[j]], ph[j], so[j]): j for j in range(len(st)) if st[j] == 1}
+    outs = {p: g[f"outputs/{screen}/{p}"][:] for p in PARAMS}
+    fli, fph, fso = f["points/laser_index"][:], f["points/phase_deg"][:], f["points/solenoid"][:]
+    runs = []
+    for i in passed:
+        j = other.get(key(lasers[fli[i]], fph[i], fso[i]))
+        if j is not None:
+            runs.append({"index": int(i), "particles": int(g.attrs["particles"]), "seed": int(seeds[j]),
+                         "other_index": int(j), "wall_s": 0.0, **{p: float(outs[p][j]) for p in PARAMS}})
+    print(f"{other_path}: {len(runs)} settings of the data's passing points are done there", file=sys.stderr)
+    return runs
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--photoinj", required=True)
+    ap.add_argument("--photoinj", help="the photoinj executable (not needed with --pairs-from)")
     ap.add_argument("--data", required=True)
     ap.add_argument("--screen", default="cc2_exit")
     ap.add_argument("--points", type=int, default=48)
@@ -62,7 +103,10 @@ def main():
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--out", required=True, help="JSON with every run and the table")
     ap.add_argument("--reuse", help="take the runs from this earlier --out instead of tracking (same selection)")
+    ap.add_argument("--pairs-from", help="take the second labels from this scan of the same physics (no tracking)")
     a = ap.parse_args()
+    if not a.photoinj and not a.pairs_from:
+        ap.error("--photoinj is needed unless --pairs-from is given")
 
     f = h5py.File(a.data, "r")
     cfg = f.attrs["config"]
@@ -89,7 +133,9 @@ def main():
     for i in pick_high:
         specs += [(i, a.particles_high, 2_000_003 * a.seed + int(i)), (i, a.particles_high, 3_000_017 * a.seed + int(i))]
     runs = []
-    if a.reuse:
+    if a.pairs_from:
+        runs, specs, pick_high, a.particles_high = pairs_from(f, a.pairs_from, a.screen, lasers, passed), [], [], 0
+    elif a.reuse:
         old = {(r["index"], r["particles"], r["seed"]): r for r in json.load(open(a.reuse))["runs"]}
         missing = [sp for sp in specs if (int(sp[0]), sp[1], sp[2]) not in old]
         if missing:
@@ -124,7 +170,7 @@ def main():
         for p in PARAMS:
             band[p].append(fb[p])
     band = {p: [float(np.percentile(v, 5)), float(np.percentile(v, 95))] for p, v in band.items()}
-    table = {"data": a.data, "screen": a.screen, "particles": particles, "pairs": len(low), "ranges": ranges,
+    table = {"data": a.data, "pairs_from": a.pairs_from, "screen": a.screen, "particles": particles, "pairs": len(low), "ranges": ranges,
              "floor": floor(low) if low else None, "floor_band_5_95": band}
     if a.particles_high:
         hi = {}
@@ -140,7 +186,8 @@ def main():
     with open(a.out, "w") as fo:
         json.dump({"table": table, "runs": runs}, fo, indent=1)
 
-    print(f"Label noise at {a.screen} ({a.data}): mean |y1 - y2| / sqrt(2) over {len(low)} re-seeded points, "
+    how = f"points paired with {a.pairs_from}" if a.pairs_from else "re-seeded points"
+    print(f"Label noise at {a.screen} ({a.data}): mean |y1 - y2| / sqrt(2) over {len(low)} {how}, "
           f"{particles} particles")
     if a.particles_high:
         print(f"(N={a.particles_high}: {table['high']['pairs']} points, two fresh runs each; n_particles scaled to "

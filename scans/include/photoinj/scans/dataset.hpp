@@ -45,6 +45,9 @@ struct Dataset {
   std::int64_t particles = 0;  ///< launched per point
   double min_transmission = 0.2;
   std::string shard;           ///< "I/N" in a shard file, "" in a whole dataset
+  /// JSON array describing the inputs of `photoinj combine` (file, version, seed, config, points taken); "" in a
+  /// dataset written by one scan.
+  std::string combined_from;
 
   std::vector<std::string> lasers;
   int image_size_px = 0;

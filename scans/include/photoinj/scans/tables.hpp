@@ -1,6 +1,7 @@
 #pragma once
 // SPDX-License-Identifier: GPL-3.0-or-later
-// Whole-dataset operations: joining shard files (`photoinj merge`) and the paper's Table 1 (`photoinj describe`).
+// Whole-dataset operations: joining shard files (`photoinj merge`), joining scans of one physics (`photoinj
+// combine`) and the paper's Table 1 (`photoinj describe`).
 
 #include <cstddef>
 #include <map>
@@ -18,6 +19,30 @@ namespace photoinj::scans {
 /// results for a point are an error). An input with a journal beside it is unfinished and refused.
 /// `not_run` receives the number of points no input had run.
 Dataset merge_datasets(const std::vector<std::string>& paths, std::size_t* not_run = nullptr);
+
+/// What combine_datasets took from one input.
+struct CombineSource {
+  std::string path;
+  std::size_t points = 0;      ///< points in the input's layout
+  std::size_t taken = 0;       ///< run points (done or failed) copied into the combined dataset
+  std::size_t duplicates = 0;  ///< run points at a setting an earlier input already holds (left out)
+  std::size_t not_run = 0;     ///< status-0 points (left out)
+  bool unfinished = false;     ///< a journal was beside it: its latest snapshot was read
+};
+
+/// Joins datasets of *different* scans of one physics into one set of points, e.g. two grids of the same
+/// distributions made with different seeds, to grow a training set. Every input must agree on everything that
+/// decides a point's result other than its setting and its random stream: beamline, screens, lasers (and their
+/// rendered images, bit for bit), particles, charge, space charge, transmission filter, energy window and image
+/// settings; the seed, the grid and the description may differ (each point keeps its own seed in /points/seed).
+/// Only points an input has run are taken, in input order; a setting (laser, phase to 1e-6 deg, solenoid to 1e-9)
+/// already held by an earlier input is left out, so that no setting appears twice with two noise draws (which would
+/// let a random validation split see its own twin in training). The result's `config` is the shared physics (not
+/// a scan file: it has no seed and no grid, so `scan --resume` refuses it), `grid` is the union of the inputs' axes
+/// and `combined_from` records every input with its own config. An input with a journal beside it (a scan still
+/// running or interrupted) is refused unless `allow_unfinished`, which reads its latest snapshot.
+Dataset combine_datasets(const std::vector<std::string>& paths, bool allow_unfinished,
+                         std::vector<CombineSource>* report = nullptr);
 
 /// Max and min of one parameter over the points passing the filter (NaN when none passes).
 struct ParameterRange {
