@@ -5,10 +5,12 @@
 #include "particle_integrator.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 
 #include "photoinj/common/units.hpp"
+#include "photoinj/physics/detail/linear_combination.hpp"
 #include "sundials_wrap.hpp"
 
 namespace photoinj::physics::detail {
@@ -44,10 +46,28 @@ void store_message(int /*code*/, const char* module, const char* function, char*
   s->last_message = std::string(module ? module : "") + "::" + (function ? function : "") + ": " + (msg ? msg : "");
 }
 
-/// State vector with fused operations and the group norm; SUNDIALS' clones inherit both.
+/// N_VLinearCombination with the library's arithmetic but optimized (detail/linear_combination.hpp). Fewer than
+/// three vectors (the library's scale and linear-sum special cases), more than kMaxVectors, or an X[i] (i >= 1)
+/// that is z: the library's own function.
+int fast_linear_combination(int nvec, sunrealtype* c, N_Vector* X, N_Vector z) {
+  constexpr int kMaxVectors = 32;  // ERK tables have at most 13 stages (+1 for the solution)
+  if (nvec < 3 || nvec > kMaxVectors) return N_VLinearCombination_Serial(nvec, c, X, z);
+  std::array<const double*, kMaxVectors> x{};
+  double* zd = N_VGetArrayPointer_Serial(z);
+  for (int i = 0; i < nvec; ++i) {
+    if (i > 0 && X[i] == z) return N_VLinearCombination_Serial(nvec, c, X, z);
+    x[static_cast<std::size_t>(i)] = N_VGetArrayPointer_Serial(X[i]);
+  }
+  linear_combination(nvec, c, x.data(), zd, static_cast<std::size_t>(N_VGetLength_Serial(z)));
+  return 0;
+}
+
+/// State vector with fused operations, the optimized linear combination and the group norm; SUNDIALS' clones
+/// inherit all three.
 void prepare_state_vector(sundials::Vector& v) {
   for (sunindextype i = 0; i < N_VGetLength(v.get()); ++i) v[static_cast<std::size_t>(i)] = 0.0;
   v.get()->ops->nvwrmsnorm = &group_wrms_norm;
+  v.get()->ops->nvlinearcombination = &fast_linear_combination;
 }
 
 void fill_atol(sundials::Vector& atol, const TrackingConfig& cfg) {
