@@ -80,13 +80,19 @@ def pairs_from(f, other_path, screen, lasers, passed):
     other = {key(other_lasers[li[j]], ph[j], so[j]): j for j in range(len(st)) if st[j] == 1}
     outs = {p: g[f"outputs/{screen}/{p}"][:] for p in PARAMS}
     fli, fph, fso = f["points/laser_index"][:], f["points/phase_deg"][:], f["points/solenoid"][:]
-    runs = []
+    fseeds = f["points/seed"][:]
+    runs, same_run = [], 0
     for i in passed:
         j = other.get(key(lasers[fli[i]], fph[i], fso[i]))
-        if j is not None:
+        # The same emission seed is the same run (DATA made by `photoinj combine` holds OTHER's own points):
+        # its two labels agree exactly and are no sample of the noise.
+        if j is not None and seeds[j] == fseeds[i]:
+            same_run += 1
+        elif j is not None:
             runs.append({"index": int(i), "particles": int(g.attrs["particles"]), "seed": int(seeds[j]),
                          "other_index": int(j), "wall_s": 0.0, **{p: float(outs[p][j]) for p in PARAMS}})
-    print(f"{other_path}: {len(runs)} settings of the data's passing points are done there", file=sys.stderr)
+    print(f"{other_path}: {len(runs)} settings of the data's passing points are done there with another seed"
+          + (f" ({same_run} more are the same runs, left out)" if same_run else ""), file=sys.stderr)
     return runs
 
 
