@@ -531,8 +531,34 @@ void Network<T>::predict(const Mat<T>& images, const Mat<T>& scalars, Mat<T>& ou
   }
 }
 
+namespace {
+// Sum of Huber's rho over the elements of r (Loss): r^2 inside delta, 2 delta |r| - delta^2 outside.
 template <class T>
-T Network<T>::loss_gradient(const Mat<T>& images, const Mat<T>& scalars, const Mat<T>& targets, Vec<T>& grad) const {
+T huber_sum(const Mat<T>& r, T delta) {
+  T s = 0;
+  for (Index k = 0; k < r.size(); ++k) {
+    const T a = std::abs(r.data()[k]);
+    s += a <= delta ? a * a : T(2) * delta * a - delta * delta;
+  }
+  return s;
+}
+// d rho / d r, scaled: 2 r inside delta, 2 delta sign(r) outside, times `scale`; in place.
+template <class T>
+void huber_derivative(Mat<T>& r, T delta, T scale) {
+  for (Index k = 0; k < r.size(); ++k) {
+    T& v = r.data()[k];
+    v = scale * (std::abs(v) <= delta ? T(2) * v : T(2) * delta * (v > 0 ? T(1) : T(-1)));
+  }
+}
+template <class T>
+T loss_sum(const Mat<T>& r, const Loss& kind) {
+  return kind.kind == Loss::Kind::Huber ? huber_sum(r, T(kind.huber_delta)) : r.squaredNorm();
+}
+}  // namespace
+
+template <class T>
+T Network<T>::loss_gradient(const Mat<T>& images, const Mat<T>& scalars, const Mat<T>& targets, Vec<T>& grad,
+                            const Loss& kind) const {
   const Index B = images.cols(), K = n_outputs();
   if (images.rows() != input_size() || targets.rows() != K || targets.cols() != B ||
       (n_scalars() > 0 && (scalars.rows() != n_scalars() || scalars.cols() != B)))
@@ -558,8 +584,11 @@ T Network<T>::loss_gradient(const Mat<T>& images, const Mat<T>& scalars, const M
     const T* sc = n_scalars() > 0 ? scalars.data() + i0 * n_scalars() : nullptr;
     const Mat<T>& y = forward(images.data() + i0 * input_size(), sc, n, ws);
     Mat<T> diff = y - targets.middleCols(i0, n);
-    sums[static_cast<std::size_t>(s)] = diff.squaredNorm();
-    diff *= scale;
+    sums[static_cast<std::size_t>(s)] = loss_sum(diff, kind);
+    if (kind.kind == Loss::Kind::Huber)
+      huber_derivative(diff, T(kind.huber_delta), T(1) / T(B * K));
+    else
+      diff *= scale;
     G.col(s).setZero();
     backward(diff.data(), ws, G.col(s).data());
   };
@@ -596,12 +625,14 @@ T Network<T>::loss_gradient(const Mat<T>& images, const Mat<T>& scalars, const M
 }
 
 template <class T>
-T Network<T>::loss(const Mat<T>& images, const Mat<T>& scalars, const Mat<T>& targets) const {
+T Network<T>::loss(const Mat<T>& images, const Mat<T>& scalars, const Mat<T>& targets, const Loss& kind) const {
   Mat<T> out;
   predict(images, scalars, out);
   // Column by column in order: the same sum for any thread count.
   T total = 0;
-  for (Index j = 0; j < out.cols(); ++j) total += (out.col(j) - targets.col(j)).squaredNorm();
+  for (Index j = 0; j < out.cols(); ++j)
+    total += kind.kind == Loss::Kind::Huber ? huber_sum(Mat<T>(out.col(j) - targets.col(j)), T(kind.huber_delta))
+                                            : (out.col(j) - targets.col(j)).squaredNorm();
   return total / T(out.size());
 }
 

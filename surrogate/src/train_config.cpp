@@ -137,6 +137,18 @@ TrainConfig parse(const toml::table& root, const std::string& file) {
     }
     g->finish();
   }
+  if (auto l = t.table("loss")) {
+    const std::string kind = l->get<std::string>("kind", c.loss.kind == Loss::Kind::Huber ? "huber" : "mse");
+    if (kind == "mse") c.loss.kind = Loss::Kind::MeanSquared;
+    else if (kind == "huber") c.loss.kind = Loss::Kind::Huber;
+    else l->fail("kind", "must be \"mse\" or \"huber\"");
+    c.loss.huber_delta = l->get<double>("huber_delta", c.loss.huber_delta);
+    if (!(c.loss.huber_delta > 0 && std::isfinite(c.loss.huber_delta)))
+      l->fail("huber_delta", "is in standard deviations of the outputs: must be positive and finite");
+    if (l->contains("huber_delta") && c.loss.kind != Loss::Kind::Huber)
+      l->fail("huber_delta", "given, but kind is not \"huber\"");
+    l->finish();
+  }
   if (auto a = t.table("augment")) {
     c.augment.mixup = a->get<double>("mixup", c.augment.mixup);
     if (!(c.augment.mixup >= 0.0 && c.augment.mixup <= 1.0)) a->fail("mixup", "is a probability: must be in [0, 1]");
@@ -229,7 +241,9 @@ std::string TrainConfig::to_toml() const {
      << "\"\ndense = " << ints(n.dense) << "\nimage_moments = " << (model.image_moments ? "true" : "false")
      << "\n\n[targets]\nlog = [";
   for (std::size_t i = 0; i < targets.log.size(); ++i) os << (i ? ", " : "") << toml::value<std::string>(targets.log[i]);
-  os << "]\n\n[augment]\nmixup = " << num(augment.mixup) << "\nmixup_alpha = " << num(augment.mixup_alpha)
+  os << "]\n\n[loss]\nkind = \"" << (loss.kind == Loss::Kind::Huber ? "huber" : "mse") << "\"\n"
+     << (loss.kind == Loss::Kind::Huber ? "huber_delta = " + num(loss.huber_delta) + "\n" : "")
+     << "\n[augment]\nmixup = " << num(augment.mixup) << "\nmixup_alpha = " << num(augment.mixup_alpha)
      << "\n\n[optimizer]\nschedule = \"" << optimizer.schedule
      << "\"\nadadelta_fraction = " << num(optimizer.adadelta_fraction)
      << "\nlr_decay_factor = " << num(optimizer.lr_decay_factor)

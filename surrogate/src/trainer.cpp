@@ -277,7 +277,7 @@ MemberRecord train_member(Network<float>& net, std::uint64_t seed, const MemberC
             const std::size_t partner = pool[mixing.below(pool.size())];
             c.gather.mix(batch, static_cast<Index>(j), partner, mixing.beta(alpha, alpha));
           }
-        const double loss = net.loss_gradient(batch.images, batch.scalars, batch.targets, grad);
+        const double loss = net.loss_gradient(batch.images, batch.scalars, batch.targets, grad, cfg.loss);
         if (!std::isfinite(loss))
           throw NumericalError("training diverged at epoch " + std::to_string(epoch) + " (" + stage.optimizer +
                                "): the loss is not finite; lower the learning rate");
@@ -289,7 +289,7 @@ MemberRecord train_member(Network<float>& net, std::uint64_t seed, const MemberC
       rec.optimizer = stage.optimizer;
       rec.learning_rate = opt->learning_rate();
       rec.train_loss = sum / double(order.size());
-      rec.validation_loss = has_val ? double(net.loss(c.val.images, c.val.scalars, c.val.targets))
+      rec.validation_loss = has_val ? double(net.loss(c.val.images, c.val.scalars, c.val.targets, cfg.loss))
                                     : std::numeric_limits<double>::quiet_NaN();
       rec.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - c.t0).count();
       const double monitored = has_val ? rec.validation_loss : rec.train_loss;
@@ -402,7 +402,10 @@ Model train(const TrainInputs& in) {
     os << "training: " << (cfg.ensemble > 1 ? "an ensemble of " + std::to_string(cfg.ensemble) + " networks, each " : "");
     for (const Stage& s : stages_of(cfg)) os << s.optimizer << " up to " << s.epochs << " epochs; ";
     os << "batch " << cfg.batch_size << ", early stopping after " << cfg.patience
-       << " epochs without a better validation loss";
+       << " epochs without a better validation loss; loss "
+       << (cfg.loss.kind == Loss::Kind::Huber ? "Huber, delta " + std::to_string(cfg.loss.huber_delta) + " sd"
+                                              : std::string("mean squared error"))
+       << " on standardized outputs";
     in.on_info(os.str());
   }
 

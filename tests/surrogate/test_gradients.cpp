@@ -48,16 +48,16 @@ constexpr double kStep = 1e-5;
 constexpr double kTolerance = 1e-6;
 
 /// Checks dL/dparams; returns the relative error.
-double check_params(Network<double>& net, const Problem& p) {
+double check_params(Network<double>& net, const Problem& p, const Loss& loss = {}) {
   Vec<double> grad;
-  net.loss_gradient(p.images, p.scalars, p.targets, grad);
+  net.loss_gradient(p.images, p.scalars, p.targets, grad, loss);
   Vec<double> numeric(net.n_params());
   for (Index j = 0; j < net.n_params(); ++j) {
     const double x = net.params()[j];
     net.params()[j] = x + kStep;
-    const double lp = net.loss(p.images, p.scalars, p.targets);
+    const double lp = net.loss(p.images, p.scalars, p.targets, loss);
     net.params()[j] = x - kStep;
-    const double lm = net.loss(p.images, p.scalars, p.targets);
+    const double lm = net.loss(p.images, p.scalars, p.targets, loss);
     net.params()[j] = x;
     numeric[j] = (lp - lm) / (2 * kStep);
   }
@@ -196,4 +196,48 @@ TEST(Gradients, LossIsMeanSquaredError) {
   Vec<double> g;
   EXPECT_NEAR(net.loss_gradient(p.images, p.scalars, p.targets, g), direct, 1e-15 * direct);
   EXPECT_NEAR(net.loss(p.images, p.scalars, p.targets), direct, 1e-15 * direct);
+}
+
+TEST(Gradients, HuberLossValueAndWholeNetworkGradient) {
+  // Huber's loss (Loss::Kind::Huber): rho(r) = r^2 for |r| <= delta, 2 delta |r| - delta^2 beyond, averaged over
+  // samples and outputs; checked against that formula evaluated directly, against the mean squared error when
+  // delta exceeds every residual (the two are the same function there), and its gradient through a small paper
+  // network against central differences. rho is C1 with a jump in rho'' at |r| = delta, so a residual within
+  // ~h |dr/dp| of delta would spoil the difference quotient; with 20 residuals spread over ~[-2, 2] and h = 1e-5
+  // that has a chance ~1e-4 for a given seed, and the seed is fixed: the same 1e-6 tolerance as above.
+  PaperNetOptions o;
+  o.conv_filters = {2, 2};
+  o.conv_kernels = {3, 3};
+  o.conv_strides = {1, 1};
+  o.dense = {6, 5};
+  o.n_outputs = 4;
+  Network<double> net(paper_architecture(16, 16, o));
+  net.initialize(11, 0.3);
+  const Problem p = random_problem(net, 5, 23);
+  Mat<double> y;
+  net.predict(p.images, p.scalars, y);
+  const Mat<double> r = y - p.targets;
+  const double delta = 0.4;
+  Loss huber{Loss::Kind::Huber, delta};
+  double direct = 0;
+  int beyond = 0;
+  for (Index k = 0; k < r.size(); ++k) {
+    const double a = std::abs(r.data()[k]);
+    direct += a <= delta ? a * a : 2 * delta * a - delta * delta;
+    beyond += a > delta;
+  }
+  direct /= double(r.size());
+  // Both branches of rho are exercised by this problem.
+  EXPECT_GT(beyond, 2);
+  EXPECT_LT(beyond, r.size() - 2);
+  Vec<double> g;
+  EXPECT_NEAR(net.loss_gradient(p.images, p.scalars, p.targets, g, huber), direct, 1e-14 * direct);
+  EXPECT_NEAR(net.loss(p.images, p.scalars, p.targets, huber), direct, 1e-14 * direct);
+  const Loss wide{Loss::Kind::Huber, 2 * r.cwiseAbs().maxCoeff()};
+  EXPECT_NEAR(net.loss(p.images, p.scalars, p.targets, wide), net.loss(p.images, p.scalars, p.targets),
+              1e-14 * direct);
+  const double e = check_params(net, p, huber);
+  std::printf("  paper network (small), Huber delta %.1f (%d of %ld residuals beyond): dL/dparams rel. error %.2e\n",
+              delta, beyond, long(r.size()), e);
+  EXPECT_LE(e, kTolerance);
 }

@@ -222,6 +222,15 @@ lr = 3e-4
   l.split.test_laser_specs = {"tophat:r=0.6mm", "gaussian:sx=0.6mm,sy=1.2mm"};
   l.split.validation = SplitSize::fraction(0.3);
   EXPECT_EQ(TrainConfig::parse_string(l.to_toml(), "list").to_toml(), l.to_toml());
+  // The loss: MSE by default (the paper's), Huber with its delta, both through to_toml and back.
+  EXPECT_EQ(d.loss.kind, Loss::Kind::MeanSquared);
+  const TrainConfig h = TrainConfig::parse_string("[loss]\nkind = \"huber\"\nhuber_delta = 0.1\n", "h.toml");
+  EXPECT_EQ(h.loss.kind, Loss::Kind::Huber);
+  EXPECT_DOUBLE_EQ(h.loss.huber_delta, 0.1);
+  const TrainConfig hb = TrainConfig::parse_string(h.to_toml(), "again");
+  EXPECT_EQ(hb.loss.kind, Loss::Kind::Huber);
+  EXPECT_DOUBLE_EQ(hb.loss.huber_delta, 0.1);
+  EXPECT_EQ(hb.to_toml(), h.to_toml());
 }
 
 TEST(TrainConfigFile, BadKeysAndValuesNameFileLineAndKey) {
@@ -247,6 +256,10 @@ TEST(TrainConfigFile, BadKeysAndValuesNameFileLineAndKey) {
   expect_error("ensemble = 0\n", "'ensemble'");
   expect_error("ensemble = 65\n", "'ensemble'");
   expect_error("ensemble = \"five\"\n", "'ensemble'");
+  expect_error("[loss]\nkind = \"l1\"\n", "'loss.kind'");
+  expect_error("[loss]\nkind = \"huber\"\nhuber_delta = 0\n", "'loss.huber_delta'");
+  expect_error("[loss]\nhuber_delta = 0.5\n", "'loss.huber_delta'");
+  expect_error("[loss]\ndelta = 0.5\n", "unknown key 'loss.delta'");
   EXPECT_THROW(TrainConfig::parse_file("/nonexistent/train.toml"), photoinj::InputError);
 }
 

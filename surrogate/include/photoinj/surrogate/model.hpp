@@ -48,7 +48,7 @@ struct EpochRecord {
   int epoch = 0;                 ///< 1-based, over all stages
   std::string optimizer;         ///< "adadelta" or "adam"
   double learning_rate = 0;
-  double train_loss = 0;         ///< mean of the mini-batch losses during the epoch (standardized MSE)
+  double train_loss = 0;         ///< mean of the mini-batch losses during the epoch (TrainConfig::loss on standardized outputs: MSE by default)
   double validation_loss = 0;    ///< after the epoch (NaN without a validation split)
   double wall_s = 0;             ///< since training started
   bool operator==(const EpochRecord&) const = default;

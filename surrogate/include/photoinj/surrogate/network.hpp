@@ -108,6 +108,19 @@ struct ParamBlock {
   Index fan_in = 0, fan_out = 0;  ///< Glorot's fans (weights only): C*k*k and F*k*k for a conv, in and out for dense
 };
 
+/// The training loss on standardized outputs, per output element r = y - t (network output minus target).
+/// MeanSquared (the paper's): r^2. Huber (Huber 1964, Ann. Math. Statist. 35, 73, eq. of rho): r^2 for
+/// |r| <= delta and 2 delta |r| - delta^2 beyond, i.e. the squared error near the target and a slope of constant
+/// size (as the absolute error) in the tails, continuous with its first derivative at |r| = delta. Scaled so that
+/// it equals the squared error inside delta. A mean-squared fit follows the conditional mean of noisy labels and
+/// gives the largest residuals the most weight; beyond delta Huber's weighs them as the mean absolute error does,
+/// the measure of the paper's Tables 2 and 3.
+struct Loss {
+  enum class Kind { MeanSquared, Huber };
+  Kind kind = Kind::MeanSquared;
+  double huber_delta = 1.0;  ///< in standardized output units (training-set standard deviations), > 0
+};
+
 template <class T>
 class Network {
  public:
@@ -158,10 +171,12 @@ class Network {
 
   /// Batch inference in parallel over slices: images [input_size x B], scalars [n_scalars x B] -> out [n_outputs x B].
   void predict(const Mat<T>& images, const Mat<T>& scalars, Mat<T>& out) const;
-  /// Mean squared error over samples and outputs, L = sum (y - t)^2 / (B * n_outputs), and dL/dparams in `grad`.
-  T loss_gradient(const Mat<T>& images, const Mat<T>& scalars, const Mat<T>& targets, Vec<T>& grad) const;
+  /// The mean of the per-element loss over samples and outputs, L = sum rho(y - t) / (B * n_outputs) (rho = r^2
+  /// by default: the mean squared error), and dL/dparams in `grad`.
+  T loss_gradient(const Mat<T>& images, const Mat<T>& scalars, const Mat<T>& targets, Vec<T>& grad,
+                  const Loss& kind = {}) const;
   /// The same loss without the gradient.
-  T loss(const Mat<T>& images, const Mat<T>& scalars, const Mat<T>& targets) const;
+  T loss(const Mat<T>& images, const Mat<T>& scalars, const Mat<T>& targets, const Loss& kind = {}) const;
 
  private:
   struct LayerImpl;

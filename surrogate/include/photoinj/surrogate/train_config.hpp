@@ -64,6 +64,10 @@ struct TrainConfig {
     bool image_moments = false;
   } model;
 
+  /// The training loss on the standardized outputs, also the validation loss that early stopping watches
+  /// (Loss): kind = "mse" (the default, the paper's) or "huber" with huber_delta in standard deviations.
+  Loss loss;
+
   struct Targets {
     /// Beam parameters (output_keys names) learned as ln(value): positive quantities spanning decades (the
     /// emittances and beta functions at CC2: 3-120 um, 1-260 m), whose linear prediction can go negative near a
