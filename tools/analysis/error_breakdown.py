@@ -46,7 +46,8 @@ def main():
     ap.add_argument("--screen", default="cc2_exit")
     ap.add_argument("--split", default="validation", choices=["train", "validation", "test"])
     ap.add_argument("--transmission-min", type=float, default=0.2, help="the model's filter (for the ranges)")
-    ap.add_argument("--noise", help="label_noise.py --out JSON on the same --data: the floor per bin")
+    ap.add_argument("--noise", nargs="+", default=[],
+                    help="label_noise.py --out JSON(s) on the same --data: the floor per bin (pairs of all files)")
     ap.add_argument("--by", default="phase,solenoid,laser,transmission",
                     help="comma list of phase, solenoid, laser, transmission")
     ap.add_argument("--phase-bin", type=float, default=10.0, help="deg")
@@ -70,12 +71,12 @@ def main():
     err = {p: 100 * np.abs(pred[:, k] - out[p][idx]) / ranges[p] for k, p in enumerate(PARAMS)}
 
     noise = {}
-    if a.noise:
-        nj = json.load(open(a.noise))
-        particles = int(f.attrs["particles"])
-        for r in nj["runs"]:
+    particles = int(f.attrs["particles"])
+    passed_set = set(int(i) for i in passed)
+    for path in a.noise:
+        for r in json.load(open(path))["runs"]:
             i = r["index"]
-            if r["particles"] == particles and r["n_particles"] >= a.transmission_min * particles and i in set(passed):
+            if r["particles"] == particles and r["n_particles"] >= a.transmission_min * particles and i in passed_set:
                 noise[i] = {p: 100 * abs(r[p] - out[p][i]) / math.sqrt(2) / ranges[p] for p in PARAMS}
     nidx = np.array(sorted(noise), dtype=int)
 
@@ -90,7 +91,7 @@ def main():
     }
     tables = {}
     print(f"{a.model} on the {a.split} split of {a.data} ({len(idx)} points; MAE % of range"
-          + (f"; floor % of range from {len(nidx)} pairs of {a.noise}" if a.noise else "") + ")")
+          + (f"; floor % of range from {len(nidx)} pairs of {', '.join(a.noise)}" if a.noise else "") + ")")
     print(f"{'all':<26} {len(idx):5d} " + " ".join(f"{SHORT[p]}={err[p].mean():.2f}" for p in PARAMS))
     for by in a.by.split(","):
         if by not in keyers:
