@@ -1,7 +1,8 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
-// `photoinj evaluate --model MODEL.h5 --data DATA.h5 [--range-of DATA.h5] [--member K] [--json]`: the paper's
-// Tables 2 and 3 for a model.
+// `photoinj evaluate --model MODEL.h5 --data DATA.h5 [--range-of DATA.h5] [--member K] [--json]
+// [--points-out FILE.csv]`: the paper's Tables 2 and 3 for a model, and optionally every point's prediction.
 #include <cstdio>
+#include <fstream>
 #include <iostream>
 #include <memory>
 #include <optional>
@@ -16,6 +17,7 @@ struct EvaluateArgs {
   std::string model, data;
   std::string range_of;  ///< dataset the ranges of "% of range" come from; "" = --data
   bool json = false;
+  std::string points_out;  ///< CSV of every evaluated point (format_points_csv); "" = none
   int member = -1;  ///< -1: the whole model (an ensemble's mean); k: member k alone
 };
 
@@ -38,6 +40,12 @@ void run(const EvaluateArgs& a) {
   }
   Evaluation e = evaluate(model, data, sha256_file(a.data), range);
   e.model_path = a.model;
+  if (!a.points_out.empty()) {
+    std::ofstream f(a.points_out);
+    f << format_points_csv(e, data);
+    f.close();
+    if (!f) throw photoinj::InputError(a.points_out + ": --points-out: cannot write the file");
+  }
   // The table carries the note in its header; the JSON carries it as a key, and a reader of the JSON on a terminal
   // sees it on stderr as well.
   if (a.json) {
@@ -63,6 +71,9 @@ void setup(CLI::App& root) {
                   "Evaluate member K (0-based) of a deep ensemble alone, on the ensemble's splits (default: the "
                   "ensemble's mean)")
       ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--points-out", a->points_out,
+                  "Also write every evaluated point (split, index, laser, phase, solenoid, transmission, and per "
+                  "parameter the label, the prediction and the ensemble spread) as CSV to this file");
   cmd->add_option("--range-of", a->range_of,
                   "Take each parameter's range (for % of range) over the filtered points of this dataset instead of "
                   "--data: the training dataset, when --data is a test set of new distributions, so that test and "

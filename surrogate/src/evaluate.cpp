@@ -68,6 +68,7 @@ Evaluation evaluate(const Model& model, const Dataset& data, const std::string& 
   e.same_data = is_training_data(model, data_sha256);
   const FilterResult filtered = model_filter(model, data, data_sha256);
   e.filtered = filtered.kept.size();
+  e.particles_ref = filtered.particles_ref;
 
   auto as_points = [&](const std::vector<std::int64_t>& v, const char* name) {
     std::vector<std::size_t> out;
@@ -112,7 +113,8 @@ Evaluation evaluate(const Model& model, const Dataset& data, const std::string& 
       ph.push_back(data.phase_deg[i]);
       so.push_back(data.solenoid[i]);
     }
-    const auto pred = s.points.empty() ? std::vector<Prediction>{} : model.predict_with_spread(images, ph, so);
+    s.predictions = s.points.empty() ? std::vector<Prediction>{} : model.predict_with_spread(images, ph, so);
+    const std::vector<Prediction>& pred = s.predictions;
     for (std::size_t k = 0; k < kOutputs; ++k) {
       ParamStats& p = s.params[k];
       p.range = hi[k] - lo[k];
@@ -249,6 +251,34 @@ std::string format_tables(const Evaluation& e) {
       return pct(of_range(s.params[k].spread_mean, s.params[k].range)) + " " + pct(100.0 * w, 0);
     });
   }
+  return os.str();
+}
+
+std::string format_points_csv(const Evaluation& e, const Dataset& data) {
+  std::ostringstream os;
+  // Laser specs hold commas (gaussian:sx=..,sy=..): every text field is quoted (RFC 4180; no quotes inside specs).
+  os << "split,point,laser,phase_deg,solenoid,transmission";
+  for (const std::string& k : output_keys()) os << "," << k << "," << k << "_pred," << k << "_spread";
+  os << "\n";
+  char buf[64];
+  auto num = [&](double v) {
+    if (!std::isfinite(v)) return std::string();
+    std::snprintf(buf, sizeof buf, "%.17g", v);
+    return std::string(buf);
+  };
+  const std::size_t n_particles_key = 0;  // output_keys()[0] is n_particles
+  for (const SplitStats& s : e.splits)
+    for (std::size_t j = 0; j < s.points.size(); ++j) {
+      const std::size_t i = s.points[j];
+      const auto& y = data.outputs[i];
+      os << s.name << "," << i << ",\"" << data.lasers[static_cast<std::size_t>(data.laser_index[i])] << "\","
+         << num(data.phase_deg[i]) << "," << num(data.solenoid[i]) << ","
+         << num(e.particles_ref > 0 ? y[n_particles_key] / e.particles_ref : std::nan(""));
+      for (std::size_t k = 0; k < kOutputs; ++k)
+        os << "," << num(y[k]) << "," << num(s.predictions[j].mean[k]) << ","
+           << (e.members > 1 ? num(s.predictions[j].spread[k]) : std::string());
+      os << "\n";
+    }
   return os.str();
 }
 

@@ -8,6 +8,8 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <map>
+#include <sstream>
 
 #include "photoinj/physics/laser.hpp"
 #include "photoinj/surrogate/evaluate.hpp"
@@ -105,6 +107,60 @@ TEST(Cli, EvaluateJsonHasTheInterfaceKeys) {
                            " --range-of /tmp/photoinj_no_such_range.h5");
   EXPECT_NE(bad.status, 0);
   EXPECT_NE(bad.output.find("photoinj_no_such_range.h5"), std::string::npos) << bad.output;
+}
+
+TEST(Cli, EvaluatePointsOutHoldsEveryPointAndReproducesTheTable) {
+  // --points-out: one CSV row per evaluated point. Independent checks: each row's prediction is the library's
+  // Model::predict of that point (17 significant digits round-trip a double exactly), and the MAE recomputed from
+  // the rows is evaluate --json's to rounding (1e-12 relative: the same sum, re-read from text).
+  const Fixture& f = fixture();
+  const std::string csv = (f.dir / "points.csv").string();
+  const auto j =
+      run_json(pt::exe() + " evaluate --model " + f.model + " --data " + f.data + " --points-out " + csv + " --json");
+  const Model m = Model::load(f.model);
+  const Dataset d = Dataset::read(f.data, "gun_exit");
+  std::ifstream in(csv);
+  std::string line;
+  ASSERT_TRUE(std::getline(in, line));
+  EXPECT_EQ(line.rfind("split,point,laser,phase_deg,solenoid,transmission,n_particles,n_particles_pred,", 0), 0u)
+      << line;
+  std::map<std::string, std::size_t> rows;
+  std::map<std::string, std::array<double, kOutputs>> abs_err_sum;
+  while (std::getline(in, line)) {
+    // The laser field is quoted and holds commas: split it off first.
+    const auto q0 = line.find('"'), q1 = line.find('"', q0 + 1);
+    ASSERT_NE(q1, std::string::npos) << line;
+    const std::string laser = line.substr(q0 + 1, q1 - q0 - 1);
+    std::vector<std::string> head, tail;
+    std::stringstream a(line.substr(0, q0)), b(line.substr(q1 + 2));
+    for (std::string c; std::getline(a, c, ',');) head.push_back(c);
+    for (std::string c; std::getline(b, c, ',');) tail.push_back(c);
+    if (!line.empty() && line.back() == ',') tail.push_back("");  // an empty last column (no ensemble spread)
+    ASSERT_EQ(head.size(), 2u) << line;
+    ASSERT_EQ(tail.size(), 3u + 3 * kOutputs) << line;
+    const std::size_t i = std::stoul(head[1]);
+    EXPECT_EQ(laser, d.lasers[static_cast<std::size_t>(d.laser_index[i])]);
+    EXPECT_EQ(std::stod(tail[0]), d.phase_deg[i]);
+    const auto want = m.predict(d.image(d.laser_index[i]), d.phase_deg[i], d.solenoid[i]);
+    for (std::size_t k = 0; k < kOutputs; ++k) {
+      EXPECT_EQ(std::stod(tail[3 + 3 * k]), d.outputs[i][k]) << line;
+      EXPECT_EQ(std::stod(tail[4 + 3 * k]), want[k]) << line;
+      EXPECT_TRUE(tail[5 + 3 * k].empty()) << "one network has no spread: " << line;
+      abs_err_sum[head[0]][k] += std::abs(want[k] - d.outputs[i][k]);
+    }
+    ++rows[head[0]];
+  }
+  for (const char* split : {"train", "validation", "test"}) {
+    ASSERT_EQ(rows[split], j["splits"][split]["count"].get<std::size_t>()) << split;
+    for (std::size_t k = 0; k < kOutputs; ++k) {
+      const double mae = j["splits"][split][output_keys()[k]]["mae"].get<double>();
+      EXPECT_NEAR(abs_err_sum[split][k] / double(rows[split]), mae, 1e-12 * std::abs(mae) + 1e-300) << split;
+    }
+  }
+  const auto bad = pt::run(pt::exe() + " evaluate --model " + f.model + " --data " + f.data +
+                           " --points-out /nonexistent_dir/points.csv");
+  EXPECT_NE(bad.status, 0);
+  EXPECT_NE(bad.output.find("/nonexistent_dir/points.csv"), std::string::npos) << bad.output;
 }
 
 TEST(Cli, PredictDataPointEqualsTheLibrary) {

@@ -5,15 +5,18 @@ down by gun phase, solenoid strength, distribution and transmission, beside the 
 error is spread evenly (the model is short of data everywhere) or sits in one corner of the settings (a region the
 labels themselves cannot resolve). Each point of the split is predicted with `photoinj predict --data D --point i`
 (the same image and inputs as training used), so the overall MAE this prints is evaluate's, an independent check of
-it. With `--noise N.json` (the `--out` of tools/analysis/label_noise.py on the same --data, re-tracked or
+it; or, much faster, the predictions are read from `photoinj evaluate --points-out P.csv` (`--points P.csv`). With `--noise N.json` (the `--out` of tools/analysis/label_noise.py on the same --data, re-tracked or
 `--pairs-from` another scan) the floor mean|y1 - y2| / sqrt(2) of label_noise.py is printed per bin as well: a bin
 whose model MAE is close to its floor is noise-limited there, and more points will not lower it.
 
 Example (docs/results.md, "Where the CC2 error lies"):
     python3 tools/analysis/error_breakdown.py --photoinj build/release/tools/photoinj --model ens5.h5 \
         --data cc2_all.h5 --noise noise_pairs.json --by phase
+    photoinj evaluate --model ens5.h5 --data cc2_all.h5 --points-out ens5_points.csv
+    python3 tools/analysis/error_breakdown.py --points ens5_points.csv --model ens5.h5 --data cc2_all.h5 --by phase
 """
 import argparse
+import csv
 import json
 import math
 import subprocess
@@ -38,9 +41,20 @@ def predict(photoinj, model, data, i):
     return [float(y[p]) for p in PARAMS]
 
 
+def read_points(path, split):
+    """The predictions of one split from `photoinj evaluate --points-out`: {point index: [prediction per PARAMS]}."""
+    rows = {}
+    with open(path, newline="") as fi:
+        for r in csv.DictReader(fi):
+            if r["split"] == split:
+                rows[int(r["point"])] = [float(r[p + "_pred"]) for p in PARAMS]
+    return rows
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--photoinj", required=True, help="the photoinj executable")
+    ap.add_argument("--photoinj", help="the photoinj executable (predicts each point; not needed with --points)")
+    ap.add_argument("--points", help="`photoinj evaluate --model MODEL --data DATA --points-out` CSV: the predictions")
     ap.add_argument("--model", required=True, help="model file (photoinj train --out), trained on --data")
     ap.add_argument("--data", required=True, help="the dataset the model was trained on")
     ap.add_argument("--screen", default="cc2_exit")
@@ -65,8 +79,17 @@ def main():
     if not np.isin(idx, passed).all():
         sys.exit(f"{a.model}: its {a.split} split holds points that do not pass the filter of {a.data}: "
                  "not the dataset the model was trained on")
-    with ThreadPoolExecutor(a.jobs) as ex:
-        pred = np.array(list(ex.map(lambda i: predict(a.photoinj, a.model, a.data, i), idx)))
+    if a.points:
+        rows = read_points(a.points, a.split)
+        if set(rows) != set(int(i) for i in idx):
+            sys.exit(f"{a.points}: its {a.split} points are not the {a.split} split of {a.model} "
+                     f"({len(rows)} rows, {len(idx)} in the split): not evaluate --points-out of this model and data")
+        pred = np.array([rows[int(i)] for i in idx])
+    elif a.photoinj:
+        with ThreadPoolExecutor(a.jobs) as ex:
+            pred = np.array(list(ex.map(lambda i: predict(a.photoinj, a.model, a.data, i), idx)))
+    else:
+        sys.exit("give --points (evaluate --points-out CSV) or --photoinj (to predict each point)")
     # |error| in % of the parameter's range over the passing points, as photoinj evaluate reports it.
     err = {p: 100 * np.abs(pred[:, k] - out[p][idx]) / ranges[p] for k, p in enumerate(PARAMS)}
 

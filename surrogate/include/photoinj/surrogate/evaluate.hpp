@@ -31,12 +31,14 @@ struct SplitStats {
   std::string name;              ///< "train", "validation", "test"
   std::vector<std::size_t> points;
   std::array<ParamStats, kOutputs> params{};
+  std::vector<Prediction> predictions;  ///< one per entry of `points`: the model's mean (and ensemble spread)
 };
 
 struct Evaluation {
   std::string screen, model_path, data_path;
   bool same_data = true;         ///< the dataset is the one the model was trained on (same SHA-256)
   std::size_t filtered = 0;      ///< points that pass the filter
+  double particles_ref = 0;      ///< the particle count the filter's transmission is a fraction of
   std::size_t members = 1;       ///< networks in the model (ensemble)
   std::vector<SplitStats> splits;
   std::string note;              ///< e.g. why every point is in "test"
@@ -76,5 +78,11 @@ Evaluation evaluate(const Model& model, const Dataset& data, const std::string& 
 nlohmann::ordered_json to_json(const Evaluation& e);
 /// The text tables of `photoinj evaluate`.
 std::string format_tables(const Evaluation& e);
+
+/// Every evaluated point as CSV (`photoinj evaluate --points-out`), one row per point of each split, for residual
+/// analysis (tools/analysis/error_breakdown.py): split, point index, laser, phase_deg, solenoid, transmission
+/// (n_particles over the filter's particle count), then per output key K the columns K (the label), K_pred and
+/// K_spread (the ensemble members' spread; empty for one network). Numbers with 17 significant digits.
+std::string format_points_csv(const Evaluation& e, const Dataset& data);
 
 }  // namespace photoinj::surrogate
