@@ -630,9 +630,7 @@ T Network<T>::loss(const Mat<T>& images, const Mat<T>& scalars, const Mat<T>& ta
   predict(images, scalars, out);
   // Column by column in order: the same sum for any thread count.
   T total = 0;
-  for (Index j = 0; j < out.cols(); ++j)
-    total += kind.kind == Loss::Kind::Huber ? huber_sum(Mat<T>(out.col(j) - targets.col(j)), T(kind.huber_delta))
-                                            : (out.col(j) - targets.col(j)).squaredNorm();
+  for (Index j = 0; j < out.cols(); ++j) total += loss_sum(Mat<T>(out.col(j) - targets.col(j)), kind);
   return total / T(out.size());
 }
 
