@@ -163,6 +163,35 @@ TEST(Cli, EvaluatePointsOutHoldsEveryPointAndReproducesTheTable) {
   EXPECT_NE(bad.output.find("/nonexistent_dir/points.csv"), std::string::npos) << bad.output;
 }
 
+TEST(Cli, ErrorBreakdownFromPointsCsvEqualsPredictPerPoint) {
+  // tools/analysis/error_breakdown.py has two independent sources of the predictions: `photoinj predict --point`
+  // per point, and evaluate --points-out. Both must give the same table to the printed digit.
+  if (pt::run("/usr/bin/python3 -c 'import h5py, numpy'").status != 0)
+    GTEST_SKIP() << "/usr/bin/python3 with h5py and numpy not available";
+  const Fixture& f = fixture();
+  const std::string csv = (f.dir / "points_eb.csv").string();
+  ASSERT_EQ(pt::run(pt::exe() + " evaluate --model " + f.model + " --data " + f.data + " --points-out " + csv).status, 0);
+  const std::string script = "/usr/bin/python3 " + (pt::source_dir() / "tools/analysis/error_breakdown.py").string() +
+                             " --model " + f.model + " --data " + f.data + " --screen gun_exit --by phase,laser";
+  const auto from_csv = pt::run(script + " --points " + csv, /*merge_stderr=*/false);
+  const auto from_predict = pt::run(script + " --photoinj " + pt::exe() + " --jobs 2", /*merge_stderr=*/false);
+  ASSERT_EQ(from_csv.status, 0) << from_csv.output;
+  ASSERT_EQ(from_predict.status, 0) << from_predict.output;
+  EXPECT_NE(from_csv.output.find("by phase"), std::string::npos) << from_csv.output;
+  EXPECT_EQ(from_csv.output, from_predict.output);
+  // A CSV of another split's points (here: only the header) is refused, naming the file.
+  const std::string empty = (f.dir / "points_empty.csv").string();
+  {
+    std::ifstream in(csv);
+    std::string header;
+    std::getline(in, header);
+    std::ofstream(empty) << header << "\n";
+  }
+  const auto bad = pt::run(script + " --points " + empty);
+  EXPECT_NE(bad.status, 0);
+  EXPECT_NE(bad.output.find("points_empty.csv"), std::string::npos) << bad.output;
+}
+
 TEST(Cli, PredictDataPointEqualsTheLibrary) {
   const Fixture& f = fixture();
   const auto j = run_json(pt::exe() + " predict --model " + f.model + " --data " + f.data + " --point 12 --json");
