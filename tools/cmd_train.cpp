@@ -1,6 +1,7 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
 // `photoinj train --data DATA.h5 --screen NAME --out MODEL.h5 [--epochs N] [--init-from MODEL.h5]
-//                 [--onnx FILE.onnx] [--seed K] [--ensemble K] [--config TRAIN.toml]`: trains the CNN surrogate (docs/surrogate.md).
+//                 [--onnx FILE.onnx] [--seed K] [--ensemble K] [--config TRAIN.toml] [--resume]`: trains the CNN
+// surrogate (docs/surrogate.md). An ensemble keeps its finished members in OUT.partial.h5 while it trains.
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -20,7 +21,11 @@ struct TrainArgs {
   int epochs = 0, ensemble = 0;
   std::int64_t seed = 0;
   bool quiet = false;
+  bool resume = false;
 };
+
+/// Where an ensemble's finished members are kept while the others train (removed once OUT is written).
+std::string checkpoint_path(const std::string& out) { return out + ".partial.h5"; }
 
 void require_writable_parent(const std::string& path, const char* option) {
   const std::filesystem::path parent = std::filesystem::absolute(path).parent_path();
@@ -63,8 +68,29 @@ void run(const TrainArgs& a, const CLI::App& cmd) {
                    e.wall_s);
     };
   }
+  // An ensemble of K trains for K times one network's time: each finished member is saved (written beside and
+  // renamed, so that an interruption leaves the previous checkpoint whole), and --resume takes them back.
+  const std::string checkpoint = checkpoint_path(a.out);
+  std::optional<Model> resume_from;
+  if (a.resume && std::filesystem::exists(checkpoint)) {
+    resume_from = Model::load(checkpoint);
+    in.resume = &*resume_from;
+    in.resume_path = checkpoint;
+    if (!a.quiet)
+      std::fprintf(stderr, "resume: %zu finished member(s) in %s\n", resume_from->n_members(), checkpoint.c_str());
+  } else if (a.resume && !a.quiet) {
+    std::fprintf(stderr, "resume: no %s, training every member\n", checkpoint.c_str());
+  }
+  if (in.config.ensemble > 1)
+    in.on_member_done = [&checkpoint](const Model& finished) {
+      const std::string tmp = checkpoint + ".tmp";
+      finished.save(tmp);
+      std::filesystem::rename(tmp, checkpoint);
+    };
   const Model model = train(in);
   model.save(a.out);
+  std::error_code ec;
+  std::filesystem::remove(checkpoint, ec);
   if (!a.onnx.empty()) write_onnx(model, a.onnx);
   const auto& r = model.record;
   std::string members;
@@ -104,6 +130,9 @@ void setup(CLI::App& root) {
   cmd->add_option("--config", a->config, "Training settings (TOML; unknown keys are errors)")
       ->check(CLI::ExistingFile);
   cmd->add_flag("-q,--quiet", a->quiet, "No progress on stderr");
+  cmd->add_flag("--resume", a->resume,
+                "Continue an interrupted ensemble: take the finished members from OUT.partial.h5 (written after "
+                "each member) and train the rest; the result equals an uninterrupted run's");
   cmd->callback([a, cmd] { run(*a, *cmd); });
 }
 

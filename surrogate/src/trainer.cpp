@@ -325,6 +325,29 @@ MemberRecord train_member(Network<float>& net, std::uint64_t seed, const MemberC
 
 }  // namespace
 
+namespace {
+/// How many members of the checkpoint `c` can be taken into `fresh` (the model being trained, before its first
+/// member): all of them (at most K), once `c` is shown to come from the same training. Throws InputError otherwise.
+int resumable_members(const Model& c, const Model& fresh, int K, const std::string& path) {
+  const TrainingRecord &a = c.record, &b = fresh.record;
+  auto mismatch = [&](const std::string& what) {
+    return InputError(path + ": cannot resume from it: its " + what +
+                      " differs from this training's (a checkpoint of another run; remove it to start afresh)");
+  };
+  if (a.data_sha256 != b.data_sha256) throw mismatch("dataset (SHA-256 " + a.data_sha256 + ")");
+  if (a.screen != b.screen) throw mismatch("screen '" + a.screen + "'");
+  if (a.config_toml != b.config_toml) throw mismatch("resolved training config");
+  if (a.init_from_sha256 != b.init_from_sha256) throw mismatch("starting model (--init-from)");
+  if (a.train != b.train || a.validation != b.validation || a.test != b.test) throw mismatch("splits");
+  if (a.photoinj_version != b.photoinj_version)
+    throw mismatch("code version (" + a.photoinj_version + " against " + b.photoinj_version +
+                   "; another build may train other members)");
+  if (c.architecture().str() != fresh.architecture().str()) throw mismatch("architecture");
+  if (a.members.size() + 1 != c.n_members()) throw mismatch("member records");
+  return std::min(K, static_cast<int>(c.n_members()));
+}
+}  // namespace
+
 Model train(const TrainInputs& in) {
   const auto t0 = std::chrono::steady_clock::now();
   const Dataset& d = *in.data;
@@ -431,16 +454,28 @@ Model train(const TrainInputs& in) {
   const MemberContext ctx{in, cfg, splits, gather, val, partners, t0};
 
   const int K = cfg.ensemble;
+  const int resumed = in.resume ? resumable_members(*in.resume, model, K, in.resume_path) : 0;
   for (int k = 0; k < K; ++k) {
     Network<float>& member = k == 0 ? model.network() : model.add_member();
     const std::uint64_t seed = member_seed(cfg.seed, k);
-    // Transfer: member k starts from the initial model's member k (cycling when it has fewer).
-    if (in.init)
-      member.params() = in.init->member(static_cast<std::size_t>(k) % in.init->n_members()).params();
-    else
-      member.initialize(seed);
-    if (in.on_member && K > 1) in.on_member(k, K, seed);
-    MemberRecord rec = train_member(member, seed, ctx);
+    MemberRecord rec;
+    if (k < resumed) {
+      member.params() = in.resume->member(static_cast<std::size_t>(k)).params();
+      const TrainingRecord& c = in.resume->record;
+      rec = k == 0 ? MemberRecord{c.seed, c.log, c.best_epoch, c.best_validation_loss, c.wall_s}
+                   : c.members[static_cast<std::size_t>(k - 1)];
+      if (in.on_info)
+        in.on_info("ensemble member " + std::to_string(k + 1) + "/" + std::to_string(K) + " (seed " +
+                   std::to_string(seed) + "): taken from " + in.resume_path);
+    } else {
+      // Transfer: member k starts from the initial model's member k (cycling when it has fewer).
+      if (in.init)
+        member.params() = in.init->member(static_cast<std::size_t>(k) % in.init->n_members()).params();
+      else
+        member.initialize(seed);
+      if (in.on_member && K > 1) in.on_member(k, K, seed);
+      rec = train_member(member, seed, ctx);
+    }
     if (k == 0) {
       r.log = std::move(rec.log);
       r.best_epoch = rec.best_epoch;
@@ -449,6 +484,7 @@ Model train(const TrainInputs& in) {
     } else {
       r.members.push_back(std::move(rec));
     }
+    if (in.on_member_done && K > 1 && k + 1 < K && k >= resumed) in.on_member_done(model);
   }
   return model;
 }

@@ -14,6 +14,7 @@
 #include "photoinj/physics/laser.hpp"
 #include "photoinj/surrogate/evaluate.hpp"
 #include "photoinj/surrogate/model.hpp"
+#include "photoinj/surrogate/trainer.hpp"
 #include "synthetic.hpp"
 #include "test_support.hpp"
 
@@ -270,6 +271,52 @@ TEST(Cli, EnsembleTrainsPredictsWithSpreadAndEvaluatesCoverage) {
                            " --ensemble 0");
   EXPECT_NE(bad.status, 0);
   EXPECT_NE(bad.output.find("--ensemble"), std::string::npos) << bad.output;
+}
+
+TEST(Cli, EnsembleResumeTakesTheCheckpointsMembers) {
+  // `train --ensemble 3` writes OUT.partial.h5 after each member and removes it when OUT is written; `--resume`
+  // takes a checkpoint's members and trains the rest, giving the uninterrupted run's model bit for bit. The
+  // checkpoint here is made by the library with the CLI's resolved settings (an interruption cannot be timed in a
+  // test): its first member, as `train` would have left it after member 1.
+  const Fixture& f = fixture();
+  const std::string full = (f.dir / "ens3.h5").string(), resumed = (f.dir / "ens3_resumed.h5").string();
+  const std::string args = " --data " + f.data + " --screen gun_exit --epochs 3 --ensemble 3 --config " + f.config;
+  const auto r = pt::run(pt::exe() + " train" + args + " --out " + full);
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_FALSE(std::filesystem::exists(full + ".partial.h5"));
+  TrainConfig c = TrainConfig::parse_file(f.config);
+  c.epochs = 3;
+  c.ensemble = 3;
+  const Dataset d = Dataset::read(f.data, "gun_exit");
+  TrainInputs in;
+  in.data = &d;
+  in.config = c;
+  in.data_sha256 = sha256_file(f.data);
+  bool written = false;
+  in.on_member_done = [&](const Model& m) {
+    if (!written) m.save(resumed + ".partial.h5");
+    written = true;
+  };
+  (void)train(in);
+  ASSERT_TRUE(written);
+  const auto rr = pt::run(pt::exe() + " train" + args + " --out " + resumed + " --resume");
+  ASSERT_EQ(rr.status, 0) << rr.output;
+  EXPECT_NE(rr.output.find("resume: 1 finished member(s)"), std::string::npos) << rr.output;
+  EXPECT_NE(rr.output.find("ensemble member 1/3 (seed 1): taken from"), std::string::npos) << rr.output;
+  EXPECT_FALSE(std::filesystem::exists(resumed + ".partial.h5"));
+  const Model a = Model::load(full), b = Model::load(resumed);
+  ASSERT_EQ(b.n_members(), 3u);
+  for (std::size_t k = 0; k < 3; ++k) EXPECT_TRUE(a.member(k).params() == b.member(k).params()) << "member " << k;
+  // A checkpoint of another run (here trained with another seed) is refused with the file's name.
+  const auto other = pt::run(pt::exe() + " train" + args + " --seed 9 --out " + resumed);  // leaves no checkpoint
+  ASSERT_EQ(other.status, 0) << other.output;
+  in.config.seed = 9;
+  in.config.epochs = 2;  // not the CLI's --epochs 3
+  written = false;
+  (void)train(in);
+  const auto bad = pt::run(pt::exe() + " train" + args + " --seed 9 --out " + resumed + " --resume");
+  EXPECT_NE(bad.status, 0);
+  EXPECT_NE(bad.output.find(resumed + ".partial.h5: cannot resume from it"), std::string::npos) << bad.output;
 }
 
 TEST(Cli, PredictShowsDatasetValuesOnlyForTheSameLabels) {

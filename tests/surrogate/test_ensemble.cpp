@@ -9,6 +9,7 @@
 
 #include <cmath>
 #include <filesystem>
+#include <vector>
 
 #include "photoinj/common/error.hpp"
 #include "photoinj/common/h5.hpp"
@@ -159,6 +160,62 @@ TEST(Ensemble, DeterministicForOneAndTwoThreads) {
   EXPECT_EQ(a.record.members[0].seed, b.record.members[0].seed);
   EXPECT_EQ(a.record.members[0].best_epoch, b.record.members[0].best_epoch);
   expect_same_losses(a.record.members[0].log, b.record.members[0].log);
+}
+
+TEST(Ensemble, ResumeFromACheckpointEqualsTheUninterruptedRun) {
+  // An interrupted ensemble resumed from the checkpoint of its finished members (TrainInputs::on_member_done,
+  // ::resume) must give the uninterrupted run's model bit for bit: member k's training depends only on its seed,
+  // the splits and the normalization. Reference: the same training run in one go.
+  Fixture f("ensemble_resume");
+  const TrainConfig c = small_config(4, 3);
+  std::vector<Model> checkpoints;
+  TrainInputs in;
+  in.data = &f.data;
+  in.config = c;
+  in.data_sha256 = "sha";
+  in.on_member_done = [&](const Model& m) { checkpoints.push_back(m); };
+  const Model full = train(in);
+  ASSERT_EQ(checkpoints.size(), 2u);  // after members 1 and 2 of 3; none after the last
+  EXPECT_EQ(checkpoints[0].n_members(), 1u);
+  EXPECT_EQ(checkpoints[1].n_members(), 2u);
+  for (const Model& cp : checkpoints) {
+    // Through the file, as `photoinj train --resume` reads it.
+    const std::string path = (f.dir / "checkpoint.h5").string();
+    cp.save(path);
+    const Model loaded = Model::load(path);
+    TrainInputs r = in;
+    r.on_member_done = nullptr;
+    r.resume = &loaded;
+    r.resume_path = path;
+    const Model resumed = train(r);
+    ASSERT_EQ(resumed.n_members(), 3u);
+    for (std::size_t k = 0; k < 3; ++k)
+      EXPECT_TRUE(resumed.member(k).params() == full.member(k).params()) << "member " << k << " of a resume after "
+                                                                          << cp.n_members();
+    expect_same_losses(resumed.record.log, full.record.log);
+    ASSERT_EQ(resumed.record.members.size(), 2u);
+    for (std::size_t k = 0; k < 2; ++k) expect_same_losses(resumed.record.members[k].log, full.record.members[k].log);
+    EXPECT_EQ(resumed.record.members[1].seed, full.record.members[1].seed);
+  }
+  // A checkpoint of another training (here another seed, so other splits and config) is refused, naming the file.
+  TrainInputs other = in;
+  other.on_member_done = nullptr;
+  other.config.seed = c.seed + 1;
+  other.resume = &checkpoints[1];
+  other.resume_path = "other_run.partial.h5";
+  try {
+    train(other);
+    ADD_FAILURE() << "a checkpoint of another run was accepted";
+  } catch (const photoinj::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("other_run.partial.h5"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("differs"), std::string::npos) << e.what();
+  }
+  TrainInputs other_data = in;
+  other_data.on_member_done = nullptr;
+  other_data.data_sha256 = "another dataset";
+  other_data.resume = &checkpoints[0];
+  other_data.resume_path = "x.partial.h5";
+  EXPECT_THROW(train(other_data), photoinj::InputError);
 }
 
 TEST(Ensemble, SaveLoadRoundTripIsBitwiseAndDamageIsNamed) {

@@ -51,6 +51,16 @@ struct TrainInputs {
   std::function<void(int k, int K, std::uint64_t seed)> on_member;
   /// Called once before the first epoch with a one-line description of the data, splits and network.
   std::function<void(const std::string& line)> on_info;
+  /// With an ensemble: called after each member but the last, with the model of the members finished so far
+  /// (record filled for them): the checkpoint `photoinj train` writes, so that an interrupted ensemble loses only
+  /// the member in progress.
+  std::function<void(const Model& finished)> on_member_done;
+  /// Resume an interrupted ensemble from such a checkpoint: its members are taken as they are, the rest trained.
+  /// It must come from this very training (same dataset SHA-256, screen, resolved config, starting model, splits,
+  /// architecture and code version), else InputError naming `resume_path`. Each member's training depends only on
+  /// its seed and these, so the result equals an uninterrupted run's, bit for bit (but the wall-clock times).
+  const Model* resume = nullptr;
+  std::string resume_path;
 };
 
 /// Trains and returns the model with its TrainingRecord filled in. Throws InputError for unusable data (no point
