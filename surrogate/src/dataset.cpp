@@ -163,14 +163,16 @@ FilterResult filter_points(const Dataset& data, double transmission_min, std::in
       ++r.failed;
       continue;
     }
+    // The transmission test comes first: a setting that transmits no particle has n_particles = 0 and, by design,
+    // NaN moments (physics/diagnostics.hpp); it is dropped for its transmission, not for its NaNs.
+    if (std::isfinite(data.outputs[i][0]) && data.outputs[i][0] < r.min_particles) {
+      ++r.below;
+      continue;
+    }
     bool finite = true;
     for (double v : data.outputs[i]) finite = finite && std::isfinite(v);
     if (!finite) {
       ++r.non_finite;
-      continue;
-    }
-    if (data.outputs[i][0] < r.min_particles) {
-      ++r.below;
       continue;
     }
     r.kept.push_back(i);

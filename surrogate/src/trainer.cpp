@@ -323,9 +323,6 @@ MemberRecord train_member(Network<float>& net, std::uint64_t seed, const MemberC
   return r;
 }
 
-}  // namespace
-
-namespace {
 /// How many members of the checkpoint `c` can be taken into `fresh` (the model being trained, before its first
 /// member): all of them (at most K), once `c` is shown to come from the same training. Throws InputError otherwise.
 int resumable_members(const Model& c, const Model& fresh, int K, const std::string& path) {

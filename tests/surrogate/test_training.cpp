@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 #include <omp.h>
 
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <set>
@@ -99,6 +100,20 @@ TEST(Dataset, TransmissionFilter) {
   EXPECT_GT(f.kept.size(), 0u);
   // A stricter threshold keeps fewer; without a recorded count the largest n_particles stands in.
   EXPECT_LT(filter_points(d, 0.6).kept.size(), f.kept.size());
+  // A setting that transmits nothing has n_particles = 0 and NaN moments (physics/diagnostics.hpp): it is dropped
+  // for its transmission. A NaN among the outputs of a transmitting setting is counted as non-finite.
+  {
+    Dataset e = d;
+    ASSERT_GE(f.kept.size(), 2u);
+    const std::size_t empty = f.kept[0], broken = f.kept[1];
+    for (auto& v : e.outputs[empty]) v = std::nan("");
+    e.outputs[empty][0] = 0.0;
+    e.outputs[broken][3] = std::nan("");
+    const FilterResult g = filter_points(e, -1.0);
+    EXPECT_EQ(g.below, f.below + 1);
+    EXPECT_EQ(g.non_finite, f.non_finite + 1);
+    EXPECT_EQ(g.kept.size(), f.kept.size() - 2);
+  }
   auto spec2 = spec;
   spec2.write_config = false;
   spec2.write_particles_attr = false;
