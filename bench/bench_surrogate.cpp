@@ -40,14 +40,14 @@ struct Setup {
   }
 };
 
-void Train(benchmark::State& state) {
+void train_with(benchmark::State& state, const Loss& kind) {
   const int size = int(state.range(0)), pool = int(state.range(1));
   const Index batch = 32;
   Setup s(size, pool, batch);
   Adam<float> opt(s.net.n_params());
   Vec<float> grad;
   for (auto _ : state) {
-    const float loss = s.net.loss_gradient(s.images, s.scalars, s.targets, grad);
+    const float loss = s.net.loss_gradient(s.images, s.scalars, s.targets, grad, kind);
     opt.step(s.net.params(), grad);
     benchmark::DoNotOptimize(loss);
   }
@@ -55,6 +55,12 @@ void Train(benchmark::State& state) {
       benchmark::Counter(double(state.iterations() * batch), benchmark::Counter::kIsRate);
   state.counters["threads"] = omp_get_max_threads();
 }
+
+void Train(benchmark::State& state) { train_with(state, Loss{}); }
+
+// Huber's loss with the CC2 recipe's delta (surrogate/configs/cc2_paper_split_ensemble_mixup_huber*.toml): its
+// per-element loop runs on the 8 x 32 outputs of a batch, next to the convolutions' ~1e8 multiply-adds.
+void TrainHuber(benchmark::State& state) { train_with(state, Loss{Loss::Kind::Huber, 0.1}); }
 
 void PredictBatched(benchmark::State& state) {
   const int size = int(state.range(0)), pool = int(state.range(1));
@@ -113,6 +119,7 @@ void PredictEnsembleBatched(benchmark::State& state) {
 // {image size, input pool}: the default for 64 px images, convolutions at full 64 px, 32 px images.
 #define SURROGATE_SIZES ->Args({64, 2})->Args({64, 1})->Args({32, 1})->Unit(benchmark::kMillisecond)->UseRealTime()
 BENCHMARK(Train) SURROGATE_SIZES;
+BENCHMARK(TrainHuber)->Args({64, 2})->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(PredictBatched) SURROGATE_SIZES;
 BENCHMARK(PredictOneAtATime) SURROGATE_SIZES;
 BENCHMARK(PredictEnsembleBatched)->Arg(1)->Arg(5)->Unit(benchmark::kMillisecond)->UseRealTime();

@@ -16,6 +16,7 @@
 #include "photoinj/common/error.hpp"
 #include "photoinj/surrogate/onnx.hpp"
 #include "photoinj/surrogate/rng.hpp"
+#include "photoinj/surrogate/trainer.hpp"
 #include "synthetic.hpp"
 #include "test_support.hpp"
 
@@ -94,6 +95,27 @@ TEST(Onnx, OpenCvMatchesPredictDefaultNetwork64px) {
   const double worst = compare_with_opencv(m, path, 6);
   std::printf("  default network, 64x64: largest difference OpenCV - predict %.2e (of the parameter's scale)\n",
               worst);
+}
+
+TEST(Onnx, OpenCvMatchesPredictOfATrainedModel) {
+  // What `train --onnx` exports: weights and normalization from the trainer (here 40 epochs on a synthetic dataset
+  // of four distributions, 16 px images), not the random weights above.
+  const auto dir = pt::temp_dir("surrogate_onnx_trained");
+  const std::string data = (dir / "d.h5").string();
+  pt::write_synthetic(data, pt::small_spec(3, 1, pt::range_inclusive(-30, 50, 10), pt::range_inclusive(0.6, 1.4, 0.2)));
+  const Dataset d = Dataset::read(data, "gun_exit");
+  TrainInputs in;
+  in.data = &d;
+  in.config.epochs = 40;
+  in.config.log_every = 0;
+  in.config.model.net.conv_filters = {4, 4, 3};
+  in.config.model.net.dense = {16, 12};
+  const Model m = train(in);
+  ASSERT_GT(m.record.log.size(), 1u);
+  const std::string path = (dir / "m.onnx").string();
+  write_onnx(m, path);
+  const double worst = compare_with_opencv(m, path, 6);
+  std::printf("  trained network: largest difference OpenCV - predict %.2e (of the parameter's scale)\n", worst);
 }
 
 TEST(Onnx, OpenCvMatchesPredictOtherLayerOptions) {

@@ -188,6 +188,61 @@ TEST(Splits, CountsFractionsAndHeldOutDistributions) {
   EXPECT_THROW(make_splits(d, f, s, 1), photoinj::InputError);
 }
 
+TEST(Initialization, GlorotUniformWeightsAndNormalBiasesAsThePaper) {
+  // The paper: weights "initialized using the layer-by-layer method described in [10] with a uniform distribution"
+  // (Glorot and Bengio 2010, eq. 16: U[-a, a], a = sqrt(6 / (fan_in + fan_out))), biases from a normal
+  // distribution of mean 0 and standard deviation 0.01. Checked on the default network (64 px images):
+  // fans from each block's shape, every weight inside +-a, and the sampled moments against the distributions'.
+  // U[-a, a] has variance a^2/3 and Var(w^2) = 4 a^4 / 45, so the sample mean of w^2 has relative sd
+  // sqrt(0.8 / n); N(0, s^2) gives a sample variance of relative sd sqrt(2 / n). Tolerances are 4 of those sds
+  // (n >= 400 weights per block: 18%; 270 biases in all: 34% on the variance).
+  Network<double> net(paper_architecture(64, 64));
+  net.initialize(7);
+  const auto& layers = net.architecture().layers;
+  double bias_sum = 0, bias_sq = 0, bias_n = 0;
+  for (const ParamBlock& b : net.blocks()) {
+    const double* p = net.params().data() + b.offset;
+    if (b.bias) {
+      for (Index j = 0; j < b.size; ++j) {
+        bias_sum += p[j];
+        bias_sq += p[j] * p[j];
+      }
+      bias_n += double(b.size);
+      continue;
+    }
+    const LayerSpec& l = layers[static_cast<std::size_t>(b.layer)];
+    if (l.kind == LayerKind::Conv) {  // dims [F, C, k, k]
+      ASSERT_EQ(b.dims.size(), 4u);
+      EXPECT_EQ(b.fan_in, b.dims[1] * b.dims[2] * b.dims[3]);
+      EXPECT_EQ(b.fan_out, b.dims[0] * b.dims[2] * b.dims[3]);
+    } else {  // dense, dims [out, in]
+      ASSERT_EQ(b.dims.size(), 2u);
+      EXPECT_EQ(b.fan_in, b.dims[1]);
+      EXPECT_EQ(b.fan_out, b.dims[0]);
+    }
+    const double a = std::sqrt(6.0 / double(b.fan_in + b.fan_out)), n = double(b.size);
+    double sum = 0, sq = 0, amax = 0;
+    for (Index j = 0; j < b.size; ++j) {
+      sum += p[j];
+      sq += p[j] * p[j];
+      amax = std::max(amax, std::abs(p[j]));
+    }
+    EXPECT_LE(amax, a) << "layer " << b.layer;
+    EXPECT_GT(amax, 0.9 * a) << "layer " << b.layer;  // P(all n >= 400 inside 0.9 a) = 0.9^n < 1e-18
+    EXPECT_NEAR(sum / n, 0.0, 4.0 * a / std::sqrt(3.0 * n)) << "layer " << b.layer;
+    EXPECT_NEAR(sq / n / (a * a / 3.0), 1.0, 4.0 * std::sqrt(0.8 / n)) << "layer " << b.layer;
+  }
+  ASSERT_GT(bias_n, 0.0);
+  EXPECT_NEAR(bias_sum / bias_n, 0.0, 4.0 * 0.01 / std::sqrt(bias_n));
+  EXPECT_NEAR(bias_sq / bias_n / 1e-4, 1.0, 4.0 * std::sqrt(2.0 / bias_n));
+  // Seeded: the same seed gives the same weights, another seed others.
+  Network<double> again(paper_architecture(64, 64)), other(paper_architecture(64, 64));
+  again.initialize(7);
+  other.initialize(8);
+  EXPECT_TRUE(again.params() == net.params());
+  EXPECT_FALSE(other.params() == net.params());
+}
+
 TEST(Normalization, FitAndRoundTrip) {
   const auto dir = pt::temp_dir("surrogate_norm");
   const std::string path = write_small(dir, "d.h5", pt::small_spec(3, 0, {-20, 0, 20}, {0.9, 1.0, 1.2}));
@@ -211,13 +266,21 @@ TEST(Normalization, FitAndRoundTrip) {
   EXPECT_NEAR(s1 / N, 0.0, 1e-6);
   EXPECT_NEAR(q0 / N, 1.0, 1e-6);
   EXPECT_NEAR(q1 / N, 1.0, 1e-6);
-  // Standardize and de-standardize: back to the value within rounding (double).
-  for (std::size_t i : pts)
-    for (std::size_t k = 0; k < kOutputs; ++k) {
+  // The library's standardized targets of the fitted points have mean 0 and standard deviation 1 (the population
+  // sd, as fit_normalization takes it; 1e-9: sums of ~27 doubles), and de-standardizing them gives the value back
+  // within rounding (a few ulp of |v| + |mean|).
+  for (std::size_t k = 0; k < kOutputs; ++k) {
+    double zs = 0, zq = 0;
+    for (std::size_t i : pts) {
       const double v = d.outputs[i][k];
-      const double z = (v - n.output_mean[k]) / n.output_std[k];
-      EXPECT_NEAR(n.output_mean[k] + n.output_std[k] * z, v, 4e-16 * (std::abs(v) + std::abs(n.output_mean[k])));
+      const double z = n.standardized_output(k, v);
+      zs += z;
+      zq += z * z;
+      EXPECT_NEAR(n.physical_output(k, z), v, 4e-16 * (std::abs(v) + std::abs(n.output_mean[k]))) << k;
     }
+    EXPECT_NEAR(zs / N, 0.0, 1e-9) << output_keys()[k];
+    EXPECT_NEAR(zq / N, 1.0, 1e-9) << output_keys()[k];
+  }
   // Images: the pixels of the fitted points have mean 0, standard deviation 1 after normalization.
   std::vector<float> out(d.image_size());
   double ps = 0, pq = 0, cnt = 0;
