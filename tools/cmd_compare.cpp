@@ -41,6 +41,8 @@ struct CompareArgs {
 struct ParamError {
   double mae = 0, max_abs = 0, range = 0, mae_pct_of_range = 0;
   double spread_mean = 0, within_2_spread = 0;  ///< ensembles: mean members' sd, share of |err| <= 2 sd
+  /// Calibrated ensembles (Model::calibrated()): mean calibrated uncertainty u, share of |err| <= 2u.
+  double uncertainty_mean = 0, within_2_uncertainty = 0;
 };
 
 void run(const CompareArgs& a) {
@@ -90,7 +92,7 @@ void run(const CompareArgs& a) {
     if (l >= 0 && static_cast<std::size_t>(l) < model.record.lasers.size()) held_out.insert(model.record.lasers[l]);
 
   const std::size_t n = kept.kept.size();
-  std::vector<std::array<double, sg::kOutputs>> predicted(n), spread(n);
+  std::vector<std::array<double, sg::kOutputs>> predicted(n), spread(n), uncertainty(n);
   const auto t0 = std::chrono::steady_clock::now();
   for (std::size_t k = 0; k < n; ++k) {
     const std::size_t p = kept.kept[k];
@@ -98,7 +100,9 @@ void run(const CompareArgs& a) {
         model.predict_with_spread({data.image(data.laser_index[p])}, {data.phase_deg[p]}, {data.solenoid[p]})[0];
     predicted[k] = pr.mean;
     spread[k] = pr.spread;
+    uncertainty[k] = pr.uncertainty;
   }
+  const bool calibrated = model.calibrated();
   const bool ensemble = model.n_members() > 1;
   const double surrogate_s =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() / static_cast<double>(n);
@@ -156,6 +160,12 @@ void run(const CompareArgs& a) {
       const sg::SpreadCoverage c = sg::spread_coverage(mean, sd, truth);
       err[j].spread_mean = c.spread_mean;
       err[j].within_2_spread = c.within_2_spread;
+      if (calibrated) {
+        for (std::size_t k = 0; k < n; ++k) sd[k] = uncertainty[k][j];
+        const sg::SpreadCoverage u = sg::spread_coverage(mean, sd, truth);
+        err[j].uncertainty_mean = u.spread_mean;
+        err[j].within_2_uncertainty = u.within_2_spread;
+      }
     }
     err[j].range = hi[j] - lo[j];
     err[j].mae_pct_of_range = err[j].range > 0 ? 100.0 * err[j].mae / err[j].range : std::nan("");
@@ -195,6 +205,10 @@ void run(const CompareArgs& a) {
         for (std::size_t k = 0; k < n; ++k) s[k] = spread[k][j];
         photoinj::h5::write(f, "/spread/" + sg::output_keys()[j], s);
       }
+      if (calibrated) {
+        for (std::size_t k = 0; k < n; ++k) s[k] = uncertainty[k][j];
+        photoinj::h5::write(f, "/uncertainty/" + sg::output_keys()[j], s);
+      }
     }
   }
   if (a.data_out.empty()) fs::remove(data_path), fs::remove(data_path.string() + ".journal");
@@ -217,7 +231,12 @@ void run(const CompareArgs& a) {
       for (std::size_t k = 0; k < sg::kOutputs; ++k) {
         j[sg::output_keys()[k]]["spread_mean"] = err[k].spread_mean;
         j[sg::output_keys()[k]]["within_2_spread"] = err[k].within_2_spread;
+        if (calibrated) {
+          j[sg::output_keys()[k]]["uncertainty_mean"] = err[k].uncertainty_mean;
+          j[sg::output_keys()[k]]["within_2_uncertainty"] = err[k].within_2_uncertainty;
+        }
       }
+      if (calibrated) j["calibration_coverage"] = model.calibration.coverage;
     }
     j["tracker_s_per_point"] = tracker_s;
     j["tracker_scan_wall_s"] = summary.wall_s;
@@ -229,19 +248,25 @@ void run(const CompareArgs& a) {
   std::printf("Surrogate %s against the tracker at %s on %zu points of %s (%zu from distributions not trained on)\n",
               a.model.c_str(), screen.c_str(), n, a.scan.c_str(), unseen_distribution);
   std::printf("(%% of range: over the %s)\n", range_source.c_str());
-  std::printf("%-12s %14s %14s %14s %10s%s\n", "parameter", "MAE", "max |err|", "range", "MAE % rng",
-              ensemble ? "  spread % rng  |err|<=2spread" : "");
+  std::printf("%-12s %14s %14s %14s %10s%s%s\n", "parameter", "MAE", "max |err|", "range", "MAE % rng",
+              ensemble ? "  spread % rng  |err|<=2spread" : "", calibrated ? "   u % rng  |err|<=2u" : "");
   for (std::size_t k = 0; k < sg::kOutputs; ++k) {
     std::printf("%-12s %14.4g %14.4g %14.4g %10.2f", sg::output_keys()[k].c_str(), err[k].mae, err[k].max_abs,
                 err[k].range, err[k].mae_pct_of_range);
     if (ensemble)
       std::printf(" %13.2f %14.0f%%", err[k].range > 0 ? 100.0 * err[k].spread_mean / err[k].range : std::nan(""),
                   100.0 * err[k].within_2_spread);
+    if (calibrated)
+      std::printf(" %9.2f %9.0f%%", err[k].range > 0 ? 100.0 * err[k].uncertainty_mean / err[k].range : std::nan(""),
+                  100.0 * err[k].within_2_uncertainty);
     std::printf("\n");
   }
   if (ensemble)
     std::printf("(ensemble of %zu: a calibrated one has %.0f%% of |err| within 2 spreads)\n", model.n_members(),
                 100.0 * sg::calibrated_within_2_spread(model.n_members()));
+  if (calibrated)
+    std::printf("(u: the calibrated uncertainty, fitted on %zu %s points for %.1f%% within 2u)\n",
+                model.calibration.points, model.calibration.split.c_str(), 100.0 * model.calibration.coverage);
   std::printf("time per point: tracker %.3g s, surrogate %.3g s (speed-up %.3g)\n", tracker_s, surrogate_s,
               tracker_s / surrogate_s);
 }

@@ -91,21 +91,29 @@ void run(const PredictArgs& a, const CLI::App& cmd) {
       for (std::size_t k = 0; k < kOutputs; ++k) spread[output_keys()[k]] = pred.spread[k];
       j["spread"] = spread;
       j["ensemble_members"] = model.n_members();
+      if (model.calibrated()) {  // calibrated 1-sigma-equivalent uncertainty: mean +- 2u is the ~95% interval
+        nlohmann::ordered_json u = nlohmann::ordered_json::object();
+        for (std::size_t k = 0; k < kOutputs; ++k) u[output_keys()[k]] = pred.uncertainty[k];
+        j["uncertainty"] = u;
+      }
     }
     std::cout << j.dump(2) << "\n";
     return;
   }
   std::printf("surrogate at %s: laser %s, phase %g deg, solenoid %g\n", model.record.screen.c_str(), source.c_str(),
               phase, solenoid);
+  const bool calibrated = model.calibrated();
   if (ensemble)
-    std::printf("ensemble of %zu networks: mean, and the members' standard deviation as 'spread'\n",
-                model.n_members());
+    std::printf("ensemble of %zu networks: mean, and the members' standard deviation as 'spread'%s\n",
+                model.n_members(),
+                calibrated ? "; 'uncertainty' is the calibrated one (mean +- 2 uncertainty: the ~95% interval)" : "");
   const bool with_truth = std::isfinite(truth[0]);
-  std::printf("%-12s %14s%s%s\n", "param", "surrogate", ensemble ? "         spread" : "",
-              with_truth ? "        dataset" : "");
+  std::printf("%-12s %14s%s%s%s\n", "param", "surrogate", ensemble ? "         spread" : "",
+              calibrated ? "    uncertainty" : "", with_truth ? "        dataset" : "");
   for (std::size_t k = 0; k < kOutputs; ++k) {
     std::printf("%-12s %14.6g", output_keys()[k].c_str(), p[k]);
     if (ensemble) std::printf(" %14.3g", pred.spread[k]);
+    if (calibrated) std::printf(" %14.3g", pred.uncertainty[k]);
     if (with_truth) std::printf(" %14.6g", truth[k]);
     std::printf("\n");
   }
@@ -124,7 +132,8 @@ void setup(CLI::App& root) {
   cmd->add_option("--data", a->data, "Dataset file")->check(CLI::ExistingFile);
   cmd->add_option("--point", a->point, "Point index into the dataset's /points");
   cmd->add_flag("--json", a->json, "One JSON object {\"<key>\": value, ...} on stdout (an ensemble adds "
-                                   "\"spread\": {\"<key>\": std over its members})");
+                                   "\"spread\": {\"<key>\": std over its members}, and a calibrated one \"uncertainty\": "
+                                   "{\"<key>\": u}, mean +- 2u the ~95% interval)");
   cmd->callback([a, cmd] { run(*a, *cmd); });
 }
 

@@ -65,6 +65,7 @@ Evaluation evaluate(const Model& model, const Dataset& data, const std::string& 
     throw InputError(range_of.data->path + ": holds screen '" + range_of.data->screen + "', the evaluated " +
                      data.path + " holds '" + data.screen + "': ranges must be of the same parameters");
   e.members = model.n_members();
+  if (model.calibrated()) e.calibration = model.calibration;
   e.same_data = is_training_data(model, data_sha256);
   const FilterResult filtered = model_filter(model, data, data_sha256);
   e.filtered = filtered.kept.size();
@@ -143,6 +144,13 @@ Evaluation evaluate(const Model& model, const Dataset& data, const std::string& 
         const SpreadCoverage c = spread_coverage(mean, spread, truth);
         p.spread_mean = c.spread_mean;
         p.within_2_spread = c.within_2_spread;
+        if (model.calibrated()) {
+          std::vector<double> u;
+          for (std::size_t j = 0; j < s.points.size(); ++j) u.push_back(pred[j].uncertainty[k]);
+          const SpreadCoverage cu = spread_coverage(mean, u, truth);
+          p.uncertainty_mean = cu.spread_mean;
+          p.within_2_uncertainty = cu.within_2_spread;
+        }
       }
       p.mae_pct_of_range = p.range > 0 ? 100.0 * p.mae / p.range : std::numeric_limits<double>::quiet_NaN();
     }
@@ -168,6 +176,10 @@ nlohmann::ordered_json to_json(const Evaluation& e) {
           j[output_keys()[k]]["spread_mean"] = num(p.spread_mean);
           j[output_keys()[k]]["within_2_spread"] = num(p.within_2_spread);
         }
+        if (e.calibration.fitted()) {
+          j[output_keys()[k]]["uncertainty_mean"] = num(p.uncertainty_mean);
+          j[output_keys()[k]]["within_2_uncertainty"] = num(p.within_2_uncertainty);
+        }
       }
     splits[s.name] = j;
   }
@@ -177,6 +189,14 @@ nlohmann::ordered_json to_json(const Evaluation& e) {
   if (e.members > 1) {
     out["ensemble_members"] = e.members;
     out["within_2_spread_calibrated"] = calibrated_within_2_spread(e.members);
+  }
+  if (e.calibration.fitted()) {
+    nlohmann::ordered_json scale = nlohmann::ordered_json::object();
+    for (std::size_t k = 0; k < kOutputs; ++k) scale[output_keys()[k]] = e.calibration.scale[k];
+    out["calibration"] = {{"split", e.calibration.split},
+                          {"points", e.calibration.points},
+                          {"coverage", e.calibration.coverage},
+                          {"spread_scale", scale}};
   }
   return out;
 }
@@ -251,6 +271,25 @@ std::string format_tables(const Evaluation& e) {
       return pct(of_range(s.params[k].spread_mean, s.params[k].range)) + " " + pct(100.0 * w, 0);
     });
   }
+  if (e.calibration.fitted()) {
+    // The calibrated uncertainty u = c * spread (calibration.hpp): on the split it was fitted on, the share within
+    // 2u is the target by construction; elsewhere (test: unseen laser distributions) it is the check.
+    std::snprintf(buf, sizeof buf, "%.1f%%", 100.0 * e.calibration.coverage);
+    const std::string title = "\ncalibrated uncertainty u = c * spread (split conformal on the " +
+                              std::to_string(e.calibration.points) + " " + e.calibration.split +
+                              " points, target " + buf + " within 2u): u as % of range, share of |error| <= 2u\n" +
+                              std::string(13, ' ');
+    percent_table(title, " |      u  <=2u ", [&](const SplitStats& s, std::size_t k) {
+      const double w = s.params[k].within_2_uncertainty;
+      return pct(of_range(s.params[k].uncertainty_mean, s.params[k].range)) + " " + pct(100.0 * w, 0);
+    });
+    os << "c:";
+    for (std::size_t k = 0; k < kOutputs; ++k) {
+      std::snprintf(buf, sizeof buf, " %s %.3g", output_keys()[k].c_str(), e.calibration.scale[k]);
+      os << buf;
+    }
+    os << "\n";
+  }
   return os.str();
 }
 
@@ -258,7 +297,8 @@ std::string format_points_csv(const Evaluation& e, const Dataset& data) {
   std::ostringstream os;
   // Laser specs hold commas (gaussian:sx=..,sy=..): every text field is quoted (RFC 4180; no quotes inside specs).
   os << "split,point,laser,phase_deg,solenoid,transmission";
-  for (const std::string& k : output_keys()) os << "," << k << "," << k << "_pred," << k << "_spread";
+  for (const std::string& k : output_keys())
+    os << "," << k << "," << k << "_pred," << k << "_spread," << k << "_uncertainty";
   os << "\n";
   char buf[64];
   auto num = [&](double v) {
@@ -276,7 +316,8 @@ std::string format_points_csv(const Evaluation& e, const Dataset& data) {
          << num(e.particles_ref > 0 ? y[n_particles_key] / e.particles_ref : std::nan(""));
       for (std::size_t k = 0; k < kOutputs; ++k)
         os << "," << num(y[k]) << "," << num(s.predictions[j].mean[k]) << ","
-           << (e.members > 1 ? num(s.predictions[j].spread[k]) : std::string());
+           << (e.members > 1 ? num(s.predictions[j].spread[k]) : std::string()) << ","
+           << num(s.predictions[j].uncertainty[k]);
       os << "\n";
     }
   return os.str();

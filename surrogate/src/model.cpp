@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 
 #include "photoinj/common/error.hpp"
 #include "photoinj/common/h5.hpp"
@@ -169,6 +170,9 @@ std::vector<Prediction> Model::predict_with_spread(const std::vector<const float
       p.mean[j] = mean;
       p.spread[j] = std::sqrt(ss / double(K - 1));
     }
+  for (Prediction& p : out)
+    for (std::size_t j = 0; j < kOutputs; ++j)
+      p.uncertainty[j] = calibrated() ? calibration.scale[j] * p.spread[j] : std::numeric_limits<double>::quiet_NaN();
   return out;
 }
 
@@ -277,6 +281,14 @@ void Model::save(const std::string& path) const {
     h5::set_attr(g, "best_validation_loss", m.best_validation_loss);
     h5::set_attr(g, "wall_s", m.wall_s);
     write_log(f, member_group(k) + "/log", m.log);
+  }
+  if (calibrated()) {
+    h5::write(f, "/calibration/spread_scale", std::vector<double>(calibration.scale.begin(), calibration.scale.end()));
+    h5::Handle g = h5::group(f, "/calibration");
+    h5::set_attr(g, "method", std::string("split conformal, score |error| / spread: u = spread_scale * spread"));
+    h5::set_attr(g, "coverage", calibration.coverage);
+    h5::set_attr(g, "split", calibration.split);
+    h5::set_attr(g, "points", static_cast<std::int64_t>(calibration.points));
   }
   h5::flush(f);
 }
@@ -422,6 +434,20 @@ Model load_model(const std::string& path) {
     r.members.push_back(std::move(mr));
   }
   if (r.screen != h5::get_attr_string(f, "screen")) throw InputError("/@screen and /training/@screen differ");
+  if (h5::exists(f, "/calibration/spread_scale")) {  // absent in uncalibrated models and files before calibration
+    SpreadCalibration& c = m.calibration;
+    c.scale = read_array<kOutputs>(f, "/calibration/spread_scale");
+    for (double v : c.scale)
+      if (!(std::isfinite(v) && v >= 0.0)) throw InputError("/calibration/spread_scale: a factor is negative or not finite");
+    h5::Handle g = h5::group(f, "/calibration", false);
+    c.coverage = h5::get_attr_double(g, "coverage");
+    c.split = h5::get_attr_string(g, "split");
+    const std::int64_t points = h5::get_attr_int(g, "points");
+    if (!(c.coverage > 0.0 && c.coverage < 1.0)) throw InputError("/calibration: coverage is not in (0, 1)");
+    if (points < 1) throw InputError("/calibration: points = " + std::to_string(points) + " (must be >= 1)");
+    if (members < 2) throw InputError("/calibration is present but the model is a single network (no spread)");
+    c.points = static_cast<std::size_t>(points);
+  }
   return m;
 }
 

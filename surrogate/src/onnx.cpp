@@ -306,6 +306,16 @@ void write_onnx(const Model& model, const std::string& path) {
     add_node(g, "Sqrt", {"members_variance"}, "params_std");
     value_info(g->add_output(), "params_std", {1, static_cast<std::int64_t>(kOutputs)},
                "the ensemble members' standard deviation (ddof 1) of " + keys);
+    if (model.calibrated()) {  // calibration.hpp: u = c * spread, per parameter
+      const SpreadCalibration& c = model.calibration;
+      add_initializer(g, "calibration_spread_scale", {1, static_cast<std::int64_t>(kOutputs)},
+                      std::vector<double>(c.scale.begin(), c.scale.end()));
+      add_node(g, "Mul", {"params_std", "calibration_spread_scale"}, "params_uncertainty");
+      value_info(g->add_output(), "params_uncertainty", {1, static_cast<std::int64_t>(kOutputs)},
+                 "the calibrated uncertainty (split conformal, mean +- 2u covering " +
+                     std::to_string(100.0 * c.coverage) + "% of the " + std::to_string(c.points) + " " + c.split +
+                     " points) of " + keys);
+    }
   }
 
   std::ofstream out(path, std::ios::binary | std::ios::trunc);

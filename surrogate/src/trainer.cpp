@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <iomanip>
 #include <limits>
 #include <map>
 #include <memory>
@@ -482,6 +483,25 @@ Model train(const TrainInputs& in) {
       r.members.push_back(std::move(rec));
     }
     if (in.on_member_done && K > 1 && k + 1 < K && k >= resumed) in.on_member_done(model);
+  }
+  // The ensemble's uncertainty, calibrated on the validation split (calibration.hpp): u = c * spread with
+  // mean +- 2u covering 95.45% of it.
+  if (K > 1) {
+    const std::size_t need = min_calibration_points();
+    if (splits.validation.size() >= need) {
+      model.calibration = fit_spread_calibration(model, d, splits.validation, "validation");
+      if (in.on_info) {
+        std::ostringstream os;
+        os << "calibration: the spread's factor to a 2-sigma-equivalent uncertainty (split conformal on the "
+           << splits.validation.size() << " validation points):";
+        for (std::size_t j = 0; j < kOutputs; ++j)
+          os << " " << output_keys()[j] << " " << std::setprecision(3) << model.calibration.scale[j];
+        in.on_info(os.str());
+      }
+    } else if (in.on_info) {
+      in.on_info("calibration: none (" + std::to_string(splits.validation.size()) +
+                 " validation points; split conformal calibration needs at least " + std::to_string(need) + ")");
+    }
   }
   return model;
 }

@@ -230,6 +230,16 @@ TEST(ScanConfig, ShippedScanFilesParseAndThePaperScansHaveThePaperSizes) {
       EXPECT_EQ(c.lasers, coarse.lasers);
       EXPECT_EQ(c.particles, coarse.particles);
       EXPECT_EQ(c.image.fov_m, coarse.image.fov_m);
+    } else if (e.path().filename() == "gun_small.toml") {  // gun_fine's top-hats and beam line, 2000 particles
+      EXPECT_EQ(c.n_points(), 4u * 13u * 21u);
+    } else if (e.path().filename() == "gun_small_calibration.toml") {  // gun_small's beam, new top-hats, off grid
+      EXPECT_EQ(c.n_points(), 2u * 12u * 10u);
+      const ScanConfig small = parse_scan_file((dir / "gun_small.toml").string());
+      for (const std::string& l : c.lasers)
+        EXPECT_EQ(std::count(small.lasers.begin(), small.lasers.end(), l), 0) << l << " is a training distribution";
+      EXPECT_EQ(c.particles, small.particles);
+      EXPECT_EQ(c.image.fov_m, small.image.fov_m);
+      EXPECT_EQ(c.image.size_px, small.image.size_px);
     } else if (e.path().filename() == "gun_heldout.toml") {  // gun_fine's beam and image, other top-hats, 10 x 0.1
       EXPECT_EQ(c.n_points(), 2u * 37u * 11u);
       const ScanConfig fine = parse_scan_file((dir / "gun_fine.toml").string());

@@ -136,17 +136,18 @@ TEST(Cli, EvaluatePointsOutHoldsEveryPointAndReproducesTheTable) {
     std::stringstream a(line.substr(0, q0)), b(line.substr(q1 + 2));
     for (std::string c; std::getline(a, c, ',');) head.push_back(c);
     for (std::string c; std::getline(b, c, ',');) tail.push_back(c);
-    if (!line.empty() && line.back() == ',') tail.push_back("");  // an empty last column (no ensemble spread)
+    if (!line.empty() && line.back() == ',') tail.push_back("");  // an empty last column (no calibrated uncertainty)
     ASSERT_EQ(head.size(), 2u) << line;
-    ASSERT_EQ(tail.size(), 3u + 3 * kOutputs) << line;
+    ASSERT_EQ(tail.size(), 3u + 4 * kOutputs) << line;
     const std::size_t i = std::stoul(head[1]);
     EXPECT_EQ(laser, d.lasers[static_cast<std::size_t>(d.laser_index[i])]);
     EXPECT_EQ(std::stod(tail[0]), d.phase_deg[i]);
     const auto want = m.predict(d.image(d.laser_index[i]), d.phase_deg[i], d.solenoid[i]);
     for (std::size_t k = 0; k < kOutputs; ++k) {
-      EXPECT_EQ(std::stod(tail[3 + 3 * k]), d.outputs[i][k]) << line;
-      EXPECT_EQ(std::stod(tail[4 + 3 * k]), want[k]) << line;
-      EXPECT_TRUE(tail[5 + 3 * k].empty()) << "one network has no spread: " << line;
+      EXPECT_EQ(std::stod(tail[3 + 4 * k]), d.outputs[i][k]) << line;
+      EXPECT_EQ(std::stod(tail[4 + 4 * k]), want[k]) << line;
+      EXPECT_TRUE(tail[5 + 4 * k].empty()) << "one network has no spread: " << line;
+      EXPECT_TRUE(tail[6 + 4 * k].empty()) << "one network has no calibrated uncertainty: " << line;
       abs_err_sum[head[0]][k] += std::abs(want[k] - d.outputs[i][k]);
     }
     ++rows[head[0]];
@@ -267,6 +268,33 @@ TEST(Cli, EnsembleTrainsPredictsWithSpreadAndEvaluatesCoverage) {
   const auto no_member = pt::run(pt::exe() + " evaluate --model " + model + " --data " + f.data + " --member 2");
   EXPECT_NE(no_member.status, 0);
   EXPECT_NE(no_member.output.find("--member 2: the model has 2 member(s)"), std::string::npos) << no_member.output;
+  // calibrate: the training data's validation split (about 17 points here) is too small for a conformal
+  // factor, a named error; a separate calibration dataset (other phases and solenoids, every point that passes
+  // the filter) gives one, and predict --json then adds "uncertainty" = factor * spread.
+  EXPECT_FALSE(m.calibrated());  // train left it uncalibrated for the same reason
+  const std::string cal = (f.dir / "ens_cal.h5").string();
+  const auto few = pt::run(pt::exe() + " calibrate --model " + model + " --data " + f.data + " --out " + cal);
+  EXPECT_NE(few.status, 0);
+  EXPECT_NE(few.output.find("needs at least 21"), std::string::npos) << few.output;
+  EXPECT_NE(few.output.find("validation split"), std::string::npos) << few.output;
+  const std::string other = (f.dir / "calibration_set.h5").string();
+  auto spec = pt::small_spec(3, 1, pt::range_inclusive(-25, 45, 10), pt::range_inclusive(0.7, 1.3, 0.2));
+  spec.screens = {"gun_exit", "cc2_exit"};
+  pt::write_synthetic(other, spec);
+  const auto cj = run_json(pt::exe() + " calibrate --model " + model + " --data " + other + " --out " + cal +
+                           " --json");
+  EXPECT_GE(cj["points"].get<int>(), 21) << cj.dump();
+  const Model mc = Model::load(cal);
+  ASSERT_TRUE(mc.calibrated());
+  EXPECT_EQ(mc.calibration.points, cj["points"].get<std::size_t>());
+  const auto jc = run_json(pt::exe() + " predict --model " + cal + " --data " + f.data + " --point 7 --json");
+  for (std::size_t k = 0; k < kOutputs; ++k)
+    EXPECT_DOUBLE_EQ(jc["uncertainty"][output_keys()[k]].get<double>(), mc.calibration.scale[k] * p.spread[k])
+        << output_keys()[k];
+  EXPECT_FALSE(j.contains("uncertainty"));
+  const auto single = pt::run(pt::exe() + " calibrate --model " + f.model + " --data " + other + " --out " + cal);
+  EXPECT_NE(single.status, 0);
+  EXPECT_NE(single.output.find("single network"), std::string::npos) << single.output;
   const auto bad = pt::run(pt::exe() + " train --data " + f.data + " --screen gun_exit --out " + model +
                            " --ensemble 0");
   EXPECT_NE(bad.status, 0);

@@ -267,6 +267,7 @@ TEST(TrainConfigFile, ShippedRecipesParseWithThePaperSplits) {
   // surrogate/configs/ holds the recipes of docs/results.md; each must parse (unknown keys are errors) and carry the
   // paper's validation share: gun 200 points (its count, of 1595), CC2 40% (its 600 of 1494, as a ratio: our scan
   // has fewer points passing at cc2_exit); the "_split" ones have no test set, the others hold distributions out.
+  // gun_small_* is the one exception, for a dataset of a fifth of the paper's size.
   const auto dir = pt::source_dir() / "surrogate" / "configs";
   ASSERT_TRUE(std::filesystem::is_directory(dir)) << dir;
   int parsed = 0;
@@ -275,7 +276,12 @@ TEST(TrainConfigFile, ShippedRecipesParseWithThePaperSplits) {
     SCOPED_TRACE(e.path().string());
     const TrainConfig c = TrainConfig::parse_file(e.path().string());
     const std::string name = e.path().stem().string();
-    if (name.rfind("gun", 0) == 0) {
+    if (name.rfind("gun_small", 0) == 0) {
+      // The recipe for scans/gun_small.toml (840 points pass): 20% validation, enough points (126) to calibrate
+      // the ensemble's uncertainty on.
+      EXPECT_EQ(c.split.validation.kind, SplitSize::Kind::Fraction);
+      EXPECT_EQ(c.split.validation.value, 0.2);
+    } else if (name.rfind("gun", 0) == 0) {
       EXPECT_EQ(c.split.validation.kind, SplitSize::Kind::Count);
       EXPECT_EQ(c.split.validation.value, 200);
     } else {

@@ -45,6 +45,21 @@ Model random_model(const Architecture& arch, std::uint64_t seed) {
   return m;
 }
 
+/// OpenCV's outputs `names` of the ONNX graph for one image (H x W floats) and setting (phase deg, solenoid).
+std::vector<cv::Mat> opencv_forward(cv::dnn::Net& net, std::vector<float>& img, int H, int W, double phase,
+                                    double solenoid, const std::vector<cv::String>& names) {
+  const int dims[4] = {1, 1, H, W};
+  cv::Mat image(4, dims, CV_32F, img.data());
+  float s[2] = {static_cast<float>(phase), static_cast<float>(solenoid)};
+  cv::Mat scalars(1, 2, CV_32F, s);
+  net.setInput(image, "image");
+  net.setInput(scalars, "scalars");
+  std::vector<cv::Mat> outs;
+  net.forward(outs, names);
+  for (cv::Mat& o : outs) o = o.clone();  // the net reuses its blobs on the next forward
+  return outs;
+}
+
 double compare_with_opencv(const Model& m, const std::string& onnx_path, int n_points) {
   cv::dnn::Net cvnet = cv::dnn::readNetFromONNX(onnx_path);
   EXPECT_FALSE(cvnet.empty());
@@ -59,14 +74,7 @@ double compare_with_opencv(const Model& m, const std::string& onnx_path, int n_p
     for (float& v : img) v += float(0.05 * rng.uniform());
     const double phase = rng.uniform(-60, 60), sol = rng.uniform(0.5, 1.5);
     const auto want = m.predict(img.data(), phase, sol);
-
-    const int dims[4] = {1, 1, H, W};
-    cv::Mat image(4, dims, CV_32F, img.data());
-    float s[2] = {static_cast<float>(phase), static_cast<float>(sol)};
-    cv::Mat scalars(1, 2, CV_32F, s);
-    cvnet.setInput(image, "image");
-    cvnet.setInput(scalars, "scalars");
-    cv::Mat out = cvnet.forward("params");
+    const cv::Mat out = opencv_forward(cvnet, img, H, W, phase, sol, {"params"}).at(0);
     EXPECT_EQ(out.total(), kOutputs);
     const float* got = out.ptr<float>();
     for (std::size_t k = 0; k < kOutputs; ++k) {
@@ -167,14 +175,7 @@ TEST(Onnx, OpenCvMatchesAnEnsemblesMeanAndSpread) {
     std::vector<float> img = pt::render_synthetic(l, 32, 4e-3);
     const double phase = -20.0 + 15.0 * p, sol = 0.7 + 0.2 * p;
     const Prediction want = m.predict_with_spread({img.data()}, {phase}, {sol})[0];
-    const int dims[4] = {1, 1, 32, 32};
-    cv::Mat image(4, dims, CV_32F, img.data());
-    float s[2] = {static_cast<float>(phase), static_cast<float>(sol)};
-    cv::Mat scalars(1, 2, CV_32F, s);
-    cvnet.setInput(image, "image");
-    cvnet.setInput(scalars, "scalars");
-    std::vector<cv::Mat> outs;
-    cvnet.forward(outs, std::vector<cv::String>{"params", "params_std"});
+    const std::vector<cv::Mat> outs = opencv_forward(cvnet, img, 32, 32, phase, sol, {"params", "params_std"});
     ASSERT_EQ(outs.size(), 2u);
     ASSERT_EQ(outs[1].total(), kOutputs);
     for (std::size_t k = 0; k < kOutputs; ++k) {
@@ -188,6 +189,42 @@ TEST(Onnx, OpenCvMatchesAnEnsemblesMeanAndSpread) {
   }
   std::printf("  ensemble of 3, 32x32: largest difference of the mean %.2e, of the spread %.2e\n", worst_mean,
               worst);
+}
+
+TEST(Onnx, CalibratedEnsembleHasTheUncertaintyOutput) {
+  // A calibrated ensemble (calibration.hpp) gets a third output `params_uncertainty` = spread_scale * params_std,
+  // compared with Prediction::uncertainty within 1e-5 of scale_k * output_std_k (the spread's tolerance above,
+  // times the factor); an uncalibrated one has no such output (OpenCV then refuses to name it).
+  Model m = random_model(paper_architecture(32, 32), 8);
+  m.add_member().initialize(9, 0.3);
+  m.add_member().initialize(10, 0.3);
+  m.calibration.scale = {1.5, 2.0, 2.5, 3.0, 0.5, 1.0, 4.0, 1.25};
+  m.calibration.points = 30;
+  m.calibration.split = "validation";
+  ASSERT_TRUE(m.calibrated());
+  const auto dir = pt::temp_dir("surrogate_onnx_calibrated");
+  const std::string path = (dir / "m.onnx").string();
+  write_onnx(m, path);
+  cv::dnn::Net cvnet = cv::dnn::readNetFromONNX(path);
+  pt::SyntheticLaser l{false, 0.7e-3};
+  std::vector<float> img = pt::render_synthetic(l, 32, 4e-3);
+  const double phase = 5.0, sol = 0.9;
+  const Prediction want = m.predict_with_spread({img.data()}, {phase}, {sol})[0];
+  const std::vector<cv::Mat> outs =
+      opencv_forward(cvnet, img, 32, 32, phase, sol, {"params", "params_std", "params_uncertainty"});
+  ASSERT_EQ(outs.size(), 3u);
+  ASSERT_EQ(outs[2].total(), kOutputs);
+  for (std::size_t k = 0; k < kOutputs; ++k) {
+    EXPECT_DOUBLE_EQ(want.uncertainty[k], m.calibration.scale[k] * want.spread[k]) << output_keys()[k];
+    const double tol = 1e-5 * m.calibration.scale[k] * m.normalization().output_std[k];
+    EXPECT_NEAR(double(outs[2].ptr<float>()[k]), want.uncertainty[k], tol) << output_keys()[k];
+  }
+  // Uncalibrated: the graph ends at params_std.
+  m.calibration = {};
+  const std::string plain = (dir / "plain.onnx").string();
+  write_onnx(m, plain);
+  cv::dnn::Net cvplain = cv::dnn::readNetFromONNX(plain);
+  EXPECT_ANY_THROW(opencv_forward(cvplain, img, 32, 32, phase, sol, {"params_uncertainty"}));
 }
 
 TEST(Onnx, OpenCvMatchesLnLearnedOutputs) {
@@ -213,13 +250,7 @@ TEST(Onnx, OpenCvMatchesLnLearnedOutputs) {
   pt::SyntheticLaser l{false, 0.8e-3};
   std::vector<float> img = pt::render_synthetic(l, 32, 4e-3);
   const Prediction want = m.predict_with_spread({img.data()}, {5.0}, {0.9})[0];
-  const int dims[4] = {1, 1, 32, 32};
-  cv::Mat image(4, dims, CV_32F, img.data());
-  float sc[2] = {5.0f, 0.9f};
-  cvnet.setInput(image, "image");
-  cvnet.setInput(cv::Mat(1, 2, CV_32F, sc), "scalars");
-  std::vector<cv::Mat> outs;
-  cvnet.forward(outs, std::vector<cv::String>{"params", "params_std"});
+  const std::vector<cv::Mat> outs = opencv_forward(cvnet, img, 32, 32, 5.0, 0.9, {"params", "params_std"});
   for (std::size_t k = 0; k < kOutputs; ++k) {
     const double scale = n.log_output[k] ? std::abs(want.mean[k]) : n.output_std[k];
     EXPECT_LE(std::abs(double(outs[1].ptr<float>()[k]) - want.spread[k]) / scale, 1e-5) << output_keys()[k];

@@ -25,6 +25,11 @@ struct ParamStats {
   /// and the fraction of points whose |error| is within 2 spreads (0.95 if errors were normal with that sd).
   double spread_mean = std::numeric_limits<double>::quiet_NaN();
   double within_2_spread = std::numeric_limits<double>::quiet_NaN();
+  /// Calibrated ensembles only (Model::calibrated(); NaN otherwise): the mean calibrated uncertainty
+  /// (Prediction::uncertainty) and the share of points with |error| <= 2 uncertainty (the calibration's target,
+  /// 0.9545, on the points it was fitted on; the test split is the out-of-sample check).
+  double uncertainty_mean = std::numeric_limits<double>::quiet_NaN();
+  double within_2_uncertainty = std::numeric_limits<double>::quiet_NaN();
 };
 
 struct SplitStats {
@@ -40,6 +45,7 @@ struct Evaluation {
   std::size_t filtered = 0;      ///< points that pass the filter
   double particles_ref = 0;      ///< the particle count the filter's transmission is a fraction of
   std::size_t members = 1;       ///< networks in the model (ensemble)
+  SpreadCalibration calibration; ///< the model's (fitted() only for a calibrated ensemble)
   std::vector<SplitStats> splits;
   std::string note;              ///< e.g. why every point is in "test"
   std::string range_path;        ///< dataset whose filtered points give the ranges; "" = the evaluated one
@@ -82,7 +88,8 @@ std::string format_tables(const Evaluation& e);
 /// Every evaluated point as CSV (`photoinj evaluate --points-out`), one row per point of each split, for residual
 /// analysis (tools/analysis/error_breakdown.py): split, point index, laser, phase_deg, solenoid, transmission
 /// (n_particles over the filter's particle count), then per output key K the columns K (the label), K_pred and
-/// K_spread (the ensemble members' spread; empty for one network). Numbers with 17 significant digits.
+/// K_spread (the ensemble members' spread; empty for one network), K_uncertainty (the calibrated uncertainty;
+/// empty unless the model is calibrated). Numbers with 17 significant digits.
 std::string format_points_csv(const Evaluation& e, const Dataset& data);
 
 }  // namespace photoinj::surrogate

@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "photoinj/surrogate/calibration.hpp"
 #include "photoinj/surrogate/dataset.hpp"
 #include "photoinj/surrogate/network.hpp"
 
@@ -94,8 +95,12 @@ struct TrainingRecord {
 /// One prediction of the eight beam parameters in physical units: the ensemble mean and the spread (sample
 /// standard deviation over the members, ddof 1; 0 for a single network), a measure of the model's uncertainty
 /// where the members disagree (they agree where the training data pins them down).
+/// `uncertainty` is the calibrated one (SpreadCalibration: calibration.scale * spread, same units), NaN when the
+/// model is not calibrated (a single network, or an ensemble trained before calibration or without enough
+/// validation points).
 struct Prediction {
   std::array<double, kOutputs> mean{}, spread{};
+  std::array<double, kOutputs> uncertainty{};
 };
 
 /// A trained surrogate: one network, or a deep ensemble of K networks of one architecture sharing one
@@ -131,6 +136,11 @@ class Model {
   /// The training dataset's energy window (Dataset::energy_window): root attribute `energy_window`, 0 when absent.
   double energy_window = 0.0;
   TrainingRecord record;
+  /// The ensemble spread's calibration (calibration.hpp); not fitted() for a single network or an uncalibrated
+  /// ensemble. Saved as /calibration in the model file.
+  SpreadCalibration calibration;
+  /// Whether predictions carry a calibrated uncertainty.
+  bool calibrated() const { return n_members() > 1 && calibration.fitted(); }
 
   /// Whether labels made with `data_window` are the quantity this model predicts (the same energy window).
   bool same_energy_window(double data_window) const { return std::abs(data_window - energy_window) <= 1e-12; }
@@ -163,6 +173,14 @@ class Model {
   std::vector<Network<float>> nets_;  ///< the members; never empty
   Normalization norm_;
 };
+
+/// Fits the calibration of an ensemble's spread (calibration.hpp) on the given points of `data` (point indices;
+/// the model's predictions against the dataset's labels), one factor per beam parameter, and returns it with
+/// `split` as its record of which points they were. Throws InputError for a single network, a dataset whose images
+/// are not the model's size, or too few points (min_calibration_points).
+SpreadCalibration fit_spread_calibration(const Model& model, const Dataset& data,
+                                         const std::vector<std::size_t>& points, const std::string& split,
+                                         double coverage = kTwoSigmaCoverage);
 
 /// SHA-256 of a file's bytes, as 64 lowercase hex digits (FIPS 180-4). Throws InputError if unreadable.
 std::string sha256_file(const std::string& path);
