@@ -132,8 +132,8 @@ void setup(CLI::App& root) {
   cmd->add_option("--data", a->data, "Dataset file")->check(CLI::ExistingFile);
   cmd->add_option("--point", a->point, "Point index into the dataset's /points");
   cmd->add_flag("--json", a->json, "One JSON object {\"<key>\": value, ...} on stdout (an ensemble adds "
-                                   "\"spread\": {\"<key>\": std over its members}, and a calibrated one \"uncertainty\": "
-                                   "{\"<key>\": u}, mean +- 2u the ~95% interval)");
+                                   "\"spread\": {\"<key>\": std over its members}, and a calibrated one "
+                                   "\"uncertainty\": {\"<key>\": u}, mean +- 2u the ~95% interval)");
   cmd->callback([a, cmd] { run(*a, *cmd); });
 }
 

@@ -438,7 +438,8 @@ Model load_model(const std::string& path) {
     SpreadCalibration& c = m.calibration;
     c.scale = read_array<kOutputs>(f, "/calibration/spread_scale");
     for (double v : c.scale)
-      if (!(std::isfinite(v) && v >= 0.0)) throw InputError("/calibration/spread_scale: a factor is negative or not finite");
+      if (!(std::isfinite(v) && v >= 0.0))
+        throw InputError("/calibration/spread_scale: a factor is negative or not finite");
     h5::Handle g = h5::group(f, "/calibration", false);
     c.coverage = h5::get_attr_double(g, "coverage");
     c.split = h5::get_attr_string(g, "split");

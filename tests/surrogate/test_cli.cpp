@@ -292,6 +292,39 @@ TEST(Cli, EnsembleTrainsPredictsWithSpreadAndEvaluatesCoverage) {
     EXPECT_DOUBLE_EQ(jc["uncertainty"][output_keys()[k]].get<double>(), mc.calibration.scale[k] * p.spread[k])
         << output_keys()[k];
   EXPECT_FALSE(j.contains("uncertainty"));
+  // The reliability diagram (tools/plots/figures.py reliability) from evaluate --points-out: its share within 2
+  // sigma, computed in Python from the CSV, is evaluate's within_2_spread and within_2_uncertainty (an independent
+  // count of the same points; printed to 3 decimals, so equal to half a unit of the last digit, 5e-4).
+  if (pt::run("/usr/bin/python3 -c 'import h5py, numpy, matplotlib'").status == 0) {
+    const std::string csv = (f.dir / "cal_points.csv").string(), png = (f.dir / "reliability.png").string();
+    const auto ev =
+        run_json(pt::exe() + " evaluate --model " + cal + " --data " + other + " --json --points-out " + csv);
+    const auto fig = pt::run("/usr/bin/python3 " + (pt::source_dir() / "tools/plots/figures.py").string() +
+                                 " reliability " + csv + " " + png,
+                             /*merge_stderr=*/false);
+    ASSERT_EQ(fig.status, 0) << fig.output;
+    EXPECT_TRUE(std::filesystem::exists(png));
+    for (const std::string& key : {std::string("emit_nx_m"), std::string("beta_y_m")}) {
+      const auto at = fig.output.find("  " + key + " ");
+      ASSERT_NE(at, std::string::npos) << fig.output;
+      std::istringstream line(fig.output.substr(at));
+      std::string name, spread_word, unc_word;
+      double spread_share = -1, unc_share = -1;
+      line >> name >> spread_word >> spread_share >> unc_word >> unc_share;
+      const auto& want = ev["splits"]["test"][key];
+      EXPECT_NEAR(spread_share, want["within_2_spread"].get<double>(), 5e-4 + 1e-12) << fig.output;
+      EXPECT_NEAR(unc_share, want["within_2_uncertainty"].get<double>(), 5e-4 + 1e-12) << fig.output;
+    }
+    // One network has no uncertainty to check: a one-line error, status 1.
+    const std::string one_csv = (f.dir / "single_points.csv").string();
+    ASSERT_EQ(
+        pt::run(pt::exe() + " evaluate --model " + f.model + " --data " + other + " --points-out " + one_csv).status,
+        0);
+    const auto single = pt::run("/usr/bin/python3 " + (pt::source_dir() / "tools/plots/figures.py").string() +
+                                " reliability " + one_csv + " " + png);
+    EXPECT_EQ(single.status, 1) << single.output;
+    EXPECT_NE(single.output.find("no ensemble spread"), std::string::npos) << single.output;
+  }
   const auto single = pt::run(pt::exe() + " calibrate --model " + f.model + " --data " + other + " --out " + cal);
   EXPECT_NE(single.status, 0);
   EXPECT_NE(single.output.find("single network"), std::string::npos) << single.output;

@@ -9,9 +9,13 @@ Uses only Debian's python3-h5py, python3-numpy and python3-matplotlib (run with 
   figures.py compare  COMPARE.h5 OUT.png [LASER]  surrogate against tracker vs solenoid at the phase nearest 0
                                                   (Figure 4), for LASER (a spec of /lasers or its index; default 0)
   figures.py loss     MODEL.h5           OUT.png   training and validation loss against epoch
+  figures.py reliability POINTS.csv      OUT.png [SPLIT]  reliability diagram of an ensemble's uncertainty from
+                                                  `photoinj evaluate --points-out` (default split: test if any)
 
 Every bad input (missing file, missing dataset, nothing to plot) is a one-line error and exit status 1.
 """
+import csv
+import math
 import sys
 
 import matplotlib
@@ -210,13 +214,69 @@ def fig_loss(model_path, out):
     fig.savefig(out, dpi=110)
 
 
+KEYS = ("n_particles", "emit_nx_m", "emit_ny_m", "alpha_x", "alpha_y", "beta_x_m", "beta_y_m", "energy_MeV")
+
+
+def fig_reliability(points_path, out, split=None):
+    """Observed share of |prediction - label| <= z * sigma against the share a normal error of sd sigma would have,
+    erf(z / sqrt 2), for z in 0..3, per beam parameter: sigma the members' spread (dashed) and, for a calibrated
+    ensemble, the calibrated uncertainty u (solid). A calibrated sigma lies on the diagonal; below it the
+    uncertainty is too small. Prints the share at z = 2 per parameter (what `evaluate` calls within_2_spread and
+    within_2_uncertainty)."""
+    try:
+        with open(points_path, newline="") as fi:
+            rows = list(csv.DictReader(fi))
+    except OSError as err:
+        raise FigureError(f"{points_path}: cannot read ({err})")
+    if not rows:
+        raise FigureError(f"{points_path}: no points")
+    missing = [c for k in KEYS for c in (k, f"{k}_pred", f"{k}_spread") if c not in rows[0]]
+    if missing or "split" not in rows[0]:
+        raise FigureError(f"{points_path}: not an `evaluate --points-out` file (no column {(missing or ['split'])[0]})")
+    splits = sorted({r["split"] for r in rows})
+    if split is None:
+        split = "test" if "test" in splits else ("validation" if "validation" in splits else splits[0])
+    rows = [r for r in rows if r["split"] == split]
+    if not rows:
+        raise FigureError(f"{points_path}: no points in split '{split}' (has: {', '.join(splits)})")
+    if any(r[f"{KEYS[0]}_spread"] == "" for r in rows):
+        raise FigureError(f"{points_path}: no ensemble spread (a single network has no uncertainty to check)")
+    calibrated = all(r.get(f"{KEYS[0]}_uncertainty", "") != "" for r in rows)
+    z = np.linspace(0.0, 3.0, 61)
+    nominal = np.array([math.erf(v / math.sqrt(2.0)) for v in z])
+    fig, ax = plt.subplots(figsize=(6.4, 6))
+    ax.plot([0, 1], [0, 1], color="0.6", lw=1)
+    print(f"{points_path}, split {split}, {len(rows)} points: share of |error| <= 2 sigma")
+    for i, k in enumerate(KEYS):
+        err = np.array([abs(float(r[f"{k}_pred"]) - float(r[k])) for r in rows])
+        kinds = [("spread", "--")] + ([("uncertainty", "-")] if calibrated else [])
+        shares = []
+        for kind, style in kinds:
+            sigma = np.array([float(r[f"{k}_{kind}"]) for r in rows])
+            observed = np.array([np.mean(err <= v * sigma) for v in z])
+            ax.plot(nominal, observed, style, color=f"C{i}", lw=1.3, label=k if style == kinds[-1][1] else None)
+            shares.append(f"{kind} {np.mean(err <= 2.0 * sigma):.3f}")
+        print(f"  {k:12s} " + "  ".join(shares))
+    ax.axvline(math.erf(2.0 / math.sqrt(2.0)), color="0.8", lw=0.8, ls=":")
+    ax.set_xlabel("share of a normal error within z sigma, erf(z / sqrt 2)")
+    ax.set_ylabel("observed share of |error| within z sigma")
+    what = "dashed: members' spread; solid: calibrated uncertainty" if calibrated else "members' spread"
+    ax.set_title(f"Reliability of the ensemble's uncertainty, {split} ({len(rows)} points)\n{what}", fontsize=10)
+    ax.set_xlim(0, 1)
+    ax.set_ylim(0, 1)
+    ax.legend(fontsize=8, loc="lower right")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+
+
 def main(argv):
-    usage = __doc__.strip().splitlines()[2:9]
+    usage = __doc__.strip().splitlines()[2:11]
     if len(argv) < 2:
         raise FigureError("usage:\n" + "\n".join(usage))
     kind, args = argv[1], argv[2:]
     table = {"cathode": (fig_cathode, (2,)), "emittance": (fig_emittance, (3,)), "compare": (fig_compare, (2, 3)),
-             "loss": (fig_loss, (2,))}
+             "loss": (fig_loss, (2,)), "reliability": (fig_reliability, (2, 3))}
     if kind not in table:
         raise FigureError(f"unknown figure '{kind}' (known: {', '.join(table)})")
     fn, nargs = table[kind]
