@@ -17,18 +17,18 @@
 #include <sys/resource.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
-#include <algorithm>
-#include <map>
-#include <thread>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <map>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -161,8 +161,10 @@ int main(int argc, char** argv) {
   bool json = false;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
-    if (a == "--scan" && i + 1 < argc) scans.push_back(argv[++i]);
-    else if (a == "--sample" && i + 1 < argc) sample_size = std::stoul(argv[++i]);
+    if (a == "--scan" && i + 1 < argc)
+      scans.push_back(argv[++i]);
+    else if (a == "--sample" && i + 1 < argc)
+      sample_size = std::stoul(argv[++i]);
     else if (a == "--splits" && i + 1 < argc) {
       splits.clear();
       std::string s = argv[++i];
@@ -175,7 +177,8 @@ int main(int argc, char** argv) {
         splits.push_back({std::stoi(one.substr(0, x)), std::stoi(one.substr(x + 1))});
         pos = comma + 1;
       }
-    } else if (a == "--json") json = true;
+    } else if (a == "--json")
+      json = true;
     else {
       std::cerr << "usage: bench_scan [--scan FILE]... [--sample K] [--splits JxT,...] [--json]\n";
       return 2;

@@ -2,7 +2,8 @@
 // Cost of one space-charge solve (issue 4): 32^3 grid, a FAST-like bunch at the gun exit (uniform disc r = 0.6 mm,
 // Gaussian sigma_z = 0.9 mm, 4.3 MeV, 1 nC), 5000 and 10000 particles, 1 and 2 OpenMP threads. Counters give the
 // time per solve of each phase (ms): deposit, Green's function (computing its FFT when the spacing changes), FFT
-// convolution, field (centred differences + interpolation + lab transform). Figures are recorded in docs/perf/spacecharge.md.
+// convolution, field (centred differences + interpolation + lab transform). Figures are recorded in
+// docs/perf/spacecharge.md.
 //
 //   bench_spacecharge --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
 
@@ -111,7 +112,12 @@ void BM_SolveImage(benchmark::State& state) {
 
 }  // namespace
 
-BENCHMARK(BM_Solve)->Args({5000, 1})->Args({5000, 2})->Args({10000, 1})->Args({10000, 2})->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Solve)
+    ->Args({5000, 1})
+    ->Args({5000, 2})
+    ->Args({10000, 1})
+    ->Args({10000, 2})
+    ->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_SolveNewGreen)->Args({5000, 1})->Args({5000, 2})->Args({10000, 2})->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_SolveImage)->Args({5000, 1})->Args({5000, 2})->Args({10000, 2})->Unit(benchmark::kMillisecond);
 BENCHMARK_MAIN();

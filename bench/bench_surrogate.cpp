@@ -51,8 +51,7 @@ void train_with(benchmark::State& state, const Loss& kind) {
     opt.step(s.net.params(), grad);
     benchmark::DoNotOptimize(loss);
   }
-  state.counters["samples_per_s"] =
-      benchmark::Counter(double(state.iterations() * batch), benchmark::Counter::kIsRate);
+  state.counters["samples_per_s"] = benchmark::Counter(double(state.iterations() * batch), benchmark::Counter::kIsRate);
   state.counters["threads"] = omp_get_max_threads();
 }
 

@@ -40,14 +40,22 @@ int main(int argc, char** argv) {
   double charge_C = 1e-9;
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string a = argv[i];
-    if (a == "--particles") particles = std::strtoul(argv[i + 1], nullptr, 10);
-    else if (a == "--threads") threads = std::atoi(argv[i + 1]);
-    else if (a == "--runs") runs = std::atoi(argv[i + 1]);
-    else if (a == "--table") table = argv[i + 1];
-    else if (a == "--group") group = std::atoi(argv[i + 1]);
-    else if (a == "--space-charge") space_charge = std::strcmp(argv[i + 1], "on") == 0;
-    else if (a == "--laser") laser = argv[i + 1];
-    else if (a == "--charge") charge_C = std::atof(argv[i + 1]);
+    if (a == "--particles")
+      particles = std::strtoul(argv[i + 1], nullptr, 10);
+    else if (a == "--threads")
+      threads = std::atoi(argv[i + 1]);
+    else if (a == "--runs")
+      runs = std::atoi(argv[i + 1]);
+    else if (a == "--table")
+      table = argv[i + 1];
+    else if (a == "--group")
+      group = std::atoi(argv[i + 1]);
+    else if (a == "--space-charge")
+      space_charge = std::strcmp(argv[i + 1], "on") == 0;
+    else if (a == "--laser")
+      laser = argv[i + 1];
+    else if (a == "--charge")
+      charge_C = std::atof(argv[i + 1]);
     else {
       std::fprintf(stderr, "unknown option %s\n", argv[i]);
       return 2;
@@ -62,10 +70,11 @@ int main(int argc, char** argv) {
     b.physics_tables.insert_or_assign("tracking", t);
   }
   const TrackingConfig cfg = TrackingConfig::from_beamline(b);
-  std::printf("bench_track: FAST nominal, %zu particles, laser %s, space charge %s (%g C), %d threads, %d runs; %s, "
-              "rtol %g, group %d\n",
-              particles, laser.c_str(), space_charge ? "on" : "off", charge_C, threads, runs,
-              cfg.erk_table_name().c_str(), cfg.rtol, cfg.group_size);
+  std::printf(
+      "bench_track: FAST nominal, %zu particles, laser %s, space charge %s (%g C), %d threads, %d runs; %s, "
+      "rtol %g, group %d\n",
+      particles, laser.c_str(), space_charge ? "on" : "off", charge_C, threads, runs, cfg.erk_table_name().c_str(),
+      cfg.rtol, cfg.group_size);
   for (const std::string screen : {"gun_exit", "cc2_exit"}) {
     std::vector<double> total, tracking, per_step, cpu, cpu_step;
     SolverStats last;
@@ -88,20 +97,23 @@ int main(int argc, char** argv) {
       cpu_step.push_back(1e9 * cpu.back() / particle_steps);
       last = d.track.stats;
       if (r == 0)
-        std::printf("  %s: %.0f transmitted, energy %.4f MeV, emit_nx %.4e m, emit_ny %.4e m, %lld space-charge solves\n",
-                    screen.c_str(), d.result.screens[0].n_particles, d.result.screens[0].energy_MeV,
-                    d.result.screens[0].emit_nx_m, d.result.screens[0].emit_ny_m,
-                    static_cast<long long>(d.track.stats.sc_solves));
+        std::printf(
+            "  %s: %.0f transmitted, energy %.4f MeV, emit_nx %.4e m, emit_ny %.4e m, %lld space-charge solves\n",
+            screen.c_str(), d.result.screens[0].n_particles, d.result.screens[0].energy_MeV,
+            d.result.screens[0].emit_nx_m, d.result.screens[0].emit_ny_m,
+            static_cast<long long>(d.track.stats.sc_solves));
     }
-    std::printf("  to %-8s: simulate() CPU time (all threads) median %.3f s, %.0f ns CPU per particle-step "
-                "(auto-phasing included), %lld particle-steps\n",
-                screen.c_str(), median(cpu), median(cpu_step), static_cast<long long>(last.particle_steps));
-    std::printf("  to %-8s: simulate() median %.3f s (min %.3f, max %.3f); tracking alone median %.3f s; "
-                "%.0f ns CPU per particle-step (wall x threads); %.1f steps per group, %.2f RHS per step\n",
-                screen.c_str(), median(total), *std::min_element(total.begin(), total.end()),
-                *std::max_element(total.begin(), total.end()), median(tracking), median(per_step),
-                static_cast<double>(last.steps) / static_cast<double>(std::max<std::int64_t>(1, last.groups)),
-                static_cast<double>(last.rhs_evals) / static_cast<double>(last.steps));
+    std::printf(
+        "  to %-8s: simulate() CPU time (all threads) median %.3f s, %.0f ns CPU per particle-step "
+        "(auto-phasing included), %lld particle-steps\n",
+        screen.c_str(), median(cpu), median(cpu_step), static_cast<long long>(last.particle_steps));
+    std::printf(
+        "  to %-8s: simulate() median %.3f s (min %.3f, max %.3f); tracking alone median %.3f s; "
+        "%.0f ns CPU per particle-step (wall x threads); %.1f steps per group, %.2f RHS per step\n",
+        screen.c_str(), median(total), *std::min_element(total.begin(), total.end()),
+        *std::max_element(total.begin(), total.end()), median(tracking), median(per_step),
+        static_cast<double>(last.steps) / static_cast<double>(std::max<std::int64_t>(1, last.groups)),
+        static_cast<double>(last.rhs_evals) / static_cast<double>(last.steps));
   }
   return 0;
 }

@@ -59,9 +59,8 @@ void run(const CalibrateArgs& a) {
     std::cout << j.dump(2) << "\n";
     return;
   }
-  std::printf("calibrated %s on %zu points (%s): u = c * spread, mean +- 2u covering %.2f%% of them\n",
-              a.out.c_str(), model.calibration.points, model.calibration.split.c_str(),
-              100.0 * model.calibration.coverage);
+  std::printf("calibrated %s on %zu points (%s): u = c * spread, mean +- 2u covering %.2f%% of them\n", a.out.c_str(),
+              model.calibration.points, model.calibration.split.c_str(), 100.0 * model.calibration.coverage);
   for (std::size_t k = 0; k < kOutputs; ++k)
     std::printf("%-12s c = %.4g\n", output_keys()[k].c_str(), model.calibration.scale[k]);
 }

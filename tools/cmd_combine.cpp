@@ -27,8 +27,8 @@ void run(const CombineArgs& a) {
                  "%zu not run%s\n",
                  s.path.c_str(), s.taken, s.points, s.duplicates, s.not_run,
                  s.unfinished ? " (unfinished: its latest snapshot)" : "");
-  std::fprintf(stderr, "combine: %s: %zu points: %zu done, %zu failed\n", a.out.c_str(), ds.n_points(),
-               ds.count(kDone), ds.count(kFailed));
+  std::fprintf(stderr, "combine: %s: %zu points: %zu done, %zu failed\n", a.out.c_str(), ds.n_points(), ds.count(kDone),
+               ds.count(kFailed));
 }
 
 void setup(CLI::App& root) {
@@ -41,9 +41,7 @@ void setup(CLI::App& root) {
                                       "input has not run are left out, and so is a setting an earlier input "
                                       "already holds. For the shards of one "
                                       "scan use `merge`.");
-  cmd->add_option("inputs", a->inputs, "Datasets (HDF5), earlier ones first")
-      ->required()
-      ->check(CLI::ExistingFile);
+  cmd->add_option("inputs", a->inputs, "Datasets (HDF5), earlier ones first")->required()->check(CLI::ExistingFile);
   cmd->add_option("--out", a->out, "The combined dataset")->required();
   cmd->add_flag("--allow-unfinished", a->allow_unfinished,
                 "Take the latest snapshot of an input whose scan is still running or was interrupted");

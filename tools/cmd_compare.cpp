@@ -62,9 +62,8 @@ void run(const CompareArgs& a) {
                      std::to_string(model.image_width()) + " images");
   model.check_energy_window(config.energy_window, a.model, config.where("energy_window"));
   if (model.fov_m > 0 && std::abs(config.image.fov_m - model.fov_m) > 1e-9 * model.fov_m)
-    throw InputError(config.where("image.fov_m") + ": " + std::to_string(config.image.fov_m) +
-                     " m, but the model " + a.model + " was trained on images of " + std::to_string(model.fov_m) +
-                     " m");
+    throw InputError(config.where("image.fov_m") + ": " + std::to_string(config.image.fov_m) + " m, but the model " +
+                     a.model + " was trained on images of " + std::to_string(model.fov_m) + " m");
 
   // 1. The tracker, on every point of the scan.
   fs::path data_path = a.data_out.empty()
@@ -285,8 +284,7 @@ void setup(CLI::App& root) {
   cmd->add_flag("--resume", a->resume, "Continue an interrupted --data-out scan");
   cmd->add_option("--out", a->out, "Write predictions and tracker values per point to this HDF5 file (figures)");
   cmd->add_option("--jobs", a->jobs, "Points run at once (default: all cores)")->check(CLI::NonNegativeNumber);
-  cmd->add_option("--progress", a->progress, "auto, lines or off")
-      ->check(CLI::IsMember({"auto", "lines", "off"}));
+  cmd->add_option("--progress", a->progress, "auto, lines or off")->check(CLI::IsMember({"auto", "lines", "off"}));
   cmd->callback([a] { run(*a); });
 }
 

@@ -22,13 +22,16 @@ void run(const DescribeArgs& a) {
   using namespace photoinj::scans;
   std::error_code ec;
   if (std::filesystem::exists(Journal::path_for(a.file), ec))
-    std::fprintf(stderr, "describe: note: %s exists: the scan is running or was interrupted; points finished since "
-                         "its last snapshot are not in the file until `photoinj scan ... --resume`\n",
+    std::fprintf(stderr,
+                 "describe: note: %s exists: the scan is running or was interrupted; points finished since "
+                 "its last snapshot are not in the file until `photoinj scan ... --resume`\n",
                  Journal::path_for(a.file).c_str());
   const Dataset ds = read_dataset(a.file);
   const Table1 t = table1(ds, a.file, a.all ? photoinj::physics::beam_parameter_keys() : std::vector<std::string>{});
-  if (a.json) std::cout << table1_json(t).dump(2) << "\n";
-  else std::cout << format_table1(t);
+  if (a.json)
+    std::cout << table1_json(t).dump(2) << "\n";
+  else
+    std::cout << format_table1(t);
 }
 
 void setup(CLI::App& root) {

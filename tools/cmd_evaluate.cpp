@@ -18,7 +18,7 @@ struct EvaluateArgs {
   std::string range_of;  ///< dataset the ranges of "% of range" come from; "" = --data
   bool json = false;
   std::string points_out;  ///< CSV of every evaluated point (format_points_csv); "" = none
-  int member = -1;  ///< -1: the whole model (an ensemble's mean); k: member k alone
+  int member = -1;         ///< -1: the whole model (an ensemble's mean); k: member k alone
 };
 
 void run(const EvaluateArgs& a) {

@@ -9,10 +9,10 @@
 #include <string>
 
 #include "command.hpp"
-#include "photoinj/physics/autophase.hpp"
 #include "photoinj/common/error.hpp"
 #include "photoinj/common/units.hpp"
 #include "photoinj/fieldmaps/beamline.hpp"
+#include "photoinj/physics/autophase.hpp"
 
 namespace {
 
@@ -51,13 +51,14 @@ void run(const FieldArgs& a) {
     if (n == 0) continue;  // blank line
     const std::string where = "stdin:" + std::to_string(lineno);
     if (n != 4)
-      throw InputError(where + ": expected 4 numbers 'x y z t' (m, m, m, s), got " + (n > 4 ? "more" : std::to_string(n)));
+      throw InputError(where + ": expected 4 numbers 'x y z t' (m, m, m, s), got " +
+                       (n > 4 ? "more" : std::to_string(n)));
     double v[4];
     static const char* names[4] = {"x", "y", "z", "t"};
     for (int i = 0; i < 4; ++i) v[i] = parse_finite(tok[i], where + ": " + names[i]);
     const fieldmaps::FieldEB f = b.field(v[0], v[1], v[2], v[3]);
-    std::snprintf(buf, sizeof buf, "%.16e %.16e %.16e %.16e %.16e %.16e\n", f.E.x(), f.E.y(), f.E.z(), f.B.x(),
-                  f.B.y(), f.B.z());
+    std::snprintf(buf, sizeof buf, "%.16e %.16e %.16e %.16e %.16e %.16e\n", f.E.x(), f.E.y(), f.E.z(), f.B.x(), f.B.y(),
+                  f.B.z());
     std::fputs(buf, stdout);
   }
   std::fflush(stdout);

@@ -30,8 +30,9 @@ void profile_samples(const photoinj::fieldmaps::Element& e, std::vector<double>&
     p = &s->shape;
     if (p->empty()) throw photoinj::Error("bucked solenoid '" + s->name + "' has no cached shape");
   }
-  if (!p) throw photoinj::InputError("--element: '" + std::get<UniformField>(e).name +
-                                     "' is a uniform field; it has no on-axis profile to write");
+  if (!p)
+    throw photoinj::InputError("--element: '" + std::get<UniformField>(e).name +
+                               "' is a uniform field; it has no on-axis profile to write");
   // The smooth representation (what the tracker uses) at the samples it was built from, in the element's local
   // coordinate (ASTRA's C_pos / S_pos is the element origin). A bucked solenoid's shape is in lab z (origin 0).
   z = p->sample_z();
@@ -51,13 +52,13 @@ void run(const FieldmapArgs& a) {
     if (n == a.element) found = &e;
   }
   if (!found)
-    throw InputError("--element: beamline '" + b.name + "' has no element '" + a.element + "' (known: " +
-                     (known.empty() ? "none" : known) + ")");
+    throw InputError("--element: beamline '" + b.name + "' has no element '" + a.element +
+                     "' (known: " + (known.empty() ? "none" : known) + ")");
   std::vector<double> z, f;
   profile_samples(*found, z, f);
   fieldmaps::write_astra_1d(a.out, z, f);
-  std::fprintf(stderr, "fieldmap: %s: %zu rows, z %.6g..%.6g m (local), normalized to max |field| = 1\n",
-               a.out.c_str(), z.size(), z.front(), z.back());
+  std::fprintf(stderr, "fieldmap: %s: %zu rows, z %.6g..%.6g m (local), normalized to max |field| = 1\n", a.out.c_str(),
+               z.size(), z.front(), z.back());
 }
 
 void setup(CLI::App& root) {

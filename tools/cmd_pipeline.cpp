@@ -169,8 +169,8 @@ void run(const PipelineArgs& a) {
   timed("describe", [&] { run_step("describe", {exe, "describe", data}, &table1); });
   std::string train_log;
   timed("train", [&] {
-    std::vector<std::string> argv{exe, "train", "--data", data, "--screen", screen, "--out", model,
-                                  "--onnx", onnx, "--seed", std::to_string(cfg.seed)};
+    std::vector<std::string> argv{exe,     "train", "--data", data, "--screen", screen,
+                                  "--out", model,   "--onnx", onnx, "--seed",   std::to_string(cfg.seed)};
     if (!cfg.train_config.empty()) argv.insert(argv.end(), {"--config", cfg.train_config});
     if (cfg.epochs > 0 || cfg.train_config.empty())
       argv.insert(argv.end(), {"--epochs", std::to_string(cfg.epochs > 0 ? cfg.epochs : 150)});
@@ -183,8 +183,9 @@ void run(const PipelineArgs& a) {
   if (!cfg.compare_scan.empty()) {
     const std::string compare_scan = materialize_scan(cfg.compare_scan, out);
     timed("compare", [&] {
-      std::vector<std::string> argv{exe,        "compare", "--model", model, "--scan", compare_scan,
-                                    "--out",    compare_h5, "--data-out", (out / "compare_dataset.h5").string()};
+      std::vector<std::string> argv{
+          exe,          "compare", "--model",  model,        "--scan",
+          compare_scan, "--out",   compare_h5, "--data-out", (out / "compare_dataset.h5").string()};
       resume_flag((out / "compare_dataset.h5").string(), argv);
       run_step("compare", argv, &comparison);
     });
@@ -212,14 +213,16 @@ void run(const PipelineArgs& a) {
   const double total_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
   std::ofstream r(out / "report.md");
   r << "# photoinj pipeline report\n\n"
-    << "photoinj " << photoinj::version() << "; scan `" << fs::path(scan_file).filename().string()
-    << "`; screen `" << screen << "`; output directory `" << out.string() << "`.\n\n"
-    << "## Table 1: parameter ranges of the dataset (`photoinj describe dataset.h5`)\n\n```\n" << table1
+    << "photoinj " << photoinj::version() << "; scan `" << fs::path(scan_file).filename().string() << "`; screen `"
+    << screen << "`; output directory `" << out.string() << "`.\n\n"
+    << "## Table 1: parameter ranges of the dataset (`photoinj describe dataset.h5`)\n\n```\n"
+    << table1
     << "```\n\n## Table 2 analog: surrogate accuracy (`photoinj evaluate --model model.h5 --data dataset.h5`)\n\n```\n"
     << table2 << "```\n\n";
   if (!cfg.compare_scan.empty())
     r << "## Surrogate against tracker on unseen points (`photoinj compare --model model.h5 --scan "
-      << fs::path(cfg.compare_scan).filename().string() << "`)\n\n```\n" << comparison << "```\n\n";
+      << fs::path(cfg.compare_scan).filename().string() << "`)\n\n```\n"
+      << comparison << "```\n\n";
   if (!figures.empty()) {
     r << "## Figures\n\n";
     for (const auto& [file, cmd] : figures) r << "- `" << file << "` (`" << cmd << "`)\n\n  ![](" << file << ")\n\n";

@@ -45,11 +45,13 @@ void run(const PredictArgs& a, const CLI::App& cmd) {
       throw InputError(a.model + ": the model takes " + std::to_string(model.image_height()) + "x" +
                        std::to_string(model.image_width()) + " images; --laser renders square images only");
     if (!(model.fov_m > 0))
-      throw InputError(a.model + ": the model records no image field of view (its dataset had none), so --laser "
-                                 "cannot be rendered as in the scan; use --data DATA.h5 --point I");
+      throw InputError(a.model +
+                       ": the model records no image field of view (its dataset had none), so --laser "
+                       "cannot be rendered as in the scan; use --data DATA.h5 --point I");
     // Exactly as the scan renders the virtual-cathode image (physics::LaserDensity, the single source of both the
     // particles and the image), at the size and field of view of the model's training data.
-    image = physics::LaserDensity::from_spec(physics::LaserSpec::parse(a.laser)).render(model.image_height(), model.fov_m);
+    image =
+        physics::LaserDensity::from_spec(physics::LaserSpec::parse(a.laser)).render(model.image_height(), model.fov_m);
     source = a.laser;
   } else {
     const bool has_screen = [&] {
@@ -131,9 +133,10 @@ void setup(CLI::App& root) {
   cmd->add_option("--solenoid", a->solenoid, "Relative solenoid strength (1 = nominal)");
   cmd->add_option("--data", a->data, "Dataset file")->check(CLI::ExistingFile);
   cmd->add_option("--point", a->point, "Point index into the dataset's /points");
-  cmd->add_flag("--json", a->json, "One JSON object {\"<key>\": value, ...} on stdout (an ensemble adds "
-                                   "\"spread\": {\"<key>\": std over its members}, and a calibrated one "
-                                   "\"uncertainty\": {\"<key>\": u}, mean +- 2u the ~95% interval)");
+  cmd->add_flag("--json", a->json,
+                "One JSON object {\"<key>\": value, ...} on stdout (an ensemble adds "
+                "\"spread\": {\"<key>\": std over its members}, and a calibrated one "
+                "\"uncertainty\": {\"<key>\": u}, mean +- 2u the ~95% interval)");
   cmd->callback([a, cmd] { run(*a, *cmd); });
 }
 

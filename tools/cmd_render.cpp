@@ -43,13 +43,16 @@ void setup(CLI::App& root) {
   cmd->add_option("--laser", a->laser, "Laser spec: tophat:r=0.6mm | gaussian:sx=..,sy=..[,cut=3] | image:PATH[,..]")
       ->required();
   cmd->add_option("--out", a->out, "Image file: .png (8/16 bit) or .tif/.tiff (8/16/32 bit)")->required();
-  cmd->add_option("--size", a->size_px, "Pixels per side (square image)")->check(CLI::Range(4, 8192))->default_str("64");
+  cmd->add_option("--size", a->size_px, "Pixels per side (square image)")
+      ->check(CLI::Range(4, 8192))
+      ->default_str("64");
   cmd->add_option("--fov", a->fov, "Full width of the image on the cathode (m, mm or um)")->default_str("4mm");
   cmd->add_option("--bits", a->bits, "Bits per pixel: 8, 16, or 32 (float TIFF)")
       ->check(CLI::IsMember({8, 16, 32}))
       ->default_str("16");
-  cmd->add_option("--blur", a->blur, "Detector blur: rms of a Gaussian point-spread function on the cathode "
-                                     "(m, mm or um; default 0, off)");
+  cmd->add_option("--blur", a->blur,
+                  "Detector blur: rms of a Gaussian point-spread function on the cathode "
+                  "(m, mm or um; default 0, off)");
   cmd->add_option("--noise", a->noise, "Detector read noise: rms as a fraction of full scale (default 0, off)")
       ->check(CLI::NonNegativeNumber);
   cmd->add_option("--seed", a->seed, "Seed of the noise")->check(CLI::NonNegativeNumber)->default_str("1");

@@ -46,8 +46,9 @@ void run(const ScanArgs& a) {
       std::fprintf(stderr,
                    "scan: %s: %zu of %zu points in %s: %zu done, %zu failed, %zu not run; ran %zu now with %d "
                    "rank(s) x %d job(s) x %d thread(s) in %s\n",
-                   a.out.c_str(), s.in_shard, s.points, o.shard.whole() ? "the scan" : ("shard " + o.shard.text()).c_str(),
-                   s.done, s.failed, s.in_shard - s.done - s.failed, s.ran, s.ranks, s.jobs, s.threads_per_point,
+                   a.out.c_str(), s.in_shard, s.points,
+                   o.shard.whole() ? "the scan" : ("shard " + o.shard.text()).c_str(), s.done, s.failed,
+                   s.in_shard - s.done - s.failed, s.ran, s.ranks, s.jobs, s.threads_per_point,
                    Progress::duration(s.wall_s).c_str());
     }
   } catch (...) {
@@ -77,10 +78,11 @@ void setup(CLI::App& root) {
                   "Run only points with index % N == I (I/N, 0 <= I < N; for a Slurm job array --array=0-(N-1): "
                   "--shard $SLURM_ARRAY_TASK_ID/$SLURM_ARRAY_TASK_COUNT); join shard files with `photoinj merge`")
       ->default_str("0/1");
-  cmd->add_option("--jobs", a->jobs,
-                  "Points run at once in this process (default: --threads or OMP_NUM_THREADS if given, else the cores of "
-                  "this process's affinity mask shared among the MPI ranks bound to them; divided by "
-                  "--threads-per-point)")
+  cmd->add_option(
+         "--jobs", a->jobs,
+         "Points run at once in this process (default: --threads or OMP_NUM_THREADS if given, else the cores of "
+         "this process's affinity mask shared among the MPI ranks bound to them; divided by "
+         "--threads-per-point)")
       ->check(CLI::NonNegativeNumber);
   cmd->add_option("--threads-per-point", a->threads_per_point,
                   "OpenMP threads inside each point (default 1: points in parallel give the best throughput, "
@@ -90,8 +92,7 @@ void setup(CLI::App& root) {
                   "Seconds between rewrites of --out while the scan runs (the journal holds every point anyway)")
       ->check(CLI::PositiveNumber)
       ->default_str("10");
-  cmd->add_option("--progress", a->progress,
-                  "auto: a bar on a terminal, else a line every 5%; bar; lines; off")
+  cmd->add_option("--progress", a->progress, "auto: a bar on a terminal, else a line every 5%; bar; lines; off")
       ->check(CLI::IsMember({"auto", "bar", "lines", "off"}))
       ->default_str("auto");
   cmd->callback([a] { run(*a); });

@@ -45,9 +45,12 @@ Json number(double v) { return std::isfinite(v) ? Json(v) : Json(nullptr); }
 void run(TrackArgs& a) {
   using namespace photoinj;
   auto& s = a.s;
-  if (a.space_charge == "on") s.space_charge = true;
-  else if (a.space_charge == "off") s.space_charge = false;
-  else throw InputError("--space-charge: expected on or off, got '" + a.space_charge + "'");
+  if (a.space_charge == "on")
+    s.space_charge = true;
+  else if (a.space_charge == "off")
+    s.space_charge = false;
+  else
+    throw InputError("--space-charge: expected on or off, got '" + a.space_charge + "'");
   s.screens = split_commas(a.screens);
   s.verbose = cli::global().verbose;
   const fieldmaps::Beamline beamline = fieldmaps::load_beamline(a.beamline);
@@ -55,10 +58,9 @@ void run(TrackArgs& a) {
 
   if (a.json) {
     Json j;
-    j["settings"] = {{"phase_deg", s.phase_deg},     {"solenoid", s.solenoid},
-                     {"laser", s.laser},             {"particles", s.particles},
-                     {"charge_C", s.charge_C},       {"space_charge", s.space_charge},
-                     {"seed", s.seed},               {"beamline", beamline.name}};
+    j["settings"] = {{"phase_deg", s.phase_deg}, {"solenoid", s.solenoid},   {"laser", s.laser},
+                     {"particles", s.particles}, {"charge_C", s.charge_C},   {"space_charge", s.space_charge},
+                     {"seed", s.seed},           {"beamline", beamline.name}};
     if (!s.beam_file.empty()) j["settings"]["beam"] = s.beam_file;
     if (s.energy_window > 0.0) j["settings"]["energy_window"] = s.energy_window;
     Json ref;

@@ -31,8 +31,7 @@ void require_writable_parent(const std::string& path, const char* option) {
   const std::filesystem::path parent = std::filesystem::absolute(path).parent_path();
   std::error_code ec;
   if (!std::filesystem::is_directory(parent, ec))
-    throw photoinj::InputError(std::string(option) + " " + path + ": directory " + parent.string() +
-                               " does not exist");
+    throw photoinj::InputError(std::string(option) + " " + path + ": directory " + parent.string() + " does not exist");
 }
 
 void run(const TrainArgs& a, const CLI::App& cmd) {
@@ -64,8 +63,7 @@ void run(const TrainArgs& a, const CLI::App& cmd) {
     in.on_epoch = [every, verbose, total = in.config.epochs](const EpochRecord& e, bool best) {
       if (!verbose && (every == 0 || e.epoch % every != 0) && e.epoch != 1) return;
       std::fprintf(stderr, "epoch %5d/%d  %-8s lr %.2e  train %.4e  validation %.4e%s  %.1f s\n", e.epoch, total,
-                   e.optimizer.c_str(), e.learning_rate, e.train_loss, e.validation_loss, best ? " *" : "  ",
-                   e.wall_s);
+                   e.optimizer.c_str(), e.learning_rate, e.train_loss, e.validation_loss, best ? " *" : "  ", e.wall_s);
     };
   }
   // An ensemble of K trains for K times one network's time: each finished member is saved (written beside and
@@ -98,11 +96,12 @@ void run(const TrainArgs& a, const CLI::App& cmd) {
     members = "; " + std::to_string(r.members.size() + 1) + " members, best epochs " + std::to_string(r.best_epoch);
     for (const auto& m : r.members) members += " " + std::to_string(m.best_epoch);
   }
-  std::printf("photoinj train: wrote %s%s%s: %zu epochs in %.1f s, best %s loss %.4e at epoch %d%s; %zu train, %zu "
-              "validation, %zu test points\n",
-              a.out.c_str(), a.onnx.empty() ? "" : " and ", a.onnx.c_str(), r.log.size(), r.total_wall_s(),
-              r.validation.empty() ? "training" : "validation", r.best_validation_loss, r.best_epoch,
-              members.c_str(), r.train.size(), r.validation.size(), r.test.size());
+  std::printf(
+      "photoinj train: wrote %s%s%s: %zu epochs in %.1f s, best %s loss %.4e at epoch %d%s; %zu train, %zu "
+      "validation, %zu test points\n",
+      a.out.c_str(), a.onnx.empty() ? "" : " and ", a.onnx.c_str(), r.log.size(), r.total_wall_s(),
+      r.validation.empty() ? "training" : "validation", r.best_validation_loss, r.best_epoch, members.c_str(),
+      r.train.size(), r.validation.size(), r.test.size());
 }
 
 void setup(CLI::App& root) {
@@ -118,17 +117,18 @@ void setup(CLI::App& root) {
   cmd->add_option("--out", a->out, "Model file to write (HDF5)")->required();
   cmd->add_option("--epochs", a->epochs, "Maximum epochs over all optimizer stages (default 1000)")
       ->check(CLI::PositiveNumber);
-  cmd->add_option("--init-from", a->init_from, "Start from this model's weights and architecture (transfer, e.g. "
-                                               "the gun model to start the CC2 model)")
+  cmd->add_option("--init-from", a->init_from,
+                  "Start from this model's weights and architecture (transfer, e.g. "
+                  "the gun model to start the CC2 model)")
       ->check(CLI::ExistingFile);
   cmd->add_option("--onnx", a->onnx, "Also write the network as ONNX (opset 13, batch 1)");
   cmd->add_option("--seed", a->seed, "Seed of the weights, shuffling and validation split (default 1)")
       ->check(CLI::NonNegativeNumber);
-  cmd->add_option("--ensemble", a->ensemble, "Train a deep ensemble of K networks (own seeds, same splits); "
-                                             "predictions are their mean, with their spread (default 1)")
+  cmd->add_option("--ensemble", a->ensemble,
+                  "Train a deep ensemble of K networks (own seeds, same splits); "
+                  "predictions are their mean, with their spread (default 1)")
       ->check(CLI::Range(1, 64));
-  cmd->add_option("--config", a->config, "Training settings (TOML; unknown keys are errors)")
-      ->check(CLI::ExistingFile);
+  cmd->add_option("--config", a->config, "Training settings (TOML; unknown keys are errors)")->check(CLI::ExistingFile);
   cmd->add_flag("-q,--quiet", a->quiet, "No progress on stderr");
   cmd->add_flag("--resume", a->resume,
                 "Continue an interrupted ensemble: take the finished members from OUT.partial.h5 (written after "

@@ -53,8 +53,7 @@ Handle create_file(const std::string& path) {
 }
 
 Handle open_file(const std::string& path, bool writable) {
-  if (H5Fis_hdf5(path.c_str()) <= 0)
-    throw InputError(path + ": not a readable HDF5 file");
+  if (H5Fis_hdf5(path.c_str()) <= 0) throw InputError(path + ": not a readable HDF5 file");
   hid_t f = H5Fopen(path.c_str(), writable ? H5F_ACC_RDWR : H5F_ACC_RDONLY, H5P_DEFAULT);
   if (f < 0) throw InputError(path + ": cannot open HDF5 file");
   return Handle(f);
@@ -101,13 +100,34 @@ std::vector<hsize_t> shape(hid_t loc, const std::string& path) {
   return dims;
 }
 
-template <> hid_t native_type<double>() { return H5T_NATIVE_DOUBLE; }
-template <> hid_t native_type<float>() { return H5T_NATIVE_FLOAT; }
-template <> hid_t native_type<std::int8_t>() { return H5T_NATIVE_INT8; }
-template <> hid_t native_type<std::uint8_t>() { return H5T_NATIVE_UINT8; }
-template <> hid_t native_type<std::int32_t>() { return H5T_NATIVE_INT32; }
-template <> hid_t native_type<std::int64_t>() { return H5T_NATIVE_INT64; }
-template <> hid_t native_type<std::uint64_t>() { return H5T_NATIVE_UINT64; }
+template <>
+hid_t native_type<double>() {
+  return H5T_NATIVE_DOUBLE;
+}
+template <>
+hid_t native_type<float>() {
+  return H5T_NATIVE_FLOAT;
+}
+template <>
+hid_t native_type<std::int8_t>() {
+  return H5T_NATIVE_INT8;
+}
+template <>
+hid_t native_type<std::uint8_t>() {
+  return H5T_NATIVE_UINT8;
+}
+template <>
+hid_t native_type<std::int32_t>() {
+  return H5T_NATIVE_INT32;
+}
+template <>
+hid_t native_type<std::int64_t>() {
+  return H5T_NATIVE_INT64;
+}
+template <>
+hid_t native_type<std::uint64_t>() {
+  return H5T_NATIVE_UINT64;
+}
 
 template <class T>
 void write(hid_t loc, const std::string& path, const T* data, const std::vector<hsize_t>& dims) {
@@ -116,8 +136,8 @@ void write(hid_t loc, const std::string& path, const T* data, const std::vector<
   if (exists(loc, path)) check(H5Ldelete(loc, path.c_str(), H5P_DEFAULT), "H5Ldelete", what);
   Handle lcpl(H5Pcreate(H5P_LINK_CREATE));
   H5Pset_create_intermediate_group(lcpl, 1);
-  Handle ds(check(H5Dcreate2(loc, path.c_str(), native_type<T>(), space, lcpl, H5P_DEFAULT, H5P_DEFAULT),
-                  "H5Dcreate2", what));
+  Handle ds(check(H5Dcreate2(loc, path.c_str(), native_type<T>(), space, lcpl, H5P_DEFAULT, H5P_DEFAULT), "H5Dcreate2",
+                  what));
   hsize_t total = 1;
   for (hsize_t d : dims) total *= d;
   if (total > 0) check(H5Dwrite(ds, native_type<T>(), H5S_ALL, H5S_ALL, H5P_DEFAULT, data), "H5Dwrite", what);
@@ -148,9 +168,9 @@ std::vector<T> read(hid_t loc, const std::string& path, std::vector<hsize_t>* di
   return out;
 }
 
-#define PHOTOINJ_H5_INSTANTIATE(T)                                                                  \
-  template void write<T>(hid_t, const std::string&, const T*, const std::vector<hsize_t>&);         \
-  template void write_range<T>(hid_t, const std::string&, hsize_t, const T*, hsize_t);             \
+#define PHOTOINJ_H5_INSTANTIATE(T)                                                          \
+  template void write<T>(hid_t, const std::string&, const T*, const std::vector<hsize_t>&); \
+  template void write_range<T>(hid_t, const std::string&, hsize_t, const T*, hsize_t);      \
   template std::vector<T> read<T>(hid_t, const std::string&, std::vector<hsize_t>*);
 PHOTOINJ_H5_INSTANTIATE(double)
 PHOTOINJ_H5_INSTANTIATE(float)

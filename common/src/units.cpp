@@ -16,8 +16,7 @@ double parse_finite(std::string_view text, std::string_view context) {
   auto [ptr, ec] = std::from_chars(first, last, value);
   if (ec != std::errc() || ptr != last || text.empty())
     throw InputError(std::string(context) + ": '" + std::string(text) + "' is not a number");
-  if (!std::isfinite(value))
-    throw InputError(std::string(context) + ": '" + std::string(text) + "' is not finite");
+  if (!std::isfinite(value)) throw InputError(std::string(context) + ": '" + std::string(text) + "' is not finite");
   return value;
 }
 

@@ -37,10 +37,8 @@ AxisSamples read_astra_1d(const std::string& path) {
     std::string tz, tf, extra;
     ls >> tz >> tf;
     const std::string where = path + ":" + std::to_string(lineno);
-    if (tf.empty())
-      throw InputError(where + ": expected two columns 'z[m] field', found one ('" + tz + "')");
-    if (ls >> extra)
-      throw InputError(where + ": expected two columns 'z[m] field', found a third ('" + extra + "')");
+    if (tf.empty()) throw InputError(where + ": expected two columns 'z[m] field', found one ('" + tz + "')");
+    if (ls >> extra) throw InputError(where + ": expected two columns 'z[m] field', found a third ('" + extra + "')");
     double z = 0.0, f = 0.0;
     if (!parse_number(tz, z)) throw InputError(where + ": z '" + tz + "' is not a finite number");
     if (!parse_number(tf, f)) throw InputError(where + ": field '" + tf + "' is not a finite number");

@@ -20,9 +20,8 @@ namespace photoinj::fieldmaps {
 
 namespace {
 
-constexpr double kM[6][6] = {
-    {1, 26, 66, 26, 1, 0},  {-5, -50, 0, 50, 5, 0},    {10, 20, -60, 20, 10, 0},
-    {-10, 20, 0, -20, 10, 0}, {5, -20, 30, -20, 5, 0}, {-1, 5, -10, 10, -5, 1}};
+constexpr double kM[6][6] = {{1, 26, 66, 26, 1, 0},    {-5, -50, 0, 50, 5, 0},  {10, 20, -60, 20, 10, 0},
+                             {-10, 20, 0, -20, 10, 0}, {5, -20, 30, -20, 5, 0}, {-1, 5, -10, 10, -5, 1}};
 
 /// Weights of the six control points c_{j..j+5} for the `deriv`-th derivative with respect to t at t.
 void basis(double t, int deriv, double w[6]) {
@@ -75,8 +74,8 @@ AxisProfile AxisProfile::from_samples(const std::vector<double>& z_m, const std:
             "row " + std::to_string(i + 1) + ": value is not finite");
     if (i > 0)
       require(z_m[i] > z_m[i - 1], source,
-              "row " + std::to_string(i + 1) + ": z = " + fmt(z_m[i]) + " m is not greater than the previous z = " +
-                  fmt(z_m[i - 1]) + " m (z must increase strictly)");
+              "row " + std::to_string(i + 1) + ": z = " + fmt(z_m[i]) +
+                  " m is not greater than the previous z = " + fmt(z_m[i - 1]) + " m (z must increase strictly)");
     peak = std::max(peak, std::abs(f[i]));
   }
   require(peak > 0.0, source, "the profile is zero everywhere");
@@ -115,8 +114,7 @@ AxisProfile AxisProfile::from_samples(const std::vector<double>& z_m, const std:
     for (int a = 0; a < 6; ++a) {
       rhs[static_cast<Eigen::Index>(j + a)] += w[a] * p.sample_f_[i];
       diag[j + a] += w[a] * w[a];
-      for (int b = 0; b < 6; ++b)
-        trip.emplace_back(static_cast<int>(j + a), static_cast<int>(j + b), w[a] * w[b]);
+      for (int b = 0; b < 6; ++b) trip.emplace_back(static_cast<int>(j + a), static_cast<int>(j + b), w[a] * w[b]);
     }
   }
   double mean_diag = 0.0;

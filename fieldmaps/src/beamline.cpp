@@ -60,8 +60,8 @@ const Screen& Beamline::screen(const std::string& name) const {
     if (s.name == name) return s;
   std::string known;
   for (const auto& s : screens) known += (known.empty() ? "" : ", ") + s.name;
-  throw InputError("beamline '" + this->name + "': no screen '" + name + "' (known: " +
-                   (known.empty() ? "none" : known) + ")");
+  throw InputError("beamline '" + this->name + "': no screen '" + name +
+                   "' (known: " + (known.empty() ? "none" : known) + ")");
 }
 
 Beamline make_fast_beamline() {
@@ -250,8 +250,11 @@ Element read_element(ConfigTable& c, const std::string& base_dir, toml::table& r
       c.fail("type", e.what());
     }
     auto coil_table = [](const ThickCoil& k) {
-      return toml::table{{"r_inner_m", k.r_inner_m}, {"r_outer_m", k.r_outer_m}, {"length_m", k.length_m},
-                         {"z_center_m", k.z_center_m}, {"turns", k.turns}};
+      return toml::table{{"r_inner_m", k.r_inner_m},
+                         {"r_outer_m", k.r_outer_m},
+                         {"length_m", k.length_m},
+                         {"z_center_m", k.z_center_m},
+                         {"turns", k.turns}};
     };
     if (model) r.insert_or_assign("model", *model);
     r.insert_or_assign("peak_T", s.peak_T);

@@ -6,7 +6,8 @@
 namespace photoinj::fieldmaps {
 
 std::string_view builtin_fast_toml() {
-  static constexpr std::string_view text = R"toml(# The FAST photoinjector, cathode (z = 0) to z = 8 m: the readable equivalent of the built-in beamline `fast`
+  static constexpr std::string_view text =
+      R"toml(# The FAST photoinjector, cathode (z = 0) to z = 8 m: the readable equivalent of the built-in beamline `fast`
 # (photoinj --beamline fast needs no file; a test checks that this file gives the same fields).
 # Numbers from ../shared/fast-reference/README.md (the NIUaard/FAST ASTRA deck round_1nC.in) and the seed paper;
 # the schema is described in docs/physics.md, "Beamline files". Lengths in m, fields in V/m and T.
@@ -158,7 +159,8 @@ nodes = [
 }
 
 std::string_view builtin_drift_toml() {
-  static constexpr std::string_view text = R"toml(# Free space: no fields, no apertures. The readable equivalent of the built-in beamline `drift`.
+  static constexpr std::string_view text =
+      R"toml(# Free space: no fields, no apertures. The readable equivalent of the built-in beamline `drift`.
 name = "drift"
 z_end_m = 10.0
 

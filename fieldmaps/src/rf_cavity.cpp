@@ -32,7 +32,8 @@ FieldEB RFCavity::field(double x, double y, double z, double t) const {
   out.E.x() = er_over_r * x;
   out.E.y() = er_over_r * y;
   out.E.z() = E0 * c * (d.f - 0.25 * r2 * lap);
-  const double bt_over_r = -(w / (constants::c_m_per_s * constants::c_m_per_s)) * E0 * s * (0.5 * d.f - 0.0625 * r2 * lap);
+  const double bt_over_r =
+      -(w / (constants::c_m_per_s * constants::c_m_per_s)) * E0 * s * (0.5 * d.f - 0.0625 * r2 * lap);
   out.B.x() = -bt_over_r * y;
   out.B.y() = bt_over_r * x;
   return out;

@@ -108,8 +108,7 @@ AutophaseResult autophase(fieldmaps::Beamline& beamline, double gun_phase_deg, c
       auto energy_with = [&](const Tracker& tr, double phi) {
         cav.phase_rad = phi;
         ++cp.evaluations;
-        const Particle e =
-            tr.track_one(start, {Plane{cp.eval_plane, cp.eval_z_m}}, time_limit(start, cp.eval_z_m))[0];
+        const Particle e = tr.track_one(start, {Plane{cp.eval_plane, cp.eval_z_m}}, time_limit(start, cp.eval_z_m))[0];
         return e.alive() ? e.kinetic_eV() : -1.0;
       };
       auto energy = [&](double phi) { return energy_with(tracker, phi); };

@@ -139,7 +139,8 @@ LaserSpec LaserSpec::parse(std::string_view spec_in) {
     auto opts = parse_options(items, 1, {"pixel", "background", "threshold"}, spec);
     s.kind = Kind::Image;
     if (opts.count("pixel")) s.pixel_m = positive_length(opts["pixel"], "pixel", spec);
-    if (opts.count("background")) s.background = parse_finite(opts["background"], "laser spec '" + spec + "': background");
+    if (opts.count("background"))
+      s.background = parse_finite(opts["background"], "laser spec '" + spec + "': background");
     if (opts.count("threshold")) {
       s.threshold = parse_finite(opts["threshold"], "laser spec '" + spec + "': threshold");
       if (s.threshold < 0.0 || s.threshold >= 1.0)
@@ -157,7 +158,8 @@ namespace {
 /// Reads the image as a row-major grid of doubles (row 0 = top of the image as displayed).
 std::vector<double> read_image(const LaserSpec& spec, int& width, int& height) {
   const std::string name = spec.image_h5_path.empty() ? spec.image_path : spec.image_path + ":" + spec.image_h5_path;
-  if (!std::filesystem::exists(spec.image_path)) throw InputError("laser image '" + spec.image_path + "': no such file");
+  if (!std::filesystem::exists(spec.image_path))
+    throw InputError("laser image '" + spec.image_path + "': no such file");
   std::vector<double> px;
   if (!spec.image_h5_path.empty()) {
     auto file = h5::open_file(spec.image_path);
@@ -179,8 +181,10 @@ std::vector<double> read_image(const LaserSpec& spec, int& width, int& height) {
   } else {
     cv::Mat img = cv::imread(spec.image_path, cv::IMREAD_UNCHANGED);
     if (img.empty()) throw InputError("laser image '" + spec.image_path + "': OpenCV cannot read it as an image");
-    if (img.channels() == 3) cv::cvtColor(img, img, cv::COLOR_BGR2GRAY);
-    else if (img.channels() == 4) cv::cvtColor(img, img, cv::COLOR_BGRA2GRAY);
+    if (img.channels() == 3)
+      cv::cvtColor(img, img, cv::COLOR_BGR2GRAY);
+    else if (img.channels() == 4)
+      cv::cvtColor(img, img, cv::COLOR_BGRA2GRAY);
     else if (img.channels() != 1)
       throw InputError("laser image '" + spec.image_path + "': unsupported channel count " +
                        std::to_string(img.channels()));
@@ -211,8 +215,7 @@ LaserDensity LaserDensity::from_spec(const LaserSpec& spec) {
     require(spec.cut_sigmas > 0 && std::isfinite(spec.cut_sigmas), "laser spec '" + spec.text + "'",
             "cut must be positive");
   } else {
-    const std::string name =
-        spec.image_h5_path.empty() ? spec.image_path : spec.image_path + ":" + spec.image_h5_path;
+    const std::string name = spec.image_h5_path.empty() ? spec.image_path : spec.image_path + ":" + spec.image_h5_path;
     std::vector<double> px = read_image(spec, d.width_, d.height_);
     for (double& v : px) v = std::max(0.0, v - spec.background);
     const double vmax = *std::max_element(px.begin(), px.end());

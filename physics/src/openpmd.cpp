@@ -32,8 +32,8 @@ void record_attrs(hid_t obj, const std::vector<double>& dim, double unit_si) {
 }
 
 template <class T>
-void write_component(hid_t group, const std::string& name, const std::vector<T>& data,
-                     const std::vector<double>& dim, double unit_si, const std::string& symbol) {
+void write_component(hid_t group, const std::string& name, const std::vector<T>& data, const std::vector<double>& dim,
+                     double unit_si, const std::string& symbol) {
   h5::write(group, name, data);
   h5::Handle ds = h5::open_dataset(group, name);
   record_attrs(ds, dim, unit_si);
@@ -179,7 +179,8 @@ std::vector<double> read_component(hid_t species, const std::string& name, const
   if (!std::isfinite(unit_si) || unit_si == 0.0)
     throw InputError(file + ": record '" + name + "' has an invalid unitSI");
   if (n_expected != 0 && data.size() != n_expected) {
-    if (data.size() == 1) data.assign(n_expected, data[0]);
+    if (data.size() == 1)
+      data.assign(n_expected, data[0]);
     else
       throw InputError(file + ": record '" + name + "' has " + std::to_string(data.size()) + " entries, expected " +
                        std::to_string(n_expected));
@@ -320,7 +321,8 @@ Bunch read_openpmd(const std::string& path, ParticleFileInfo* info) {
   }
   if (n_alive == 0) throw InputError(where + ": no live particle (particleStatus == 1)");
   // photoinj's own record of where lost particles were lost, when the file is one of its dumps.
-  for (const auto& [name, member] : {std::pair{"lost_z_m", &Particle::lost_z_m}, std::pair{"lost_t_s", &Particle::lost_t_s}}) {
+  for (const auto& [name, member] :
+       {std::pair{"lost_z_m", &Particle::lost_z_m}, std::pair{"lost_t_s", &Particle::lost_t_s}}) {
     const std::string path_x = it_path + "photoinj/" + name;
     if (!h5::exists(file, path_x)) continue;
     std::vector<double> v;

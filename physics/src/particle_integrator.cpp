@@ -78,7 +78,10 @@ void fill_atol(sundials::Vector& atol, const TrackingConfig& cfg) {
 class ErkStepper final : public Stepper {
  public:
   ErkStepper(const TrackingConfig& cfg, GroupRhs& rhs, std::size_t members)
-      : n_(static_cast<sunindextype>(S * members)), y_(n_, ctx_), atol_(n_, ctx_), work_(n_, ctx_),
+      : n_(static_cast<sunindextype>(S * members)),
+        y_(n_, ctx_),
+        atol_(n_, ctx_),
+        work_(n_, ctx_),
         mem_(create(y_, ctx_)) {
     using sundials::check;
     fill_atol(atol_, cfg);
@@ -152,8 +155,12 @@ class ErkStepper final : public Stepper {
 class CvodeAdamsStepper final : public Stepper {
  public:
   CvodeAdamsStepper(const TrackingConfig& cfg, GroupRhs& rhs, std::size_t members)
-      : n_(static_cast<sunindextype>(S * members)), y_(n_, ctx_), atol_(n_, ctx_), work_(n_, ctx_),
-        mem_(CVodeCreate(CV_ADAMS, ctx_)), nls_(create_nls(y_, ctx_)) {
+      : n_(static_cast<sunindextype>(S * members)),
+        y_(n_, ctx_),
+        atol_(n_, ctx_),
+        work_(n_, ctx_),
+        mem_(CVodeCreate(CV_ADAMS, ctx_)),
+        nls_(create_nls(y_, ctx_)) {
     using sundials::check;
     check(CVodeInit(mem_.get(), &sundials::rhs_trampoline<GroupRhs>, 0.0, y_.get()), "CVodeInit");
     fill_atol(atol_, cfg);
@@ -472,15 +479,15 @@ void GroupIntegrator::advance(std::vector<Member>& members, double sigma0_s, dou
       Status loss = Status::Alive;
       double yloss[S] = {0, 0, 0, 0, 0, 0};
       if (m.p->cathode_armed && yi[2] < 0.0) {
-        tau_loss = find_crossing(tau_prev, -yp[2], tau, -yi[2], i, [](const double* s) { return -s[2]; },
-                                 ywork_.data(), 0.0);
+        tau_loss = find_crossing(
+            tau_prev, -yp[2], tau, -yi[2], i, [](const double* s) { return -s[2]; }, ywork_.data(), 0.0);
         std::copy(&ywork_[S * i], &ywork_[S * i] + S, yloss);
         yloss[2] = 0.0;
         loss = Status::LostCathode;
       }
       auto aperture_loss = [&](double ta, double fa, double tb, double fb) {
-        const double t_ap = find_crossing(ta, fa, tb, fb, i, [this](const double* s) { return aperture_excess(s); },
-                                          ywork_.data());
+        const double t_ap = find_crossing(
+            ta, fa, tb, fb, i, [this](const double* s) { return aperture_excess(s); }, ywork_.data());
         if (t_ap < tau_loss) {
           tau_loss = t_ap;
           std::copy(&ywork_[S * i], &ywork_[S * i] + S, yloss);
@@ -499,8 +506,8 @@ void GroupIntegrator::advance(std::vector<Member>& members, double sigma0_s, dou
           const double R = beamline_.aperture.radius_at(*it);
           if (r2 < 0.64 * R * R) continue;  // far from the wall (the radius changes little within a step)
           const double zi = *it;
-          const double t_i = find_crossing(tau_prev, yp[2] - zi, tau, yi[2] - zi, i,
-                                           [zi](const double* s) { return s[2] - zi; }, ywork_.data(), zi);
+          const double t_i = find_crossing(
+              tau_prev, yp[2] - zi, tau, yi[2] - zi, i, [zi](const double* s) { return s[2] - zi; }, ywork_.data(), zi);
           double ymid[S];
           std::copy(&ywork_[S * i], &ywork_[S * i] + S, ymid);
           const double ex_mid = aperture_excess(ymid);
@@ -514,8 +521,8 @@ void GroupIntegrator::advance(std::vector<Member>& members, double sigma0_s, dou
       std::size_t& next = *m.next_screen;
       while (next < screen_z.size() && yp[2] < screen_z[next] && yi[2] >= screen_z[next]) {
         const double zs = screen_z[next];
-        const double t_s = find_crossing(tau_prev, yp[2] - zs, tau, yi[2] - zs, i,
-                                         [zs](const double* s) { return s[2] - zs; }, ywork_.data(), zs);
+        const double t_s = find_crossing(
+            tau_prev, yp[2] - zs, tau, yi[2] - zs, i, [zs](const double* s) { return s[2] - zs; }, ywork_.data(), zs);
         if (t_s > tau_loss) break;
         Particle at = *m.p;
         from_block(&ywork_[S * i], t_s / c + m.offset_s, at);

@@ -62,12 +62,12 @@ class Stepper {
 
 /// One particle of a group.
 struct Member {
-  Particle* p = nullptr;            ///< state in/out (p->t is ignored on input: offset + sigma0 is its time)
-  double offset_s = 0.0;            ///< lab time = sigma + offset
+  Particle* p = nullptr;               ///< state in/out (p->t is ignored on input: offset + sigma0 is its time)
+  double offset_s = 0.0;               ///< lab time = sigma + offset
   std::size_t* next_screen = nullptr;  ///< index of the next screen it will cross (advanced on crossings)
-  bool finished = false;            ///< out: it crossed the last screen
-  std::string failure;              ///< out: integrator failure message
-  std::size_t index = 0;            ///< particle index (for callbacks)
+  bool finished = false;               ///< out: it crossed the last screen
+  std::string failure;                 ///< out: integrator failure message
+  std::size_t index = 0;               ///< particle index (for callbacks)
   /// Extra field held over the advance: E (V/m) then B (T), 6 values; null = none.
   const double* held_eb = nullptr;
 };
@@ -112,7 +112,7 @@ class GroupIntegrator {
   std::vector<double> iris_z_;               ///< aperture nodes that are local minima of the radius, m
   std::vector<double> y_, yprev_, ywork_;
   double tau_prev_ = 0.0, tau_now_ = 0.0;  ///< the last step
-  std::vector<unsigned char> done_;  ///< finished members no longer watched (freeze_on_finish)
+  std::vector<unsigned char> done_;        ///< finished members no longer watched (freeze_on_finish)
   SolverStats stats_;
 };
 

@@ -116,8 +116,7 @@ DetailedTrackResult simulate_detailed(const fieldmaps::Beamline& beamline_in, co
   // The [space_charge] table is checked even when space charge is off (an unknown key is an error either way).
   SpaceChargeConfig scc;
   {
-    const std::string file =
-        beamline.source_file.empty() ? ("beamline '" + beamline.name + "'") : beamline.source_file;
+    const std::string file = beamline.source_file.empty() ? ("beamline '" + beamline.name + "'") : beamline.source_file;
     if (const toml::node* node = beamline.physics_tables.get("space_charge")) {
       const toml::table* tab = node->as_table();
       if (!tab) throw InputError(file + ": [space_charge] must be a table");

@@ -48,8 +48,8 @@ using Clock = std::chrono::steady_clock;
 double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
 struct Frame {
-  double gamma = 1.0, beta_z = 0.0;  // boost along z
-  double beta_x = 0.0, beta_y = 0.0; // mean transverse velocity / c (for B only)
+  double gamma = 1.0, beta_z = 0.0;   // boost along z
+  double beta_x = 0.0, beta_y = 0.0;  // mean transverse velocity / c (for B only)
 };
 
 /// Cell index and fraction along one axis. Every active particle lies within nodes 1 .. n-2 by construction of the
@@ -213,7 +213,8 @@ double total_abs_charge(const SpaceChargeInput& in, const std::vector<std::size_
 
 struct GreenEntry {
   double hx = 0, hy = 0, hs = 0;
-  std::vector<double> ghat;  // real spectrum (even Green's function), reduced layout of DoubledFft, normalization included
+  std::vector<double>
+      ghat;  // real spectrum (even Green's function), reduced layout of DoubledFft, normalization included
   std::size_t last_use = 0;
 };
 
@@ -244,8 +245,7 @@ SpaceChargeConfig SpaceChargeConfig::parse(ConfigTable& table) {
   if (c.grid_slack < 0 || c.grid_slack > 1)
     table.fail("grid_slack", "must lie in [0, 1], got " + std::to_string(c.grid_slack));
   c.max_bin_spread = table.get<double>("max_bin_spread", c.max_bin_spread);
-  if (!(c.max_bin_spread > 0))
-    table.fail("max_bin_spread", "must be > 0, got " + std::to_string(c.max_bin_spread));
+  if (!(c.max_bin_spread > 0)) table.fail("max_bin_spread", "must be > 0, got " + std::to_string(c.max_bin_spread));
   table.finish();
   return c;
 }

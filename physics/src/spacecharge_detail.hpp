@@ -52,8 +52,8 @@ class DoubledFft {
   void forward_compact(const double* rho, std::complex<double>* spec);
   /// Forward transform of a doubled real grid that is even in x and y, given as its (nx + 1) * (ny + 1) * 2nz
   /// corner (the layout of integrated_green). Evenness prunes the work: z lines only for x, y <= n (the others are
-  /// copies), y only for x <= n, x only for the q <= ny columns kept (about 40% of a full transform). Writes the reduced
-  /// spectrum, entry (p', q', r) at (p' * (ny + 1) + q') * kzp + r for p' <= nx, q' <= ny; the full spectrum's
+  /// copies), y only for x <= n, x only for the q <= ny columns kept (about 40% of a full transform). Writes the
+  /// reduced spectrum, entry (p', q', r) at (p' * (ny + 1) + q') * kzp + r for p' <= nx, q' <= ny; the full spectrum's
   /// (p, q, r) is (min(p, 2nx - p), min(q, 2ny - q), r).
   void forward_even_xy(const double* g, std::complex<double>* reduced);
   std::size_t reduced_size() const { return static_cast<std::size_t>(nx_ + 1) * (ny_ + 1) * kzp_; }
@@ -81,8 +81,8 @@ class DoubledFft {
   static void free_spectrum(std::complex<double>* p);
 
  private:
-  void pass_z_forward(const double* src, int lines_x, int lines_y, int src_ny, int src_nz,
-                      std::complex<double>* spec, int out_ny);
+  void pass_z_forward(const double* src, int lines_x, int lines_y, int src_ny, int src_nz, std::complex<double>* spec,
+                      int out_ny);
   void pass_y(std::complex<double>* spec, int lines_x, bool forward);
   void pass_x(std::complex<double>* spec, bool forward);
   double* thread_buffer(int thread);

@@ -167,8 +167,8 @@ void DoubledFft::forward_even_xy(const double* g, std::complex<double>* reduced)
         for (int k = nz_ + 1; k < kzp_; ++k) out[k] = 0.0;
       }
       for (int iy = ty; iy < my_; ++iy)
-        std::memcpy(static_cast<void*>(P + static_cast<std::size_t>(iy) * row), P + static_cast<std::size_t>(my_ - iy) * row,
-                    bytes);
+        std::memcpy(static_cast<void*>(P + static_cast<std::size_t>(iy) * row),
+                    P + static_cast<std::size_t>(my_ - iy) * row, bytes);
       fftw_execute_dft(yf, as_fftw(P), as_fftw(P));
     }
     // Per kept column q <= ny (the result is even in q): the mirrored planes' rows as copies (even in x), x forward,
@@ -238,7 +238,8 @@ void DoubledFft::convolve(const double* rho, const double* ghat, std::complex<do
       const int qm = (my_ - q) % my_;
       const int cols[2] = {q, qm};
       const int ncols = (qm == q) ? 1 : 2;
-      for (int c = 0; c < ncols; ++c) fftw_execute_dft(xf, as_fftw(spec + cols[c] * row), as_fftw(spec + cols[c] * row));
+      for (int c = 0; c < ncols; ++c)
+        fftw_execute_dft(xf, as_fftw(spec + cols[c] * row), as_fftw(spec + cols[c] * row));
       if (image) {
         for (int c = 0; c < ncols; ++c) {
           const int qq = cols[c], qn = (my_ - qq) % my_, qr = std::min(qq, my_ - qq);

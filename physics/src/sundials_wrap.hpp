@@ -48,8 +48,7 @@ class Vector {
  public:
   /// `fused`: enable the fused operations (one call for a linear combination of many vectors instead of a chain of
   /// pairwise sums: on 6-component vectors the per-call overhead dominates). Vectors SUNDIALS clones inherit it.
-  Vector(sunindextype n, SUNContext ctx, bool fused = true)
-      : v_(check_ptr(N_VNew_Serial(n, ctx), "N_VNew_Serial")) {
+  Vector(sunindextype n, SUNContext ctx, bool fused = true) : v_(check_ptr(N_VNew_Serial(n, ctx), "N_VNew_Serial")) {
     if (fused) check(N_VEnableFusedOps_Serial(v_, SUNTRUE), "N_VEnableFusedOps_Serial");
   }
   ~Vector() {

@@ -95,7 +95,8 @@ std::string SolverStats::summary(const TrackingConfig& cfg) const {
      << " particle-steps; " << interpolations << " dense-output evaluations\n"
      << "tracker: " << failures << " integrator failures, " << sc_solves << " space-charge solves, wall " << wall_s
      << " s";
-  if (particle_steps > 0) os << " (" << 1e9 * wall_s / static_cast<double>(particle_steps) << " ns wall per particle-step)";
+  if (particle_steps > 0)
+    os << " (" << 1e9 * wall_s / static_cast<double>(particle_steps) << " ns wall per particle-step)";
   return os.str();
 }
 
@@ -108,8 +109,8 @@ TrackOutput Tracker::track(const Bunch& initial, const std::vector<Plane>& scree
                            SpaceChargeSolver* space_charge) const {
   require(!screens.empty(), "tracker", "at least one screen is needed (tracking stops at the last screen)");
   const auto t0 = std::chrono::steady_clock::now();
-  TrackOutput out = space_charge ? track_collective(initial, screens, *space_charge)
-                                 : track_independent(initial, screens);
+  TrackOutput out =
+      space_charge ? track_collective(initial, screens, *space_charge) : track_independent(initial, screens);
   out.stats.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return out;
 }
@@ -324,8 +325,8 @@ TrackOutput Tracker::track_collective(const Bunch& initial, const std::vector<Pl
         suz[i] = p.uz;
         sq[i] = -p.weight_C;  // electrons
       }
-      SpaceChargeInput in{sx.data(), sy.data(), sz.data(), sux.data(), suy.data(), suz.data(), sq.data(),
-                          active.data(), n};
+      SpaceChargeInput in{sx.data(),  sy.data(), sz.data(),     sux.data(), suy.data(),
+                          suz.data(), sq.data(), active.data(), n};
       SpaceChargeOutput so{ex.data(), ey.data(), ez.data(), bx.data(), by.data(), bz.data()};
       sc.solve(in, so);
       ++out.stats.sc_solves;

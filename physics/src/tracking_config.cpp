@@ -11,11 +11,13 @@ namespace photoinj::physics {
 
 namespace {
 const std::map<std::string, std::string>& erk_aliases() {
-  static const std::map<std::string, std::string> m{
-      {"verner-8-5-6", "ARKODE_VERNER_8_5_6"},          {"fehlberg-13-7-8", "ARKODE_FEHLBERG_13_7_8"},
-      {"dormand-prince-7-4-5", "ARKODE_DORMAND_PRINCE_7_4_5"}, {"cash-karp-6-4-5", "ARKODE_CASH_KARP_6_4_5"},
-      {"fehlberg-6-4-5", "ARKODE_FEHLBERG_6_4_5"},      {"zonneveld-5-3-4", "ARKODE_ZONNEVELD_5_3_4"},
-      {"bogacki-shampine-4-2-3", "ARKODE_BOGACKI_SHAMPINE_4_2_3"}};
+  static const std::map<std::string, std::string> m{{"verner-8-5-6", "ARKODE_VERNER_8_5_6"},
+                                                    {"fehlberg-13-7-8", "ARKODE_FEHLBERG_13_7_8"},
+                                                    {"dormand-prince-7-4-5", "ARKODE_DORMAND_PRINCE_7_4_5"},
+                                                    {"cash-karp-6-4-5", "ARKODE_CASH_KARP_6_4_5"},
+                                                    {"fehlberg-6-4-5", "ARKODE_FEHLBERG_6_4_5"},
+                                                    {"zonneveld-5-3-4", "ARKODE_ZONNEVELD_5_3_4"},
+                                                    {"bogacki-shampine-4-2-3", "ARKODE_BOGACKI_SHAMPINE_4_2_3"}};
   return m;
 }
 bool known_erk_name(const std::string& name) {
@@ -68,9 +70,12 @@ void TrackingConfig::validate(const std::string& where) const {
 TrackingConfig TrackingConfig::parse(ConfigTable& t) {
   TrackingConfig c;
   const std::string method = t.get<std::string>("method", "erk");
-  if (method == "erk") c.method = Method::ERK;
-  else if (method == "cvode-adams") c.method = Method::CVODEAdams;
-  else t.fail("method", "must be \"erk\" or \"cvode-adams\", got \"" + method + "\"");
+  if (method == "erk")
+    c.method = Method::ERK;
+  else if (method == "cvode-adams")
+    c.method = Method::CVODEAdams;
+  else
+    t.fail("method", "must be \"erk\" or \"cvode-adams\", got \"" + method + "\"");
   c.erk_table = t.get<std::string>("erk_table", c.erk_table);
   if (!known_erk_name(c.erk_table)) t.fail("erk_table", "unknown ERK table \"" + c.erk_table + "\"");
   c.adams_max_order = static_cast<int>(t.get<std::int64_t>("adams_max_order", c.adams_max_order));

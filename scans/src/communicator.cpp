@@ -133,8 +133,9 @@ std::unique_ptr<Communicator> make_communicator() {
 #if defined(PHOTOINJ_WITH_MPI)
   return std::make_unique<MpiCommunicator>();
 #else
-  throw InputError("photoinj scan: started by an MPI launcher, but this photoinj was built without MPI "
-                   "(configure with -DPHOTOINJ_ENABLE_MPI=ON, or set PHOTOINJ_MPI=0 to run each process alone)");
+  throw InputError(
+      "photoinj scan: started by an MPI launcher, but this photoinj was built without MPI "
+      "(configure with -DPHOTOINJ_ENABLE_MPI=ON, or set PHOTOINJ_MPI=0 to run each process alone)");
 #endif
 }
 

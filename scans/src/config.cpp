@@ -176,8 +176,7 @@ std::string ScanConfig::resolved_toml() const {
      << "min_transmission = " << format_double(min_transmission) << "\n";
   // Written only when set, so that datasets made before the key existed still --resume.
   if (energy_window > 0.0) os << "energy_window = " << format_double(energy_window) << "\n";
-  os
-     << "phase_deg    = " << toml_grid(phase_deg) << "\n"
+  os << "phase_deg    = " << toml_grid(phase_deg) << "\n"
      << "solenoid     = " << toml_grid(solenoid) << "\n"
      << "[image]\n"
      << "size_px = " << image.size_px << "\n"
@@ -190,8 +189,8 @@ ScanConfig parse_scan_text(std::string_view text, const std::string& source_name
   ConfigTable root(table, source_name);
   ScanConfig c;
   c.source_file = source_name;
-  for (const char* key : {"beamline", "screens", "lasers", "particles", "charge_C", "space_charge", "seed",
-                          "phase_deg", "solenoid", "image", "min_transmission", "description", "energy_window"})
+  for (const char* key : {"beamline", "screens", "lasers", "particles", "charge_C", "space_charge", "seed", "phase_deg",
+                          "solenoid", "image", "min_transmission", "description", "energy_window"})
     c.locations[key] = root.where(key);
 
   c.description = root.get<std::string>("description", "");
@@ -204,7 +203,8 @@ ScanConfig parse_scan_text(std::string_view text, const std::string& source_name
       root.fail("beamline", "'" + c.beamline + "' is neither a built-in beamline (fast, drift) nor a readable file");
   }
 
-  if (!root.contains("screens")) throw InputError(root.where("screens") + ": missing required key (e.g. [\"gun_exit\"])");
+  if (!root.contains("screens"))
+    throw InputError(root.where("screens") + ": missing required key (e.g. [\"gun_exit\"])");
   c.screens = root.array<std::string>("screens");
   if (c.screens.empty()) root.fail("screens", "is empty: a scan records at least one screen");
   std::set<std::string> seen;
@@ -227,8 +227,8 @@ ScanConfig parse_scan_text(std::string_view text, const std::string& source_name
       root.fail("lasers", "lasers[" + std::to_string(i) + "] '" + lasers[i] + "': " + e.what());
     }
     if (parsed.kind == physics::LaserSpec::Kind::Image && !fs::is_regular_file(parsed.image_path))
-      root.fail("lasers", "lasers[" + std::to_string(i) + "] '" + lasers[i] + "': image file '" +
-                              parsed.image_path + "' not found");
+      root.fail("lasers", "lasers[" + std::to_string(i) + "] '" + lasers[i] + "': image file '" + parsed.image_path +
+                              "' not found");
     c.lasers.push_back(spec);
   }
 

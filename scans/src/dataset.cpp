@@ -252,8 +252,9 @@ Dataset read_dataset(const std::string& path) {
   ds.laser_index = h5::read<std::int32_t>(f, "/points/laser_index");
   const std::size_t n = ds.laser_index.size();
   auto need_n = [&](const std::string& what, std::size_t size) {
-    if (size != n) throw InputError(path + ": " + what + " has " + std::to_string(size) + " entries, expected " +
-                                    std::to_string(n) + " (one per point)");
+    if (size != n)
+      throw InputError(path + ": " + what + " has " + std::to_string(size) + " entries, expected " + std::to_string(n) +
+                       " (one per point)");
   };
   ds.phase_deg = h5::read<double>(f, "/points/phase_deg");
   need_n("/points/phase_deg", ds.phase_deg.size());
@@ -263,8 +264,8 @@ Dataset read_dataset(const std::string& path) {
   need_n("/points/status", ds.status.size());
   ds.error = h5::exists(f, "/points/error") ? h5::read_strings(f, "/points/error") : std::vector<std::string>(n);
   need_n("/points/error", ds.error.size());
-  ds.point_seed = h5::exists(f, "/points/seed") ? h5::read<std::uint64_t>(f, "/points/seed")
-                                                 : std::vector<std::uint64_t>(n, 0);
+  ds.point_seed =
+      h5::exists(f, "/points/seed") ? h5::read<std::uint64_t>(f, "/points/seed") : std::vector<std::uint64_t>(n, 0);
   need_n("/points/seed", ds.point_seed.size());
   ds.wall_s = h5::exists(f, "/points/wall_s") ? h5::read<double>(f, "/points/wall_s") : std::vector<double>(n, kNaN);
   need_n("/points/wall_s", ds.wall_s.size());

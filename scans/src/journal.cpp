@@ -32,9 +32,12 @@ bool parse_hex64(const std::string& s, std::uint64_t& v) {
   v = 0;
   for (char c : s) {
     int d;
-    if (c >= '0' && c <= '9') d = c - '0';
-    else if (c >= 'a' && c <= 'f') d = c - 'a' + 10;
-    else return false;
+    if (c >= '0' && c <= '9')
+      d = c - '0';
+    else if (c >= 'a' && c <= 'f')
+      d = c - 'a' + 10;
+    else
+      return false;
     v = (v << 4) | static_cast<std::uint64_t>(d);
   }
   return true;
@@ -219,8 +222,9 @@ std::vector<PointRecord> Journal::recover(const std::string& path, const std::st
       std::string content;
       if (!unseal(line, content)) break;  // the header itself was torn: nothing to recover
       if (content != header_content(config_text, shard))
-        throw InputError(path + ": this journal belongs to another scan config or shard than the one given "
-                                "(refusing to mix them; delete it to start afresh)");
+        throw InputError(path +
+                         ": this journal belongs to another scan config or shard than the one given "
+                         "(refusing to mix them; delete it to start afresh)");
       header_ok = true;
     } else {
       PointRecord r;

@@ -12,11 +12,11 @@
 #include <omp.h>
 
 #include <algorithm>
-#include <cstdio>
 #include <atomic>
 #include <charconv>
 #include <chrono>
 #include <condition_variable>
+#include <cstdio>
 #include <deque>
 #include <filesystem>
 #include <iostream>
@@ -43,7 +43,8 @@ Shard Shard::parse(std::string_view text) {
   Shard s;
   auto parse_int = [&](const std::string& part, int& v) {
     auto [p, ec] = std::from_chars(part.data(), part.data() + part.size(), v);
-    if (ec != std::errc() || p != part.data() + part.size() || part.empty()) throw bad("'" + part + "' is not an integer");
+    if (ec != std::errc() || p != part.data() + part.size() || part.empty())
+      throw bad("'" + part + "' is not an integer");
   };
   parse_int(t.substr(0, slash), s.index);
   parse_int(t.substr(slash + 1), s.count);
@@ -217,8 +218,10 @@ Prepared prepare_locked(const ScanConfig& config, const ScanOptions& o, const Im
     if (i < wanted.size()) wanted[i] = true;
   for (std::size_t i = 0; i < p.ds.n_points(); ++i) {
     if (!o.shard.contains(i)) continue;
-    if (p.ds.status[i] != kNotRun) ++p.already;
-    else if (wanted[i]) p.remaining.push_back(i);
+    if (p.ds.status[i] != kNotRun)
+      ++p.already;
+    else if (wanted[i])
+      p.remaining.push_back(i);
   }
   return p;
 }

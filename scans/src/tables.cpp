@@ -41,7 +41,8 @@ Dataset merge_datasets(const std::vector<std::string>& paths, std::size_t* not_r
     if (std::filesystem::exists(Journal::path_for(p), ec))
       throw InputError(p + ": unfinished (its journal " + Journal::path_for(p) +
                        " exists: the scan was interrupted or is still running); finish it with "
-                       "`photoinj scan SCAN.toml --out " + p + " --shard I/N --resume` first");
+                       "`photoinj scan SCAN.toml --out " +
+                       p + " --shard I/N --resume` first");
     in.push_back(read_dataset(p));
     if (in.size() > 1) {
       const Dataset& a = in.front();
@@ -162,8 +163,8 @@ Dataset combine_datasets(const std::vector<std::string>& paths, bool allow_unfin
         ++src.not_run;
         continue;
       }
-      const auto setting = std::make_tuple(in.laser_index[i], std::llround(in.phase_deg[i] * 1e6),
-                                           std::llround(in.solenoid[i] * 1e9));
+      const auto setting =
+          std::make_tuple(in.laser_index[i], std::llround(in.phase_deg[i] * 1e6), std::llround(in.solenoid[i] * 1e9));
       if (!held.insert(setting).second) {
         ++src.duplicates;
         continue;
@@ -186,8 +187,8 @@ Dataset combine_datasets(const std::vector<std::string>& paths, bool allow_unfin
       const double z = in.screen_z_m.at(screen);
       double& zo = out.screen_z_m[screen];
       if (!std::isnan(zo) && !std::isnan(z) && z != zo)
-        throw InputError(p + ": screen " + screen + " at z = " + std::to_string(z) + " m, not " +
-                         std::to_string(zo) + " m as in the inputs before it");
+        throw InputError(p + ": screen " + screen + " at z = " + std::to_string(z) + " m, not " + std::to_string(zo) +
+                         " m as in the inputs before it");
       if (std::isnan(zo)) zo = z;
     }
     inputs.push_back({{"file", p},

@@ -20,8 +20,8 @@ std::size_t min_calibration_points(double coverage) {
   return n;
 }
 
-double conformal_spread_scale(const std::vector<double>& abs_error, const std::vector<double>& spread,
-                              double coverage, const std::string& what) {
+double conformal_spread_scale(const std::vector<double>& abs_error, const std::vector<double>& spread, double coverage,
+                              const std::string& what) {
   const std::size_t need = min_calibration_points(coverage);
   if (abs_error.size() != spread.size())
     throw InputError(what + ": " + std::to_string(abs_error.size()) + " errors but " + std::to_string(spread.size()) +
@@ -43,8 +43,9 @@ double conformal_spread_scale(const std::vector<double>& abs_error, const std::v
   std::nth_element(score.begin(), score.begin() + static_cast<std::ptrdiff_t>(rank - 1), score.end());
   const double q = score[rank - 1];
   if (!std::isfinite(q))
-    throw InputError(what + ": the conformal quantile falls on a point whose members agree exactly (spread 0) "
-                            "but whose error is not 0; no factor of the spread covers it");
+    throw InputError(what +
+                     ": the conformal quantile falls on a point whose members agree exactly (spread 0) "
+                     "but whose error is not 0; no factor of the spread covers it");
   return q / 2.0;
 }
 
@@ -67,8 +68,8 @@ SpreadCalibration fit_spread_calibration(const Model& model, const Dataset& data
     phase.push_back(data.phase_deg[i]);
     solenoid.push_back(data.solenoid[i]);
   }
-  const std::vector<Prediction> pred = points.empty() ? std::vector<Prediction>{}
-                                                      : model.predict_with_spread(images, phase, solenoid);
+  const std::vector<Prediction> pred =
+      points.empty() ? std::vector<Prediction>{} : model.predict_with_spread(images, phase, solenoid);
   SpreadCalibration c;
   c.coverage = coverage;
   c.split = split;
@@ -78,8 +79,8 @@ SpreadCalibration fit_spread_calibration(const Model& model, const Dataset& data
       err[j] = std::abs(pred[j].mean[k] - data.outputs[points[j]][k]);
       spread[j] = pred[j].spread[k];
     }
-    c.scale[k] = conformal_spread_scale(err, spread, coverage,
-                                        data.path + " (" + split + " split, " + output_keys()[k] + ")");
+    c.scale[k] =
+        conformal_spread_scale(err, spread, coverage, data.path + " (" + split + " split, " + output_keys()[k] + ")");
   }
   c.points = points.size();
   return c;

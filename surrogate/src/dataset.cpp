@@ -13,7 +13,7 @@ namespace photoinj::surrogate {
 
 const std::array<std::string, kOutputs>& output_keys() {
   static const std::array<std::string, kOutputs> keys{"n_particles", "emit_nx_m", "emit_ny_m", "alpha_x",
-                                                       "alpha_y",     "beta_x_m",  "beta_y_m",  "energy_MeV"};
+                                                      "alpha_y",     "beta_x_m",  "beta_y_m",  "energy_MeV"};
   return keys;
 }
 
@@ -21,7 +21,6 @@ const std::array<std::string, 2>& scalar_keys() {
   static const std::array<std::string, 2> keys{"phase_deg", "solenoid"};
   return keys;
 }
-
 
 namespace {
 
@@ -90,9 +89,8 @@ Dataset Dataset::read(const std::string& path, const std::string& screen) {
   same_length(d.solenoid.size(), "/points/solenoid");
   for (std::size_t i = 0; i < n; ++i)
     if (d.laser_index[i] < 0 || static_cast<std::size_t>(d.laser_index[i]) >= d.lasers.size())
-      throw InputError(path + ": /points/laser_index[" + std::to_string(i) + "] = " +
-                       std::to_string(d.laser_index[i]) + " is not a laser index (0.." +
-                       std::to_string(d.lasers.size()) + ")");
+      throw InputError(path + ": /points/laser_index[" + std::to_string(i) + "] = " + std::to_string(d.laser_index[i]) +
+                       " is not a laser index (0.." + std::to_string(d.lasers.size()) + ")");
 
   d.outputs.assign(n, {});
   for (auto& o : d.outputs) o.fill(std::nan(""));

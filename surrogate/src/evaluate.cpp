@@ -42,10 +42,9 @@ bool is_training_data(const Model& model, const std::string& sha256) {
 }
 // On the training data, exactly the training filter (its particle count); elsewhere the dataset's own count.
 FilterResult model_filter(const Model& model, const Dataset& data, const std::string& sha256) {
-  FilterResult f = filter_points(data, model.record.transmission_min,
-                                 is_training_data(model, sha256)
-                                     ? static_cast<std::int64_t>(std::llround(model.record.particles_ref))
-                                     : 0);
+  FilterResult f = filter_points(
+      data, model.record.transmission_min,
+      is_training_data(model, sha256) ? static_cast<std::int64_t>(std::llround(model.record.particles_ref)) : 0);
   if (f.kept.empty())
     throw InputError(data.path + ": no point of screen '" + data.screen + "' passes the filter: " + f.summary());
   return f;
@@ -75,8 +74,8 @@ Evaluation evaluate(const Model& model, const Dataset& data, const std::string& 
     std::vector<std::size_t> out;
     for (std::int64_t i : v) {
       if (i < 0 || static_cast<std::size_t>(i) >= data.n_points())
-        throw InputError(data.path + ": the model's " + std::string(name) + " split names point " +
-                         std::to_string(i) + ", beyond the dataset's " + std::to_string(data.n_points()));
+        throw InputError(data.path + ": the model's " + std::string(name) + " split names point " + std::to_string(i) +
+                         ", beyond the dataset's " + std::to_string(data.n_points()));
       out.push_back(static_cast<std::size_t>(i));
     }
     return out;
@@ -125,8 +124,7 @@ Evaluation evaluate(const Model& model, const Dataset& data, const std::string& 
         continue;
       }
       double sum = 0;
-      for (std::size_t j = 0; j < s.points.size(); ++j)
-        sum += std::abs(pred[j].mean[k] - data.outputs[s.points[j]][k]);
+      for (std::size_t j = 0; j < s.points.size(); ++j) sum += std::abs(pred[j].mean[k] - data.outputs[s.points[j]][k]);
       p.mae = sum / n;
       double var = 0;
       for (std::size_t j = 0; j < s.points.size(); ++j) {
@@ -204,8 +202,7 @@ nlohmann::ordered_json to_json(const Evaluation& e) {
 std::string format_tables(const Evaluation& e) {
   std::ostringstream os;
   char buf[256];
-  os << "Model performance at " << e.screen << " (" << e.data_path << ", " << e.filtered
-     << " points pass the filter";
+  os << "Model performance at " << e.screen << " (" << e.data_path << ", " << e.filtered << " points pass the filter";
   for (const SplitStats& s : e.splits) os << "; " << s.name << " " << s.points.size();
   os << ")\n";
   if (!e.note.empty()) os << "note: " << e.note << "\n";
@@ -263,9 +260,10 @@ std::string format_tables(const Evaluation& e) {
     // Calibration of the ensemble's uncertainty: its mean spread against the MAE, and how often the error is
     // within two spreads, against what a calibrated ensemble of this size gives (calibrated_within_2_spread).
     std::snprintf(buf, sizeof buf, "%.0f%%", 100.0 * calibrated_within_2_spread(e.members));
-    const std::string title = "\nensemble of " + std::to_string(e.members) +
-                              ": spread (members' sd) as % of range, and share of |error| <= 2 spread (calibrated: " +
-                              buf + ")\n" + std::string(13, ' ');
+    const std::string title =
+        "\nensemble of " + std::to_string(e.members) +
+        ": spread (members' sd) as % of range, and share of |error| <= 2 spread (calibrated: " + buf + ")\n" +
+        std::string(13, ' ');
     percent_table(title, " | spread  <=2sd", [&](const SplitStats& s, std::size_t k) {
       const double w = s.params[k].within_2_spread;
       return pct(of_range(s.params[k].spread_mean, s.params[k].range)) + " " + pct(100.0 * w, 0);
@@ -276,9 +274,8 @@ std::string format_tables(const Evaluation& e) {
     // 2u is the target by construction; elsewhere (test: unseen laser distributions) it is the check.
     std::snprintf(buf, sizeof buf, "%.1f%%", 100.0 * e.calibration.coverage);
     const std::string title = "\ncalibrated uncertainty u = c * spread (split conformal on the " +
-                              std::to_string(e.calibration.points) + " " + e.calibration.split +
-                              " points, target " + buf + " within 2u): u as % of range, share of |error| <= 2u\n" +
-                              std::string(13, ' ');
+                              std::to_string(e.calibration.points) + " " + e.calibration.split + " points, target " +
+                              buf + " within 2u): u as % of range, share of |error| <= 2u\n" + std::string(13, ' ');
     percent_table(title, " |      u  <=2u ", [&](const SplitStats& s, std::size_t k) {
       const double w = s.params[k].within_2_uncertainty;
       return pct(of_range(s.params[k].uncertainty_mean, s.params[k].range)) + " " + pct(100.0 * w, 0);

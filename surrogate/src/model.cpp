@@ -88,8 +88,8 @@ Network<float>& Model::add_member() {
 
 Model Model::member_model(std::size_t k) const {
   if (k >= nets_.size())
-    throw Error("Model::member_model: member " + std::to_string(k) + " of a model of " +
-                std::to_string(nets_.size()) + (nets_.size() == 1 ? " network" : " networks"));
+    throw Error("Model::member_model: member " + std::to_string(k) + " of a model of " + std::to_string(nets_.size()) +
+                (nets_.size() == 1 ? " network" : " networks"));
   Model m(architecture(), norm_);
   m.network().params() = nets_[k].params();
   m.fov_m = fov_m;
@@ -107,14 +107,13 @@ Model Model::member_model(std::size_t k) const {
   return m;
 }
 
-void Model::check_energy_window(double data_window, const std::string& model_path,
-                                const std::string& data_what) const {
+void Model::check_energy_window(double data_window, const std::string& model_path, const std::string& data_what) const {
   if (same_energy_window(data_window)) return;
   auto describe = [](double w) {
     return w > 0 ? "energy_window = " + std::to_string(w) : std::string("the whole beam (no energy_window)");
   };
-  throw InputError(data_what + " has screen parameters of " + describe(data_window) + ", but the model " +
-                   model_path + " was trained on " + describe(energy_window) +
+  throw InputError(data_what + " has screen parameters of " + describe(data_window) + ", but the model " + model_path +
+                   " was trained on " + describe(energy_window) +
                    ": the labels are different quantities (docs/tracker.md, \"Energy window\")");
 }
 
@@ -129,7 +128,8 @@ void Model::normalize_scalars(const float* image, double phase_deg, double solen
   out[1] = static_cast<float>((solenoid - norm_.scalar_mean[1]) / norm_.scalar_std[1]);
   if (!norm_.image_moments) return;
   const std::array<double, 2> rms = image_rms_widths_px(image, image_height(), image_width());
-  for (std::size_t k = 0; k < 2; ++k) out[2 + k] = static_cast<float>((rms[k] - norm_.moment_mean[k]) / norm_.moment_std[k]);
+  for (std::size_t k = 0; k < 2; ++k)
+    out[2 + k] = static_cast<float>((rms[k] - norm_.moment_mean[k]) / norm_.moment_std[k]);
 }
 
 std::vector<Prediction> Model::predict_with_spread(const std::vector<const float*>& images,
@@ -152,7 +152,8 @@ std::vector<Prediction> Model::predict_with_spread(const std::vector<const float
   for (std::size_t k = 0; k < K; ++k) {
     nets_[k].predict(x, s, y);
     for (Index b = 0; b < B; ++b)
-      for (std::size_t j = 0; j < kOutputs; ++j) phys[k](Index(j), b) = norm_.physical_output(j, double(y(Index(j), b)));
+      for (std::size_t j = 0; j < kOutputs; ++j)
+        phys[k](Index(j), b) = norm_.physical_output(j, double(y(Index(j), b)));
   }
   std::vector<Prediction> out(static_cast<std::size_t>(B));
   for (Index b = 0; b < B; ++b)
@@ -346,8 +347,9 @@ Model load_model(const std::string& path) {
   n.output_std = read_array<kOutputs>(f, "/normalization/output_std");
   if (h5::exists(f, "/normalization/log_outputs")) {  // absent in files written before ln-learned outputs
     const auto flags = h5::read<std::int32_t>(f, "/normalization/log_outputs");
-    if (flags.size() != kOutputs) throw InputError("/normalization/log_outputs has " + std::to_string(flags.size()) +
-                                                   " entries, not " + std::to_string(kOutputs));
+    if (flags.size() != kOutputs)
+      throw InputError("/normalization/log_outputs has " + std::to_string(flags.size()) + " entries, not " +
+                       std::to_string(kOutputs));
     for (std::size_t k = 0; k < kOutputs; ++k) {
       if (flags[k] != 0 && flags[k] != 1) throw InputError("/normalization/log_outputs: entries must be 0 or 1");
       n.log_output[k] = flags[k] == 1;

@@ -98,7 +98,9 @@ std::string Architecture::str() const {
   for (const auto& l : layers) {
     os << ' ' << to_string(l.kind);
     switch (l.kind) {
-      case LayerKind::Conv: os << l.units << "x" << l.kernel << "x" << l.kernel << "/s" << l.stride << "/p" << l.pad; break;
+      case LayerKind::Conv:
+        os << l.units << "x" << l.kernel << "x" << l.kernel << "/s" << l.stride << "/p" << l.pad;
+        break;
       case LayerKind::MaxPool:
       case LayerKind::AvgPool: os << l.kernel; break;
       case LayerKind::Concat:
@@ -428,19 +430,26 @@ Network<T>::Network(Architecture arch) : arch_(std::move(arch)), pool_(std::make
   params_ = Vec<T>::Zero(offset);
 }
 
-template <class T> Network<T>::~Network() = default;
+template <class T>
+Network<T>::~Network() = default;
 // A copy gets its own (empty) workspace pool.
 template <class T>
 Network<T>::Network(const Network& o)
-    : arch_(o.arch_), shapes_(o.shapes_), blocks_(o.blocks_), layers_(o.layers_), params_(o.params_),
+    : arch_(o.arch_),
+      shapes_(o.shapes_),
+      blocks_(o.blocks_),
+      layers_(o.layers_),
+      params_(o.params_),
       pool_(std::make_shared<WorkspacePool>()) {}
 template <class T>
 Network<T>& Network<T>::operator=(const Network& o) {
   if (this != &o) *this = Network(o);
   return *this;
 }
-template <class T> Network<T>::Network(Network&&) noexcept = default;
-template <class T> Network<T>& Network<T>::operator=(Network&&) noexcept = default;
+template <class T>
+Network<T>::Network(Network&&) noexcept = default;
+template <class T>
+Network<T>& Network<T>::operator=(Network&&) noexcept = default;
 
 template <class T>
 void Network<T>::initialize(std::uint64_t seed, double bias_sigma) {

@@ -193,9 +193,9 @@ void write_onnx(const Model& model, const std::string& path) {
   const bool moments = nm.image_moments;
   add_node(g, "Div", {"scalars_centred", "scalar_std"}, moments ? "settings_normalized" : "scalars_normalized");
   if (moments) {
-    // The image's rms widths (image_rms_widths_px) from its intensity sums: three Gemms against constant rows (1, x, x^2
-    // for x over columns; 1, y, y^2 over rows; coordinates from the image centre), then
-    // sqrt(max(0, S2 / S0 - (S1 / S0)^2)), normalized and appended to the two settings.
+    // The image's rms widths (image_rms_widths_px) from its intensity sums: three Gemms against constant rows (1, x,
+    // x^2 for x over columns; 1, y, y^2 over rows; coordinates from the image centre), then sqrt(max(0, S2 / S0 - (S1 /
+    // S0)^2)), normalized and appended to the two settings.
     const int H = a.input.h, W = a.input.w;
     const std::size_t HW = static_cast<std::size_t>(H) * W;
     std::vector<double> ones(2 * HW), first(2 * HW), second(2 * HW);
@@ -320,8 +320,7 @@ void write_onnx(const Model& model, const std::string& path) {
 
   std::ofstream out(path, std::ios::binary | std::ios::trunc);
   if (!out) throw InputError(path + ": cannot create the ONNX file (is the directory writable?)");
-  if (!m.SerializeToOstream(&out) || !out.flush())
-    throw InputError(path + ": writing the ONNX file failed");
+  if (!m.SerializeToOstream(&out) || !out.flush()) throw InputError(path + ": writing the ONNX file failed");
 }
 
 }  // namespace photoinj::surrogate

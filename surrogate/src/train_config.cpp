@@ -16,7 +16,11 @@ std::string SplitSize::str() const {
   std::ostringstream os;
   switch (kind) {
     case Kind::Count: os << static_cast<std::int64_t>(value); break;
-    case Kind::Fraction: os.precision(17); os << value; if (value == static_cast<std::int64_t>(value)) os << ".0"; break;
+    case Kind::Fraction:
+      os.precision(17);
+      os << value;
+      if (value == static_cast<std::int64_t>(value)) os << ".0";
+      break;
     case Kind::Rest: os << "\"rest\""; break;
   }
   return os.str();
@@ -109,18 +113,21 @@ TrainConfig parse(const toml::table& root, const std::string& file) {
     auto& n = c.model.net;
     n.conv_filters = int_list(*m, "conv_filters", n.conv_filters);
     n.conv_kernels = int_list(*m, "conv_kernels", n.conv_kernels);
-    n.conv_strides = int_list(*m, "conv_strides",
-                              std::vector<int>(n.conv_filters.size(), 1));
+    n.conv_strides = int_list(*m, "conv_strides", std::vector<int>(n.conv_filters.size(), 1));
     if (n.conv_kernels.size() != n.conv_filters.size() || n.conv_strides.size() != n.conv_filters.size())
       m->fail("conv_filters", "conv_filters, conv_kernels and conv_strides must have the same length");
     const std::string padding = m->get<std::string>("padding", n.same_padding ? "same" : "valid");
     if (padding != "same" && padding != "valid") m->fail("padding", "must be \"same\" or \"valid\"");
     n.same_padding = padding == "same";
     const std::string pool = m->get<std::string>("pool", "max");
-    if (pool == "max") n.pool = LayerKind::MaxPool;
-    else if (pool == "avg") n.pool = LayerKind::AvgPool;
-    else if (pool == "none") n.pool = LayerKind::Flatten;
-    else m->fail("pool", "must be \"max\", \"avg\" or \"none\"");
+    if (pool == "max")
+      n.pool = LayerKind::MaxPool;
+    else if (pool == "avg")
+      n.pool = LayerKind::AvgPool;
+    else if (pool == "none")
+      n.pool = LayerKind::Flatten;
+    else
+      m->fail("pool", "must be \"max\", \"avg\" or \"none\"");
     n.dense = int_list(*m, "dense", n.dense);
     c.model.image_moments = m->get<bool>("image_moments", c.model.image_moments);
     m->finish();
@@ -130,8 +137,9 @@ TrainConfig parse(const toml::table& root, const std::string& file) {
       c.targets.log = g->array<std::string>("log");
       for (const std::string& key : c.targets.log) {
         if (std::find(output_keys().begin(), output_keys().end(), key) == output_keys().end())
-          g->fail("log", "'" + key + "' is not a beam parameter (n_particles, emit_nx_m, emit_ny_m, alpha_x, "
-                                    "alpha_y, beta_x_m, beta_y_m, energy_MeV)");
+          g->fail("log", "'" + key +
+                             "' is not a beam parameter (n_particles, emit_nx_m, emit_ny_m, alpha_x, "
+                             "alpha_y, beta_x_m, beta_y_m, energy_MeV)");
         if (std::count(c.targets.log.begin(), c.targets.log.end(), key) > 1) g->fail("log", "'" + key + "' twice");
       }
     }
@@ -139,9 +147,12 @@ TrainConfig parse(const toml::table& root, const std::string& file) {
   }
   if (auto l = t.table("loss")) {
     const std::string kind = l->get<std::string>("kind", c.loss.kind == Loss::Kind::Huber ? "huber" : "mse");
-    if (kind == "mse") c.loss.kind = Loss::Kind::MeanSquared;
-    else if (kind == "huber") c.loss.kind = Loss::Kind::Huber;
-    else l->fail("kind", "must be \"mse\" or \"huber\"");
+    if (kind == "mse")
+      c.loss.kind = Loss::Kind::MeanSquared;
+    else if (kind == "huber")
+      c.loss.kind = Loss::Kind::Huber;
+    else
+      l->fail("kind", "must be \"mse\" or \"huber\"");
     c.loss.huber_delta = l->get<double>("huber_delta", c.loss.huber_delta);
     if (!(c.loss.huber_delta > 0 && std::isfinite(c.loss.huber_delta)))
       l->fail("huber_delta", "is in standard deviations of the outputs: must be positive and finite");
@@ -159,8 +170,7 @@ TrainConfig parse(const toml::table& root, const std::string& file) {
   }
   if (auto o = t.table("optimizer")) {
     c.optimizer.schedule = o->get<std::string>("schedule", c.optimizer.schedule);
-    if (c.optimizer.schedule != "adadelta+adam" && c.optimizer.schedule != "adam" &&
-        c.optimizer.schedule != "adadelta")
+    if (c.optimizer.schedule != "adadelta+adam" && c.optimizer.schedule != "adam" && c.optimizer.schedule != "adadelta")
       o->fail("schedule", "must be \"adadelta+adam\", \"adam\" or \"adadelta\"");
     c.optimizer.adadelta_fraction = o->get<double>("adadelta_fraction", c.optimizer.adadelta_fraction);
     if (!(c.optimizer.adadelta_fraction > 0 && c.optimizer.adadelta_fraction < 1))
@@ -218,8 +228,7 @@ TrainConfig TrainConfig::parse_string(const std::string& text, const std::string
 std::string TrainConfig::to_toml() const {
   std::ostringstream os;
   os << "seed = " << static_cast<std::int64_t>(seed) << "\nepochs = " << epochs << "\nbatch_size = " << batch_size
-     << "\npatience = " << patience << "\nlog_every = " << log_every << "\nensemble = " << ensemble
-     << "\n\n[data]\n"
+     << "\npatience = " << patience << "\nlog_every = " << log_every << "\nensemble = " << ensemble << "\n\n[data]\n"
      << (data.transmission_min >= 0 ? "transmission_min = " + num(data.transmission_min) + "\n" : "")
      << "particles = " << data.particles << "\n\n[split]\ntrain = " << split.train.str()
      << "\nvalidation = " << split.validation.str() << "\ntest = \"" << split.test << "\"\n";
@@ -235,12 +244,15 @@ std::string TrainConfig::to_toml() const {
   }
   const auto& n = model.net;
   os << "\n[model]\ninput_pool = " << model.input_pool << "\nconv_filters = " << ints(n.conv_filters)
-     << "\nconv_kernels = " << ints(n.conv_kernels) << "\nconv_strides = " << ints(n.conv_strides)
-     << "\npadding = \"" << (n.same_padding ? "same" : "valid") << "\"\npool = \""
-     << (n.pool == LayerKind::MaxPool ? "max" : n.pool == LayerKind::AvgPool ? "avg" : "none")
+     << "\nconv_kernels = " << ints(n.conv_kernels) << "\nconv_strides = " << ints(n.conv_strides) << "\npadding = \""
+     << (n.same_padding ? "same" : "valid") << "\"\npool = \""
+     << (n.pool == LayerKind::MaxPool   ? "max"
+         : n.pool == LayerKind::AvgPool ? "avg"
+                                        : "none")
      << "\"\ndense = " << ints(n.dense) << "\nimage_moments = " << (model.image_moments ? "true" : "false")
      << "\n\n[targets]\nlog = [";
-  for (std::size_t i = 0; i < targets.log.size(); ++i) os << (i ? ", " : "") << toml::value<std::string>(targets.log[i]);
+  for (std::size_t i = 0; i < targets.log.size(); ++i)
+    os << (i ? ", " : "") << toml::value<std::string>(targets.log[i]);
   os << "]\n\n[loss]\nkind = \"" << (loss.kind == Loss::Kind::Huber ? "huber" : "mse") << "\"\n"
      << (loss.kind == Loss::Kind::Huber ? "huber_delta = " + num(loss.huber_delta) + "\n" : "")
      << "\n[augment]\nmixup = " << num(augment.mixup) << "\nmixup_alpha = " << num(augment.mixup_alpha)

@@ -40,8 +40,8 @@ Splits make_splits(const Dataset& data, const FilterResult& filtered, const Trai
   if (cfg.test == "list") {
     for (std::int64_t i : cfg.test_lasers) {
       if (i < 0 || static_cast<std::size_t>(i) >= data.n_lasers())
-        throw InputError("split.test_lasers: " + std::to_string(i) + " is not a laser index of " + data.path +
-                         " (0.." + std::to_string(data.n_lasers() - 1) + ")");
+        throw InputError("split.test_lasers: " + std::to_string(i) + " is not a laser index of " + data.path + " (0.." +
+                         std::to_string(data.n_lasers() - 1) + ")");
       held[static_cast<std::size_t>(i)] = true;
     }
     for (const std::string& spec : cfg.test_laser_specs) {
@@ -127,7 +127,8 @@ Normalization fit_normalization(const Dataset& data, const std::vector<std::size
   for (std::size_t l = 0; l < data.n_lasers(); ++l) {
     if (uses[l] == 0) continue;
     double sl = 0;
-    for (std::size_t j = 0; j < data.image_size(); ++j) sl += (data.image(l)[j] - n.image_mean) * (data.image(l)[j] - n.image_mean);
+    for (std::size_t j = 0; j < data.image_size(); ++j)
+      sl += (data.image(l)[j] - n.image_mean) * (data.image(l)[j] - n.image_mean);
     ss += uses[l] * sl;
   }
   n.image_std = scale(ss, count, n.image_mean);
@@ -236,7 +237,7 @@ struct MemberContext {
   const TrainConfig& cfg;
   const Splits& splits;
   const Gatherer& gather;
-  const Batch& val;  ///< the validation points, gathered once
+  const Batch& val;                                       ///< the validation points, gathered once
   const std::vector<std::vector<std::size_t>>& partners;  ///< mixup partners per point (empty without mixup)
   std::chrono::steady_clock::time_point t0;
 };
@@ -360,7 +361,8 @@ Model train(const TrainInputs& in) {
   if (in.init) {
     arch = in.init->architecture();
     if (cfg.model.image_moments && arch.n_scalars != 4)
-      throw InputError(in.init_path + ": [model] image_moments = true, but the model it starts from has no "
+      throw InputError(in.init_path +
+                       ": [model] image_moments = true, but the model it starts from has no "
                        "image-moment inputs (transfer keeps the starting model's architecture)");
     if (arch.input.h != d.height || arch.input.w != d.width)
       throw InputError(in.init_path + ": the model starts from " + std::to_string(arch.input.h) + "x" +
@@ -420,7 +422,8 @@ Model train(const TrainInputs& in) {
          << ": members k and k + " << in.init->n_members()
          << " start from the same weights and differ only in their batch order (a smaller spread); "
             "an ensemble gun model gives each its own start\n";
-    os << "training: " << (cfg.ensemble > 1 ? "an ensemble of " + std::to_string(cfg.ensemble) + " networks, each " : "");
+    os << "training: "
+       << (cfg.ensemble > 1 ? "an ensemble of " + std::to_string(cfg.ensemble) + " networks, each " : "");
     for (const Stage& s : stages_of(cfg)) os << s.optimizer << " up to " << s.epochs << " epochs; ";
     os << "batch " << cfg.batch_size << ", early stopping after " << cfg.patience
        << " epochs without a better validation loss; loss "

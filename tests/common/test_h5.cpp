@@ -38,7 +38,11 @@ TEST(H5, RoundTrip) {
 
 TEST(H5, NotAnHdf5FileIsAClearError) {
   auto path = (std::filesystem::temp_directory_path() / "photoinj_test_not_h5.h5").string();
-  { std::FILE* fp = std::fopen(path.c_str(), "w"); std::fputs("garbage", fp); std::fclose(fp); }
+  {
+    std::FILE* fp = std::fopen(path.c_str(), "w");
+    std::fputs("garbage", fp);
+    std::fclose(fp);
+  }
   try {
     h5::open_file(path);
     FAIL();

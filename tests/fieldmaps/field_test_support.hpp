@@ -25,10 +25,10 @@ inline std::string fm_exe() {
 /// Residuals of the four vacuum Maxwell equations at one point by central differences of step h (m) in space and
 /// ht (s) in time: div E, div B (per m), curl E + dB/dt (T/s), curl B - dE/dt / c^2 (T/m).
 struct MaxwellResidual {
-  double div_E = 0.0;           ///< V/m^2
-  double div_B = 0.0;           ///< T/m
-  Eigen::Vector3d faraday;      ///< T/s
-  Eigen::Vector3d ampere;       ///< T/m
+  double div_E = 0.0;       ///< V/m^2
+  double div_B = 0.0;       ///< T/m
+  Eigen::Vector3d faraday;  ///< T/s
+  Eigen::Vector3d ampere;   ///< T/m
 };
 
 template <class F>

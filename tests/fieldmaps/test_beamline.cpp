@@ -8,12 +8,12 @@
 #include <fstream>
 #include <limits>
 
+#include "field_test_support.hpp"
 #include "photoinj/common/error.hpp"
 #include "photoinj/common/units.hpp"
 #include "photoinj/fieldmaps/astra_io.hpp"
 #include "photoinj/fieldmaps/beamline.hpp"
 #include "photoinj/fieldmaps/fast_models.hpp"
-#include "field_test_support.hpp"
 #include "test_support.hpp"
 
 using namespace photoinj;
@@ -186,7 +186,8 @@ TEST(Beamline, ElementFromAstraFileInOneLine) {
   // of the smooth model is accurate to ~1e-7 of the peak; tolerance 1e-5 of E0 on axis and off axis (r = 4 mm).
   const AxisProfile& gun = fast_gun_profile();
   std::vector<double> f;
-  for (double z : gun.sample_z()) f.push_back(7.0 * gun.eval(z).f);  // arbitrary units (ASTRA keeps the sign, divides by max |f|)
+  for (double z : gun.sample_z())
+    f.push_back(7.0 * gun.eval(z).f);  // arbitrary units (ASTRA keeps the sign, divides by max |f|)
   const std::string map = write_file("gun_map.dat", "");
   write_astra_1d(map, gun.sample_z(), f);
   const std::string toml = write_file("one_gun.toml", R"(
@@ -301,7 +302,8 @@ peak_V_per_m = 4e7
 phaze_deg = 3
 )");
   expect_input_error([&] { load_beamline(el); }, {el + ":7", "unknown key 'element[0].phaze_deg'"});
-  const std::string ap = write_file("unknown_ap.toml", "[aperture]\nnodes = [ { z_m = 0, radius_m = 0.01, rad = 1 } ]\n");
+  const std::string ap =
+      write_file("unknown_ap.toml", "[aperture]\nnodes = [ { z_m = 0, radius_m = 0.01, rad = 1 } ]\n");
   expect_input_error([&] { load_beamline(ap); }, {ap, "unknown key 'aperture.nodes[0].rad'"});
 }
 
@@ -361,12 +363,13 @@ TEST(BeamlineErrors, OtherMistakes) {
                                      "[[element]]\nname = \"x\"\ntype = \"uniform\"\n"
                                      "[[element]]\nname = \"x\"\ntype = \"uniform\"\n");
   expect_input_error([&] { load_beamline(dup); }, {dup, "'x' is used twice"});
-  const std::string order = write_file("order.toml",
-                                       "[aperture]\nnodes = [ { z_m = 1, radius_m = 0.01 }, { z_m = 0.5, radius_m = 0.01 } ]\n");
+  const std::string order = write_file(
+      "order.toml", "[aperture]\nnodes = [ { z_m = 1, radius_m = 0.01 }, { z_m = 0.5, radius_m = 0.01 } ]\n");
   expect_input_error([&] { load_beamline(order); }, {order, "strictly increasing"});
   const std::string scr = write_file("screen.toml", "z_end_m = 1.0\n[[screen]]\nname = \"far\"\nz_m = 2.0\n");
   expect_input_error([&] { load_beamline(scr); }, {scr + ":4", "screen[0].z_m", "z_end_m"});
-  const std::string missing = write_file("missingkey.toml", "[[element]]\nname = \"x\"\ntype = \"rf_cavity\"\nmodel = \"fast_gun\"\npeak_V_per_m = 1e6\n");
+  const std::string missing = write_file(
+      "missingkey.toml", "[[element]]\nname = \"x\"\ntype = \"rf_cavity\"\nmodel = \"fast_gun\"\npeak_V_per_m = 1e6\n");
   expect_input_error([&] { load_beamline(missing); }, {missing, "missing required key 'element[0].frequency_Hz'"});
   const std::string wrongtype = write_file("wrongtype.toml", "z_end_m = \"far\"\n");
   expect_input_error([&] { load_beamline(wrongtype); }, {wrongtype + ":1", "z_end_m", "must be a number"});

@@ -8,11 +8,11 @@
 #include <fstream>
 #include <sstream>
 
+#include "field_test_support.hpp"
 #include "photoinj/common/units.hpp"
 #include "photoinj/fieldmaps/astra_io.hpp"
 #include "photoinj/fieldmaps/beamline.hpp"
 #include "photoinj/physics/autophase.hpp"
-#include "field_test_support.hpp"
 #include "test_support.hpp"
 
 using namespace photoinj;
@@ -52,8 +52,9 @@ int count_lines(const std::string& s) {
 TEST(FieldCommand, MatchesTheLibrary) {
   // One output line per input line, in V/m and T, equal to Beamline::field (auto-phased on crest, as `photoinj
   // track` does: physics/autophase.hpp) to the 17 printed digits.
-  const std::string in = write_file("points.txt", "0 0 0 0\n0.001 0.002 0.1 1e-10\n-0.003 0.001 2.7976 3e-10\n"
-                                                   "0.002 0 0.176 0\n0 0 5.3 2e-10\n");
+  const std::string in = write_file("points.txt",
+                                    "0 0 0 0\n0.001 0.002 0.1 1e-10\n-0.003 0.001 2.7976 3e-10\n"
+                                    "0.002 0 0.176 0\n0 0 5.3 2e-10\n");
   const auto r = run(photoinj::testing::fm_exe() + " field --beamline fast < " + in, false);
   ASSERT_EQ(r.status, 0) << r.output;
   const auto rows = parse_rows(r.output);
@@ -61,8 +62,11 @@ TEST(FieldCommand, MatchesTheLibrary) {
   EXPECT_EQ(count_lines(r.output), 5);
   Beamline b = make_fast_beamline();
   photoinj::physics::autophase(b, 0.0);
-  const double pts[5][4] = {{0, 0, 0, 0}, {0.001, 0.002, 0.1, 1e-10}, {-0.003, 0.001, 2.7976, 3e-10},
-                            {0.002, 0, 0.176, 0}, {0, 0, 5.3, 2e-10}};
+  const double pts[5][4] = {{0, 0, 0, 0},
+                            {0.001, 0.002, 0.1, 1e-10},
+                            {-0.003, 0.001, 2.7976, 3e-10},
+                            {0.002, 0, 0.176, 0},
+                            {0, 0, 5.3, 2e-10}};
   for (int i = 0; i < 5; ++i) {
     const FieldEB f = b.field(pts[i][0], pts[i][1], pts[i][2], pts[i][3]);
     for (int k = 0; k < 3; ++k) {
@@ -74,7 +78,8 @@ TEST(FieldCommand, MatchesTheLibrary) {
 
 TEST(FieldCommand, SolenoidAndPhaseOptions) {
   const std::string in = write_file("p2.txt", "0 0 0 0\n0 0 0.176 0\n");
-  const auto half = parse_rows(run(photoinj::testing::fm_exe() + " field --beamline fast --solenoid 0.5 < " + in, false).output);
+  const auto half =
+      parse_rows(run(photoinj::testing::fm_exe() + " field --beamline fast --solenoid 0.5 < " + in, false).output);
   const auto nom = parse_rows(run(photoinj::testing::fm_exe() + " field --beamline fast < " + in, false).output);
   ASSERT_EQ(half.size(), 2u);
   ASSERT_EQ(nom.size(), 2u);
@@ -83,7 +88,8 @@ TEST(FieldCommand, SolenoidAndPhaseOptions) {
   // --phase is relative to the crest (interface.md): --phase 90 puts the gun 90 deg after its crest, so the
   // cathode field at t = 0 is E0 f(0) cos(crest + 90 deg), against E0 f(0) cos(crest) on crest (1 V/m of 40 MV/m:
   // the 17 printed digits and the crest found to 1e-4 deg).
-  const auto ph = parse_rows(run(photoinj::testing::fm_exe() + " field --beamline fast --phase 90 < " + in, false).output);
+  const auto ph =
+      parse_rows(run(photoinj::testing::fm_exe() + " field --beamline fast --phase 90 < " + in, false).output);
   ASSERT_EQ(ph.size(), 2u);
   Beamline b = make_fast_beamline();
   const double crest = photoinj::physics::autophase(b, 0.0).gun_crest_rad;
@@ -120,7 +126,8 @@ TEST(FieldCommand, BadInputIsAOneLineError) {
 TEST(FieldmapCommand, WritesTheOnAxisProfile) {
   const auto dir = photoinj::testing::temp_dir("cli_fieldmap");
   const std::string out = (dir / "cc1.dat").string();
-  const auto r = run(photoinj::testing::fm_exe() + " fieldmap --beamline fast --element cc1 --format astra --out " + out);
+  const auto r =
+      run(photoinj::testing::fm_exe() + " fieldmap --beamline fast --element cc1 --format astra --out " + out);
   ASSERT_EQ(r.status, 0) << r.output;
   const AxisSamples s = read_astra_1d(out);
   // Local z of the TESLA model (-0.71778 .. 0.71778 m), normalized to max |Ez| = 1, equal to the element's profile.
@@ -152,7 +159,8 @@ TEST(FieldmapCommand, Errors) {
   r = run(photoinj::testing::fm_exe() + " fieldmap --beamline fast --element gun --format superfish --out " + out);
   EXPECT_EQ(r.status, 1);
   EXPECT_NE(r.output.find("superfish"), std::string::npos);
-  EXPECT_NE(run(photoinj::testing::fm_exe() + " fieldmap --beamline fast --format astra --out " + out).status, 0);  // --element required
+  EXPECT_NE(run(photoinj::testing::fm_exe() + " fieldmap --beamline fast --format astra --out " + out).status,
+            0);  // --element required
 }
 
 TEST(Commands, Help) {

@@ -28,8 +28,8 @@ using namespace photoinj::fieldmaps;
 
 namespace {
 
-constexpr double kH = 2e-5;      // spatial FD step, m
-constexpr double kHt = 2e-13;    // time FD step, s (w ht = 1.6e-3 at 1.3 GHz)
+constexpr double kH = 2e-5;    // spatial FD step, m
+constexpr double kHt = 2e-13;  // time FD step, s (w ht = 1.6e-3 at 1.3 GHz)
 constexpr double kEps = 2.2e-16;
 
 struct ProfileStats {
@@ -103,12 +103,13 @@ void check_rf(const char* label, const RFCavity& cav) {
                             (w * kHt) * (w * kHt) / 6 * Bs + kEps * E0 / (kHt * c * c));
     // Faraday: the omitted O(r^3) term, plus FD: dEr/dz has F''' = E0 r/2 e'''', dEz/dr is exact (quadratic in
     // x, y), dB/dt errs by (w ht)^2/6 w Bs r/2.
-    const double far_bound = 1.05 * r * r * r / 16 * E0 * s.bracket +
-                             4 * (kH * kH / 6 * E0 * r / 2 * s.m4 + 2 * kEps * E0 / kH +
-                                  (w * kHt) * (w * kHt) / 6 * w * Bs * r / 2 + kEps * Bs * r / kHt);
-    std::printf("[%s] r = %.0f mm: |div E| %.3g V/m^2 (bound %.3g, %.2g of E0 max|e'|), |div B| %.3g T/m, "
-                "|Faraday| %.3g T/s (O(r^3) bound %.3g), |Ampere| %.3g T/m (bound %.3g)\n",
-                label, r * 1e3, wst.divE, fdE, wst.divE / (E0 * s.m1), wst.divB, wst.far, far_bound, wst.amp, fdB);
+    const double far_bound =
+        1.05 * r * r * r / 16 * E0 * s.bracket + 4 * (kH * kH / 6 * E0 * r / 2 * s.m4 + 2 * kEps * E0 / kH +
+                                                      (w * kHt) * (w * kHt) / 6 * w * Bs * r / 2 + kEps * Bs * r / kHt);
+    std::printf(
+        "[%s] r = %.0f mm: |div E| %.3g V/m^2 (bound %.3g, %.2g of E0 max|e'|), |div B| %.3g T/m, "
+        "|Faraday| %.3g T/s (O(r^3) bound %.3g), |Ampere| %.3g T/m (bound %.3g)\n",
+        label, r * 1e3, wst.divE, fdE, wst.divE / (E0 * s.m1), wst.divB, wst.far, far_bound, wst.amp, fdB);
     EXPECT_LE(wst.divE, fdE) << label << " r=" << r;
     EXPECT_LE(wst.divB, fdB) << label << " r=" << r;
     EXPECT_LE(wst.amp, fdB) << label << " r=" << r;
@@ -134,9 +135,10 @@ void check_magnet(const char* label, const auto& el, double B0, const AxisProfil
     // curl B: the omitted term B0 r^3/16 b'''' plus FD: dBr/dz has F''' = B0 r/2 b'''', dBz/dr is exact.
     const double amp_bound =
         1.05 * r * r * r / 16 * B0 * s.m4 + 4 * (kH * kH / 6 * B0 * r / 2 * s.m4 + 2 * kEps * B0 / kH);
-    std::printf("[%s] r = %.0f mm: |div B| %.3g T/m (bound %.3g, %.2g of B0 max|b'|), |curl B| %.3g T/m "
-                "(O(r^3) bound %.3g), |div E| %.3g, |Faraday| %.3g\n",
-                label, r * 1e3, wst.divB, fdB, wst.divB / (B0 * s.m1), wst.amp, amp_bound, wst.divE, wst.far);
+    std::printf(
+        "[%s] r = %.0f mm: |div B| %.3g T/m (bound %.3g, %.2g of B0 max|b'|), |curl B| %.3g T/m "
+        "(O(r^3) bound %.3g), |div E| %.3g, |Faraday| %.3g\n",
+        label, r * 1e3, wst.divB, fdB, wst.divB / (B0 * s.m1), wst.amp, amp_bound, wst.divE, wst.far);
     EXPECT_LE(wst.divB, fdB) << label << " r=" << r;
     EXPECT_LE(wst.amp, amp_bound) << label << " r=" << r;
     EXPECT_EQ(wst.divE, 0.0) << label;  // static magnet: E = 0, dB/dt = 0 exactly

@@ -74,9 +74,10 @@ double voltage_profile(const AxisProfile& p, double k) {
 
 const double kK = 2 * constants::pi * 1.3e9 / constants::c_m_per_s;
 
-#define REQUIRE_REF(s, name)                                                                              \
-  if (s.z_m.empty())                                                                                      \
-  GTEST_SKIP() << "../shared/fast-reference/" name " is absent (a fresh clone has no ../shared); the "   \
+#define REQUIRE_REF(s, name)                                          \
+  if (s.z_m.empty())                                                  \
+  GTEST_SKIP() << "../shared/fast-reference/" name                    \
+                  " is absent (a fresh clone has no ../shared); the " \
                   "agreement with the public FAST maps is checked where the reference material exists"
 
 }  // namespace
@@ -179,8 +180,10 @@ double crest(RFCavity& cav, const std::function<double()>& energy) {
   };
   double x1 = b - g * (b - a), x2 = a + g * (b - a), f1 = at(x1), f2 = at(x2);
   while (b - a > 0.01) {
-    if (f1 < f2) a = x1, x1 = x2, f1 = f2, x2 = a + g * (b - a), f2 = at(x2);
-    else b = x2, x2 = x1, f2 = f1, x1 = b - g * (b - a), f1 = at(x1);
+    if (f1 < f2)
+      a = x1, x1 = x2, f1 = f2, x2 = a + g * (b - a), f2 = at(x2);
+    else
+      b = x2, x2 = x1, f2 = f1, x1 = b - g * (b - a), f1 = at(x1);
   }
   cav.phase_rad = deg_to_rad(0.5 * (a + b));
   return energy();

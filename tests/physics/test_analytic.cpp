@@ -96,7 +96,7 @@ TEST(Analytic, CyclotronHelixInAUniformMagneticField) {
   const double up = 0.4, uz = 0.3;
   const double gamma = std::sqrt(1 + up * up + uz * uz);
   const double omega = c_m_per_s * c_m_per_s * B0 / (m_e_c2_eV * gamma);  // e B/(gamma m) = c^2 B/(gamma m c^2/e)
-  const double rL = up * m_e_c2_eV / (c_m_per_s * B0);       // p_perp/(e B) = u_perp (m c^2/e)/(c B)
+  const double rL = up * m_e_c2_eV / (c_m_per_s * B0);                    // p_perp/(e B) = u_perp (m c^2/e)/(c B)
   const double vz = c_m_per_s * uz / gamma;
   Bunch at = tr.track_one(start(up, 0.0, uz), {{"a", 0.002}, {"b", 0.05}, {"c", 0.4}});
   for (std::size_t k = 0; k < at.size(); ++k) {

@@ -4,8 +4,8 @@
 
 #include <cmath>
 
-#include "photoinj/common/units.hpp"
 #include "photoinj/common/error.hpp"
+#include "photoinj/common/units.hpp"
 #include "photoinj/physics/diagnostics.hpp"
 
 using namespace photoinj;
@@ -57,7 +57,8 @@ TEST(Diagnostics, DefinitionsOnAHandCase) {
   EXPECT_NEAR(p.sigma_t_s, std::sqrt(tt), 1e-24);
   // Mean kinetic energy: (gamma - 1) m c^2 averaged with the weights.
   double ek = 0;
-  for (int i = 0; i < 4; ++i) ek += w[i] * (std::sqrt(1 + uxs[i] * uxs[i] * 2 + uz * uz) - 1) * constants::m_e_c2_eV / W;
+  for (int i = 0; i < 4; ++i)
+    ek += w[i] * (std::sqrt(1 + uxs[i] * uxs[i] * 2 + uz * uz) - 1) * constants::m_e_c2_eV / W;
   EXPECT_NEAR(p.energy_MeV, ek * 1e-6, 1e-12 * ek);
   EXPECT_DOUBLE_EQ(parameter(p, "emit_nx_m"), p.emit_nx_m);
   EXPECT_THROW(parameter(p, "nonsense"), InputError);

@@ -45,7 +45,8 @@ TEST(Emission, TimesMomentaAndWeights) {
   mc /= n;
   mc2 /= n;
   mx /= n;
-  const double c = 2.0, phi = std::exp(-0.5 * c * c) / std::sqrt(2 * constants::pi), Phi = 0.5 * std::erfc(-c / std::sqrt(2.0));
+  const double c = 2.0, phi = std::exp(-0.5 * c * c) / std::sqrt(2 * constants::pi),
+               Phi = 0.5 * std::erfc(-c / std::sqrt(2.0));
   const double var = 3e-12 * 3e-12 * (1 - 2 * c * phi / (2 * Phi - 1));
   EXPECT_NEAR(mt, 0.0, 0.01 * 3e-12);
   EXPECT_NEAR(std::sqrt(vt), std::sqrt(var), 0.01 * std::sqrt(var));

@@ -8,13 +8,13 @@
 #include <filesystem>
 #include <fstream>
 
-#include "test_support.hpp"
 #include "photoinj/common/units.hpp"
 #include "photoinj/fieldmaps/beamline.hpp"
 #include "photoinj/physics/autophase.hpp"
 #include "photoinj/physics/emission.hpp"
 #include "photoinj/physics/simulation_detail.hpp"
 #include "photoinj/physics/tracker.hpp"
+#include "test_support.hpp"
 
 using namespace photoinj;
 using namespace photoinj::physics;
@@ -38,8 +38,8 @@ void expect_fast_energies(const std::map<std::string, double>& e, const std::str
   for (const auto& [name, value] : expected) {
     ASSERT_TRUE(e.count(name)) << what << ": " << name;
     EXPECT_NEAR(e.at(name), value, 0.005 * value) << what << ": " << name;
-    std::printf("%s: reference particle at %s: %.4f MeV (expected %.2f MeV +- 0.5%%)\n", what.c_str(), name,
-                e.at(name), value);
+    std::printf("%s: reference particle at %s: %.4f MeV (expected %.2f MeV +- 0.5%%)\n", what.c_str(), name, e.at(name),
+                value);
   }
 }
 
@@ -97,11 +97,11 @@ TEST(Fast, BuschTheoremAlongTheWholeBeamline) {
   const fieldmaps::BuckedSolenoid* sol = b.all<fieldmaps::BuckedSolenoid>().at(0);
   auto laser = LaserDensity::from_spec(LaserSpec::parse("gaussian:sx=0.8mm,sy=0.5mm"));
   Bunch bunch = emit_from_cathode(laser, 64, 1e-12, cfg.emission, 11);
-  const std::vector<Plane> planes{{"a", 0.05}, {"b", 0.12}, {"c", 0.176}, {"d", 0.3}, {"gun_exit", 0.5},
+  const std::vector<Plane> planes{{"a", 0.05}, {"b", 0.12}, {"c", 0.176},       {"d", 0.3},       {"gun_exit", 0.5},
                                   {"e", 1.0},  {"f", 1.6},  {"cc1_exit", 4.15}, {"cc2_exit", 6.2}};
   auto out = Tracker(b, cfg).track(bunch, planes);
   const double e_over_mc = c_m_per_s / m_e_c2_eV;  // e/(m c), 1/(T m)
-  auto canonical = [&](const Particle& p) {       // L / (m c), m
+  auto canonical = [&](const Particle& p) {        // L / (m c), m
     double Bz0 = 0, Bz2 = 0;
     if (p.z >= sol->z_min() && p.z <= sol->z_max()) {  // the same on-axis representation the field uses
       const auto d = sol->shape.empty() ? sol->on_axis(p.z) : sol->shape.eval(p.z);
@@ -193,9 +193,10 @@ TEST(Fast, SolenoidFocalLength) {
       EXPECT_NEAR(f / f_thin, 1.0, 3 * thin_err) << ek_MeV << " MeV";
       EXPECT_NEAR(f / f_larmor, 1.0, 2e-4) << ek_MeV << " MeV";
       if (i == 0)
-        std::printf("solenoid lens at %.0f MeV: f tracked %.5f m, thin lens %.5f m (stated error %.2f%%), "
-                    "Larmor-frame %.5f m\n",
-                    ek_MeV, f, f_thin, 100 * thin_err, f_larmor);
+        std::printf(
+            "solenoid lens at %.0f MeV: f tracked %.5f m, thin lens %.5f m (stated error %.2f%%), "
+            "Larmor-frame %.5f m\n",
+            ek_MeV, f, f_thin, 100 * thin_err, f_larmor);
     }
   }
 }
@@ -229,15 +230,15 @@ TEST(Fast, ConvergedInTheTolerances) {
         worst_what = base.screens[k].name + " " + key;
       }
     }
-  std::printf("convergence: largest relative change on halving the tolerances %.2e (%s)\n", worst,
-              worst_what.c_str());
+  std::printf("convergence: largest relative change on halving the tolerances %.2e (%s)\n", worst, worst_what.c_str());
 }
 
 // Physics: a particle gets out of the gun only in the RF phase window where the field pulls it off the cathode and
 // accelerates it. The bunch's particles leave the cathode within +-3 sigma_t = +-9 ps of the reference, i.e. within
 // +-4.2 deg of RF; their transverse offsets change the on-axis picture little. Reference: the reference particle,
 // tracked at every phase on a 1-deg grid. Check: at each test phase where the reference cannot reach gun_exit at any
-// phase within +-(4.2 + 1) deg, no particle reaches it either; where the reference reaches it with that margin, most do.
+// phase within +-(4.2 + 1) deg, no particle reaches it either; where the reference reaches it with that margin, most
+// do.
 TEST(Fast, NoTransmissionWhereTheReferenceCannotReach) {
   fieldmaps::Beamline b0 = fieldmaps::make_fast_beamline();
   TrackingConfig cfg = TrackingConfig::from_beamline(b0);
@@ -278,8 +279,10 @@ TEST(Fast, NoTransmissionWhereTheReferenceCannotReach) {
       EXPECT_GT(r.screens[0].n_particles, 90) << "phase " << d << " deg";
     }
   }
-  std::printf("transmission: %d phases where the reference cannot reach gun_exit (none transmitted), %d where it "
-              "can\n", tested_dark, tested_bright);
+  std::printf(
+      "transmission: %d phases where the reference cannot reach gun_exit (none transmitted), %d where it "
+      "can\n",
+      tested_dark, tested_bright);
   EXPECT_GT(tested_dark, 5);
   EXPECT_GT(tested_bright, 3);
 }

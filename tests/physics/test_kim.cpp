@@ -124,14 +124,15 @@ TEST(KimModel, ExitEnergyAgainstLaunchPhase) {
       const double g_kim = 1 + alpha * (1.5 * pi * std::sin(phi_e) + std::cos(phi_e));
       const double rel = std::abs(gamma - g_kim) / gamma;
       worst_model = std::max(worst_model, rel);
-      EXPECT_LT(rel, 0.1 / alpha) << "alpha " << alpha << " phi0 " << phi0_deg << ": tracked "
-                                               << gamma << ", Kim " << g_kim;
+      EXPECT_LT(rel, 0.1 / alpha) << "alpha " << alpha << " phi0 " << phi0_deg << ": tracked " << gamma << ", Kim "
+                                  << g_kim;
       const double phi_inf = phi0 + 1 / (2 * alpha * std::sin(phi0));
       EXPECT_NEAR(phi_e, phi_inf, 0.1) << "alpha " << alpha << " phi0 " << phi0_deg;
     }
-    std::printf("Kim model: alpha = %.2f, largest relative deviation of gamma_f from Kim's formula %.4f, from the "
-                "direct integration %.1e\n",
-                alpha, worst_model, worst_direct);
+    std::printf(
+        "Kim model: alpha = %.2f, largest relative deviation of gamma_f from Kim's formula %.4f, from the "
+        "direct integration %.1e\n",
+        alpha, worst_model, worst_direct);
     if (E0 > 150e6) {
       EXPECT_LT(worst_model, 0.6 * worst_previous);
     }

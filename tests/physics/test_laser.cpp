@@ -10,11 +10,11 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 
-#include "test_support.hpp"
 #include "photoinj/common/error.hpp"
 #include "photoinj/common/h5.hpp"
 #include "photoinj/common/units.hpp"
 #include "photoinj/physics/laser.hpp"
+#include "test_support.hpp"
 
 using namespace photoinj;
 using namespace photoinj::physics;
@@ -142,14 +142,16 @@ TEST(LaserDensity, ImagesWithBackgroundAndThresholdOrientedAsDisplayed) {
   auto dir = photoinj::testing::temp_dir("laser_image");
   const int W = 40, H = 30;
   cv::Mat img(H, W, CV_16UC1, cv::Scalar(100));  // background level 100
-  img.at<std::uint16_t>(5, 30) = 100 + 1000;      // bright pixel: upper right (row 5 of 30 -> y > 0, col 30 -> x > 0)
-  img.at<std::uint16_t>(20, 10) = 100 + 500;      // dimmer pixel: lower left
-  img.at<std::uint16_t>(15, 15) = 100 + 20;       // noise: 2% of max, removed by threshold=0.05
+  img.at<std::uint16_t>(5, 30) = 100 + 1000;     // bright pixel: upper right (row 5 of 30 -> y > 0, col 30 -> x > 0)
+  img.at<std::uint16_t>(20, 10) = 100 + 500;     // dimmer pixel: lower left
+  img.at<std::uint16_t>(15, 15) = 100 + 20;      // noise: 2% of max, removed by threshold=0.05
   const std::string path = (dir / "spot16.tif").string();
   ASSERT_TRUE(cv::imwrite(path, img));
   auto d = LaserDensity::from_spec(LaserSpec::parse("image:" + path + ",pixel=10um,background=100,threshold=0.05"));
   const double p = 10e-6;
-  auto centre = [&](int r, int c) { return std::pair<double, double>{(c + 0.5 - W / 2.0) * p, (H / 2.0 - r - 0.5) * p}; };
+  auto centre = [&](int r, int c) {
+    return std::pair<double, double>{(c + 0.5 - W / 2.0) * p, (H / 2.0 - r - 0.5) * p};
+  };
   auto [x1, y1] = centre(5, 30);
   auto [x2, y2] = centre(20, 10);
   auto [x3, y3] = centre(15, 15);
@@ -175,8 +177,8 @@ TEST(LaserDensity, ImagesWithBackgroundAndThresholdOrientedAsDisplayed) {
   auto r = d.render(40, 40 * p);
   int best = static_cast<int>(std::max_element(r.begin(), r.end()) - r.begin());
   EXPECT_FLOAT_EQ(r[best], 1.0f);
-  EXPECT_LT(best / 40, 20);   // upper half (row 0 = +y)
-  EXPECT_GE(best % 40, 20);   // right half (+x)
+  EXPECT_LT(best / 40, 20);  // upper half (row 0 = +y)
+  EXPECT_GE(best % 40, 20);  // right half (+x)
   // An 8-bit PNG of the same picture (scaled) gives the same density shape.
   cv::Mat img8(H, W, CV_8UC1, cv::Scalar(0));
   img8.at<std::uint8_t>(5, 30) = 200;

@@ -6,11 +6,11 @@
 #include <filesystem>
 #include <fstream>
 
-#include "test_support.hpp"
 #include "photoinj/common/error.hpp"
 #include "photoinj/common/h5.hpp"
 #include "photoinj/common/units.hpp"
 #include "photoinj/physics/openpmd.hpp"
+#include "test_support.hpp"
 
 using namespace photoinj;
 using namespace photoinj::physics;

@@ -103,8 +103,8 @@ TEST(TrackCli, BadInputIsAClearError) {
 // (wall time removed).
 TEST(TrackCli, SameSeedSameJsonWithOneAndTwoThreads) {
   for (const std::string sc : {"off", "on"}) {
-    const std::string args = " track --particles 300 --seed 7 --space-charge " + sc +
-                             (sc == "on" ? " --screens end@0.03" : "");
+    const std::string args =
+        " track --particles 300 --seed 7 --space-charge " + sc + (sc == "on" ? " --screens end@0.03" : "");
     Json a = track_json("--threads 1" + args), b = track_json("--threads 2" + args);
     a.erase("wall_s");
     b.erase("wall_s");
@@ -120,8 +120,8 @@ TEST(TrackCli, SameSeedSameJsonWithOneAndTwoThreads) {
 TEST(TrackCli, DumpHasTheOpenPmdBeamphysicsLayout) {
   if (!have_h5py()) GTEST_SKIP() << "/usr/bin/python3 with h5py and numpy not available";
   auto dir = temp_dir("track_dump");
-  Json j = track_json("track --particles 300 --space-charge off --screens gun_exit,cc1_exit --dump " +
-                      (dir / "d").string());
+  Json j =
+      track_json("track --particles 300 --space-charge off --screens gun_exit,cc1_exit --dump " + (dir / "d").string());
   for (const std::string name : {"gun_exit", "cc1_exit"}) {
     const Json& s = screen(j, name);
     const std::string file = (dir / "d" / (name + ".h5")).string();
@@ -158,8 +158,9 @@ TEST(TrackCli, DumpHasTheOpenPmdBeamphysicsLayout) {
           "assert np.all(np.abs(z - float(sys.argv[2])) < 1e-12), 'live particles not on the screen plane'\n"
           "print(int(live.sum()), repr(float(w.sum())), repr(float((w * ek).sum() / w.sum() * 1e-6)))\n";
     py.close();
-    auto r = run("/usr/bin/python3 " + (dir / "check.py").string() + " " + file + " " +
-                 std::to_string(s["z_m"].get<double>()), false);
+    auto r = run(
+        "/usr/bin/python3 " + (dir / "check.py").string() + " " + file + " " + std::to_string(s["z_m"].get<double>()),
+        false);
     ASSERT_EQ(r.status, 0) << r.output;
     std::istringstream is(r.output);
     double n = 0, q = 0, e = 0;

@@ -28,8 +28,8 @@ struct FakeRunner {
   int sleep_ms = 0;
   physics::TrackResult operator()(const physics::TrackSettings& s) const {
     if (sleep_ms > 0) std::this_thread::sleep_for(std::chrono::milliseconds(sleep_ms));
-    if (s.phase_deg == fail_phase) throw NumericalError("fake tracker: no convergence at phase " +
-                                                        std::to_string(s.phase_deg));
+    if (s.phase_deg == fail_phase)
+      throw NumericalError("fake tracker: no convergence at phase " + std::to_string(s.phase_deg));
     std::mt19937_64 rng(s.seed);
     std::uniform_real_distribution<double> u(0.0, 1.0);
     physics::TrackResult r;
@@ -81,7 +81,9 @@ inline std::string tiny_scan_text(std::uint64_t seed = 7) {
          "particles = 100\n"
          "charge_C = 1e-10\n"
          "space_charge = false\n"
-         "seed = " + std::to_string(seed) + "\n"
+         "seed = " +
+         std::to_string(seed) +
+         "\n"
          "phase_deg = { start = -100.0, stop = 100.0, step = 50.0 }\n"
          "solenoid = { values = [0.8, 1.0, 1.2] }\n"
          "[image]\n"

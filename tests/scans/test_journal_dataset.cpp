@@ -25,8 +25,8 @@ PointRecord sample_record(std::size_t index) {
   r.status = kDone;
   r.wall_s = 1.25;
   r.crest_phase_deg = -12.345678901234567;
-  r.values = {1.0 / 3.0, std::numeric_limits<double>::quiet_NaN(), -0.0, std::numeric_limits<double>::infinity(),
-              5e-300, -7.5};
+  r.values = {
+      1.0 / 3.0, std::numeric_limits<double>::quiet_NaN(), -0.0, std::numeric_limits<double>::infinity(), 5e-300, -7.5};
   return r;
 }
 }  // namespace

@@ -140,7 +140,7 @@ TEST(MeasuredImages, BackgroundThresholdNonSquareAndBothBitDepths) {
         }
       }
     EXPECT_NEAR(inside / inside_n, 1.0, 1e-3) << spec;  // uniform spot, normalized to max 1
-    EXPECT_EQ(outside, 0.0) << spec;                     // background and noise removed
+    EXPECT_EQ(outside, 0.0) << spec;                    // background and noise removed
     // The particles come from the same density: their mean is the spot centre, (+0.4 mm, +0.2 mm).
     const auto density = photoinj::physics::LaserDensity::from_spec(photoinj::physics::LaserSpec::parse(spec));
     std::mt19937_64 g(3);

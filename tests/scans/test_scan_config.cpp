@@ -31,7 +31,8 @@ const std::string kHead =
 TEST(ScanConfig, PaperGridsHaveTheRightSizeAndIncludeTheirStop) {
   // The paper's gun scan: phase -180..180 in 5 deg (73 values), solenoid 0.5..1.5 in 0.05 (21 values; 1.0/0.05 is
   // not an exact binary division, so this checks the tolerant count).
-  const ScanConfig c = parse_scan_text(kHead + "solenoid = { start = 0.5, stop = 1.5, step = 0.05 }\n", "s.toml", "/tmp");
+  const ScanConfig c =
+      parse_scan_text(kHead + "solenoid = { start = 0.5, stop = 1.5, step = 0.05 }\n", "s.toml", "/tmp");
   ASSERT_EQ(c.phase_deg.values.size(), 73u);
   ASSERT_EQ(c.solenoid.values.size(), 21u);
   EXPECT_EQ(c.phase_deg.values.front(), -180.0);
@@ -69,8 +70,8 @@ TEST(ScanConfig, PointsAreLasersTimesPhasesTimesSolenoidsLaserSlowest) {
 }
 
 TEST(ScanConfig, ResolvedTomlParsesBackToTheSameConfig) {
-  const ScanConfig c = parse_scan_text("description = \"a \\\"quoted\\\" note\"\n" + scantest::tiny_scan_text(),
-                                       "s.toml", "/tmp");
+  const ScanConfig c =
+      parse_scan_text("description = \"a \\\"quoted\\\" note\"\n" + scantest::tiny_scan_text(), "s.toml", "/tmp");
   const std::string text = c.resolved_toml();
   const ScanConfig again = parse_scan_text(text, "resolved", "/elsewhere");
   EXPECT_EQ(again.resolved_toml(), text);
@@ -171,8 +172,9 @@ TEST(ScanConfig, EmptyGridsAndBadStepsAreErrors) {
   EXPECT_NE(e.find("outside"), std::string::npos) << e;
   e = error_of("screens = [\"gun_exit\"]\nlasers = []\nphase_deg = { values = [0] }\nsolenoid = { values = [1] }\n");
   EXPECT_NE(e.find("'lasers'"), std::string::npos) << e;
-  e = error_of("screens = [\"gun_exit\"]\nlasers = [\"tophat:r=1mm\"]\nphase_deg = { values = [190] }\n"
-               "solenoid = { values = [1] }\n");
+  e = error_of(
+      "screens = [\"gun_exit\"]\nlasers = [\"tophat:r=1mm\"]\nphase_deg = { values = [190] }\n"
+      "solenoid = { values = [1] }\n");
   EXPECT_NE(e.find("phase_deg.values"), std::string::npos) << e;
   e = error_of("lasers = [\"tophat:r=1mm\"]\nphase_deg = { values = [0] }\nsolenoid = { values = [1] }\n");
   EXPECT_NE(e.find("screens"), std::string::npos) << e;

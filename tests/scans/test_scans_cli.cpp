@@ -37,10 +37,12 @@ std::string small_scan(std::uint64_t seed = 3, const std::string& extra = "") {
          "particles = 200\n"
          "charge_C = 1e-9\n"
          "space_charge = false\n"
-         "seed = " + std::to_string(seed) + "\n"
+         "seed = " +
+         std::to_string(seed) +
+         "\n"
          "phase_deg = { values = [-20.0, 0.0, 20.0] }\n"
-         "solenoid = { values = [0.9, 1.1] }\n" + extra +
-         "[image]\nsize_px = 32\nfov_m = 4e-3\n";
+         "solenoid = { values = [0.9, 1.1] }\n" +
+         extra + "[image]\nsize_px = 32\nfov_m = 4e-3\n";
 }
 
 struct Dir {
@@ -119,8 +121,8 @@ TEST(ScanCli, SameFileForAnyJobsThreadsShardsAndMpiRanks) {
   EXPECT_NE(one.status, 0);
   EXPECT_NE(one.output.find("at least two"), std::string::npos) << one.output;
   // MPI: two ranks share the points, rank 0 writes the file.
-  const auto mpi = run("mpirun --allow-run-as-root --oversubscribe -np 2 -x OMP_WAIT_POLICY=passive " + exe() + " scan " +
-                       (d / "s.toml") + " --out " + (d / "mpi.h5") + " --progress lines");
+  const auto mpi = run("mpirun --allow-run-as-root --oversubscribe -np 2 -x OMP_WAIT_POLICY=passive " + exe() +
+                       " scan " + (d / "s.toml") + " --out " + (d / "mpi.h5") + " --progress lines");
   ASSERT_EQ(mpi.status, 0) << mpi.output;
   EXPECT_NE(mpi.output.find("2 rank(s)"), std::string::npos) << mpi.output;
   scantest::expect_same_results(ref, read_dataset(d / "mpi.h5"));
@@ -132,9 +134,9 @@ TEST(ScanCli, SameFileForAnyJobsThreadsShardsAndMpiRanks) {
 TEST(ScanCli, SpaceChargeOnSameForAnyJobsAndThreads) {
   Dir d("cli_sc_determinism");
   scantest::write_text(d / "s.toml",
-                      "screens = [\"gun_exit\"]\nlasers = [\"tophat:r=1.2mm\"]\nparticles = 500\n"
-                      "space_charge = true\nseed = 5\nphase_deg = { values = [-10.0, 10.0] }\n"
-                      "solenoid = { values = [0.9, 1.1] }\n[image]\nsize_px = 16\nfov_m = 4e-3\n");
+                       "screens = [\"gun_exit\"]\nlasers = [\"tophat:r=1.2mm\"]\nparticles = 500\n"
+                       "space_charge = true\nseed = 5\nphase_deg = { values = [-10.0, 10.0] }\n"
+                       "solenoid = { values = [0.9, 1.1] }\n[image]\nsize_px = 16\nfov_m = 4e-3\n");
   ASSERT_EQ(run(scan_cmd(d / "s.toml", d / "j1.h5", "--jobs 1")).status, 0);
   ASSERT_EQ(run(scan_cmd(d / "s.toml", d / "j2.h5", "--jobs 2")).status, 0);
   ASSERT_EQ(run(scan_cmd(d / "s.toml", d / "t2.h5", "--jobs 1 --threads-per-point 2")).status, 0);
@@ -163,8 +165,8 @@ TEST(ScanCli, SigkillAndResumeEqualsUninterruptedRun) {
       ::dup2(devnull, 1);
       ::dup2(devnull, 2);
       const std::string e = exe(), toml = d / "s.toml";
-      std::vector<const char*> argv{e.c_str(), "scan", toml.c_str(), "--out", out.c_str(), "--jobs", "2",
-                                    "--snapshot-every", "0.05"};
+      std::vector<const char*> argv{e.c_str(), "scan", toml.c_str(),       "--out", out.c_str(),
+                                    "--jobs",  "2",    "--snapshot-every", "0.05"};
       if (attempt > 0) argv.push_back("--resume");
       argv.push_back(nullptr);
       ::execv(e.c_str(), const_cast<char* const*>(argv.data()));
@@ -200,11 +202,13 @@ TEST(ScanCli, BadInputsAreClearErrors) {
   scantest::write_text(d / "laser.toml", "screens = [\"gun_exit\"]\nlasers = [\"donut:r=1mm\"]\n" + grids);
   expect_error(scan_cmd(d / "laser.toml", d / "o.h5"), {"laser.toml:2", "lasers[0]", "donut"});
   // An empty grid and a zero step.
-  scantest::write_text(d / "empty.toml", "screens = [\"gun_exit\"]\nlasers = [\"tophat:r=1mm\"]\n"
-                                         "phase_deg = { values = [] }\nsolenoid = { values = [1.0] }\n");
+  scantest::write_text(d / "empty.toml",
+                       "screens = [\"gun_exit\"]\nlasers = [\"tophat:r=1mm\"]\n"
+                       "phase_deg = { values = [] }\nsolenoid = { values = [1.0] }\n");
   expect_error(scan_cmd(d / "empty.toml", d / "o.h5"), {"empty.toml:3", "phase_deg.values", "empty"});
-  scantest::write_text(d / "step.toml", "screens = [\"gun_exit\"]\nlasers = [\"tophat:r=1mm\"]\n"
-                                        "phase_deg = { values = [0.0] }\nsolenoid = { start = 0.5, stop = 1.5, step = 0 }\n");
+  scantest::write_text(d / "step.toml",
+                       "screens = [\"gun_exit\"]\nlasers = [\"tophat:r=1mm\"]\n"
+                       "phase_deg = { values = [0.0] }\nsolenoid = { start = 0.5, stop = 1.5, step = 0 }\n");
   expect_error(scan_cmd(d / "step.toml", d / "o.h5"), {"step.toml:4", "solenoid.step", "positive"});
   // An unknown key, an unknown screen.
   scantest::write_text(d / "key.toml", small_scan(3, "partcles = 10\n"));

@@ -128,12 +128,13 @@ inline std::array<double, 3> depolarization(const double a[3]) {
   std::array<double, 3> N{};
   const double s0 = a[0] * a[0] + a[1] * a[1] + a[2] * a[2];
   for (int i = 0; i < 3; ++i)
-    N[static_cast<std::size_t>(i)] = 0.5 * a[0] * a[1] * a[2] * integrate_half_line(
-        [&](double s) {
-          return 1.0 / ((a[i] * a[i] + s) *
-                        std::sqrt((a[0] * a[0] + s) * (a[1] * a[1] + s) * (a[2] * a[2] + s)));
-        },
-        s0 / 3.0, 2000);
+    N[static_cast<std::size_t>(i)] =
+        0.5 * a[0] * a[1] * a[2] *
+        integrate_half_line(
+            [&](double s) {
+              return 1.0 / ((a[i] * a[i] + s) * std::sqrt((a[0] * a[0] + s) * (a[1] * a[1] + s) * (a[2] * a[2] + s)));
+            },
+            s0 / 3.0, 2000);
   return N;
 }
 
@@ -145,18 +146,17 @@ inline std::array<double, 3> gaussian_field(double Q, const double s[3], const d
   std::array<double, 3> E{};
   const double smin = std::min({s[0], s[1], s[2]});
   for (int i = 0; i < 3; ++i) {
-    E[static_cast<std::size_t>(i)] =
-        Q * kCoulomb * 2.0 / std::sqrt(kPi) *
-        integrate_half_line(
-            [&](double t) {
-              double prod = 1.0;
-              for (int j = 0; j < 3; ++j) {
-                const double d = 1.0 + 2.0 * s[j] * s[j] * t * t;
-                prod *= std::exp(-t * t * r[j] * r[j] / d) / std::sqrt(d);
-              }
-              return 2.0 * r[i] * t * t / (1.0 + 2.0 * s[i] * s[i] * t * t) * prod;
-            },
-            1.0 / smin, 800);
+    E[static_cast<std::size_t>(i)] = Q * kCoulomb * 2.0 / std::sqrt(kPi) *
+                                     integrate_half_line(
+                                         [&](double t) {
+                                           double prod = 1.0;
+                                           for (int j = 0; j < 3; ++j) {
+                                             const double d = 1.0 + 2.0 * s[j] * s[j] * t * t;
+                                             prod *= std::exp(-t * t * r[j] * r[j] / d) / std::sqrt(d);
+                                           }
+                                           return 2.0 * r[i] * t * t / (1.0 + 2.0 * s[i] * s[i] * t * t) * prod;
+                                         },
+                                         1.0 / smin, 800);
   }
   return E;
 }

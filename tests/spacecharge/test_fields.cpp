@@ -80,10 +80,11 @@ TEST(SpaceChargeFields, UniformEllipsoidAtRestIsLinearInside) {
     const auto N = depolarization(a);
     EXPECT_NEAR(N[0] + N[1] + N[2], 1.0, 1e-7);  // quadrature accuracy of the references
     std::vector<Vec> ref;
-    for (const auto& p : probes) ref.push_back({rho * N[0] * p[0] / kEps0, rho * N[1] * p[1] / kEps0, rho * N[2] * p[2] / kEps0});
+    for (const auto& p : probes)
+      ref.push_back({rho * N[0] * p[0] / kEps0, rho * N[1] * p[1] / kEps0, rho * N[2] * p[2] / kEps0});
     const Errors err = compare(e, first, ref);
-    std::printf("ellipsoid (%g, %g, %g) mm, 32^3: max |E - E_ref| / peak = %.4f\n", a[0] * 1e3, a[1] * 1e3,
-                a[2] * 1e3, err.max_over_peak);
+    std::printf("ellipsoid (%g, %g, %g) mm, 32^3: max |E - E_ref| / peak = %.4f\n", a[0] * 1e3, a[1] * 1e3, a[2] * 1e3,
+                err.max_over_peak);
     EXPECT_LT(err.max_over_peak, 0.02);
   }
 }
@@ -141,9 +142,8 @@ Errors gaussian_errors(const GaussianCase& gc, double* b_error = nullptr, double
 // ~5-8% on 32^3 and ~1% on 64^3 (h = 0.13 sigma). 32^3 is checked against the 10% that estimate allows, and the
 // error must fall at least 3-fold from 32^3 to 64^3 (second-order convergence: h^2 falls 4.4-fold).
 TEST(SpaceChargeFields, GaussianAtRestMatchesCoulombQuadrature) {
-  const GaussianCase cases[] = {{{1e-3, 1e-3, 1e-3}, 0.0, 64},
-                                {{1e-3, 1e-3, 5e-3}, 0.0, 64},
-                                {{1e-3, 0.5e-3, 0.25e-3}, 0.0, 64}};
+  const GaussianCase cases[] = {
+      {{1e-3, 1e-3, 1e-3}, 0.0, 64}, {{1e-3, 1e-3, 5e-3}, 0.0, 64}, {{1e-3, 0.5e-3, 0.25e-3}, 0.0, 64}};
   for (const auto& gc : cases) {
     const Errors fine = gaussian_errors(gc);
     GaussianCase coarse_case = gc;
@@ -163,7 +163,7 @@ TEST(SpaceChargeFields, GaussianAtRestMatchesCoulombQuadrature) {
 // B against beta x E_ref / c likewise 2%; B against beta x E of the solver's own E to 1e-12 (the same numbers, so
 // only rounding).
 TEST(SpaceChargeFields, RelativisticGaussianLabFrameTransform) {
-  const double uz = std::sqrt(10.0 * 10.0 - 1.0);  // gamma = 10
+  const double uz = std::sqrt(10.0 * 10.0 - 1.0);                 // gamma = 10
   const GaussianCase cases[] = {{{1e-3, 1e-3, 0.1e-3}, uz, 64},   // round in the rest frame
                                 {{1e-3, 1e-3, 0.5e-3}, uz, 64}};  // long in the rest frame (5:1)
   for (const auto& gc : cases) {
@@ -278,20 +278,20 @@ void image_case(double s, double d, double uz, int n) {
       worst_b = std::max(worst_b, std::hypot(bx - rbx, by - rby) / (beta * peak / kLight));
     }
   }
-  std::printf("image: s %g mm, d %g mm, gamma %g, %d^3: error/peak E %.4f B %.4f (peak %.3g V/m)\n", s * 1e3,
-              d * 1e3, gamma, n, worst, worst_b, peak);
+  std::printf("image: s %g mm, d %g mm, gamma %g, %d^3: error/peak E %.4f B %.4f (peak %.3g V/m)\n", s * 1e3, d * 1e3,
+              gamma, n, worst, worst_b, peak);
   EXPECT_LT(worst, 0.01);
   EXPECT_LT(worst_b, 0.01);
 }
 
 TEST(SpaceChargeImage, MirrorBunchFieldAtRest) {
-  image_case(0.5e-3, 2.5e-3, 0.0, 32);   // 5 sigma from the cathode: the bunch nearly touches its image's tail
-  image_case(0.5e-3, 25e-3, 0.0, 32);    // 50 sigma: point-like image
+  image_case(0.5e-3, 2.5e-3, 0.0, 32);  // 5 sigma from the cathode: the bunch nearly touches its image's tail
+  image_case(0.5e-3, 25e-3, 0.0, 32);   // 50 sigma: point-like image
 }
 
 TEST(SpaceChargeImage, MirrorBunchFieldRelativistic) {
-  image_case(0.5e-3, 5e-3, 2.0, 32);   // gamma 2.24
-  image_case(0.5e-3, 50e-3, 9.95, 32); // gamma 10
+  image_case(0.5e-3, 5e-3, 2.0, 32);    // gamma 2.24
+  image_case(0.5e-3, 50e-3, 9.95, 32);  // gamma 10
 }
 
 // Physics: during emission the bunch is a thin disc just in front of the cathode; between the disc and the cathode
@@ -312,7 +312,8 @@ TEST(SpaceChargeImage, ThinDiscAtTheCathodeIsACapacitor) {
         if (x * x + y * y <= R * R) pts.push_back({x, y});
       }
     for (const auto& p : pts)
-      for (int k = 0; k < 4; ++k) e.add(p[0], p[1], d - 0.5 * t + k * t / 3, kQ / (4.0 * static_cast<double>(pts.size())));
+      for (int k = 0; k < 4; ++k)
+        e.add(p[0], p[1], d - 0.5 * t + k * t / 3, kQ / (4.0 * static_cast<double>(pts.size())));
     const std::size_t first = e.size();
     const double zs[] = {0.3 * d, 0.6 * d};
     for (double z : zs) e.add(0, 0, z, 0.0);
@@ -324,8 +325,8 @@ TEST(SpaceChargeImage, ThinDiscAtTheCathodeIsACapacitor) {
     for (int k = 0; k < 2; ++k) {
       const double ref = disc(zs[k] - d) - disc(zs[k] + d);
       const double got = e.Ez[first + static_cast<std::size_t>(k)];
-      std::printf("disc at %g um from the cathode, z = %g um: E_z %.4g V/m, capacitor %.4g V/m\n", d * 1e6,
-                  zs[k] * 1e6, got, ref);
+      std::printf("disc at %g um from the cathode, z = %g um: E_z %.4g V/m, capacitor %.4g V/m\n", d * 1e6, zs[k] * 1e6,
+                  got, ref);
       EXPECT_NEAR(got / ref, 1.0, 0.02);
     }
   }
@@ -391,7 +392,7 @@ TEST(SpaceChargeFields, InactiveParticlesAreIgnored) {
 TEST(SpaceChargeFields, ProbesFeelTheFieldAndCarryNoCharge) {
   Ensemble a, b;
   same_lattice(a, b);
-  const std::size_t on = a.size() / 3;  // an interior source particle
+  const std::size_t on = a.size() / 3;      // an interior source particle
   b.add(a.x[on], a.y[on], a.z[on], -1e-9);  // heavy: would change everything if it counted
   b.active.back() = 2;
   SpaceChargeSolver sa(config(32, true)), sb(config(32, true));
@@ -430,8 +431,7 @@ TEST(SpaceChargeFields, EnergyBinsSuperpose) {
   double worst = 0, peak = 0;
   for (std::size_t p = 0; p < both.size(); ++p) {
     const double ex = first.Ex[p] + second.Ex[p], ez = first.Ez[p] + second.Ez[p], by = first.By[p] + second.By[p];
-    worst = std::max({worst, std::abs(both.Ex[p] - ex), std::abs(both.Ez[p] - ez),
-                      std::abs(both.By[p] - by) * kLight});
+    worst = std::max({worst, std::abs(both.Ex[p] - ex), std::abs(both.Ez[p] - ez), std::abs(both.By[p] - by) * kLight});
     peak = std::max(peak, std::hypot(both.Ex[p], both.Ez[p]));
   }
   EXPECT_LT(worst / peak, 1e-12);

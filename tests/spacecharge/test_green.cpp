@@ -62,13 +62,14 @@ TEST(IntegratedGreen, ClosedFormMatchesQuadratureForLongAndFlatCells) {
   struct Case {
     double X, Y, Z, hx, hy, hz;
   };
-  const Case cases[] = {{0, 0, 1.0, 0.1, 0.1, 1.0},   {0.1, 0.2, 2.0, 0.1, 0.1, 1.0}, {1.0, 0, 0, 1.0, 0.1, 0.1},
-                        {3.0, 2.0, 1.0, 1.0, 1.0, 1.0}, {0.3, 0, 0, 0.3, 0.3, 3.0},   {0, 0.05, 0.2, 0.2, 0.05, 0.02}};
+  const Case cases[] = {{0, 0, 1.0, 0.1, 0.1, 1.0}, {0.1, 0.2, 2.0, 0.1, 0.1, 1.0},
+                        {1.0, 0, 0, 1.0, 0.1, 0.1}, {3.0, 2.0, 1.0, 1.0, 1.0, 1.0},
+                        {0.3, 0, 0, 0.3, 0.3, 3.0}, {0, 0.05, 0.2, 0.2, 0.05, 0.02}};
   for (const auto& c : cases) {
     const double closed = cell_average_inverse_r(c.X, c.Y, c.Z, c.hx, c.hy, c.hz);
     const double quad = quadrature_average(c.X, c.Y, c.Z, c.hx, c.hy, c.hz, 48);
-    EXPECT_NEAR(closed / quad, 1.0, 1e-9) << "cell at (" << c.X << "," << c.Y << "," << c.Z << ") size (" << c.hx
-                                          << "," << c.hy << "," << c.hz << ")";
+    EXPECT_NEAR(closed / quad, 1.0, 1e-9)
+        << "cell at (" << c.X << "," << c.Y << "," << c.Z << ") size (" << c.hx << "," << c.hy << "," << c.hz << ")";
   }
 }
 
@@ -139,11 +140,12 @@ TEST(DoubledFftTest, EvenTransformEqualsFullDft) {
         for (int i = 0; i < mx; ++i)
           for (int j = 0; j < my; ++j)
             for (int m = 0; m < mz; ++m)
-              X += full(i, j, m) * std::polar(1.0, -2 * M_PI * (static_cast<double>(p) * i / mx +
-                                                                 static_cast<double>(q) * j / my +
-                                                                 static_cast<double>(r) * m / mz));
-        const auto got = red[(static_cast<std::size_t>(std::min(p, mx - p)) * (ny + 1) + std::min(q, my - q)) *
-                                 fft.kzp() + r];
+              X += full(i, j, m) *
+                   std::polar(1.0, -2 * M_PI *
+                                       (static_cast<double>(p) * i / mx + static_cast<double>(q) * j / my +
+                                        static_cast<double>(r) * m / mz));
+        const auto got =
+            red[(static_cast<std::size_t>(std::min(p, mx - p)) * (ny + 1) + std::min(q, my - q)) * fft.kzp() + r];
         worst = std::max(worst, std::abs(got - X));
         peak = std::max(peak, std::abs(X));
       }

@@ -98,8 +98,8 @@ TEST(SpaceChargeTracking, FreeExpansionFollowsTheEnvelopeEquation) {
   auto rhs = [&](const std::array<double, 6>& y) {
     const double axes[3] = {y[0], y[1], gamma * y[2]};
     const auto N = depolarization(axes);
-    return std::array<double, 6>{y[3], y[4], y[5], K * N[0] / (y[1] * y[2]), K * N[1] / (y[0] * y[2]),
-                                 K * N[2] / (y[0] * y[1])};
+    return std::array<double, 6>{
+        y[3], y[4], y[5], K * N[0] / (y[1] * y[2]), K * N[1] / (y[0] * y[2]), K * N[2] / (y[0] * y[1])};
   };
   std::vector<double> s_grid{0.0}, a_grid{a0}, b_grid{b0};
   std::array<double, 6> y{a0, b0, c0, 0, 0, 0};
@@ -198,10 +198,11 @@ TEST(SpaceChargeTracking, FastEmittanceHasAMinimumAgainstSolenoid) {
     const auto& gun = screen(r, "gun_exit");
     const auto& cc2 = screen(r, "cc2_exit");
     const double e = std::sqrt(cc2.emit_nx_m * cc2.emit_ny_m);
-    std::printf("solenoid %.2f: gun_exit emit %.3g/%.3g m rad, %.3f MeV; cc2_exit emit %.3g/%.3g m rad, %.3f MeV, "
-                "%g particles\n",
-                sol, gun.emit_nx_m, gun.emit_ny_m, gun.energy_MeV, cc2.emit_nx_m, cc2.emit_ny_m, cc2.energy_MeV,
-                cc2.n_particles);
+    std::printf(
+        "solenoid %.2f: gun_exit emit %.3g/%.3g m rad, %.3f MeV; cc2_exit emit %.3g/%.3g m rad, %.3f MeV, "
+        "%g particles\n",
+        sol, gun.emit_nx_m, gun.emit_ny_m, gun.energy_MeV, cc2.emit_nx_m, cc2.emit_ny_m, cc2.energy_MeV,
+        cc2.n_particles);
     emit.push_back(e);
     EXPECT_GE(cc2.emit_nx_m, 9.1e-7 * 0.5);
     EXPECT_LE(cc2.emit_nx_m, 4.0e-4);

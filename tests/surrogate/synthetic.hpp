@@ -23,8 +23,8 @@ namespace photoinj::testing {
 
 struct SyntheticLaser {
   bool gaussian = false;
-  double r_m = 0.6e-3;            ///< tophat radius
-  double sx_m = 0, sy_m = 0;      ///< gaussian rms widths (cut at 3 sigma)
+  double r_m = 0.6e-3;        ///< tophat radius
+  double sx_m = 0, sy_m = 0;  ///< gaussian rms widths (cut at 3 sigma)
   std::string spec() const {
     char buf[128];
     if (gaussian)
@@ -122,8 +122,8 @@ inline void write_synthetic(const std::string& path, const SyntheticSpec& s) {
   if (s.write_particles_attr) h5::set_attr(f, "particles", s.particles);
   if (s.write_config) {
     std::string cfg = "beamline = \"drift\"\nparticles = " + std::to_string(s.particles) +
-                      "\nseed = 1\n[image]\nsize_px = " + std::to_string(s.size_px) + "\nfov_m = " +
-                      std::to_string(s.fov_m) + "\n";
+                      "\nseed = 1\n[image]\nsize_px = " + std::to_string(s.size_px) +
+                      "\nfov_m = " + std::to_string(s.fov_m) + "\n";
     h5::set_attr(f, "config", cfg);
   }
   std::vector<std::string> specs;

@@ -115,9 +115,9 @@ TEST(Calibration, BadCalibrationPointsAreNamedErrors) {
   // Members that agree exactly where the mean is wrong: no finite factor covers the quantile.
   expect_error(ones, std::vector<double>(21, 0.0), "spread 0");
   // Zero error at zero spread scores 0: fine.
-  EXPECT_EQ(conformal_spread_scale(std::vector<double>(21, 0.0), std::vector<double>(21, 0.0), kTwoSigmaCoverage,
-                                   "zeros"),
-            0.0);
+  EXPECT_EQ(
+      conformal_spread_scale(std::vector<double>(21, 0.0), std::vector<double>(21, 0.0), kTwoSigmaCoverage, "zeros"),
+      0.0);
 }
 
 TEST(Calibration, TrainedEnsembleIsCalibratedOnItsValidationSplit) {

@@ -172,7 +172,8 @@ TEST(Cli, ErrorBreakdownFromPointsCsvEqualsPredictPerPoint) {
     GTEST_SKIP() << "/usr/bin/python3 with h5py and numpy not available";
   const Fixture& f = fixture();
   const std::string csv = (f.dir / "points_eb.csv").string();
-  ASSERT_EQ(pt::run(pt::exe() + " evaluate --model " + f.model + " --data " + f.data + " --points-out " + csv).status, 0);
+  ASSERT_EQ(pt::run(pt::exe() + " evaluate --model " + f.model + " --data " + f.data + " --points-out " + csv).status,
+            0);
   const std::string script = "/usr/bin/python3 " + (pt::source_dir() / "tools/analysis/error_breakdown.py").string() +
                              " --model " + f.model + " --data " + f.data + " --screen gun_exit --by phase,laser";
   const auto from_csv = pt::run(script + " --points " + csv, /*merge_stderr=*/false);
@@ -211,8 +212,8 @@ TEST(Cli, PredictLaserRendersAsTheScan) {
   // --laser renders with physics::LaserDensity at the model's image size and field of view, as `photoinj scan`.
   const Fixture& f = fixture();
   const std::string spec = "gaussian:sx=0.5mm,sy=0.7mm";
-  const auto j = run_json(pt::exe() + " predict --model " + f.model + " --laser " + spec +
-                          " --phase 5 --solenoid 1.1 --json");
+  const auto j =
+      run_json(pt::exe() + " predict --model " + f.model + " --laser " + spec + " --phase 5 --solenoid 1.1 --json");
   const Model m = Model::load(f.model);
   const auto img = photoinj::physics::LaserDensity::from_spec(photoinj::physics::LaserSpec::parse(spec))
                        .render(m.image_height(), m.fov_m);
@@ -249,8 +250,8 @@ TEST(Cli, EnsembleTrainsPredictsWithSpreadAndEvaluatesCoverage) {
   ASSERT_EQ(m.n_members(), 2u);
   const auto j = run_json(pt::exe() + " predict --model " + model + " --data " + f.data + " --point 7 --json");
   const Dataset d = Dataset::read(f.data, "gun_exit");
-  const Prediction p = m.predict_with_spread({d.image(static_cast<std::size_t>(d.laser_index[7]))},
-                                             {d.phase_deg[7]}, {d.solenoid[7]})[0];
+  const Prediction p = m.predict_with_spread({d.image(static_cast<std::size_t>(d.laser_index[7]))}, {d.phase_deg[7]},
+                                             {d.solenoid[7]})[0];
   for (std::size_t k = 0; k < kOutputs; ++k) {
     EXPECT_EQ(j[output_keys()[k]].get<double>(), p.mean[k]) << output_keys()[k];
     EXPECT_EQ(j["spread"][output_keys()[k]].get<double>(), p.spread[k]) << output_keys()[k];
@@ -281,8 +282,8 @@ TEST(Cli, EnsembleTrainsPredictsWithSpreadAndEvaluatesCoverage) {
   auto spec = pt::small_spec(3, 1, pt::range_inclusive(-25, 45, 10), pt::range_inclusive(0.7, 1.3, 0.2));
   spec.screens = {"gun_exit", "cc2_exit"};
   pt::write_synthetic(other, spec);
-  const auto cj = run_json(pt::exe() + " calibrate --model " + model + " --data " + other + " --out " + cal +
-                           " --json");
+  const auto cj =
+      run_json(pt::exe() + " calibrate --model " + model + " --data " + other + " --out " + cal + " --json");
   EXPECT_GE(cj["points"].get<int>(), 21) << cj.dump();
   const Model mc = Model::load(cal);
   ASSERT_TRUE(mc.calibrated());
@@ -328,8 +329,8 @@ TEST(Cli, EnsembleTrainsPredictsWithSpreadAndEvaluatesCoverage) {
   const auto single = pt::run(pt::exe() + " calibrate --model " + f.model + " --data " + other + " --out " + cal);
   EXPECT_NE(single.status, 0);
   EXPECT_NE(single.output.find("single network"), std::string::npos) << single.output;
-  const auto bad = pt::run(pt::exe() + " train --data " + f.data + " --screen gun_exit --out " + model +
-                           " --ensemble 0");
+  const auto bad =
+      pt::run(pt::exe() + " train --data " + f.data + " --screen gun_exit --out " + model + " --ensemble 0");
   EXPECT_NE(bad.status, 0);
   EXPECT_NE(bad.output.find("--ensemble"), std::string::npos) << bad.output;
 }
@@ -421,8 +422,8 @@ TEST(Cli, BadInputIsAClearError) {
   expect_error("predict --model " + f.data + " --data " + f.data + " --point 0", "not a photoinj surrogate model");
   expect_error("predict --model " + f.model + " --data " + f.data + " --point 100000", "--point 100000");
   expect_error("predict --model " + f.model + " --laser tophat:r=0.5mm --phase 0", "go together");
-  expect_error("predict --model " + f.model + " --laser tophat:r=0.5mm --phase 0 --solenoid 1 --data " + f.data +
-                   " --point 1",
-               "either");
+  expect_error(
+      "predict --model " + f.model + " --laser tophat:r=0.5mm --phase 0 --solenoid 1 --data " + f.data + " --point 1",
+      "either");
   expect_error("predict --model " + f.model + " --laser blob:r=1mm --phase 0 --solenoid 1", "blob");
 }

@@ -190,8 +190,8 @@ TEST(Ensemble, ResumeFromACheckpointEqualsTheUninterruptedRun) {
     const Model resumed = train(r);
     ASSERT_EQ(resumed.n_members(), 3u);
     for (std::size_t k = 0; k < 3; ++k)
-      EXPECT_TRUE(resumed.member(k).params() == full.member(k).params()) << "member " << k << " of a resume after "
-                                                                          << cp.n_members();
+      EXPECT_TRUE(resumed.member(k).params() == full.member(k).params())
+          << "member " << k << " of a resume after " << cp.n_members();
     expect_same_losses(resumed.record.log, full.record.log);
     ASSERT_EQ(resumed.record.members.size(), 2u);
     for (std::size_t k = 0; k < 2; ++k) expect_same_losses(resumed.record.members[k].log, full.record.members[k].log);

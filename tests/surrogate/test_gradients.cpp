@@ -234,8 +234,7 @@ TEST(Gradients, HuberLossValueAndWholeNetworkGradient) {
   EXPECT_NEAR(net.loss_gradient(p.images, p.scalars, p.targets, g, huber), direct, 1e-14 * direct);
   EXPECT_NEAR(net.loss(p.images, p.scalars, p.targets, huber), direct, 1e-14 * direct);
   const Loss wide{Loss::Kind::Huber, 2 * r.cwiseAbs().maxCoeff()};
-  EXPECT_NEAR(net.loss(p.images, p.scalars, p.targets, wide), net.loss(p.images, p.scalars, p.targets),
-              1e-14 * direct);
+  EXPECT_NEAR(net.loss(p.images, p.scalars, p.targets, wide), net.loss(p.images, p.scalars, p.targets), 1e-14 * direct);
   const double e = check_params(net, p, huber);
   std::printf("  paper network (small), Huber delta %.1f (%d of %ld residuals beyond): dL/dparams rel. error %.2e\n",
               delta, beyond, long(r.size()), e);

@@ -77,15 +77,14 @@ TEST(LogTargets, NonPositiveLabelsAreRefusedByName) {
 }
 
 TEST(LogTargets, ConfigParsesRoundTripsAndRejectsUnknownKeys) {
-  const TrainConfig c =
-      TrainConfig::parse_string("[targets]\nlog = [\"beta_x_m\", \"beta_y_m\"]\n", "t.toml");
+  const TrainConfig c = TrainConfig::parse_string("[targets]\nlog = [\"beta_x_m\", \"beta_y_m\"]\n", "t.toml");
   EXPECT_EQ(c.targets.log, (std::vector<std::string>{"beta_x_m", "beta_y_m"}));
   const auto flags = c.targets.log_flags();
   EXPECT_TRUE(flags[5] && flags[6] && !flags[1]);
   EXPECT_EQ(TrainConfig::parse_string(c.to_toml(), "again").targets.log, c.targets.log);
   EXPECT_TRUE(TrainConfig{}.targets.log.empty());
-  for (const char* bad : {"[targets]\nlog = [\"beta\"]\n", "[targets]\nlog = [\"beta_x_m\", \"beta_x_m\"]\n",
-                          "[targets]\nlin = []\n"}) {
+  for (const char* bad :
+       {"[targets]\nlog = [\"beta\"]\n", "[targets]\nlog = [\"beta_x_m\", \"beta_x_m\"]\n", "[targets]\nlin = []\n"}) {
     try {
       TrainConfig::parse_string(bad, "t.toml");
       ADD_FAILURE() << "no error for " << bad;

@@ -74,7 +74,8 @@ TEST(Mixup, PartnersShareTheSettingAndNotTheDistribution) {
     // Independent count: training points of other lasers at exactly this setting.
     std::size_t want = 0;
     for (std::size_t j : train)
-      want += d.phase_deg[j] == d.phase_deg[i] && d.solenoid[j] == d.solenoid[i] && d.laser_index[j] != d.laser_index[i];
+      want +=
+          d.phase_deg[j] == d.phase_deg[i] && d.solenoid[j] == d.solenoid[i] && d.laser_index[j] != d.laser_index[i];
     EXPECT_EQ(partners[i].size(), want) << i;
     for (std::size_t j : partners[i]) {
       EXPECT_TRUE(in_train.count(j));

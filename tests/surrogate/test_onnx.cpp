@@ -79,8 +79,9 @@ double compare_with_opencv(const Model& m, const std::string& onnx_path, int n_p
     const float* got = out.ptr<float>();
     for (std::size_t k = 0; k < kOutputs; ++k) {
       // A ln-learned output is compared relative to its value (its output_std is in ln units).
-      const double scale = m.normalization().log_output[k] ? std::abs(want[k])
-                                                          : std::max(std::abs(want[k]), m.normalization().output_std[k]);
+      const double scale = m.normalization().log_output[k]
+                               ? std::abs(want[k])
+                               : std::max(std::abs(want[k]), m.normalization().output_std[k]);
       const double err = std::abs(double(got[k]) - want[k]) / scale;
       worst = std::max(worst, err);
       EXPECT_LE(err, 1e-5) << output_keys()[k] << ": OpenCV " << got[k] << ", predict " << want[k];
@@ -101,8 +102,7 @@ TEST(Onnx, OpenCvMatchesPredictDefaultNetwork64px) {
   const std::string path = (dir / "m.onnx").string();
   write_onnx(m, path);
   const double worst = compare_with_opencv(m, path, 6);
-  std::printf("  default network, 64x64: largest difference OpenCV - predict %.2e (of the parameter's scale)\n",
-              worst);
+  std::printf("  default network, 64x64: largest difference OpenCV - predict %.2e (of the parameter's scale)\n", worst);
 }
 
 TEST(Onnx, OpenCvMatchesPredictOfATrainedModel) {
@@ -187,8 +187,7 @@ TEST(Onnx, OpenCvMatchesAnEnsemblesMeanAndSpread) {
                            << want.spread[k];
     }
   }
-  std::printf("  ensemble of 3, 32x32: largest difference of the mean %.2e, of the spread %.2e\n", worst_mean,
-              worst);
+  std::printf("  ensemble of 3, 32x32: largest difference of the mean %.2e, of the spread %.2e\n", worst_mean, worst);
 }
 
 TEST(Onnx, CalibratedEnsembleHasTheUncertaintyOutput) {
@@ -276,8 +275,9 @@ TEST(Onnx, FileIsValidOnnxForTheOnnxChecker) {
   e.add_member().initialize(9, 0.3);
   e.normalization().log_output[5] = true;
   write_onnx(e, path);
-  const auto r2 = pt::run("/usr/bin/python3 -c \"import onnx; m = onnx.load('" + path +
-                          "'); onnx.checker.check_model(m, full_check=True); print([o.name for o in m.graph.output])\"");
+  const auto r2 =
+      pt::run("/usr/bin/python3 -c \"import onnx; m = onnx.load('" + path +
+              "'); onnx.checker.check_model(m, full_check=True); print([o.name for o in m.graph.output])\"");
   EXPECT_EQ(r2.status, 0) << r2.output;
   EXPECT_NE(r2.output.find("['params', 'params_std']"), std::string::npos) << r2.output;
 }

@@ -11,8 +11,8 @@
 #include "photoinj/surrogate/rng.hpp"
 #include "photoinj/surrogate/trainer.hpp"
 #include "synthetic.hpp"
-#include "training_support.hpp"
 #include "test_support.hpp"
+#include "training_support.hpp"
 
 using namespace photoinj::surrogate;
 namespace pt = photoinj::testing;

@@ -144,8 +144,8 @@ TEST(Dataset, EmptyAfterFilteringIsAClearError) {
 
 TEST(Splits, CountsFractionsAndHeldOutDistributions) {
   const auto dir = pt::temp_dir("surrogate_splits");
-  const std::string path =
-      write_small(dir, "d.h5", pt::small_spec(3, 4, pt::range_inclusive(-30, 50, 10), pt::range_inclusive(0.6, 1.4, 0.1)));
+  const std::string path = write_small(
+      dir, "d.h5", pt::small_spec(3, 4, pt::range_inclusive(-30, 50, 10), pt::range_inclusive(0.6, 1.4, 0.1)));
   const Dataset d = Dataset::read(path, "gun_exit");
   const FilterResult f = filter_points(d, 0.2);
   TrainConfig::Split s;  // defaults: auto test, 12.5% validation, the rest train
@@ -158,8 +158,7 @@ TEST(Splits, CountsFractionsAndHeldOutDistributions) {
   for (auto* v : {&a.train, &a.validation, &a.test})
     for (std::size_t i : *v) EXPECT_TRUE(all.insert(i).second) << "point " << i << " in two splits";
   EXPECT_EQ(all.size(), f.kept.size());
-  for (std::size_t i : a.test)
-    EXPECT_TRUE(i / 81 == a.test_lasers[0] || i / 81 == a.test_lasers[1]);
+  for (std::size_t i : a.test) EXPECT_TRUE(i / 81 == a.test_lasers[0] || i / 81 == a.test_lasers[1]);
   for (std::size_t i : a.train) EXPECT_TRUE(i / 81 != a.test_lasers[0] && i / 81 != a.test_lasers[1]);
   const std::size_t pool = f.kept.size() - a.test.size();
   EXPECT_EQ(a.validation.size(), static_cast<std::size_t>(std::llround(0.125 * pool)));
@@ -306,8 +305,8 @@ TEST(Normalization, FitAndRoundTrip) {
 
 TEST(Evaluate, MaeStdAndRangeAsThePaperTables) {
   const auto dir = pt::temp_dir("surrogate_eval");
-  const std::string path =
-      write_small(dir, "d.h5", pt::small_spec(3, 1, pt::range_inclusive(-30, 50, 10), pt::range_inclusive(0.6, 1.4, 0.2)));
+  const std::string path = write_small(
+      dir, "d.h5", pt::small_spec(3, 1, pt::range_inclusive(-30, 50, 10), pt::range_inclusive(0.6, 1.4, 0.2)));
   const Dataset d = Dataset::read(path, "gun_exit");
   TrainInputs in;
   in.data = &d;
@@ -341,8 +340,8 @@ TEST(Evaluate, MaeStdAndRangeAsThePaperTables) {
     EXPECT_DOUBLE_EQ(s.mae_pct_of_range, 100 * s.mae / s.range) << output_keys()[k];
   }
   // On another dataset every filtered point is "test" and train/validation are empty.
-  const std::string other =
-      write_small(dir, "other.h5", pt::small_spec(2, 2, pt::range_inclusive(-20, 40, 20), pt::range_inclusive(0.7, 1.3, 0.3)));
+  const std::string other = write_small(
+      dir, "other.h5", pt::small_spec(2, 2, pt::range_inclusive(-20, 40, 20), pt::range_inclusive(0.7, 1.3, 0.3)));
   const Dataset o = Dataset::read(other, "gun_exit");
   const Evaluation eo = evaluate(m, o, sha256_file(other));
   EXPECT_FALSE(eo.same_data);
@@ -356,8 +355,8 @@ TEST(Evaluate, MaeStdAndRangeAsThePaperTables) {
   EXPECT_FALSE(j["splits"]["train"].contains("n_particles"));
   EXPECT_TRUE(j["splits"]["test"]["n_particles"]["mae"].is_number());
   EXPECT_FALSE(j.contains("range_of"));
-  EXPECT_EQ(j["note"], eo.note);                        // the JSON says the points are all test, as the table does
-  EXPECT_FALSE(to_json(e).contains("note"));            // and says nothing on the training data
+  EXPECT_EQ(j["note"], eo.note);              // the JSON says the points are all test, as the table does
+  EXPECT_FALSE(to_json(e).contains("note"));  // and says nothing on the training data
 
   // A test set of other distributions, as % of the training data's range: the same absolute errors, each divided
   // by the range over the training dataset's filtered points (lo, hi above), not over the test set's own.

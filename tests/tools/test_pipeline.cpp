@@ -63,8 +63,8 @@ struct PipelineFixture : public ::testing::Test {
     std::ofstream(dir / "compare_scan.toml") << kCompareScan;
     std::ofstream(dir / "pipeline.toml") << "scan = \"train_scan.toml\"\ncompare_scan = \"compare_scan.toml\"\n"
                                             "epochs = 200\nseed = 5\n";
-    pipeline = run(exe() + " pipeline --config " + (dir / "pipeline.toml").string() + " --out " +
-                   (dir / "out").string());
+    pipeline =
+        run(exe() + " pipeline --config " + (dir / "pipeline.toml").string() + " --out " + (dir / "out").string());
   }
 };
 fs::path PipelineFixture::dir;
@@ -78,8 +78,8 @@ TEST_F(PipelineFixture, WritesDatasetModelOnnxReportAndFigures) {
   for (const char* f : {"dataset.h5", "model.h5", "model.onnx", "compare.h5", "report.md"})
     EXPECT_TRUE(fs::exists(out / f)) << f;
   // The four figures are valid PNG files (signature and a non-trivial size).
-  for (const char* f : {"fig1_cathode_images.png", "fig2_emittance_vs_solenoid.png",
-                        "fig4_surrogate_vs_tracker.png", "fig_loss.png"})
+  for (const char* f :
+       {"fig1_cathode_images.png", "fig2_emittance_vs_solenoid.png", "fig4_surrogate_vs_tracker.png", "fig_loss.png"})
     EXPECT_TRUE(is_png(out / f)) << f;
   std::ifstream r(out / "report.md");
   std::string report((std::istreambuf_iterator<char>(r)), std::istreambuf_iterator<char>());
@@ -112,10 +112,10 @@ TEST_F(PipelineFixture, WritesDatasetModelOnnxReportAndFigures) {
 TEST_F(PipelineFixture, SurrogatePredictsTrackerOnUnseenSettings) {
   ASSERT_EQ(pipeline.status, 0) << pipeline.output;
   const fs::path out = dir / "out";
-  auto res = run(exe() + " compare --model " + (out / "model.h5").string() + " --scan " +
-                     (dir / "compare_scan.toml").string() + " --json --progress off --data-out " +
-                     (dir / "cmp.h5").string(),
-                 false);
+  auto res =
+      run(exe() + " compare --model " + (out / "model.h5").string() + " --scan " +
+              (dir / "compare_scan.toml").string() + " --json --progress off --data-out " + (dir / "cmp.h5").string(),
+          false);
   ASSERT_EQ(res.status, 0) << res.output;
   const auto j = nlohmann::json::parse(res.output);
   EXPECT_EQ(j["points"].get<int>(), 6);
@@ -174,13 +174,13 @@ TEST_F(PipelineFixture, CompareReportsAnEnsemblesSpread) {
 TEST(Figures, BadInputFailsLoudly) {
   const std::string script = (photoinj::testing::source_dir() / "tools/plots/figures.py").string();
   const auto dir = photoinj::testing::temp_dir("figures_bad");
-  auto missing = run("/usr/bin/python3 " + script + " cathode " + (dir / "none.h5").string() + " " +
-                     (dir / "x.png").string());
+  auto missing =
+      run("/usr/bin/python3 " + script + " cathode " + (dir / "none.h5").string() + " " + (dir / "x.png").string());
   EXPECT_EQ(missing.status, 1) << missing.output;
   EXPECT_NE(missing.output.find("none.h5"), std::string::npos) << missing.output;
   std::ofstream(dir / "junk.h5") << "not hdf5";
-  auto junk = run("/usr/bin/python3 " + script + " loss " + (dir / "junk.h5").string() + " " +
-                  (dir / "x.png").string());
+  auto junk =
+      run("/usr/bin/python3 " + script + " loss " + (dir / "junk.h5").string() + " " + (dir / "x.png").string());
   EXPECT_EQ(junk.status, 1) << junk.output;
   auto unknown = run("/usr/bin/python3 " + script + " nosuchfigure a b");
   EXPECT_EQ(unknown.status, 1) << unknown.output;

@@ -7,12 +7,12 @@
 namespace photoinj {
 
 namespace constants {
-inline constexpr double c_m_per_s = 299792458.0;                  ///< speed of light, m/s (exact)
-inline constexpr double e_C = 1.602176634e-19;                    ///< elementary charge, C (exact)
-inline constexpr double m_e_kg = 9.1093837015e-31;                ///< electron mass, kg (CODATA 2018)
-inline constexpr double m_e_c2_eV = 510998.95000;                 ///< electron rest energy, eV (CODATA 2018)
-inline constexpr double epsilon0_F_per_m = 8.8541878128e-12;      ///< vacuum permittivity, F/m (CODATA 2018)
-inline constexpr double mu0_H_per_m = 1.25663706212e-6;           ///< vacuum permeability, H/m (CODATA 2018)
+inline constexpr double c_m_per_s = 299792458.0;              ///< speed of light, m/s (exact)
+inline constexpr double e_C = 1.602176634e-19;                ///< elementary charge, C (exact)
+inline constexpr double m_e_kg = 9.1093837015e-31;            ///< electron mass, kg (CODATA 2018)
+inline constexpr double m_e_c2_eV = 510998.95000;             ///< electron rest energy, eV (CODATA 2018)
+inline constexpr double epsilon0_F_per_m = 8.8541878128e-12;  ///< vacuum permittivity, F/m (CODATA 2018)
+inline constexpr double mu0_H_per_m = 1.25663706212e-6;       ///< vacuum permeability, H/m (CODATA 2018)
 inline constexpr double pi = 3.14159265358979323846;
 }  // namespace constants
 

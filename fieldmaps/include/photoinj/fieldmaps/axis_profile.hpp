@@ -72,10 +72,10 @@ class AxisProfile {
   double scale_ = 1.0;
   // The smooth representation: n_ uniform intervals of length h_; coeff_[6 j + k] is the t^k coefficient of the
   // quintic on interval j, t = (z - z_min)/h - j in [0, 1].
-  double h_ = 0.0;                 // uniform knot spacing of the representation, m
-  double inv_h_ = 0.0;             // 1/h_, 1/m
-  std::size_t n_ = 0;              // number of knot intervals
-  std::vector<double> coeff_;      // representation coefficients
+  double h_ = 0.0;             // uniform knot spacing of the representation, m
+  double inv_h_ = 0.0;         // 1/h_, 1/m
+  std::size_t n_ = 0;          // number of knot intervals
+  std::vector<double> coeff_;  // representation coefficients
 };
 
 }  // namespace photoinj::fieldmaps

@@ -32,9 +32,9 @@ struct Screen {
 /// Beam-pipe radius against z, piecewise linear between the given nodes; constant beyond the ends.
 /// No nodes: no aperture anywhere (infinite radius).
 struct Aperture {
-  std::vector<double> z_m;       ///< node positions, m, strictly increasing
-  std::vector<double> radius_m;  ///< radius at each node, m, > 0
-  std::vector<std::string> label;  ///< what each node is (e.g. "gun iris 1"), for loss reports; may be empty
+  std::vector<double> z_m;           ///< node positions, m, strictly increasing
+  std::vector<double> radius_m;      ///< radius at each node, m, > 0
+  std::vector<std::string> label;    ///< what each node is (e.g. "gun iris 1"), for loss reports; may be empty
   double radius_at(double z) const;  ///< m; +infinity when there are no nodes
 };
 

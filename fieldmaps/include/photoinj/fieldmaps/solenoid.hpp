@@ -42,10 +42,10 @@ struct ThickCoil {
 /// every main-coil strength; the main current is set so that the pair's peak on-axis |Bz| is scale * peak_T.
 struct BuckedSolenoid {
   std::string name;
-  ThickCoil main;          ///< geometry of the main coil (its current is derived)
-  ThickCoil bucking;       ///< geometry of the bucking coil (its current is derived)
-  double peak_T = 0.18;    ///< nominal peak |Bz| on axis, T (FAST: 1.8 kG)
-  double scale = 1.0;      ///< relative strength, 1 = nominal
+  ThickCoil main;            ///< geometry of the main coil (its current is derived)
+  ThickCoil bucking;         ///< geometry of the bucking coil (its current is derived)
+  double peak_T = 0.18;      ///< nominal peak |Bz| on axis, T (FAST: 1.8 kG)
+  double scale = 1.0;        ///< relative strength, 1 = nominal
   double z_cathode_m = 0.0;  ///< where Bz is bucked to zero, m
   double z_begin_m = -0.5;   ///< field taken as zero outside [z_begin, z_end], m (FAST: the reference map's
   double z_end_m = 1.5;      ///< range; the truncated tails are below 2e-3 of the peak, see docs/physics.md)

@@ -12,8 +12,8 @@ namespace photoinj::fieldmaps {
 
 struct UniformField {
   std::string name = "uniform";
-  Eigen::Vector3d E_V_per_m = Eigen::Vector3d::Zero();  ///< electric field, V/m
-  Eigen::Vector3d B_T = Eigen::Vector3d::Zero();        ///< magnetic flux density, T
+  Eigen::Vector3d E_V_per_m = Eigen::Vector3d::Zero();          ///< electric field, V/m
+  Eigen::Vector3d B_T = Eigen::Vector3d::Zero();                ///< magnetic flux density, T
   double z_begin_m = -std::numeric_limits<double>::infinity();  ///< field region start, m
   double z_end_m = std::numeric_limits<double>::infinity();     ///< field region end, m
 

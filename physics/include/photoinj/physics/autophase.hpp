@@ -21,19 +21,19 @@ namespace photoinj::physics {
 
 struct CavityPhase {
   std::string name;
-  bool gun = false;             ///< the cavity whose field reaches the cathode
-  bool autophased = false;      ///< false: autophase = false in the beamline, or beyond the tracked range
-  double crest_rad = 0.0;       ///< phase of maximum energy at the evaluation plane, rad, in (-pi, pi]
-  double phase_rad = 0.0;       ///< the phase set, rad
-  std::string eval_plane;       ///< screen name, or "<name> end" for a cavity's own end
-  double eval_z_m = 0.0;        ///< m
+  bool gun = false;         ///< the cavity whose field reaches the cathode
+  bool autophased = false;  ///< false: autophase = false in the beamline, or beyond the tracked range
+  double crest_rad = 0.0;   ///< phase of maximum energy at the evaluation plane, rad, in (-pi, pi]
+  double phase_rad = 0.0;   ///< the phase set, rad
+  std::string eval_plane;   ///< screen name, or "<name> end" for a cavity's own end
+  double eval_z_m = 0.0;    ///< m
   double crest_energy_MeV = std::numeric_limits<double>::quiet_NaN();  ///< reference kinetic energy on crest, MeV
-  int evaluations = 0;          ///< reference-particle trackings spent on this cavity
+  int evaluations = 0;  ///< reference-particle trackings spent on this cavity
 };
 
 struct AutophaseResult {
   bool has_gun = false;
-  double gun_crest_rad = 0.0;  ///< the gun's crest (absolute RF phase), rad
+  double gun_crest_rad = 0.0;         ///< the gun's crest (absolute RF phase), rad
   std::vector<CavityPhase> cavities;  ///< in beamline order (by z)
 };
 

@@ -22,7 +22,6 @@ namespace photoinj::physics {
 /// space-charge limit and lagging the bunch, form a low-energy tail that dominates the rms emittance of the whole
 /// beam, and whether a few of them reach the screen changes the emittance by up to 5x from one emission seed to the
 /// next (docs/results.md, "Label noise at CC2").
-BeamParameters beam_parameters(const Bunch& particles, const std::string& name, double z_m,
-                               double energy_window = 0.0);
+BeamParameters beam_parameters(const Bunch& particles, const std::string& name, double z_m, double energy_window = 0.0);
 
 }  // namespace photoinj::physics

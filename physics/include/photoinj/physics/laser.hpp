@@ -19,16 +19,16 @@ namespace photoinj::physics {
 struct LaserSpec {
   enum class Kind { TopHat, Gaussian, Image };
   Kind kind = Kind::TopHat;
-  std::string text;          ///< the spec as given (recorded in outputs)
-  double radius_m = 0.6e-3;  ///< tophat hard-edge radius, m
-  double sigma_x_m = 0.0;    ///< gaussian rms width in x, m
-  double sigma_y_m = 0.0;    ///< gaussian rms width in y, m
-  double cut_sigmas = 3.0;   ///< gaussian truncation, in sigmas
-  std::string image_path;    ///< image file (PNG/TIFF/... via OpenCV, or HDF5)
-  std::string image_h5_path; ///< dataset inside an HDF5 image file ("" when not HDF5)
-  double pixel_m = 20e-6;    ///< size of one image pixel on the cathode, m
-  double background = 0.0;   ///< subtracted from every pixel (image units), result clipped at 0
-  double threshold = 0.0;    ///< pixels below threshold * max (after background) are set to 0
+  std::string text;           ///< the spec as given (recorded in outputs)
+  double radius_m = 0.6e-3;   ///< tophat hard-edge radius, m
+  double sigma_x_m = 0.0;     ///< gaussian rms width in x, m
+  double sigma_y_m = 0.0;     ///< gaussian rms width in y, m
+  double cut_sigmas = 3.0;    ///< gaussian truncation, in sigmas
+  std::string image_path;     ///< image file (PNG/TIFF/... via OpenCV, or HDF5)
+  std::string image_h5_path;  ///< dataset inside an HDF5 image file ("" when not HDF5)
+  double pixel_m = 20e-6;     ///< size of one image pixel on the cathode, m
+  double background = 0.0;    ///< subtracted from every pixel (image units), result clipped at 0
+  double threshold = 0.0;     ///< pixels below threshold * max (after background) are set to 0
 
   /// Parses a spec; a malformed spec throws InputError naming the offending part.
   static LaserSpec parse(std::string_view spec);

@@ -14,10 +14,10 @@
 namespace photoinj::physics {
 
 struct ParticleFileInfo {
-  std::string screen;                ///< screen name ("" when not at a screen)
-  double z_m = 0.0;                  ///< screen position, m
-  std::int64_t iteration = 1;        ///< /data/<iteration>
-  std::string beamline_source;       ///< recorded as an attribute (the resolved beamline TOML), may be empty
+  std::string screen;           ///< screen name ("" when not at a screen)
+  double z_m = 0.0;             ///< screen position, m
+  std::int64_t iteration = 1;   ///< /data/<iteration>
+  std::string beamline_source;  ///< recorded as an attribute (the resolved beamline TOML), may be empty
 };
 
 /// Writes every particle (alive and lost, with its status) to `path` (truncating it).

@@ -18,7 +18,7 @@ namespace photoinj::physics {
 struct BeamParameters {
   std::string name;
   double z_m = 0.0;
-  double n_particles = 0;  ///< transmitted macroparticles
+  double n_particles = 0;                   ///< transmitted macroparticles
   double emit_nx_m = 0.0, emit_ny_m = 0.0;  ///< normalized rms emittance, m rad
   double alpha_x = 0.0, alpha_y = 0.0;      ///< Twiss alpha from second moments, x' = px/pz
   double beta_x_m = 0.0, beta_y_m = 0.0;    ///< Twiss beta, m
@@ -36,23 +36,23 @@ inline const std::vector<std::string>& surrogate_keys() {
 }
 /// Every beam-parameter key, in output order.
 inline const std::vector<std::string>& beam_parameter_keys() {
-  static const std::vector<std::string> k{"n_particles", "emit_nx_m", "emit_ny_m", "alpha_x",   "alpha_y",
-                                          "beta_x_m",    "beta_y_m",  "energy_MeV", "sigma_x_m", "sigma_y_m",
-                                          "sigma_t_s",   "charge_C"};
+  static const std::vector<std::string> k{"n_particles", "emit_nx_m", "emit_ny_m", "alpha_x",
+                                          "alpha_y",     "beta_x_m",  "beta_y_m",  "energy_MeV",
+                                          "sigma_x_m",   "sigma_y_m", "sigma_t_s", "charge_C"};
   return k;
 }
 /// Value of a parameter by its key (throws for an unknown key).
 double parameter(const BeamParameters& p, const std::string& key);
 
 struct TrackSettings {
-  double phase_deg = 0.0;       ///< gun phase relative to crest, deg, in [-180, 180]
-  double solenoid = 1.0;        ///< relative solenoid strength, > 0
+  double phase_deg = 0.0;  ///< gun phase relative to crest, deg, in [-180, 180]
+  double solenoid = 1.0;   ///< relative solenoid strength, > 0
   /// Laser spot (interface.md "Laser spec"). Default: FAST's nominal spot, radially uniform with rms 0.6 mm, i.e.
   /// hard edge 1.2 mm (../shared/fast-reference, round_1nC.in); a 0.6 mm hard edge at 1 nC is beyond the
   /// space-charge limit of emission (docs/spacecharge.md, "The spot and the space-charge limit").
   std::string laser = "tophat:r=1.2mm";
   std::size_t particles = 5000;
-  double charge_C = 1e-9;       ///< bunch charge magnitude, C
+  double charge_C = 1e-9;  ///< bunch charge magnitude, C
   std::uint64_t seed = 1;
   bool space_charge = true;
   std::vector<std::string> screens;  ///< names or NAME@Z; empty: all of the beamline's screens
@@ -60,13 +60,13 @@ struct TrackSettings {
   /// (openPMD-beamphysics' definitions). See beam_parameters(): it only selects what the parameters are computed
   /// over; no particle is removed from tracking or from --dump.
   double energy_window = 0.0;
-  std::string beam_file;             ///< openPMD-beamphysics file to start from instead of emission ("" = emit)
-  std::string dump_dir;              ///< write DIR/<screen>.h5 when not empty
-  bool verbose = false;              ///< solver statistics to stderr
+  std::string beam_file;  ///< openPMD-beamphysics file to start from instead of emission ("" = emit)
+  std::string dump_dir;   ///< write DIR/<screen>.h5 when not empty
+  bool verbose = false;   ///< solver statistics to stderr
 };
 
 struct TrackResult {
-  double crest_phase_deg = 0.0;                      ///< the gun's crest (absolute RF phase), deg
+  double crest_phase_deg = 0.0;                        ///< the gun's crest (absolute RF phase), deg
   std::map<std::string, double> reference_energy_MeV;  ///< reference particle at each screen, MeV
   std::vector<BeamParameters> screens;
   double wall_s = 0.0;

@@ -34,13 +34,13 @@ struct SpaceChargeConfig {
 
 /// A snapshot of the ensemble at one lab time: structure of arrays, n entries each.
 struct SpaceChargeInput {
-  const double* x = nullptr;   ///< m
-  const double* y = nullptr;   ///< m
-  const double* z = nullptr;   ///< m
-  const double* ux = nullptr;  ///< gamma * beta_x
-  const double* uy = nullptr;  ///< gamma * beta_y
-  const double* uz = nullptr;  ///< gamma * beta_z
-  const double* charge_C = nullptr;          ///< macroparticle charge, C (electrons negative)
+  const double* x = nullptr;         ///< m
+  const double* y = nullptr;         ///< m
+  const double* z = nullptr;         ///< m
+  const double* ux = nullptr;        ///< gamma * beta_x
+  const double* uy = nullptr;        ///< gamma * beta_y
+  const double* uz = nullptr;        ///< gamma * beta_z
+  const double* charge_C = nullptr;  ///< macroparticle charge, C (electrons negative)
   /// 1: emitted and not lost (a source that feels the field); 2: a probe (feels the field, carries no charge: a
   /// particle about to be emitted; the grid is widened to cover it); others neither source nor feel a field.
   /// Null: all are 1.
@@ -61,10 +61,10 @@ struct SpaceChargeOutput {
 /// What the last solve did (diagnostics for tests, benchmarks and --verbose).
 struct SpaceChargeStats {
   std::size_t solves = 0;
-  std::size_t green_computed = 0;  ///< Green's function FFTs computed (not taken from the cache), bunch only
-  std::size_t image_solves = 0;    ///< solves that included the cathode's image
-  int bins_used = 0;               ///< energy bins in the last solve
-  double deposited_charge_C = 0.0; ///< charge on the grids in the last solve (sum over bins), C
+  std::size_t green_computed = 0;   ///< Green's function FFTs computed (not taken from the cache), bunch only
+  std::size_t image_solves = 0;     ///< solves that included the cathode's image
+  int bins_used = 0;                ///< energy bins in the last solve
+  double deposited_charge_C = 0.0;  ///< charge on the grids in the last solve (sum over bins), C
   // Wall time accumulated over all solves, s, by phase: deposit (grid choice, CIC deposit), Green's functions
   // (computing the bunch's when the spacing changes, the image's every image solve), FFT convolution, field
   // (centred differences, CIC interpolation, lab transform).

@@ -33,12 +33,12 @@ struct Plane {
 
 /// Integrator work, summed over particles (and SUNDIALS re-initializations).
 struct SolverStats {
-  std::int64_t particles = 0;            ///< particle integrations (a particle once per solve interval with space charge)
-  std::int64_t groups = 0;               ///< integrator runs (groups of particles integrated together)
-  std::int64_t steps = 0;                ///< accepted steps of the groups
-  std::int64_t particle_steps = 0;       ///< steps times the particles they advanced
-  std::int64_t step_attempts = 0;        ///< attempted steps
-  std::int64_t rhs_evals = 0;            ///< right-hand-side (field) evaluations
+  std::int64_t particles = 0;       ///< particle integrations (a particle once per solve interval with space charge)
+  std::int64_t groups = 0;          ///< integrator runs (groups of particles integrated together)
+  std::int64_t steps = 0;           ///< accepted steps of the groups
+  std::int64_t particle_steps = 0;  ///< steps times the particles they advanced
+  std::int64_t step_attempts = 0;   ///< attempted steps
+  std::int64_t rhs_evals = 0;       ///< right-hand-side (field) evaluations
   std::int64_t error_test_failures = 0;  ///< rejected steps
   std::int64_t interpolations = 0;       ///< dense-output evaluations (screen and loss crossings)
   std::int64_t failures = 0;             ///< particles lost because the integrator failed
@@ -55,7 +55,7 @@ struct Failure {
 };
 
 struct TrackOutput {
-  std::vector<Plane> screens;    ///< the screens, sorted by z
+  std::vector<Plane> screens;  ///< the screens, sorted by z
   /// at_screen[k][i]: particle i at screen k: its state where it crossed the plane (status Alive), or, when it
   /// never got there, its state where it was lost (status says why, lost_z_m where).
   std::vector<Bunch> at_screen;

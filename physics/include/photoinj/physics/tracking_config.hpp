@@ -33,19 +33,19 @@ struct TrackingConfig {
   /// nearly time-only forcing, see docs/perf/tracker.md), "cash-karp-6-4-5", "fehlberg-6-4-5" (5th),
   /// "zonneveld-5-3-4" (4th), "bogacki-shampine-4-2-3" (3rd).
   std::string erk_table = "dormand-prince-7-4-5";
-  int adams_max_order = 12;              ///< CVODE Adams maximum order (1..12)
+  int adams_max_order = 12;  ///< CVODE Adams maximum order (1..12)
   /// Particles integrated together as one ODE system (shared steps, each at its own time; the error norm is the
   /// largest per-particle norm, so every particle meets the tolerances). 1 = every particle alone. Amortizes the
   /// integrator's per-step overhead; results depend on it only within the tolerances, never on the thread count.
   int group_size = 16;
-  double rtol = 1e-8;                    ///< relative tolerance of every state component
-  double atol_position_m = 1e-9;         ///< absolute tolerance of x, y, z, m
-  double atol_momentum = 1e-8;           ///< absolute tolerance of u = gamma beta (dimensionless)
-  double max_step_m = 0.1;               ///< largest step in c t, m (below a TESLA half cell: no field region is
-                                         ///< stepped over unseen)
-  double initial_step_m = 0.0;           ///< first step in c t, m (0: the integrator's estimate)
-  std::int64_t max_steps = 200000;       ///< steps per particle before it is marked lost (step limit)
-  double max_time_s = 100e-9;            ///< a particle short of the last screen at this time is lost (time limit)
+  double rtol = 1e-8;               ///< relative tolerance of every state component
+  double atol_position_m = 1e-9;    ///< absolute tolerance of x, y, z, m
+  double atol_momentum = 1e-8;      ///< absolute tolerance of u = gamma beta (dimensionless)
+  double max_step_m = 0.1;          ///< largest step in c t, m (below a TESLA half cell: no field region is
+                                    ///< stepped over unseen)
+  double initial_step_m = 0.0;      ///< first step in c t, m (0: the integrator's estimate)
+  std::int64_t max_steps = 200000;  ///< steps per particle before it is marked lost (step limit)
+  double max_time_s = 100e-9;       ///< a particle short of the last screen at this time is lost (time limit)
   EmissionConfig emission;
   /// Space-charge schedule (used when SpaceChargeConfig::interval_s is 0): the field of one solve is held over an
   /// interval of sc_interval_s * <gamma>^2 of the active particles, capped at sc_interval_max_s (space-charge

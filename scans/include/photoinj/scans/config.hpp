@@ -23,21 +23,21 @@ struct Grid {
 
 /// The virtual-cathode image every laser distribution is rendered to (what the CNN sees).
 struct ImageSettings {
-  int size_px = 64;      ///< square image, pixels per side
-  double fov_m = 4e-3;   ///< full width of the image on the cathode, m
+  int size_px = 64;     ///< square image, pixels per side
+  double fov_m = 4e-3;  ///< full width of the image on the cathode, m
 };
 
 struct ScanConfig {
-  std::string source_file;  ///< the scan file as given ("" when parsed from text)
+  std::string source_file;           ///< the scan file as given ("" when parsed from text)
   std::string beamline = "fast";     ///< built-in name, or a beamline file made absolute
   std::vector<std::string> screens;  ///< screen names (or NAME@Z) recorded at every point
   std::vector<std::string> lasers;   ///< laser specs; relative image paths made absolute
   std::int64_t particles = 5000;     ///< macroparticles launched per point
   double charge_C = 1e-9;            ///< bunch charge magnitude, C
   bool space_charge = true;
-  std::uint64_t seed = 1;            ///< scan seed; point i uses point_seed(seed, i)
-  Grid phase_deg;                    ///< gun phase from crest, deg
-  Grid solenoid;                     ///< relative solenoid strength (1 = nominal)
+  std::uint64_t seed = 1;  ///< scan seed; point i uses point_seed(seed, i)
+  Grid phase_deg;          ///< gun phase from crest, deg
+  Grid solenoid;           ///< relative solenoid strength (1 = nominal)
   ImageSettings image;
   /// Added key: the paper's filter, the minimum fraction of launched particles a point must transmit to be used
   /// in training and in `describe` (default 0.2: the paper's minimum N_p of about 1000 of 5000). Never deletes data.

@@ -40,11 +40,11 @@ PointRecord failed_record(const ScanConfig& config, std::size_t index, const std
 struct Dataset {
   // Root attributes.
   std::string photoinj_version;
-  std::string config;          ///< the resolved scan TOML (ScanConfig::resolved_toml)
+  std::string config;  ///< the resolved scan TOML (ScanConfig::resolved_toml)
   std::uint64_t seed = 0;
   std::int64_t particles = 0;  ///< launched per point
   double min_transmission = 0.2;
-  std::string shard;           ///< "I/N" in a shard file, "" in a whole dataset
+  std::string shard;  ///< "I/N" in a shard file, "" in a whole dataset
   /// JSON array describing the inputs of `photoinj combine` (file, version, seed, config, points taken); "" in a
   /// dataset written by one scan.
   std::string combined_from;
@@ -67,7 +67,7 @@ struct Dataset {
   /// outputs[screen][key][point]; keys are physics::beam_parameter_keys().
   std::map<std::string, std::map<std::string, std::vector<double>>> outputs;
   std::map<std::string, std::vector<double>> reference_energy_MeV;  ///< [screen][point]
-  std::map<std::string, double> screen_z_m;                          ///< NaN until a point reached it
+  std::map<std::string, double> screen_z_m;                         ///< NaN until a point reached it
 
   std::size_t n_points() const { return status.size(); }
   std::size_t count(std::int8_t s) const;

@@ -11,8 +11,8 @@ namespace photoinj::scans {
 
 /// What a real virtual-cathode camera adds; all off by default (the CNN is trained on clean images).
 struct DetectorEffects {
-  double blur_m = 0.0;   ///< rms of a Gaussian point-spread function on the cathode, m (0: none)
-  double noise = 0.0;    ///< rms of additive Gaussian read noise, as a fraction of full scale (0: none)
+  double blur_m = 0.0;     ///< rms of a Gaussian point-spread function on the cathode, m (0: none)
+  double noise = 0.0;      ///< rms of additive Gaussian read noise, as a fraction of full scale (0: none)
   std::uint64_t seed = 1;  ///< seed of the noise (every draw seeded: the same image every time)
 };
 

@@ -42,14 +42,14 @@ struct Shard {
 };
 
 struct ScanOptions {
-  std::string out;             ///< the dataset file
-  bool resume = false;         ///< continue `out` (and its journal) instead of starting afresh
+  std::string out;      ///< the dataset file
+  bool resume = false;  ///< continue `out` (and its journal) instead of starting afresh
   Shard shard;
-  int jobs = 0;                ///< points run at once in this process; 0: cores / threads_per_point
-  int cores = 0;               ///< cores this process may use; 0: Communicator::cores() (affinity, MPI ranks)
-  int threads_per_point = 1;   ///< OpenMP threads inside each point
-  PointRunner runner;          ///< empty: tracker_runner(config)
-  ImageRenderer renderer;      ///< empty: render_laser
+  int jobs = 0;                    ///< points run at once in this process; 0: cores / threads_per_point
+  int cores = 0;                   ///< cores this process may use; 0: Communicator::cores() (affinity, MPI ranks)
+  int threads_per_point = 1;       ///< OpenMP threads inside each point
+  PointRunner runner;              ///< empty: tracker_runner(config)
+  ImageRenderer renderer;          ///< empty: render_laser
   double snapshot_every_s = 10.0;  ///< how often the dataset file is rewritten while the scan runs
   Progress::Mode progress = Progress::Mode::Auto;
   /// If not empty, run only these point indices (others stay as they are): benchmarks and debugging.
@@ -57,10 +57,10 @@ struct ScanOptions {
 };
 
 struct ScanSummary {
-  std::size_t points = 0;    ///< in the whole scan
-  std::size_t in_shard = 0;  ///< in this shard
-  std::size_t already = 0;   ///< finished before this run (resume)
-  std::size_t ran = 0;       ///< run now, over all ranks
+  std::size_t points = 0;            ///< in the whole scan
+  std::size_t in_shard = 0;          ///< in this shard
+  std::size_t already = 0;           ///< finished before this run (resume)
+  std::size_t ran = 0;               ///< run now, over all ranks
   std::size_t done = 0, failed = 0;  ///< in the shard at the end
   int jobs = 0, threads_per_point = 0, ranks = 1;
   double wall_s = 0.0;

@@ -53,7 +53,7 @@ std::size_t min_calibration_points(double coverage = kTwoSigmaCoverage);
 /// point (same units). A point of zero spread scores 0 if its error is 0, else +infinity. Throws InputError when the
 /// vectors differ in length, a value is negative or not finite, there are fewer than min_calibration_points(coverage)
 /// points, or the quantile is a point of zero spread (then no finite factor covers it), naming `what`.
-double conformal_spread_scale(const std::vector<double>& abs_error, const std::vector<double>& spread,
-                              double coverage, const std::string& what);
+double conformal_spread_scale(const std::vector<double>& abs_error, const std::vector<double>& spread, double coverage,
+                              const std::string& what);
 
 }  // namespace photoinj::surrogate

@@ -28,16 +28,16 @@ struct Dataset {
   std::vector<float> images;         ///< L * height * width, row-major (row 0 at +y, as rendered)
   std::vector<std::int32_t> laser_index;
   std::vector<double> phase_deg, solenoid;
-  std::vector<std::int8_t> status;   ///< 0 not run, 1 done, 2 failed
+  std::vector<std::int8_t> status;                    ///< 0 not run, 1 done, 2 failed
   std::vector<std::array<double, kOutputs>> outputs;  ///< /outputs/<screen>/<key>, per point
-  std::string config_text;           ///< root attribute `config` (the resolved scan TOML), "" if absent
-  std::string photoinj_version;      ///< root attribute, "" if absent
+  std::string config_text;       ///< root attribute `config` (the resolved scan TOML), "" if absent
+  std::string photoinj_version;  ///< root attribute, "" if absent
   /// Macroparticles launched per point: root attribute `particles`, else `particles` of the config; 0 if neither.
   std::int64_t particles = 0;
   /// The scan's training-filter fraction: root attribute `min_transmission`; NaN when absent.
   double min_transmission = std::nan("");
-  int size_px = 0;                   ///< /images attribute size_px, else [image] size_px of the config; 0 if absent
-  double fov_m = 0.0;                ///< /images attribute fov_m, else [image] fov_m of the config, m; 0 if absent
+  int size_px = 0;     ///< /images attribute size_px, else [image] size_px of the config; 0 if absent
+  double fov_m = 0.0;  ///< /images attribute fov_m, else [image] fov_m of the config, m; 0 if absent
   /// The scan's relative energy acceptance of the screen parameters (`energy_window` of the config; 0 = the whole
   /// beam, also when the config does not have the key). Labels made with another window are other quantities.
   double energy_window = 0.0;
@@ -55,13 +55,13 @@ struct Dataset {
 /// The points that pass the paper's filter: status 1 (done), all eight outputs finite, and
 /// n_particles >= transmission_min * particles, where particles is the scan's macroparticle count.
 struct FilterResult {
-  std::vector<std::size_t> kept;   ///< point indices, ascending
-  double transmission_min = 0;     ///< the fraction applied
-  double particles_ref = 0;        ///< the count the threshold is a fraction of
-  std::string particles_source;    ///< "dataset", "train config" or "max n_particles of the done points"
-  double min_particles = 0;        ///< the threshold, transmission_min * particles_ref
+  std::vector<std::size_t> kept;  ///< point indices, ascending
+  double transmission_min = 0;    ///< the fraction applied
+  double particles_ref = 0;       ///< the count the threshold is a fraction of
+  std::string particles_source;   ///< "dataset", "train config" or "max n_particles of the done points"
+  double min_particles = 0;       ///< the threshold, transmission_min * particles_ref
   std::size_t not_done = 0, failed = 0, non_finite = 0, below = 0;
-  std::string summary() const;     ///< one line: how many passed and why the others did not
+  std::string summary() const;  ///< one line: how many passed and why the others did not
 };
 /// `particles_override` > 0 replaces the dataset's count. transmission_min < 0 means the dataset's
 /// min_transmission (0.2 when it records none).

@@ -18,9 +18,9 @@
 namespace photoinj::surrogate {
 
 struct ParamStats {
-  double mae = 0, std = 0;       ///< mean and population standard deviation of |predicted - true|
-  double range = 0;              ///< max - min of the parameter over the filtered points
-  double mae_pct_of_range = 0;   ///< 100 * mae / range (NaN if the range is 0)
+  double mae = 0, std = 0;      ///< mean and population standard deviation of |predicted - true|
+  double range = 0;             ///< max - min of the parameter over the filtered points
+  double mae_pct_of_range = 0;  ///< 100 * mae / range (NaN if the range is 0)
   /// Ensembles only (NaN otherwise): the mean of the members' spread (Prediction::spread) over the split's points,
   /// and the fraction of points whose |error| is within 2 spreads (0.95 if errors were normal with that sd).
   double spread_mean = std::numeric_limits<double>::quiet_NaN();
@@ -33,7 +33,7 @@ struct ParamStats {
 };
 
 struct SplitStats {
-  std::string name;              ///< "train", "validation", "test"
+  std::string name;  ///< "train", "validation", "test"
   std::vector<std::size_t> points;
   std::array<ParamStats, kOutputs> params{};
   std::vector<Prediction> predictions;  ///< one per entry of `points`: the model's mean (and ensemble spread)
@@ -41,11 +41,11 @@ struct SplitStats {
 
 struct Evaluation {
   std::string screen, model_path, data_path;
-  bool same_data = true;         ///< the dataset is the one the model was trained on (same SHA-256)
-  std::size_t filtered = 0;      ///< points that pass the filter
-  double particles_ref = 0;      ///< the particle count the filter's transmission is a fraction of
-  std::size_t members = 1;       ///< networks in the model (ensemble)
-  SpreadCalibration calibration; ///< the model's (fitted() only for a calibrated ensemble)
+  bool same_data = true;          ///< the dataset is the one the model was trained on (same SHA-256)
+  std::size_t filtered = 0;       ///< points that pass the filter
+  double particles_ref = 0;       ///< the particle count the filter's transmission is a fraction of
+  std::size_t members = 1;        ///< networks in the model (ensemble)
+  SpreadCalibration calibration;  ///< the model's (fitted() only for a calibrated ensemble)
   std::vector<SplitStats> splits;
   std::string note;              ///< e.g. why every point is in "test"
   std::string range_path;        ///< dataset whose filtered points give the ranges; "" = the evaluated one

@@ -21,7 +21,7 @@ namespace photoinj::surrogate {
 /// Input normalization (inputs -> what the network sees) and output standardization (targets are
 /// (value - mean) / std over the training set; the network predicts those).
 struct Normalization {
-  double image_mean = 0.0, image_std = 1.0;  ///< over every pixel of the training points' images
+  double image_mean = 0.0, image_std = 1.0;                   ///< over every pixel of the training points' images
   std::array<double, 2> scalar_mean{0, 0}, scalar_std{1, 1};  ///< phase_deg, solenoid over the training points
   /// Whether the network has two more scalar inputs, the image's rms widths x, y (image_rms_widths_px, px), normalized
   /// by moment_mean / moment_std over the training points (TrainConfig::Model::image_moments).
@@ -29,7 +29,7 @@ struct Normalization {
   std::array<double, 2> moment_mean{0, 0}, moment_std{1, 1};
   /// Scalar inputs of the network: 2, or 4 with the image moments.
   int n_scalar_inputs() const { return image_moments ? 4 : 2; }
-  std::array<double, kOutputs> output_mean{}, output_std{};   ///< per beam parameter over the training points
+  std::array<double, kOutputs> output_mean{}, output_std{};  ///< per beam parameter over the training points
   /// Outputs learned as ln(value) (TrainConfig::Targets::log): output_mean / output_std are then those of
   /// ln(value), and the prediction exp(mean + std * y) is positive whatever the network says.
   std::array<bool, kOutputs> log_output{};
@@ -46,44 +46,45 @@ struct Normalization {
 };
 
 struct EpochRecord {
-  int epoch = 0;                 ///< 1-based, over all stages
-  std::string optimizer;         ///< "adadelta" or "adam"
+  int epoch = 0;          ///< 1-based, over all stages
+  std::string optimizer;  ///< "adadelta" or "adam"
   double learning_rate = 0;
-  double train_loss = 0;         ///< mean of the mini-batch losses during the epoch (TrainConfig::loss on standardized outputs: MSE by default)
-  double validation_loss = 0;    ///< after the epoch (NaN without a validation split)
-  double wall_s = 0;             ///< since training started
+  double train_loss = 0;       ///< mean of the mini-batch losses during the epoch (TrainConfig::loss on standardized
+                               ///< outputs: MSE by default)
+  double validation_loss = 0;  ///< after the epoch (NaN without a validation split)
+  double wall_s = 0;           ///< since training started
   bool operator==(const EpochRecord&) const = default;
 };
 
 /// How one further member of a deep ensemble was trained (members 1..K-1; member 0's record is the
 /// TrainingRecord's own seed, log, best_epoch, best_validation_loss and wall_s).
 struct MemberRecord {
-  std::uint64_t seed = 0;       ///< of its weights and shuffling (member_seed); the splits are the ensemble's
+  std::uint64_t seed = 0;  ///< of its weights and shuffling (member_seed); the splits are the ensemble's
   std::vector<EpochRecord> log;
   int best_epoch = 0;
   double best_validation_loss = 0;
-  double wall_s = 0;            ///< its own training time
+  double wall_s = 0;  ///< its own training time
   bool operator==(const MemberRecord&) const = default;
 };
 
 /// How the model was made.
 struct TrainingRecord {
-  std::string data_file;        ///< the dataset path as given
-  std::string data_sha256;      ///< SHA-256 of the dataset file's bytes
+  std::string data_file;    ///< the dataset path as given
+  std::string data_sha256;  ///< SHA-256 of the dataset file's bytes
   std::string screen;
   std::uint64_t seed = 0;
-  std::string config_toml;      ///< the resolved TrainConfig
-  std::string init_from;        ///< path of the model it started from ("" if none)
+  std::string config_toml;  ///< the resolved TrainConfig
+  std::string init_from;    ///< path of the model it started from ("" if none)
   std::string init_from_sha256;
-  std::string photoinj_version; ///< of the code that trained it
+  std::string photoinj_version;  ///< of the code that trained it
   double transmission_min = 0.2, particles_ref = 0;
-  std::vector<std::string> lasers;  ///< the dataset's /lasers
+  std::vector<std::string> lasers;                    ///< the dataset's /lasers
   std::vector<std::int64_t> train, validation, test;  ///< point indices into the dataset
   std::vector<std::int64_t> test_lasers;              ///< laser indices held out for the test split
   std::vector<EpochRecord> log;
   int best_epoch = 0;
   double best_validation_loss = 0;
-  double wall_s = 0;             ///< member 0's training time (all members: total_wall_s())
+  double wall_s = 0;                  ///< member 0's training time (all members: total_wall_s())
   std::vector<MemberRecord> members;  ///< members 1..K-1 of an ensemble; empty for a single network
   double total_wall_s() const {
     double t = wall_s;

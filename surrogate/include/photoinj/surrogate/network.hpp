@@ -86,13 +86,13 @@ struct Architecture {
 
 /// Options of the paper's network that the paper leaves open.
 struct PaperNetOptions {
-  int input_pool = 1;                       ///< average-pooling factor applied to the image first (1: none)
+  int input_pool = 1;  ///< average-pooling factor applied to the image first (1: none)
   std::vector<int> conv_filters{16, 16, 10};
   std::vector<int> conv_kernels{5, 3, 3};
   std::vector<int> conv_strides{1, 1, 1};
-  bool same_padding = true;                 ///< pad = kernel/2 ("same" for odd kernels and stride 1); else none
-  LayerKind pool = LayerKind::MaxPool;      ///< 2x2 pooling after each conv+tanh: MaxPool, AvgPool, or Flatten = none
-  std::vector<int> dense{150, 70};          ///< hidden dense layers (tanh); the linear output layer is added
+  bool same_padding = true;             ///< pad = kernel/2 ("same" for odd kernels and stride 1); else none
+  LayerKind pool = LayerKind::MaxPool;  ///< 2x2 pooling after each conv+tanh: MaxPool, AvgPool, or Flatten = none
+  std::vector<int> dense{150, 70};      ///< hidden dense layers (tanh); the linear output layer is added
   int n_outputs = 8;
   int n_scalars = 2;
 };
@@ -101,10 +101,10 @@ Architecture paper_architecture(int image_h, int image_w, const PaperNetOptions&
 
 /// Where one layer's parameters are in the flat vector.
 struct ParamBlock {
-  int layer = 0;               ///< index into Architecture::layers
-  bool bias = false;           ///< weights or bias
-  Index offset = 0, size = 0;  ///< in the flat parameter vector
-  std::vector<Index> dims;     ///< [F, C, k, k] for conv weights, [out, in] for dense weights, [n] for biases
+  int layer = 0;                  ///< index into Architecture::layers
+  bool bias = false;              ///< weights or bias
+  Index offset = 0, size = 0;     ///< in the flat parameter vector
+  std::vector<Index> dims;        ///< [F, C, k, k] for conv weights, [out, in] for dense weights, [n] for biases
   Index fan_in = 0, fan_out = 0;  ///< Glorot's fans (weights only): C*k*k and F*k*k for a conv, in and out for dense
 };
 

@@ -14,9 +14,9 @@
 namespace photoinj::surrogate {
 
 struct AdadeltaSettings {
-  double lr = 1.0;     ///< factor on Zeiler's update (Keras' learning_rate)
-  double rho = 0.95;   ///< decay of the running averages
-  double eps = 1e-6;   ///< conditioning constant
+  double lr = 1.0;    ///< factor on Zeiler's update (Keras' learning_rate)
+  double rho = 0.95;  ///< decay of the running averages
+  double eps = 1e-6;  ///< conditioning constant
 };
 struct AdamSettings {
   double lr = 1e-3;

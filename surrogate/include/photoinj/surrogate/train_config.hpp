@@ -25,11 +25,11 @@ struct SplitSize {
 };
 
 struct TrainConfig {
-  std::uint64_t seed = 1;      ///< weights, shuffling and the random validation split
-  int epochs = 1000;           ///< maximum epochs over all optimizer stages
-  int batch_size = 32;         ///< mini-batch size
-  int patience = 150;          ///< early stopping: epochs without a new best validation loss
-  int log_every = 10;          ///< progress line every this many epochs (0: none)
+  std::uint64_t seed = 1;  ///< weights, shuffling and the random validation split
+  int epochs = 1000;       ///< maximum epochs over all optimizer stages
+  int batch_size = 32;     ///< mini-batch size
+  int patience = 150;      ///< early stopping: epochs without a new best validation loss
+  int log_every = 10;      ///< progress line every this many epochs (0: none)
   /// Networks in the deep ensemble (Lakshminarayanan, Pritzel and Blundell, NeurIPS 2017): this many networks,
   /// each from its own initialization and shuffling (member_seed) on the same splits and normalization, each with
   /// its own early stopping; the model predicts their mean and reports their spread. 1: a single network.
@@ -39,17 +39,17 @@ struct TrainConfig {
     /// Keep points with n_particles >= this fraction of the particles launched; negative (the default): the
     /// dataset's `min_transmission` attribute, 0.2 (the paper's) when it has none.
     double transmission_min = -1.0;
-    std::int64_t particles = 0;     ///< the scan's particle count; 0: from the dataset's config attribute
+    std::int64_t particles = 0;  ///< the scan's particle count; 0: from the dataset's config attribute
   } data;
 
   struct Split {
-    SplitSize train = SplitSize::rest();               ///< of the points not held out for test
-    SplitSize validation = SplitSize::fraction(0.125); ///< the paper's gun ratio, 200 of 1595
+    SplitSize train = SplitSize::rest();                ///< of the points not held out for test
+    SplitSize validation = SplitSize::fraction(0.125);  ///< the paper's gun ratio, 200 of 1595
     /// "auto": for each laser kind (tophat, gaussian, image) with >= 3 distributions, hold out the one of median
     /// rms image size; "none"; or "list" with test_lasers / test_laser_specs.
     std::string test = "auto";
-    std::vector<std::int64_t> test_lasers;         ///< laser indices (with test = "list")
-    std::vector<std::string> test_laser_specs;     ///< or laser specs as in /lasers
+    std::vector<std::int64_t> test_lasers;      ///< laser indices (with test = "list")
+    std::vector<std::string> test_laser_specs;  ///< or laser specs as in /lasers
   } split;
 
   struct Model {
@@ -106,7 +106,8 @@ struct TrainConfig {
 };
 
 /// The seed of ensemble member k's weights and shuffling: `seed` itself for k = 0 (so a one-member ensemble is
-/// the single network of that seed), the first draw of Rng(seed, stream 1000 + k) otherwise. The splits always use `seed`.
+/// the single network of that seed), the first draw of Rng(seed, stream 1000 + k) otherwise. The splits always use
+/// `seed`.
 std::uint64_t member_seed(std::uint64_t seed, int k);
 
 /// The input pooling factor for an image of `size` pixels given the config value (0 = automatic).

@@ -41,9 +41,9 @@ std::vector<std::vector<std::size_t>> mixup_partners(const Dataset& data, const 
 
 struct TrainInputs {
   const Dataset* data = nullptr;
-  std::string data_sha256;          ///< of the dataset file (recorded in the model)
+  std::string data_sha256;  ///< of the dataset file (recorded in the model)
   TrainConfig config;
-  const Model* init = nullptr;      ///< start from this model's weights and architecture (transfer), or null
+  const Model* init = nullptr;  ///< start from this model's weights and architecture (transfer), or null
   std::string init_path, init_sha256;
   /// Called after every epoch; `best` tells whether this epoch set a new best monitored loss.
   std::function<void(const EpochRecord& epoch, bool best)> on_epoch;

@@ -24,8 +24,10 @@ double brent_maximize(F f, double a, double b, double tol, double* f_best, int m
       double q = (x - v) * (fx - fw);
       double p = (x - v) * q - (x - w) * r;
       q = 2.0 * (q - r);
-      if (q > 0) p = -p;
-      else q = -q;
+      if (q > 0)
+        p = -p;
+      else
+        q = -q;
       const double e_old = e;
       e = d;
       if (std::abs(p) < std::abs(0.5 * q * e_old) && p > q * (a - x) && p < q * (b - x)) {
@@ -42,8 +44,10 @@ double brent_maximize(F f, double a, double b, double tol, double* f_best, int m
     const double u = (std::abs(d) >= tol1) ? x + d : x + (d > 0 ? tol1 : -tol1);
     const double fu = -f(u);
     if (fu <= fx) {
-      if (u < x) b = x;
-      else a = x;
+      if (u < x)
+        b = x;
+      else
+        a = x;
       v = w;
       fv = fw;
       w = x;
@@ -51,8 +55,10 @@ double brent_maximize(F f, double a, double b, double tol, double* f_best, int m
       x = u;
       fx = fu;
     } else {
-      if (u < x) a = u;
-      else b = u;
+      if (u < x)
+        a = u;
+      else
+        b = u;
       if (fu <= fw || w == x) {
         v = w;
         fv = fw;
