@@ -14,11 +14,13 @@
 #include "command.hpp"
 #include "photoinj/common/error.hpp"
 #include "photoinj/surrogate/model.hpp"
+#include "photoinj/surrogate/onnx.hpp"
 
 namespace {
 
 struct CalibrateArgs {
   std::string model, data, out;
+  std::string onnx;  ///< also write the calibrated model as ONNX (with its params_uncertainty output); "" = no
   bool json = false;
 };
 
@@ -29,7 +31,8 @@ void run(const CalibrateArgs& a) {
     throw photoinj::InputError(a.model + ": a single network has no spread to calibrate (train with --ensemble K)");
   const Dataset data = Dataset::read(a.data, model.record.screen);
   model.check_energy_window(data.energy_window, a.model, a.data);
-  const bool training_data = !model.record.data_sha256.empty() && model.record.data_sha256 == sha256_file(a.data);
+  const std::string data_sha256 = sha256_file(a.data);
+  const bool training_data = !model.record.data_sha256.empty() && model.record.data_sha256 == data_sha256;
   std::vector<std::size_t> points;
   std::string split;
   if (training_data) {
@@ -40,14 +43,25 @@ void run(const CalibrateArgs& a) {
     split = a.data + " (every point that passes the filter)";
   }
   model.calibration = fit_spread_calibration(model, data, points, split);
-  if (std::filesystem::exists(a.out) && std::filesystem::equivalent(a.out, a.model)) {
-    // In place: written beside and renamed, so that a failed write leaves the original whole.
-    const std::string tmp = a.out + ".calibrating.h5";
-    model.save(tmp);
-    std::filesystem::rename(tmp, a.out);
+  model.calibration.data_sha256 = data_sha256;
+  namespace fs = std::filesystem;
+  if (fs::exists(a.out) && fs::equivalent(a.out, a.model)) {
+    // In place: written beside the file itself (through any symbolic link) and renamed over it, so that a failed
+    // write leaves the original whole and no temporary behind.
+    const fs::path target = fs::canonical(a.model);
+    const fs::path tmp = target.string() + ".calibrating.h5";
+    try {
+      model.save(tmp.string());
+      fs::rename(tmp, target);
+    } catch (...) {
+      std::error_code ignored;
+      fs::remove(tmp, ignored);
+      throw;
+    }
   } else {
     model.save(a.out);
   }
+  if (!a.onnx.empty()) write_onnx(model, a.onnx);
   if (a.json) {
     nlohmann::ordered_json scale = nlohmann::ordered_json::object();
     for (std::size_t k = 0; k < kOutputs; ++k) scale[output_keys()[k]] = model.calibration.scale[k];
@@ -78,6 +92,8 @@ void setup(CLI::App& root) {
       ->check(CLI::ExistingFile);
   cmd->add_option("--data", a->data, "Dataset of the calibration points")->required()->check(CLI::ExistingFile);
   cmd->add_option("--out", a->out, "Model file to write, with the calibration (may be --model itself)")->required();
+  cmd->add_option("--onnx", a->onnx,
+                  "Also write the calibrated model as ONNX, with its third output params_uncertainty");
   cmd->add_flag("--json", a->json, "The factors as one JSON object on stdout");
   cmd->callback([a] { run(*a); });
 }

@@ -13,10 +13,12 @@ namespace photoinj::surrogate {
 std::size_t min_calibration_points(double coverage) {
   if (!(coverage > 0.0 && coverage < 1.0))
     throw InputError("calibration coverage " + std::to_string(coverage) + " is not in (0, 1)");
-  // The least n with ceil((n + 1) coverage) <= n; counted rather than solved, so that the rounding is the one
-  // conformal_spread_scale applies.
-  std::size_t n = 1;
-  while (static_cast<std::size_t>(std::ceil(double(n + 1) * coverage)) > n) ++n;
+  // The least n with ceil((n + 1) coverage) <= n, i.e. n >= coverage / (1 - coverage): from the closed form, then
+  // stepped to the rounding conformal_spread_scale applies (at most a step or two either way).
+  auto fits = [&](std::size_t n) { return static_cast<std::size_t>(std::ceil(double(n + 1) * coverage)) <= n; };
+  std::size_t n = std::max<std::size_t>(1, static_cast<std::size_t>(std::ceil(coverage / (1.0 - coverage))));
+  while (n > 1 && fits(n - 1)) --n;
+  while (!fits(n)) ++n;
   return n;
 }
 
@@ -41,7 +43,9 @@ double conformal_spread_scale(const std::vector<double>& abs_error, const std::v
   // The ceil((n + 1) coverage)-th smallest score (1-based), the finite-sample conformal quantile.
   const std::size_t rank = static_cast<std::size_t>(std::ceil(double(n + 1) * coverage));
   std::nth_element(score.begin(), score.begin() + static_cast<std::ptrdiff_t>(rank - 1), score.end());
-  const double q = score[rank - 1];
+  // Rounded up by a few ulp: |e| <= 2 (q / 2) s must hold in floating point for the quantile point itself, where
+  // (e / s) * s can come out 1 ulp below e.
+  const double q = score[rank - 1] * (1.0 + 8.0 * std::numeric_limits<double>::epsilon());
   if (!std::isfinite(q))
     throw InputError(what +
                      ": the conformal quantile falls on a point whose members agree exactly (spread 0) "

@@ -289,6 +289,7 @@ void Model::save(const std::string& path) const {
     h5::set_attr(g, "method", std::string("split conformal, score |error| / spread: u = spread_scale * spread"));
     h5::set_attr(g, "coverage", calibration.coverage);
     h5::set_attr(g, "split", calibration.split);
+    h5::set_attr(g, "data_sha256", calibration.data_sha256);
     h5::set_attr(g, "points", static_cast<std::int64_t>(calibration.points));
   }
   h5::flush(f);
@@ -436,6 +437,8 @@ Model load_model(const std::string& path) {
     r.members.push_back(std::move(mr));
   }
   if (r.screen != h5::get_attr_string(f, "screen")) throw InputError("/@screen and /training/@screen differ");
+  if (h5::exists(f, "/calibration") && !h5::exists(f, "/calibration/spread_scale"))
+    throw InputError("/calibration holds no spread_scale (a damaged or edited file)");
   if (h5::exists(f, "/calibration/spread_scale")) {  // absent in uncalibrated models and files before calibration
     SpreadCalibration& c = m.calibration;
     c.scale = read_array<kOutputs>(f, "/calibration/spread_scale");
@@ -445,9 +448,13 @@ Model load_model(const std::string& path) {
     h5::Handle g = h5::group(f, "/calibration", false);
     c.coverage = h5::get_attr_double(g, "coverage");
     c.split = h5::get_attr_string(g, "split");
+    c.data_sha256 = h5::has_attr(g, "data_sha256") ? h5::get_attr_string(g, "data_sha256") : "";
     const std::int64_t points = h5::get_attr_int(g, "points");
     if (!(c.coverage > 0.0 && c.coverage < 1.0)) throw InputError("/calibration: coverage is not in (0, 1)");
-    if (points < 1) throw InputError("/calibration: points = " + std::to_string(points) + " (must be >= 1)");
+    const std::size_t need = min_calibration_points(c.coverage);
+    if (points < static_cast<std::int64_t>(need))
+      throw InputError("/calibration: points = " + std::to_string(points) + ", fewer than the " + std::to_string(need) +
+                       " a conformal factor at its coverage needs");
     if (members < 2) throw InputError("/calibration is present but the model is a single network (no spread)");
     c.points = static_cast<std::size_t>(points);
   }

@@ -488,18 +488,25 @@ Model train(const TrainInputs& in) {
     if (in.on_member_done && K > 1 && k + 1 < K && k >= resumed) in.on_member_done(model);
   }
   // The ensemble's uncertainty, calibrated on the validation split (calibration.hpp): u = c * spread with
-  // mean +- 2u covering 95.45% of it.
+  // mean +- 2u covering 95.45% of it. A calibration that cannot be fitted (e.g. members agreeing exactly where the
+  // mean is wrong) leaves the trained ensemble uncalibrated rather than losing it.
   if (K > 1) {
     const std::size_t need = min_calibration_points();
     if (splits.validation.size() >= need) {
-      model.calibration = fit_spread_calibration(model, d, splits.validation, "validation");
-      if (in.on_info) {
-        std::ostringstream os;
-        os << "calibration: the spread's factor to a 2-sigma-equivalent uncertainty (split conformal on the "
-           << splits.validation.size() << " validation points):";
-        for (std::size_t j = 0; j < kOutputs; ++j)
-          os << " " << output_keys()[j] << " " << std::setprecision(3) << model.calibration.scale[j];
-        in.on_info(os.str());
+      try {
+        model.calibration = fit_spread_calibration(model, d, splits.validation, "validation");
+        model.calibration.data_sha256 = in.data_sha256;
+        if (in.on_info) {
+          std::ostringstream os;
+          os << "calibration: u = c * spread with mean +- 2u covering 95.45% (split conformal on the "
+             << splits.validation.size() << " validation points), c:";
+          for (std::size_t j = 0; j < kOutputs; ++j)
+            os << " " << output_keys()[j] << " " << std::setprecision(3) << model.calibration.scale[j];
+          in.on_info(os.str());
+        }
+      } catch (const InputError& e) {
+        model.calibration = {};
+        if (in.on_info) in.on_info(std::string("calibration: none: ") + e.what());
       }
     } else if (in.on_info) {
       in.on_info("calibration: none (" + std::to_string(splits.validation.size()) +

@@ -62,9 +62,10 @@ TEST(Calibration, FactorRecoversTheScaleOfNormalErrors) {
   }
   const double c = conformal_spread_scale(err, spread, kTwoSigmaCoverage, "normal errors");
   EXPECT_NEAR(c, c_true, 0.03 * c_true);
-  // Calibrated, 95.45% of these very points are within 2u (at least the conformal rank, at most one more tie).
+  // Calibrated, 95.45% of these very points are within 2u: at least the conformal rank (the quantile point itself
+  // included, in floating point), at most one more.
   std::size_t within = 0;
-  for (std::size_t i = 0; i < n; ++i) within += err[i] <= 2.0 * c * spread[i] * (1 + 1e-12);
+  for (std::size_t i = 0; i < n; ++i) within += err[i] <= 2.0 * c * spread[i];
   const double rank = std::ceil(double(n + 1) * kTwoSigmaCoverage);
   EXPECT_GE(double(within), rank);
   EXPECT_LE(double(within), rank + 1);
@@ -147,13 +148,13 @@ TEST(Calibration, TrainedEnsembleIsCalibratedOnItsValidationSplit) {
     EXPECT_EQ(m.calibration.scale[k], conformal_spread_scale(e, s, kTwoSigmaCoverage, "ref")) << output_keys()[k];
     EXPECT_GT(m.calibration.scale[k], 0.0) << output_keys()[k];
   }
-  // evaluate: on validation at least rank(n)/n = ceil(41 * 0.9545) / 40 = 40/40 within 2u (less one point for the
-  // rounding of (|e| / s) * s at the quantile point itself).
+  // evaluate: on validation at least rank(n)/n = ceil(41 * 0.9545) / 40 = 40/40 within 2u.
   const Evaluation ev = evaluate(m, f.data, "sha-of-data");
   const SplitStats& val = ev.splits[1];
   ASSERT_EQ(val.name, "validation");
+  EXPECT_EQ(m.calibration.data_sha256, "sha-of-data");
   for (std::size_t k = 0; k < kOutputs; ++k) {
-    EXPECT_GE(val.params[k].within_2_uncertainty, 39.0 / 40.0) << output_keys()[k];
+    EXPECT_EQ(val.params[k].within_2_uncertainty, 1.0) << output_keys()[k];
     EXPECT_NEAR(val.params[k].uncertainty_mean, m.calibration.scale[k] * val.params[k].spread_mean,
                 1e-12 * val.params[k].uncertainty_mean);
   }
@@ -178,13 +179,69 @@ TEST(Calibration, TrainedEnsembleIsCalibratedOnItsValidationSplit) {
     h5::Handle h = h5::open_file(p, true);
     h5::write(h, "/calibration/spread_scale", std::vector<double>{1, 1, 1, -2, 1, 1, 1, 1});
   }
-  try {
-    Model::load(p);
-    ADD_FAILURE() << "a negative calibration factor was accepted";
-  } catch (const photoinj::InputError& e) {
-    EXPECT_NE(std::string(e.what()).find(p), std::string::npos) << e.what();
-    EXPECT_NE(std::string(e.what()).find("/calibration/spread_scale"), std::string::npos) << e.what();
+  auto expect_load_error = [&](const std::string& fragment) {
+    try {
+      Model::load(p);
+      ADD_FAILURE() << "no error for " << fragment;
+    } catch (const photoinj::InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(p), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << e.what();
+    }
+  };
+  expect_load_error("/calibration/spread_scale: a factor is negative");
+  // Fewer points than any conformal factor needs.
+  m.save(p);
+  {
+    h5::Handle h = h5::open_file(p, true);
+    h5::Handle g = h5::group(h, "/calibration", false);
+    h5::set_attr(g, "points", static_cast<std::int64_t>(20));
   }
+  expect_load_error("points = 20");
+  // A calibration group without its factors.
+  m.save(p);
+  {
+    h5::Handle h = h5::open_file(p, true);
+    H5Ldelete(h, "/calibration/spread_scale", H5P_DEFAULT);
+  }
+  expect_load_error("/calibration holds no spread_scale");
+  // A calibration in a single network's file: it has no spread to scale.
+  Model single = m.member_model(0);
+  single.save(p);
+  {
+    h5::Handle h = h5::open_file(p, true);
+    h5::write(h, "/calibration/spread_scale", std::vector<double>(kOutputs, 1.0));
+    h5::Handle g = h5::group(h, "/calibration", false);
+    h5::set_attr(g, "coverage", kTwoSigmaCoverage);
+    h5::set_attr(g, "split", std::string("validation"));
+    h5::set_attr(g, "points", static_cast<std::int64_t>(40));
+  }
+  expect_load_error("single network");
+}
+
+TEST(Calibration, AnUnfittableCalibrationLeavesTheTrainedEnsembleUncalibrated) {
+  // Members that start from one network and cannot move (step size 1e-12: updates below float resolution) agree
+  // exactly: spread 0 at points where the mean is wrong, which no factor covers. Training must still return the
+  // ensemble, uncalibrated, and say why, rather than lose the members it trained.
+  pt::SyntheticGunData f("calibration_unfittable");
+  const Model init = pt::train_with_threads(f.data, pt::small_train_config(2, 1), 2);
+  TrainConfig c = pt::small_train_config(1, 2);
+  c.split.validation = SplitSize::count(40);
+  c.optimizer.adadelta.lr = 1e-12;
+  std::vector<std::string> info;
+  TrainInputs in;
+  in.data = &f.data;
+  in.config = c;
+  in.init = &init;
+  in.init_path = "init.h5";
+  in.on_info = [&](const std::string& line) { info.push_back(line); };
+  const Model m = train(in);
+  ASSERT_EQ(m.n_members(), 2u);
+  ASSERT_TRUE(m.member(0).params() == m.member(1).params()) << "the members moved: the premise does not hold";
+  EXPECT_FALSE(m.calibrated());
+  bool said = false;
+  for (const std::string& s : info)
+    said = said || (s.rfind("calibration: none: ", 0) == 0 && s.find("spread 0") != std::string::npos);
+  EXPECT_TRUE(said);
 }
 
 TEST(Calibration, TooFewValidationPointsLeaveTheEnsembleUncalibrated) {

@@ -288,6 +288,16 @@ TEST(Cli, EnsembleTrainsPredictsWithSpreadAndEvaluatesCoverage) {
   const Model mc = Model::load(cal);
   ASSERT_TRUE(mc.calibrated());
   EXPECT_EQ(mc.calibration.points, cj["points"].get<std::size_t>());
+  EXPECT_EQ(mc.calibration.data_sha256, sha256_file(other));
+  // In place (--out = --model), with the ONNX export of the calibrated model: the file is replaced whole, no
+  // temporary is left beside it, and the ONNX file is written.
+  const std::string onnx = (f.dir / "ens_cal.onnx").string();
+  const auto inplace =
+      pt::run(pt::exe() + " calibrate --model " + cal + " --data " + other + " --out " + cal + " --onnx " + onnx);
+  ASSERT_EQ(inplace.status, 0) << inplace.output;
+  EXPECT_TRUE(std::filesystem::exists(onnx));
+  EXPECT_FALSE(std::filesystem::exists(cal + ".calibrating.h5"));
+  EXPECT_EQ(Model::load(cal).calibration, mc.calibration);
   const auto jc = run_json(pt::exe() + " predict --model " + cal + " --data " + f.data + " --point 7 --json");
   for (std::size_t k = 0; k < kOutputs; ++k)
     EXPECT_DOUBLE_EQ(jc["uncertainty"][output_keys()[k]].get<double>(), mc.calibration.scale[k] * p.spread[k])

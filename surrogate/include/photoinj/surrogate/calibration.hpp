@@ -14,13 +14,23 @@
 //   q = the ceil((n + 1) * coverage)-th smallest score,   c = q / 2,
 //
 // so that the interval mean +- 2u holds the truth with probability >= coverage for a new point exchangeable with
-// the calibration points (ibid., Theorem 2.2 with the normalized score). With coverage = 0.9545, the share of a
-// normal distribution within two standard deviations, u reads as a standard deviation: mean +- 2u is the 95%
-// interval, as ±2σ of a calibrated normal error.
+// the calibration points (ibid., Theorem 2.2 with the normalized score). coverage = 0.9545 is the share of a normal
+// distribution within two standard deviations, so u is scaled like a standard deviation at the 2-sigma level only:
+// mean +- 2u is the 95% interval. It is not a standard deviation at other levels. The errors have heavier tails
+// than a normal distribution, and mean +- 1u holds more than 68% (docs/results.md).
 //
-// The points photoinj fits on are the validation split, which also chose each member's best epoch (early
-// stopping): its errors are slightly smaller than an unseen point's, so the held-out laser distributions (the test
-// split) are the check that counts.
+// What the guarantee is and is not:
+// - It is marginal: an average over draws of the calibration set. For one fitted c the coverage of new points
+//   is itself random, Beta(rank, n + 1 - rank): 96.1% +- 1.7% at n = 126, and below 90% with probability 0.11 at
+//   n = 21.
+// - It holds for each beam parameter on its own, not jointly for all eight.
+// - It needs the new point to be exchangeable with the calibration points. The points train fits on are the
+//   validation split, which also chose each member's best epoch (early stopping), and which comes from the
+//   training distributions. Its errors are smaller than those at a new laser distribution, so the held-out
+//   distributions (the test split) are the check that counts, and `photoinj calibrate --data` on a scan of new
+//   distributions is the better fit.
+// - The truth here is the label: the tracker's value with its own macroparticle noise, not the noiseless beam
+//   parameter.
 
 #include <array>
 #include <cstddef>
@@ -39,7 +49,8 @@ inline constexpr double kTwoSigmaCoverage = 0.9544997361036416;
 struct SpreadCalibration {
   std::array<double, kOutputs> scale{};  ///< c_k (dimensionless): u_k = c_k * spread_k
   double coverage = kTwoSigmaCoverage;   ///< target share of |error| <= 2u on the calibration points
-  std::string split;                     ///< the points it was fitted on: "validation"
+  std::string split;                     ///< the points it was fitted on: "validation", or a dataset's path
+  std::string data_sha256;               ///< SHA-256 of the dataset file those points are from ("" if not known)
   std::size_t points = 0;                ///< how many; 0 = not calibrated
   bool fitted() const { return points > 0; }
   bool operator==(const SpreadCalibration&) const = default;
