@@ -234,6 +234,17 @@ TEST(ScanConfig, ShippedScanFilesParseAndThePaperScansHaveThePaperSizes) {
       EXPECT_EQ(c.image.fov_m, coarse.image.fov_m);
     } else if (e.path().filename() == "gun_small.toml") {  // gun_fine's top-hats and beam line, 2000 particles
       EXPECT_EQ(c.n_points(), 4u * 13u * 21u);
+    } else if (e.path().filename() == "gun_small_calibration_wide.toml") {  // six more new top-hats, same settings
+      EXPECT_EQ(c.n_points(), 6u * 12u * 10u);
+      const ScanConfig small = parse_scan_file((dir / "gun_small.toml").string());
+      const ScanConfig two = parse_scan_file((dir / "gun_small_calibration.toml").string());
+      for (const std::string& l : c.lasers) {
+        EXPECT_EQ(std::count(small.lasers.begin(), small.lasers.end(), l), 0) << l << " is a training distribution";
+        EXPECT_EQ(std::count(two.lasers.begin(), two.lasers.end(), l), 0) << l << " is in gun_small_calibration";
+      }
+      EXPECT_EQ(c.particles, small.particles);
+      EXPECT_EQ(c.phase_deg.values, two.phase_deg.values);
+      EXPECT_EQ(c.solenoid.values, two.solenoid.values);
     } else if (e.path().filename() == "gun_small_calibration.toml") {  // gun_small's beam, new top-hats, off grid
       EXPECT_EQ(c.n_points(), 2u * 12u * 10u);
       const ScanConfig small = parse_scan_file((dir / "gun_small.toml").string());
