@@ -32,7 +32,7 @@ void run(const CalibrateArgs& a) {
   const Dataset data = Dataset::read(a.data, model.record.screen);
   model.check_energy_window(data.energy_window, a.model, a.data);
   const std::string data_sha256 = sha256_file(a.data);
-  const bool training_data = !model.record.data_sha256.empty() && model.record.data_sha256 == data_sha256;
+  const bool training_data = model.trained_on(data_sha256);
   std::vector<std::size_t> points;
   std::string split;
   if (training_data) {

@@ -37,14 +37,11 @@ double calibrated_within_2_spread(std::size_t members) {
 }
 
 namespace {
-bool is_training_data(const Model& model, const std::string& sha256) {
-  return !model.record.data_sha256.empty() && model.record.data_sha256 == sha256;
-}
 // On the training data, exactly the training filter (its particle count); elsewhere the dataset's own count.
 FilterResult model_filter(const Model& model, const Dataset& data, const std::string& sha256) {
-  FilterResult f = filter_points(
-      data, model.record.transmission_min,
-      is_training_data(model, sha256) ? static_cast<std::int64_t>(std::llround(model.record.particles_ref)) : 0);
+  FilterResult f =
+      filter_points(data, model.record.transmission_min,
+                    model.trained_on(sha256) ? static_cast<std::int64_t>(std::llround(model.record.particles_ref)) : 0);
   if (f.kept.empty())
     throw InputError(data.path + ": no point of screen '" + data.screen + "' passes the filter: " + f.summary());
   return f;
@@ -65,7 +62,7 @@ Evaluation evaluate(const Model& model, const Dataset& data, const std::string& 
                      data.path + " holds '" + data.screen + "': ranges must be of the same parameters");
   e.members = model.n_members();
   if (model.calibrated()) e.calibration = model.calibration;
-  e.same_data = is_training_data(model, data_sha256);
+  e.same_data = model.trained_on(data_sha256);
   const FilterResult filtered = model_filter(model, data, data_sha256);
   e.filtered = filtered.kept.size();
   e.particles_ref = filtered.particles_ref;
