@@ -64,10 +64,7 @@ void run(const PredictArgs& a, const CLI::App& cmd) {
     if (a.point < 0 || static_cast<std::size_t>(a.point) >= d.n_points())
       throw InputError("--point " + std::to_string(a.point) + ": " + a.data + " has points 0.." +
                        std::to_string(static_cast<long long>(d.n_points()) - 1));
-    if (d.height != model.image_height() || d.width != model.image_width())
-      throw InputError(a.data + ": images are " + std::to_string(d.height) + "x" + std::to_string(d.width) +
-                       ", the model takes " + std::to_string(model.image_height()) + "x" +
-                       std::to_string(model.image_width()));
+    model.check_image_size(d);
     const std::size_t i = static_cast<std::size_t>(a.point);
     const std::size_t l = static_cast<std::size_t>(d.laser_index[i]);
     image.assign(d.image(l), d.image(l) + d.image_size());

@@ -58,10 +58,7 @@ SpreadCalibration fit_spread_calibration(const Model& model, const Dataset& data
                                          double coverage) {
   if (model.n_members() < 2)
     throw InputError(data.path + ": a single network has no spread to calibrate (train an ensemble: ensemble = K)");
-  if (data.height != model.image_height() || data.width != model.image_width())
-    throw InputError(data.path + ": images are " + std::to_string(data.height) + "x" + std::to_string(data.width) +
-                     ", the model takes " + std::to_string(model.image_height()) + "x" +
-                     std::to_string(model.image_width()));
+  model.check_image_size(data);
   std::vector<const float*> images;
   std::vector<double> phase, solenoid;
   for (std::size_t i : points) {

@@ -53,10 +53,7 @@ Evaluation evaluate(const Model& model, const Dataset& data, const std::string& 
   Evaluation e;
   e.screen = data.screen;
   e.data_path = data.path;
-  if (data.height != model.image_height() || data.width != model.image_width())
-    throw InputError(data.path + ": images are " + std::to_string(data.height) + "x" + std::to_string(data.width) +
-                     ", the model takes " + std::to_string(model.image_height()) + "x" +
-                     std::to_string(model.image_width()));
+  model.check_image_size(data);
   if (range_of.data && range_of.data->screen != data.screen)
     throw InputError(range_of.data->path + ": holds screen '" + range_of.data->screen + "', the evaluated " +
                      data.path + " holds '" + data.screen + "': ranges must be of the same parameters");

@@ -107,6 +107,12 @@ Model Model::member_model(std::size_t k) const {
   return m;
 }
 
+void Model::check_image_size(const Dataset& data) const {
+  if (data.height != image_height() || data.width != image_width())
+    throw InputError(data.path + ": images are " + std::to_string(data.height) + "x" + std::to_string(data.width) +
+                     ", the model takes " + std::to_string(image_height()) + "x" + std::to_string(image_width()));
+}
+
 void Model::check_energy_window(double data_window, const std::string& model_path, const std::string& data_what) const {
   if (same_energy_window(data_window)) return;
   auto describe = [](double w) {

@@ -140,6 +140,8 @@ class Model {
   /// The ensemble spread's calibration (calibration.hpp); not fitted() for a single network or an uncalibrated
   /// ensemble. Saved as /calibration in the model file.
   SpreadCalibration calibration;
+  /// Throws InputError naming the dataset's path when its images are not the model's size.
+  void check_image_size(const Dataset& data) const;
   /// Whether a dataset file of this SHA-256 is the one the model was trained on (its stored splits apply to it).
   bool trained_on(const std::string& data_sha256) const {
     return !record.data_sha256.empty() && record.data_sha256 == data_sha256;
