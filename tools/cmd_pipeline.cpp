@@ -20,6 +20,7 @@
 #include "photoinj/common/config.hpp"
 #include "photoinj/common/error.hpp"
 #include "photoinj/common/version.hpp"
+#include "photoinj/surrogate/model.hpp"
 
 namespace {
 
@@ -31,8 +32,9 @@ struct PipelineConfig {
   std::string scan = "quick";                  ///< "quick" (embedded scans/quick.toml) or a scan file
   std::string compare_scan = "quick_compare";  ///< points the model never saw; "" skips the comparison
   std::string screen;                          ///< screen to learn; "" = the scan's first screen
-  std::int64_t epochs = 0;                     ///< training epochs (0: the train config's, or 150)
-  std::string train_config;                    ///< TOML for `photoinj train --config` ("" = defaults)
+  std::int64_t epochs = 0;                     ///< training epochs (0: the train config's)
+  std::int64_t ensemble = 0;                   ///< networks in the deep ensemble (0: the train config's)
+  std::string train_config;                    ///< TOML for `photoinj train --config` ("" = kDefaultTrainConfig)
   std::int64_t seed = 1;                       ///< training seed
   bool figures = true;                         ///< make the PNG figures (needs Debian's python3-matplotlib)
 
@@ -50,6 +52,8 @@ struct PipelineConfig {
     p.screen = c.get<std::string>("screen", p.screen);
     p.epochs = c.get<std::int64_t>("epochs", p.epochs);
     if (p.epochs < 0) c.fail("epochs", "must be >= 0");
+    p.ensemble = c.get<std::int64_t>("ensemble", p.ensemble);
+    if (p.ensemble < 0 || p.ensemble > 64) c.fail("ensemble", "must be 0 (the train config's) or 1..64");
     p.train_config = resolve(c.get<std::string>("train_config", p.train_config));
     p.seed = c.get<std::int64_t>("seed", p.seed);
     p.figures = c.get<bool>("figures", p.figures);
@@ -57,6 +61,19 @@ struct PipelineConfig {
     return p;
   }
 };
+
+/// The training settings the pipeline uses when its config names no train_config, written into --out as
+/// train.toml so that the run can be repeated from the files it leaves. A five-member deep ensemble, so that every
+/// prediction of the main job carries a calibrated uncertainty (docs/surrogate.md, "Calibrated uncertainty"): the
+/// calibration needs at least 21 validation points, which the paper's 12.5% validation share does not give on the
+/// 180-point embedded scan (17 points), hence 20% here (~27 points).
+constexpr const char* kDefaultTrainConfig = R"(# photoinj pipeline's default training settings (docs/surrogate.md for every key)
+epochs = 150
+ensemble = 5
+
+[split]
+validation = 0.2
+)";
 
 struct PipelineArgs {
   std::string config, out = "out";
@@ -167,17 +184,24 @@ void run(const PipelineArgs& a) {
   });
   std::string table1;
   timed("describe", [&] { run_step("describe", {exe, "describe", data}, &table1); });
-  std::string train_log;
+  std::string train_config = cfg.train_config;
+  if (train_config.empty()) {
+    train_config = (out / "train.toml").string();
+    std::ofstream(train_config) << kDefaultTrainConfig;
+  }
   timed("train", [&] {
-    std::vector<std::string> argv{exe,     "train", "--data", data, "--screen", screen,
-                                  "--out", model,   "--onnx", onnx, "--seed",   std::to_string(cfg.seed)};
-    if (!cfg.train_config.empty()) argv.insert(argv.end(), {"--config", cfg.train_config});
-    if (cfg.epochs > 0 || cfg.train_config.empty())
-      argv.insert(argv.end(), {"--epochs", std::to_string(cfg.epochs > 0 ? cfg.epochs : 150)});
+    std::vector<std::string> argv{exe,    "train", "--data", data,         "--screen", screen, "--out",
+                                  model,  "--onnx", onnx,    "--seed",     std::to_string(cfg.seed),
+                                  "--config", train_config};
+    if (cfg.epochs > 0) argv.insert(argv.end(), {"--epochs", std::to_string(cfg.epochs)});
+    if (cfg.ensemble > 0) argv.insert(argv.end(), {"--ensemble", std::to_string(cfg.ensemble)});
     run_step("train", argv);
   });
   std::string table2;
-  timed("evaluate", [&] { run_step("evaluate", {exe, "evaluate", "--model", model, "--data", data}, &table2); });
+  const std::string points_csv = (out / "evaluate_points.csv").string();
+  timed("evaluate", [&] {
+    run_step("evaluate", {exe, "evaluate", "--model", model, "--data", data, "--points-out", points_csv}, &table2);
+  });
   std::string comparison;
   const std::string compare_h5 = (out / "compare.h5").string();
   if (!cfg.compare_scan.empty()) {
@@ -207,6 +231,8 @@ void run(const PipelineArgs& a) {
       fig("fig2_emittance_vs_solenoid.png", {"emittance", data, screen});
       if (!cfg.compare_scan.empty()) fig("fig4_surrogate_vs_tracker.png", {"compare", compare_h5});
       fig("fig_loss.png", {"loss", model});
+      // An ensemble's uncertainty against its errors on the held-out distribution (or validation when none).
+      if (photoinj::surrogate::Model::load(model).n_members() > 1) fig("fig_reliability.png", {"reliability", points_csv});
     });
   }
 
@@ -214,7 +240,10 @@ void run(const PipelineArgs& a) {
   std::ofstream r(out / "report.md");
   r << "# photoinj pipeline report\n\n"
     << "photoinj " << photoinj::version() << "; scan `" << fs::path(scan_file).filename().string() << "`; screen `"
-    << screen << "`; output directory `" << out.string() << "`.\n\n"
+    << screen << "`; training settings `" << fs::path(train_config).filename().string() << "`"
+    << (cfg.epochs > 0 ? ", --epochs " + std::to_string(cfg.epochs) : std::string())
+    << (cfg.ensemble > 0 ? ", --ensemble " + std::to_string(cfg.ensemble) : std::string())
+    << "; output directory `" << out.string() << "`.\n\n"
     << "## Table 1: parameter ranges of the dataset (`photoinj describe dataset.h5`)\n\n```\n"
     << table1
     << "```\n\n## Table 2 analog: surrogate accuracy (`photoinj evaluate --model model.h5 --data dataset.h5`)\n\n```\n"
@@ -243,7 +272,7 @@ void setup(CLI::App& root) {
       "CNN (+ ONNX) -> evaluate (the paper's Tables 1 and 2) -> compare with the tracker on unseen points -> "
       "figures and report.md in --out. Re-running resumes the scans.");
   cmd->add_option("--config", a->config,
-                  "Pipeline settings (TOML: scan, compare_scan, screen, epochs, train_config, seed, figures)")
+                  "Pipeline settings (TOML: scan, compare_scan, screen, epochs, ensemble, train_config, seed, figures)")
       ->check(CLI::ExistingFile);
   cmd->add_option("--out", a->out, "Output directory")->default_str("out");
   cmd->callback([a] { run(*a); });

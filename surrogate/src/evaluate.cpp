@@ -75,15 +75,15 @@ Evaluation evaluate(const Model& model, const Dataset& data, const std::string& 
     return out;
   };
   if (e.same_data) {
-    e.splits.push_back({"train", as_points(model.record.train, "train"), {}});
-    e.splits.push_back({"validation", as_points(model.record.validation, "validation"), {}});
-    if (!model.record.test.empty()) e.splits.push_back({"test", as_points(model.record.test, "test"), {}});
+    e.splits.push_back({"train", as_points(model.record.train, "train"), {}, {}});
+    e.splits.push_back({"validation", as_points(model.record.validation, "validation"), {}, {}});
+    if (!model.record.test.empty()) e.splits.push_back({"test", as_points(model.record.test, "test"), {}, {}});
   } else {
     e.note = data.path + " is not the dataset the model was trained on (" + model.record.data_file +
              "): every point that passes the filter is reported as test";
-    e.splits.push_back({"train", {}, {}});
-    e.splits.push_back({"validation", {}, {}});
-    e.splits.push_back({"test", filtered.kept, {}});
+    e.splits.push_back({"train", {}, {}, {}});
+    e.splits.push_back({"validation", {}, {}, {}});
+    e.splits.push_back({"test", filtered.kept, {}, {}});
   }
 
   const Dataset& range_data = range_of.data ? *range_of.data : data;
@@ -280,6 +280,13 @@ std::string format_tables(const Evaluation& e) {
       os << buf;
     }
     os << "\n";
+    // Below about coverage / (1 - coverage) points the finite-sample quantile's rank ceil((n + 1) coverage) is n
+    // itself: each factor is then the largest |error|/spread of the calibration set, which one outlier sets.
+    const auto n = static_cast<double>(e.calibration.points);
+    if (std::ceil((n + 1.0) * e.calibration.coverage) >= n)
+      os << "(with only " << e.calibration.points
+         << " calibration points each c is their largest |error| / (2 spread), set by one point: a conservative "
+            "u; more calibration points make it tighter, photoinj calibrate)\n";
   }
   return os.str();
 }

@@ -162,6 +162,14 @@ TEST(Calibration, TrainedEnsembleIsCalibratedOnItsValidationSplit) {
   EXPECT_EQ(j["calibration"]["points"], 40);
   EXPECT_TRUE(j["splits"]["validation"]["beta_x_m"].contains("within_2_uncertainty")) << j.dump();
   EXPECT_NE(format_tables(ev).find("calibrated uncertainty"), std::string::npos);
+  // With n <= 42 points the rank ceil((n + 1) 0.9545) is n: every factor is the largest ratio, and the table says so;
+  // from n = 43 on (rank 42) it is a true quantile.
+  EXPECT_NE(format_tables(ev).find("with only 40 calibration points"), std::string::npos);
+  for (const std::size_t n : {42u, 43u}) {
+    Evaluation other = ev;
+    other.calibration.points = n;
+    EXPECT_EQ(format_tables(other).find("with only") != std::string::npos, n == 42u) << n;
+  }
   // One member alone is not calibrated (no spread): uncertainty NaN, and evaluate says nothing of it.
   const Model one = m.member_model(0);
   EXPECT_FALSE(one.calibrated());

@@ -62,7 +62,7 @@ struct PipelineFixture : public ::testing::Test {
     std::ofstream(dir / "train_scan.toml") << kTrainScan;
     std::ofstream(dir / "compare_scan.toml") << kCompareScan;
     std::ofstream(dir / "pipeline.toml") << "scan = \"train_scan.toml\"\ncompare_scan = \"compare_scan.toml\"\n"
-                                            "epochs = 200\nseed = 5\n";
+                                            "epochs = 200\nensemble = 3\nseed = 5\n";
     pipeline =
         run(exe() + " pipeline --config " + (dir / "pipeline.toml").string() + " --out " + (dir / "out").string());
   }
@@ -78,13 +78,14 @@ TEST_F(PipelineFixture, WritesDatasetModelOnnxReportAndFigures) {
   for (const char* f : {"dataset.h5", "model.h5", "model.onnx", "compare.h5", "report.md"})
     EXPECT_TRUE(fs::exists(out / f)) << f;
   // The four figures are valid PNG files (signature and a non-trivial size).
-  for (const char* f :
-       {"fig1_cathode_images.png", "fig2_emittance_vs_solenoid.png", "fig4_surrogate_vs_tracker.png", "fig_loss.png"})
+  for (const char* f : {"fig1_cathode_images.png", "fig2_emittance_vs_solenoid.png", "fig4_surrogate_vs_tracker.png",
+                        "fig_loss.png", "fig_reliability.png"})
     EXPECT_TRUE(is_png(out / f)) << f;
   std::ifstream r(out / "report.md");
   std::string report((std::istreambuf_iterator<char>(r)), std::istreambuf_iterator<char>());
   for (const char* section : {"Table 1", "Table 2 analog", "Surrogate against tracker", "Figures", "Run time"})
     EXPECT_NE(report.find(section), std::string::npos) << section;
+  EXPECT_NE(report.find("training settings `train.toml`, --epochs 200, --ensemble 3"), std::string::npos) << report;
 
   // The comparison figure for a chosen distribution (the paper's Figure 4 bottom is the asymmetric Gaussian), by
   // its spec; an unknown spec or an index past the compare scan's one laser is an error that names it.
@@ -106,7 +107,8 @@ TEST_F(PipelineFixture, WritesDatasetModelOnnxReportAndFigures) {
 // Why a quarter: the gun-exit energy and beta are smooth in phase and solenoid (a few % of their range change per
 // grid step), so interpolating between grid lines should cost little, while a constant predictor's error is a
 // sizeable fraction of the range; an untrained or broken network sits near ratio 1. Measured with this
-// configuration (seed 5, 200 epochs): energy 0.17, beta_x 0.08, beta_y 0.06. A coarser 9 x 5 grid with 300
+// configuration (seed 5, 200 epochs): energy 0.17, beta_x 0.08, beta_y 0.06 for one network (the pipeline's
+// default until session 15); 0.06, 0.07, 0.03 for the three-member ensemble the fixture now trains. A coarser 9 x 5 grid with 300
 // epochs gave 0.25-0.32 (underfit), which is why the grid is 17 x 7. Only smooth parameters are checked: the count
 // of transmitted particles at 200 macroparticles is noisy at the level of its range here.
 TEST_F(PipelineFixture, SurrogatePredictsTrackerOnUnseenSettings) {
@@ -185,6 +187,40 @@ TEST(Figures, BadInputFailsLoudly) {
   auto unknown = run("/usr/bin/python3 " + script + " nosuchfigure a b");
   EXPECT_EQ(unknown.status, 1) << unknown.output;
   EXPECT_FALSE(fs::exists(dir / "x.png"));
+}
+
+// With no train_config the pipeline trains by its default settings, written into --out as train.toml so the run
+// can be repeated from its files; `ensemble` overrides their member count. The model is then an ensemble whose
+// uncertainty is calibrated: the default 20% validation share of this fixture's 119 points gives 24 validation
+// points, above the 21 the conformal fit needs (docs/surrogate.md), and evaluate's points file carries it.
+TEST_F(PipelineFixture, TrainsACalibratedEnsembleByDefault) {
+  ASSERT_EQ(pipeline.status, 0) << pipeline.output;
+  const fs::path out = dir / "out";
+  ASSERT_TRUE(fs::exists(out / "train.toml"));
+  std::ifstream t(out / "train.toml");
+  const std::string train_toml((std::istreambuf_iterator<char>(t)), std::istreambuf_iterator<char>());
+  EXPECT_NE(train_toml.find("ensemble = 5"), std::string::npos) << train_toml;
+  auto ev = run(exe() + " evaluate --model " + (out / "model.h5").string() + " --data " +
+                    (out / "dataset.h5").string() + " --json",
+                false);
+  ASSERT_EQ(ev.status, 0) << ev.output;
+  const auto j = nlohmann::json::parse(ev.output);
+  EXPECT_EQ(j["ensemble_members"].get<int>(), 3);
+  EXPECT_EQ(j["calibration"]["points"].get<int>(), 24) << j["calibration"].dump();
+  std::ifstream pts(out / "evaluate_points.csv");
+  std::string header;
+  std::getline(pts, header);
+  EXPECT_NE(header.find("energy_MeV_uncertainty"), std::string::npos) << header;
+}
+
+TEST(Pipeline, BadEnsembleIsAnError) {
+  const auto dir = photoinj::testing::temp_dir("pipeline_bad_ensemble");
+  std::ofstream(dir / "p.toml") << "scan = \"quick\"\nensemble = 65\n";
+  auto res = run(exe() + " pipeline --config " + (dir / "p.toml").string() + " --out " + (dir / "o").string());
+  EXPECT_NE(res.status, 0);
+  EXPECT_NE(res.output.find("p.toml"), std::string::npos) << res.output;
+  EXPECT_NE(res.output.find("ensemble"), std::string::npos) << res.output;
+  EXPECT_FALSE(fs::exists(dir / "o" / "dataset.h5"));
 }
 
 TEST(Pipeline, UnknownConfigKeyIsAnError) {
