@@ -213,6 +213,45 @@ TEST_F(PipelineFixture, TrainsACalibratedEnsembleByDefault) {
   EXPECT_NE(header.find("energy_MeV_uncertainty"), std::string::npos) << header;
 }
 
+// tools/analysis/paper_tables.py (the validation MAE against the paper's Tables 2 and 3, with a bootstrap band)
+// recomputes from evaluate's points file exactly the MAE % of range that evaluate itself reports: the same points,
+// labels, predictions and ranges, so they agree to rounding (the CSV holds 17 significant digits).
+TEST_F(PipelineFixture, PaperTablesScriptAgreesWithEvaluate) {
+  ASSERT_EQ(pipeline.status, 0) << pipeline.output;
+  const fs::path out = dir / "out";
+  auto ev = run(exe() + " evaluate --model " + (out / "model.h5").string() + " --data " +
+                    (out / "dataset.h5").string() + " --json",
+                false);
+  ASSERT_EQ(ev.status, 0) << ev.output;
+  const auto j = nlohmann::json::parse(ev.output);
+  const std::string script =
+      "/usr/bin/python3 " + (photoinj::testing::source_dir() / "tools/analysis/paper_tables.py").string();
+  const fs::path js = dir / "paper_tables.json";
+  auto pt = run(script + " --table 2 --resamples 500 " + (out / "evaluate_points.csv").string() + " " +
+                (out / "evaluate_points.csv").string() + " --json " + js.string());
+  ASSERT_EQ(pt.status, 0) << pt.output;
+  std::ifstream f(js);
+  const auto p = nlohmann::json::parse(f);
+  ASSERT_EQ(p["runs"].size(), 2u);
+  const auto& r = p["runs"][0];
+  EXPECT_EQ(r["points"].get<int>(), j["splits"]["validation"]["count"].get<int>());
+  for (std::size_t k = 0; k < p["parameters"].size(); ++k) {
+    const std::string key = p["parameters"][k];
+    const double want = j["splits"]["validation"][key]["mae_pct_of_range"];
+    EXPECT_NEAR(r["mae_pct"][k].get<double>(), want, 1e-9 * want) << key;
+    // The bootstrap band brackets the sample's own MAE, and the paper's verdict is the comparison itself.
+    EXPECT_LE(r["band_5_95_pct"][k][0].get<double>(), want) << key;
+    EXPECT_GE(r["band_5_95_pct"][k][1].get<double>(), want) << key;
+    EXPECT_EQ(r["meets"][k].get<bool>(), want <= p["paper_mae_pct"][k].get<double>()) << key;
+  }
+  EXPECT_FALSE(r.contains("test_over_validation"));  // one distribution: no held-out test split
+  EXPECT_EQ(p["summary"]["runs"].get<int>(), 2);
+  // Bad input names the file.
+  auto bad = run(script + " --table 3 " + (dir / "no_such.csv").string());
+  EXPECT_EQ(bad.status, 1);
+  EXPECT_NE(bad.output.find("no_such.csv"), std::string::npos) << bad.output;
+}
+
 TEST(Pipeline, BadEnsembleIsAnError) {
   const auto dir = photoinj::testing::temp_dir("pipeline_bad_ensemble");
   std::ofstream(dir / "p.toml") << "scan = \"quick\"\nensemble = 65\n";

@@ -1,0 +1,100 @@
+#!/usr/bin/env bash
+# SPDX-License-Identifier: GPL-3.0-or-later
+# The paper-scale CC2 result (docs/results.md, "The complete CC2 data"), every step resumable, so that it can be
+# run across sessions or machines: re-running it continues where it stopped and skips what is finished.
+#
+#   1. data:  scans/cc2_fine.toml in two strided shards -> DATA/cc2_fine_s{0,1}of2.h5, merged into
+#             DATA/cc2_fine.h5 (4347 points, +-5% energy window at cc2_exit), and scans/gun_fine.toml ->
+#             DATA/gun_fine.h5 (4599 points to gun_exit). `scan --resume` continues a shard (its journal keeps every finished
+#             point) and does nothing to a finished one.
+#   2. gun:   the five-member gun ensemble, surrogate/configs/gun_paper_ensemble_mixup.toml -> OUT/gun_mix_ens5.h5
+#   3. CC2:   for each seed, the five-member CC2 ensemble from the gun ensemble (--init-from), the committed recipe
+#             surrogate/configs/cc2_paper_split_ensemble_mixup_huber_e1000.toml -> OUT/cc2_ens5_seed<S>.h5;
+#             `train --resume` keeps the finished members of an interrupted ensemble.
+#   4. table: evaluate --points-out for each seed and tools/analysis/paper_tables.py --table 3 over the seeds
+#             (validation MAE against the paper's Table 3, bootstrap band, how many seeds meet each target).
+#
+# Usage: bash tools/reproduce_table3.sh [--data DIR] [--out DIR] [--seeds "1 2 3"] [--jobs N] [--until STEP]
+#   --data DIR   datasets (default data/, which git keeps: docs in data/README.md)
+#   --out DIR    models, tables and logs (default out/table3)
+#   --seeds      CC2 training seeds (default "1 2 3")
+#   --until STEP stop after step data, gun or cc2 (default: all four)
+# Cost on 2 cores (docs/results.md): gun_fine ~1-1.7 h, cc2_fine ~2-4 h, the gun ensemble ~25 min, each CC2
+# ensemble ~55-65 min. Environment: P (the photoinj executable, default build/release/tools/photoinj).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+P=${P:-build/release/tools/photoinj}
+DATA=data
+OUT=out/table3
+SEEDS="1 2 3"
+JOBS=$(nproc)
+UNTIL=table
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --data) DATA=$2; shift 2 ;;
+    --out) OUT=$2; shift 2 ;;
+    --seeds) SEEDS=$2; shift 2 ;;
+    --jobs) JOBS=$2; shift 2 ;;
+    --until) UNTIL=$2; shift 2 ;;
+    *) echo "reproduce_table3.sh: unknown option '$1'" >&2; exit 2 ;;
+  esac
+done
+case "$UNTIL" in data|gun|cc2|table) ;; *) echo "reproduce_table3.sh: --until: data, gun, cc2 or table, not '$UNTIL'" >&2; exit 2 ;; esac
+[ -x "$P" ] || { echo "reproduce_table3.sh: $P is not an executable (bash tools/build.sh first, or set P)" >&2; exit 2; }
+mkdir -p "$DATA" "$OUT"
+log() { echo "[$(date -u +%FT%TZ)] $*" | tee -a "$OUT/reproduce.log" >&2; }
+log "photoinj $("$P" --version | head -1); data $DATA, out $OUT, seeds $SEEDS, jobs $JOBS"
+
+scan() {  # scan CONFIG OUT.h5 [--shard I/N]: fresh, or --resume of what is there (a no-op when finished)
+  local cfg=$1 out=$2; shift 2
+  local resume=()
+  if [ -e "$out" ] || [ -e "$out.journal" ]; then resume=(--resume); fi
+  log "scan $cfg $* -> $out ${resume[*]}"
+  "$P" scan "$cfg" --out "$out" --jobs "$JOBS" --progress lines "${resume[@]}" "$@"
+}
+
+# 1. data
+if [ ! -e "$DATA/cc2_fine.h5" ]; then
+  for s in 0 1; do scan scans/cc2_fine.toml "$DATA/cc2_fine_s${s}of2.h5" --shard "$s/2"; done
+  log "merge -> $DATA/cc2_fine.h5"
+  "$P" merge "$DATA/cc2_fine_s0of2.h5" "$DATA/cc2_fine_s1of2.h5" --out "$DATA/cc2_fine.h5"
+fi
+[ -e "$DATA/gun_fine.h5" ] && [ ! -e "$DATA/gun_fine.h5.journal" ] || scan scans/gun_fine.toml "$DATA/gun_fine.h5"
+"$P" describe "$DATA/gun_fine.h5" > "$OUT/gun_fine_table1.txt"
+"$P" describe "$DATA/cc2_fine.h5" > "$OUT/cc2_fine_table1.txt"
+[ "$UNTIL" = data ] && exit 0
+
+train() {  # train OUT.h5 ARGS...: skipped when OUT.h5 exists (train writes it only when every member is done)
+  local out=$1; shift
+  if [ -e "$out" ]; then log "have $out"; return; fi
+  local resume=()
+  [ -e "$out.partial.h5" ] && resume=(--resume)
+  log "train $* -> $out ${resume[*]}"
+  "$P" train --out "$out" --quiet "${resume[@]}" "$@" > "${out%.h5}.train.txt"
+}
+
+# 2. gun
+train "$OUT/gun_mix_ens5.h5" --data "$DATA/gun_fine.h5" --screen gun_exit \
+  --config surrogate/configs/gun_paper_ensemble_mixup.toml
+[ "$UNTIL" = gun ] && exit 0
+
+# 3. CC2, one ensemble per seed
+for s in $SEEDS; do
+  train "$OUT/cc2_ens5_seed$s.h5" --data "$DATA/cc2_fine.h5" --screen cc2_exit --seed "$s" \
+    --init-from "$OUT/gun_mix_ens5.h5" --config surrogate/configs/cc2_paper_split_ensemble_mixup_huber_e1000.toml
+done
+[ "$UNTIL" = cc2 ] && exit 0
+
+# 4. table
+points=()
+for s in $SEEDS; do
+  "$P" evaluate --model "$OUT/cc2_ens5_seed$s.h5" --data "$DATA/cc2_fine.h5" \
+    --points-out "$OUT/cc2_ens5_seed${s}_points.csv" > "$OUT/cc2_ens5_seed${s}_evaluate.txt"
+  points+=("$OUT/cc2_ens5_seed${s}_points.csv")
+done
+"$P" evaluate --model "$OUT/gun_mix_ens5.h5" --data "$DATA/gun_fine.h5" \
+  --points-out "$OUT/gun_mix_ens5_points.csv" > "$OUT/gun_mix_ens5_evaluate.txt"
+/usr/bin/python3 tools/analysis/paper_tables.py --table 2 "$OUT/gun_mix_ens5_points.csv" \
+  --json "$OUT/table2.json" | tee "$OUT/table2.txt"
+/usr/bin/python3 tools/analysis/paper_tables.py --table 3 "${points[@]}" --json "$OUT/table3.json" | tee "$OUT/table3.txt"
+log "done: $OUT/table2.txt, $OUT/table3.txt"
