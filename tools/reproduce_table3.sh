@@ -12,7 +12,9 @@
 #             surrogate/configs/cc2_paper_split_ensemble_mixup_huber_e1000.toml -> OUT/cc2_ens5_seed<S>.h5;
 #             `train --resume` keeps the finished members of an interrupted ensemble.
 #   4. table: evaluate --points-out for each seed and tools/analysis/paper_tables.py --table 3 over the seeds
-#             (validation MAE against the paper's Table 3, bootstrap band, how many seeds meet each target).
+#             (validation MAE against the paper's Table 3, bootstrap band, how many seeds meet each target);
+#             Table 2 for the gun ensemble too, as context: it is the transfer start, not the gun result of issue
+#             6 (that one, gun_paper_split_mixup.toml tested on scans/gun_heldout.toml, is in the README).
 #
 # Usage: bash tools/reproduce_table3.sh [--data DIR] [--out DIR] [--seeds "1 2 3"] [--jobs N] [--until STEP]
 #   --data DIR   datasets (default data/, which git keeps: docs in data/README.md)
