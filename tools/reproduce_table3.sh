@@ -17,10 +17,13 @@
 #             6 (that one, gun_paper_split_mixup.toml tested on scans/gun_heldout.toml, is in the README).
 #
 # Usage: bash tools/reproduce_table3.sh [--data DIR] [--out DIR] [--seeds "1 2 3"] [--jobs N] [--until STEP]
+#                                       [--init-from GUN.h5]
 #   --data DIR   datasets (default data/, which git keeps: docs in data/README.md)
 #   --out DIR    models, tables and logs (default out/table3)
 #   --seeds      CC2 training seeds (default "1 2 3")
 #   --until STEP stop after step data, gun or cc2 (default: all four)
+#   --init-from  start the CC2 ensembles from this gun ensemble instead (skips gun_fine and step 2; a deviation
+#                from the recorded recipe, to be said beside any table it makes)
 # Cost on 2 cores (docs/results.md): gun_fine ~1-1.7 h, cc2_fine ~2-4 h, the gun ensemble ~25 min, each CC2
 # ensemble ~55-65 min. Environment: P (the photoinj executable, default build/release/tools/photoinj).
 set -euo pipefail
@@ -31,6 +34,7 @@ OUT=out/table3
 SEEDS="1 2 3"
 JOBS=$(nproc)
 UNTIL=table
+INIT=
 while [ $# -gt 0 ]; do
   case "$1" in
     --data) DATA=$2; shift 2 ;;
@@ -38,6 +42,7 @@ while [ $# -gt 0 ]; do
     --seeds) SEEDS=$2; shift 2 ;;
     --jobs) JOBS=$2; shift 2 ;;
     --until) UNTIL=$2; shift 2 ;;
+    --init-from) INIT=$2; shift 2 ;;
     *) echo "reproduce_table3.sh: unknown option '$1'" >&2; exit 2 ;;
   esac
 done
@@ -61,8 +66,10 @@ if [ ! -e "$DATA/cc2_fine.h5" ]; then
   log "merge -> $DATA/cc2_fine.h5"
   "$P" merge "$DATA/cc2_fine_s0of2.h5" "$DATA/cc2_fine_s1of2.h5" --out "$DATA/cc2_fine.h5"
 fi
-[ -e "$DATA/gun_fine.h5" ] && [ ! -e "$DATA/gun_fine.h5.journal" ] || scan scans/gun_fine.toml "$DATA/gun_fine.h5"
-"$P" describe "$DATA/gun_fine.h5" > "$OUT/gun_fine_table1.txt"
+if [ -z "$INIT" ]; then
+  [ -e "$DATA/gun_fine.h5" ] && [ ! -e "$DATA/gun_fine.h5.journal" ] || scan scans/gun_fine.toml "$DATA/gun_fine.h5"
+  "$P" describe "$DATA/gun_fine.h5" > "$OUT/gun_fine_table1.txt"
+fi
 "$P" describe "$DATA/cc2_fine.h5" > "$OUT/cc2_fine_table1.txt"
 [ "$UNTIL" = data ] && exit 0
 
@@ -76,14 +83,21 @@ train() {  # train OUT.h5 ARGS...: skipped when OUT.h5 exists (train writes it o
 }
 
 # 2. gun
-train "$OUT/gun_mix_ens5.h5" --data "$DATA/gun_fine.h5" --screen gun_exit \
-  --config surrogate/configs/gun_paper_ensemble_mixup.toml
+if [ -z "$INIT" ]; then
+  INIT=$OUT/gun_mix_ens5.h5
+  train "$INIT" --data "$DATA/gun_fine.h5" --screen gun_exit --config surrogate/configs/gun_paper_ensemble_mixup.toml
+  GUN_TABLE=1
+else
+  [ -e "$INIT" ] || { echo "reproduce_table3.sh: --init-from $INIT: no such file" >&2; exit 2; }
+  log "CC2 ensembles start from $INIT (not the recorded recipe's gun_mix_ens5.h5)"
+  GUN_TABLE=
+fi
 [ "$UNTIL" = gun ] && exit 0
 
 # 3. CC2, one ensemble per seed
 for s in $SEEDS; do
   train "$OUT/cc2_ens5_seed$s.h5" --data "$DATA/cc2_fine.h5" --screen cc2_exit --seed "$s" \
-    --init-from "$OUT/gun_mix_ens5.h5" --config surrogate/configs/cc2_paper_split_ensemble_mixup_huber_e1000.toml
+    --init-from "$INIT" --config surrogate/configs/cc2_paper_split_ensemble_mixup_huber_e1000.toml
 done
 [ "$UNTIL" = cc2 ] && exit 0
 
@@ -94,9 +108,11 @@ for s in $SEEDS; do
     --points-out "$OUT/cc2_ens5_seed${s}_points.csv" > "$OUT/cc2_ens5_seed${s}_evaluate.txt"
   points+=("$OUT/cc2_ens5_seed${s}_points.csv")
 done
-"$P" evaluate --model "$OUT/gun_mix_ens5.h5" --data "$DATA/gun_fine.h5" \
-  --points-out "$OUT/gun_mix_ens5_points.csv" > "$OUT/gun_mix_ens5_evaluate.txt"
-/usr/bin/python3 tools/analysis/paper_tables.py --table 2 "$OUT/gun_mix_ens5_points.csv" \
-  --json "$OUT/table2.json" | tee "$OUT/table2.txt"
+if [ -n "$GUN_TABLE" ]; then
+  "$P" evaluate --model "$INIT" --data "$DATA/gun_fine.h5" \
+    --points-out "$OUT/gun_mix_ens5_points.csv" > "$OUT/gun_mix_ens5_evaluate.txt"
+  /usr/bin/python3 tools/analysis/paper_tables.py --table 2 "$OUT/gun_mix_ens5_points.csv" \
+    --json "$OUT/table2.json" | tee "$OUT/table2.txt"
+fi
 /usr/bin/python3 tools/analysis/paper_tables.py --table 3 "${points[@]}" --json "$OUT/table3.json" | tee "$OUT/table3.txt"
 log "done: $OUT/table2.txt, $OUT/table3.txt"
