@@ -3,7 +3,8 @@
 //   scan -> describe (Table 1) -> train (+ ONNX) -> evaluate (Table 2 analog) -> compare on unseen points
 //   -> figures -> report.md.
 // Each step is this executable run with the documented subcommand, so the pipeline is exactly what a user would
-// type, and its outputs land in --out. An interrupted pipeline resumes its scans (every finished point is kept).
+// type, and its outputs land in --out. An interrupted pipeline resumes its scans (every finished point is kept)
+// and its ensemble (every finished member is kept).
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -67,7 +68,8 @@ struct PipelineConfig {
 /// prediction of the main job carries a calibrated uncertainty (docs/surrogate.md, "Calibrated uncertainty"): the
 /// calibration needs at least 21 validation points, which the paper's 12.5% validation share does not give on the
 /// 180-point embedded scan (17 points), hence 20% here (~27 points).
-constexpr const char* kDefaultTrainConfig = R"(# photoinj pipeline's default training settings (docs/surrogate.md for every key)
+constexpr const char* kDefaultTrainConfig =
+    R"(# photoinj pipeline's default training settings (docs/surrogate.md for every key)
 epochs = 150
 ensemble = 5
 
@@ -190,11 +192,13 @@ void run(const PipelineArgs& a) {
     std::ofstream(train_config) << kDefaultTrainConfig;
   }
   timed("train", [&] {
-    std::vector<std::string> argv{exe,    "train", "--data", data,         "--screen", screen, "--out",
-                                  model,  "--onnx", onnx,    "--seed",     std::to_string(cfg.seed),
+    std::vector<std::string> argv{exe,        "train",     "--data", data, "--screen", screen,
+                                  "--out",    model,       "--onnx", onnx, "--seed",   std::to_string(cfg.seed),
                                   "--config", train_config};
     if (cfg.epochs > 0) argv.insert(argv.end(), {"--epochs", std::to_string(cfg.epochs)});
     if (cfg.ensemble > 0) argv.insert(argv.end(), {"--ensemble", std::to_string(cfg.ensemble)});
+    // An ensemble interrupted in an earlier run keeps its finished members (train --resume).
+    if (fs::exists(model + ".partial.h5")) argv.push_back("--resume");
     run_step("train", argv);
   });
   std::string table2;
@@ -232,7 +236,8 @@ void run(const PipelineArgs& a) {
       if (!cfg.compare_scan.empty()) fig("fig4_surrogate_vs_tracker.png", {"compare", compare_h5});
       fig("fig_loss.png", {"loss", model});
       // An ensemble's uncertainty against its errors on the held-out distribution (or validation when none).
-      if (photoinj::surrogate::Model::load(model).n_members() > 1) fig("fig_reliability.png", {"reliability", points_csv});
+      if (photoinj::surrogate::Model::load(model).n_members() > 1)
+        fig("fig_reliability.png", {"reliability", points_csv});
     });
   }
 
@@ -242,8 +247,8 @@ void run(const PipelineArgs& a) {
     << "photoinj " << photoinj::version() << "; scan `" << fs::path(scan_file).filename().string() << "`; screen `"
     << screen << "`; training settings `" << fs::path(train_config).filename().string() << "`"
     << (cfg.epochs > 0 ? ", --epochs " + std::to_string(cfg.epochs) : std::string())
-    << (cfg.ensemble > 0 ? ", --ensemble " + std::to_string(cfg.ensemble) : std::string())
-    << "; output directory `" << out.string() << "`.\n\n"
+    << (cfg.ensemble > 0 ? ", --ensemble " + std::to_string(cfg.ensemble) : std::string()) << "; output directory `"
+    << out.string() << "`.\n\n"
     << "## Table 1: parameter ranges of the dataset (`photoinj describe dataset.h5`)\n\n```\n"
     << table1
     << "```\n\n## Table 2 analog: surrogate accuracy (`photoinj evaluate --model model.h5 --data dataset.h5`)\n\n```\n"
@@ -270,7 +275,7 @@ void setup(CLI::App& root) {
       "pipeline",
       "The main job end to end: scan (embedded default scans/quick.toml) -> virtual-cathode images -> train the "
       "CNN (+ ONNX) -> evaluate (the paper's Tables 1 and 2) -> compare with the tracker on unseen points -> "
-      "figures and report.md in --out. Re-running resumes the scans.");
+      "figures and report.md in --out. Re-running resumes the scans and an interrupted ensemble.");
   cmd->add_option("--config", a->config,
                   "Pipeline settings (TOML: scan, compare_scan, screen, epochs, ensemble, train_config, seed, figures)")
       ->check(CLI::ExistingFile);

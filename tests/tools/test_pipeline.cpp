@@ -108,9 +108,9 @@ TEST_F(PipelineFixture, WritesDatasetModelOnnxReportAndFigures) {
 // grid step), so interpolating between grid lines should cost little, while a constant predictor's error is a
 // sizeable fraction of the range; an untrained or broken network sits near ratio 1. Measured with this
 // configuration (seed 5, 200 epochs): energy 0.17, beta_x 0.08, beta_y 0.06 for one network (the pipeline's
-// default until session 15); 0.06, 0.07, 0.03 for the three-member ensemble the fixture now trains. A coarser 9 x 5 grid with 300
-// epochs gave 0.25-0.32 (underfit), which is why the grid is 17 x 7. Only smooth parameters are checked: the count
-// of transmitted particles at 200 macroparticles is noisy at the level of its range here.
+// default until session 15); 0.06, 0.07, 0.03 for the three-member ensemble the fixture now trains. A coarser 9 x 5
+// grid with 300 epochs gave 0.25-0.32 (underfit), which is why the grid is 17 x 7. Only smooth parameters are checked:
+// the count of transmitted particles at 200 macroparticles is noisy at the level of its range here.
 TEST_F(PipelineFixture, SurrogatePredictsTrackerOnUnseenSettings) {
   ASSERT_EQ(pipeline.status, 0) << pipeline.output;
   const fs::path out = dir / "out";
