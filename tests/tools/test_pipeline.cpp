@@ -4,6 +4,7 @@
 // takes well under a minute; the physics of each step is tested in its own suite.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 
@@ -250,6 +251,65 @@ TEST_F(PipelineFixture, PaperTablesScriptAgreesWithEvaluate) {
   auto bad = run(script + " --table 3 " + (dir / "no_such.csv").string());
   EXPECT_EQ(bad.status, 1);
   EXPECT_NE(bad.output.find("no_such.csv"), std::string::npos) << bad.output;
+}
+
+// tools/reproduce_table3.sh runs hours of scans and trainings across sessions, so its bookkeeping is what must
+// hold: a first run makes every file in order, a second run makes nothing (every output is there), and an
+// interrupted ensemble (its OUT.partial.h5 there, OUT not) is resumed, alone, with --resume. A stand-in for the
+// photoinj executable records each call and writes the file named by --out (or --points-out: the fixture's real
+// points file, so that paper_tables.py runs on real numbers).
+TEST_F(PipelineFixture, ReproduceTable3ResumesAndSkipsWhatIsFinished) {
+  ASSERT_EQ(pipeline.status, 0) << pipeline.output;
+  const fs::path d = dir / "reproduce";
+  fs::create_directories(d);
+  const fs::path fake = d / "photoinj", calls = d / "calls.txt";
+  std::ofstream(fake) << "#!/bin/bash\necho \"$*\" >> " << calls.string() << "\n"
+                      << "case \"$1\" in\n  --version) echo fake ;;\n"
+                      << "  scan|merge|train) p=; for a; do [ \"$p\" = --out ] && : > \"$a\"; p=$a; done ;;\n"
+                      << "  evaluate) p=; for a; do [ \"$p\" = --points-out ] && cp "
+                      << (dir / "out" / "evaluate_points.csv").string() << " \"$a\"; p=$a; done ;;\nesac\n";
+  fs::permissions(fake, fs::perms::owner_all);
+  const std::string cmd = "P=" + fake.string() + " bash " +
+                          (photoinj::testing::source_dir() / "tools/reproduce_table3.sh").string() + " --data " +
+                          (d / "data").string() + " --out " + (d / "out").string() + " --seeds '1 2' --jobs 1";
+  auto read_calls = [&] {
+    std::ifstream f(calls);
+    std::vector<std::string> lines;
+    for (std::string l; std::getline(f, l);) lines.push_back(l);
+    fs::remove(calls);
+    return lines;
+  };
+  auto count = [](const std::vector<std::string>& lines, const std::string& what) {
+    return std::count_if(lines.begin(), lines.end(), [&](const std::string& l) { return l.find(what) != l.npos; });
+  };
+  auto first = run(cmd);
+  ASSERT_EQ(first.status, 0) << first.output;
+  auto c1 = read_calls();
+  EXPECT_EQ(count(c1, "scan scans/cc2_fine.toml"), 2);
+  EXPECT_EQ(count(c1, "--shard 0/2"), 1);
+  EXPECT_EQ(count(c1, "--shard 1/2"), 1);
+  EXPECT_EQ(count(c1, "merge "), 1);
+  EXPECT_EQ(count(c1, "scan scans/gun_fine.toml"), 1);
+  EXPECT_EQ(count(c1, "train "), 3);  // the gun ensemble and one CC2 ensemble per seed
+  EXPECT_EQ(count(c1, "--init-from " + (d / "out" / "gun_mix_ens5.h5").string()), 2);
+  EXPECT_EQ(count(c1, "--resume"), 0);
+  EXPECT_NE(first.output.find("every run meets"), std::string::npos) << first.output;  // Table 3 over 2 seeds
+
+  auto second = run(cmd);
+  ASSERT_EQ(second.status, 0) << second.output;
+  auto c2 = read_calls();
+  EXPECT_EQ(count(c2, "scan "), 0);
+  EXPECT_EQ(count(c2, "merge "), 0);
+  EXPECT_EQ(count(c2, "train "), 0);
+
+  fs::remove(d / "out" / "cc2_ens5_seed2.h5");
+  std::ofstream(d / "out" / "cc2_ens5_seed2.h5.partial.h5") << "";
+  auto third = run(cmd);
+  ASSERT_EQ(third.status, 0) << third.output;
+  auto c3 = read_calls();
+  EXPECT_EQ(count(c3, "train "), 1);
+  EXPECT_EQ(count(c3, "--seed 2"), 1);
+  EXPECT_EQ(count(c3, "--resume"), 1);
 }
 
 TEST(Pipeline, BadEnsembleIsAnError) {
