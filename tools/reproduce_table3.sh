@@ -18,8 +18,8 @@
 #
 # Usage: bash tools/reproduce_table3.sh [--data DIR] [--out DIR] [--seeds "1 2 3"] [--jobs N] [--until STEP]
 #                                       [--init-from GUN.h5]
-#   --data DIR   datasets (default data/, which git keeps: docs in data/README.md)
-#   --out DIR    models, tables and logs (default out/table3)
+#   --data DIR   datasets (default the repository's data/, which git keeps: docs in data/README.md)
+#   --out DIR    models, tables and logs (default the repository's out/table3)
 #   --seeds      CC2 training seeds (default "1 2 3")
 #   --until STEP stop after step data, gun or cc2 (default: all four)
 #   --init-from  start the CC2 ensembles from this gun ensemble instead (skips gun_fine and step 2; a deviation
@@ -27,10 +27,10 @@
 # Cost on 2 cores (docs/results.md): gun_fine ~1-1.7 h, cc2_fine ~2-4 h, the gun ensemble ~25 min, each CC2
 # ensemble ~55-65 min. Environment: P (the photoinj executable, default build/release/tools/photoinj).
 set -euo pipefail
-cd "$(dirname "$0")/.."
-P=${P:-build/release/tools/photoinj}
-DATA=data
-OUT=out/table3
+ROOT=$(cd "$(dirname "$0")/.." && pwd)
+P=${P:-$ROOT/build/release/tools/photoinj}
+DATA=$ROOT/data
+OUT=$ROOT/out/table3
 SEEDS="1 2 3"
 JOBS=$(nproc)
 UNTIL=table
@@ -46,6 +46,13 @@ while [ $# -gt 0 ]; do
     *) echo "reproduce_table3.sh: unknown option '$1'" >&2; exit 2 ;;
   esac
 done
+# Paths given are relative to where the script was started; it then works from the repository root (scans/,
+# surrogate/ and tools/ are read from there).
+P=$(realpath -m "$P")
+DATA=$(realpath -m "$DATA")
+OUT=$(realpath -m "$OUT")
+[ -z "$INIT" ] || INIT=$(realpath -m "$INIT")
+cd "$ROOT"
 case "$UNTIL" in data|gun|cc2|table) ;; *) echo "reproduce_table3.sh: --until: data, gun, cc2 or table, not '$UNTIL'" >&2; exit 2 ;; esac
 [ -x "$P" ] || { echo "reproduce_table3.sh: $P is not an executable (bash tools/build.sh first, or set P)" >&2; exit 2; }
 mkdir -p "$DATA" "$OUT"
@@ -67,7 +74,7 @@ if [ ! -e "$DATA/cc2_fine.h5" ]; then
   "$P" merge "$DATA/cc2_fine_s0of2.h5" "$DATA/cc2_fine_s1of2.h5" --out "$DATA/cc2_fine.h5"
 fi
 if [ -z "$INIT" ]; then
-  [ -e "$DATA/gun_fine.h5" ] && [ ! -e "$DATA/gun_fine.h5.journal" ] || scan scans/gun_fine.toml "$DATA/gun_fine.h5"
+  scan scans/gun_fine.toml "$DATA/gun_fine.h5"
   "$P" describe "$DATA/gun_fine.h5" > "$OUT/gun_fine_table1.txt"
 fi
 "$P" describe "$DATA/cc2_fine.h5" > "$OUT/cc2_fine_table1.txt"
@@ -79,7 +86,7 @@ train() {  # train OUT.h5 ARGS...: skipped when OUT.h5 exists (train writes it o
   local resume=()
   [ -e "$out.partial.h5" ] && resume=(--resume)
   log "train $* -> $out ${resume[*]}"
-  "$P" train --out "$out" --quiet "${resume[@]}" "$@" > "${out%.h5}.train.txt"
+  "$P" train --out "$out" --quiet "${resume[@]}" "$@" >> "${out%.h5}.train.txt"
 }
 
 # 2. gun

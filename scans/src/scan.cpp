@@ -151,6 +151,7 @@ struct Prepared {
   Dataset ds;
   std::vector<std::size_t> remaining;
   std::size_t already = 0;
+  bool on_disk = false;  ///< the file at OUT already holds exactly `ds` (a --resume with nothing to fold in)
 };
 
 Prepared prepare_locked(const ScanConfig& config, const ScanOptions& o, const ImageRenderer& renderer);
@@ -208,11 +209,20 @@ Prepared prepare_locked(const ScanConfig& config, const ScanOptions& o, const Im
     p.ds = make_dataset(config, images, shard_text);
   }
   remove_stale_temporaries(o.out);
+  std::size_t folded = 0;
   if (o.resume) {
     for (const PointRecord& r : Journal::recover(journal_path, config_text, shard_text))
-      if (r.index < p.ds.n_points() && o.shard.contains(r.index)) apply(p.ds, r);
+      if (r.index < p.ds.n_points() && o.shard.contains(r.index)) {
+        apply(p.ds, r);
+        ++folded;
+      }
   }
-  write_dataset(o.out, p.ds);
+  // A fresh dataset is written at once (it proves OUT writable before any point runs). A resumed file is left
+  // byte for byte as it is unless the journal adds points to it: HDF5 stamps every object with the time it was
+  // written, so a needless rewrite of a finished dataset would change its SHA-256, which models record
+  // (`train --resume`, `evaluate`) and data/SHA256SUMS checks.
+  p.on_disk = o.resume && have_file && folded == 0;
+  if (!p.on_disk) write_dataset(o.out, p.ds);
   std::vector<bool> wanted(p.ds.n_points(), o.only.empty());
   for (std::size_t i : o.only)
     if (i < wanted.size()) wanted[i] = true;
@@ -344,7 +354,7 @@ void run_points(const ScanConfig& config, const ScanOptions& o, Communicator& co
         }
       }
     }
-    write_dataset(o.out, prep.ds);
+    if (processed > 0 || !prep.on_disk) write_dataset(o.out, prep.ds);
     journal.remove();
     progress.finish(sum.already + processed, failed_before + failed_now);
     sum.ran = processed;

@@ -280,8 +280,9 @@ std::string format_tables(const Evaluation& e) {
       os << buf;
     }
     os << "\n";
-    // Below about coverage / (1 - coverage) points the finite-sample quantile's rank ceil((n + 1) coverage) is n
-    // itself: each factor is then the largest |error|/spread of the calibration set, which one outlier sets.
+    // Below (1 + coverage) / (1 - coverage) points (43 at 0.9545) the finite-sample quantile's rank
+    // ceil((n + 1) coverage) is n itself: each factor is then the largest |error|/spread of the calibration set,
+    // which one outlier sets.
     const auto n = static_cast<double>(e.calibration.points);
     if (std::ceil((n + 1.0) * e.calibration.coverage) >= n)
       os << "(with only " << e.calibration.points

@@ -7,9 +7,12 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <chrono>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <random>
+#include <thread>
 
 #include <nlohmann/json.hpp>
 
@@ -383,6 +386,31 @@ TEST(ScanEngine, ResumeWithoutAFileStartsAfresh) {
   auto o = options(f.path("d.h5"));
   o.resume = true;
   EXPECT_EQ(run(f.config, o).ran, 30u);
+}
+
+// A finished dataset's bytes are its identity: models record its SHA-256 (train --resume refuses a changed one) and
+// data/SHA256SUMS checks the datasets kept in git. So --resume of a finished scan or shard, which runs nothing,
+// must not rewrite the file (HDF5 stamps each object with its write time, to the second: hence the pause), while a
+// resume that does fold in journaled points writes them.
+TEST(ScanEngine, ResumingAFinishedScanLeavesItsFileByteForByte) {
+  Fixture f("engine_resume_finished");
+  auto bytes = [](const std::string& p) {
+    std::ifstream in(p, std::ios::binary);
+    return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  };
+  for (const std::string shard : {"", "1/2"}) {
+    const std::string out = f.path(shard.empty() ? "whole.h5" : "shard.h5");
+    auto o = options(out);
+    if (!shard.empty()) o.shard = Shard::parse(shard);
+    const ScanSummary first = run(f.config, o);
+    ASSERT_GT(first.ran, 0u);
+    const std::string before = bytes(out);
+    std::this_thread::sleep_for(std::chrono::milliseconds(1100));
+    o.resume = true;
+    EXPECT_EQ(run(f.config, o).ran, 0u) << shard;
+    EXPECT_EQ(bytes(out), before) << shard << ": a resume with nothing to do rewrote the file";
+    EXPECT_FALSE(fs::exists(out + ".journal")) << shard;
+  }
 }
 
 TEST(Describe, TableOneIsMaxAndMinOverFilteredPoints) {

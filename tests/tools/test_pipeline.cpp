@@ -191,7 +191,8 @@ TEST(Figures, BadInputFailsLoudly) {
 }
 
 // With no train_config the pipeline trains by its default settings, written into --out as train.toml so the run
-// can be repeated from its files; `ensemble` overrides their member count. The model is then an ensemble whose
+// can be repeated from its files; `ensemble` overrides their member count (the fixture asks for 3 to keep the test
+// short, so the default of 5 is checked here only as the text of train.toml). The model is then an ensemble whose
 // uncertainty is calibrated: the default 20% validation share of this fixture's 119 points gives 24 validation
 // points, above the 21 the conformal fit needs (docs/surrogate.md), and evaluate's points file carries it.
 TEST_F(PipelineFixture, TrainsACalibratedEnsembleByDefault) {
@@ -298,7 +299,11 @@ TEST_F(PipelineFixture, ReproduceTable3ResumesAndSkipsWhatIsFinished) {
   auto second = run(cmd);
   ASSERT_EQ(second.status, 0) << second.output;
   auto c2 = read_calls();
-  EXPECT_EQ(count(c2, "scan "), 0);
+  // gun_fine is scanned again with --resume (a no-op on a finished file: ScanEngine tests); the merged cc2_fine.h5
+  // is there, so its shards are not touched.
+  EXPECT_EQ(count(c2, "scan "), 1);
+  EXPECT_EQ(count(c2, "scan scans/gun_fine.toml"), 1);
+  EXPECT_EQ(count(c2, "--resume"), 1);
   EXPECT_EQ(count(c2, "merge "), 0);
   EXPECT_EQ(count(c2, "train "), 0);
 
@@ -308,8 +313,10 @@ TEST_F(PipelineFixture, ReproduceTable3ResumesAndSkipsWhatIsFinished) {
   ASSERT_EQ(third.status, 0) << third.output;
   auto c3 = read_calls();
   EXPECT_EQ(count(c3, "train "), 1);
-  EXPECT_EQ(count(c3, "--seed 2"), 1);
-  EXPECT_EQ(count(c3, "--resume"), 1);
+  const auto resumed = std::find_if(c3.begin(), c3.end(), [](const std::string& l) {
+    return l.rfind("train ", 0) == 0 && l.find("--seed 2") != l.npos && l.find("--resume") != l.npos;
+  });
+  EXPECT_NE(resumed, c3.end()) << "the interrupted seed-2 ensemble is not resumed";
 }
 
 TEST(Pipeline, BadEnsembleIsAnError) {

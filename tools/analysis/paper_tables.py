@@ -14,8 +14,9 @@ about STD/sqrt(n)), and the share of bootstrap resamples above the paper's value
 issue's second criterion, test MAE <= 2x validation MAE, when the file has a test split.
 
 Over several files (the same recipe with other seeds: other weights, shuffles and validation split) it prints
-the mean and the worst over the seeds, and how many seeds meet each target: one seed meeting a target within the
-bootstrap band of another seed that misses it is "at" the target, not below it.
+the mean and the worst over the seeds, and how many seeds meet each target. Reading it: a target that some seeds
+meet and others miss, with the paper's value inside their bootstrap bands, is met *at* the target within the
+sampling uncertainty, not robustly below it.
 
 The paper's values are its Tables 2 and 3 as % of the parameter ranges of its Table 1 (Edelen et al.; the
 conversion is in docs/results.md). Exit status 1 with a one-line error on bad input.
@@ -58,7 +59,7 @@ def read_points(path):
             try:
                 label[i, k] = float(r[key])
                 pred[i, k] = float(r[f"{key}_pred"])
-            except ValueError:
+            except (TypeError, ValueError):  # TypeError: a short row (csv gives None for its missing cells)
                 raise InputError(f"{path}: row {i + 2}: '{key}' or '{key}_pred' is not a number")
     if not (np.isfinite(label).all() and np.isfinite(pred).all()):
         raise InputError(f"{path}: non-finite label or prediction")
@@ -117,13 +118,13 @@ def main(argv):
     print(f"{'paper':24}" + "".join(f"{v:>12.2f}" for v in paper))
     for r in runs:
         name = r["file"].rsplit("/", 1)[-1][:22]
-        print(f"{name:24}" + "".join(f"{v:>11.2f}{'' if ok else '*'}" for v, ok in zip(r["mae_pct"], r["meets"])))
+        print(f"{name:24}" + "".join(f"{v:>11.2f}{' ' if ok else '*'}" for v, ok in zip(r["mae_pct"], r["meets"])))
         print(f"{'  bootstrap 5-95%':24}" + "".join(f"{lo:>6.2f}-{hi:<5.2f}" for lo, hi in r["band_5_95_pct"]))
         print(f"{'  resamples above paper':24}" + "".join(f"{100 * v:>11.0f}%" for v in r["share_above_paper"]))
         print(f"  {r['points']} points; meets {sum(r['meets'])} of 8 (* = above the paper)")
         if "test_over_validation" in r:
             print(f"{'  test / validation':24}" + "".join(
-                f"{v:>11.2f}{'' if v <= 2.0 else '*'}" for v in r["test_over_validation"]))
+                f"{v:>11.2f}{' ' if v <= 2.0 else '*'}" for v in r["test_over_validation"]))
             print(f"  {r['test_points']} test points; test <= 2x validation for "
                   f"{sum(v <= 2.0 for v in r['test_over_validation'])} of 8")
     summary = None
@@ -137,9 +138,12 @@ def main(argv):
         print(f"{'runs meeting':24}" + "".join(f"{int(v):>10d}/{len(runs)}" for v in seeds_meeting))
         print(f"every run meets {int((seeds_meeting == len(runs)).sum())} of 8 parameters")
     if a.json:
-        with open(a.json, "w") as f:
-            json.dump({"table": a.table, "paper_mae_pct": paper, "parameters": KEYS, "runs": runs,
-                       "summary": summary}, f, indent=1)
+        try:
+            with open(a.json, "w") as f:
+                json.dump({"table": a.table, "paper_mae_pct": paper, "parameters": KEYS, "runs": runs,
+                           "summary": summary}, f, indent=1)
+        except OSError as err:
+            raise InputError(f"--json {a.json}: cannot write ({err.strerror})")
     return 0
 
 
