@@ -10,6 +10,7 @@
 #include <unistd.h>
 
 #include <filesystem>
+#include <fstream>
 #include <random>
 
 #include <nlohmann/json.hpp>
@@ -270,4 +271,25 @@ TEST(RenderCli, WritesPngAndTiffAtTheRequestedDepthAndSize) {
   EXPECT_EQ(m.rows, 64);
   expect_error(exe() + " render --laser donut:r=1mm --out " + (d / "x.png"), {"donut"});
   expect_error(exe() + " render --laser tophat:r=1mm --out " + (d / "x.bmp"), {"x.bmp"});
+}
+
+// The datasets kept in git (data/README.md) are what later sessions train on instead of scanning for hours again:
+// each must match the checksum it was committed with (a damaged or half-committed file fails here, not in a
+// two-hour training), read as a dataset, and hold no failed points. `describe --json` counts its points.
+TEST(DataKeptInGit, ChecksumsMatchAndEveryFileReadsAsADataset) {
+  const fs::path data = photoinj::testing::source_dir() / "data";
+  if (!fs::exists(data / "SHA256SUMS")) GTEST_SKIP() << "no data/SHA256SUMS in this checkout";
+  auto sums = run("cd " + data.string() + " && sha256sum --check --strict SHA256SUMS");
+  EXPECT_EQ(sums.status, 0) << sums.output;
+  std::ifstream list(data / "SHA256SUMS");
+  int files = 0;
+  for (std::string hash, name; list >> hash >> name; ++files) {
+    auto d = run(photoinj::testing::exe() + " describe " + (data / name).string() + " --json", false);
+    ASSERT_EQ(d.status, 0) << name << ": " << d.output;
+    const auto j = nlohmann::json::parse(d.output);
+    EXPECT_EQ(j["failed"].get<int>(), 0) << name;
+    EXPECT_GT(j["done"].get<int>(), 0) << name;
+    EXPECT_EQ(j["done"].get<int>() + j["failed"].get<int>() + j["not_run"].get<int>(), j["points"].get<int>()) << name;
+  }
+  EXPECT_GE(files, 1);
 }
