@@ -7,7 +7,9 @@
 #             DATA/cc2_fine.h5 (4347 points, +-5% energy window at cc2_exit), and scans/gun_fine.toml ->
 #             DATA/gun_fine.h5 (4599 points to gun_exit). `scan --resume` continues a shard (its journal keeps every finished
 #             point) and does nothing to a finished one.
-#   2. gun:   the five-member gun ensemble, surrogate/configs/gun_paper_ensemble_mixup.toml -> OUT/gun_mix_ens5.h5
+#   2. gun:   the five-member gun ensemble, surrogate/configs/gun_paper_ensemble_mixup.toml -> OUT/gun_mix_ens5.h5;
+#             with --gun small, surrogate/configs/gun_small_ensemble.toml on DATA/gun_small.h5 (scans/gun_small.toml,
+#             1092 points, kept in git; scanned, ~8 min, only when missing) -> OUT/gun_small_ens5.h5 (~5 min)
 #   3. CC2:   for each seed, the five-member CC2 ensemble from the gun ensemble (--init-from), the committed recipe
 #             surrogate/configs/cc2_paper_split_ensemble_mixup_huber_e1000.toml -> OUT/cc2_ens5_seed<S>.h5;
 #             `train --resume` keeps the finished members of an interrupted ensemble.
@@ -17,11 +19,13 @@
 #             6 (that one, gun_paper_split_mixup.toml tested on scans/gun_heldout.toml, is in the README).
 #
 # Usage: bash tools/reproduce_table3.sh [--data DIR] [--out DIR] [--seeds "1 2 3"] [--jobs N] [--until STEP]
-#                                       [--init-from GUN.h5]
+#                                       [--gun fine|small] [--init-from GUN.h5]
 #   --data DIR   datasets (default the repository's data/, which git keeps: docs in data/README.md)
 #   --out DIR    models, tables and logs (default the repository's out/table3)
 #   --seeds      CC2 training seeds (default "1 2 3")
 #   --until STEP stop after step data, gun or cc2 (default: all four)
+#   --gun        the gun ensemble the CC2 ensembles start from: fine (default, the recorded recipe: gun_fine.h5,
+#                ~1.5-2 h with its scan) or small (gun_small.h5, already in data/: ~5 min; a deviation, logged)
 #   --init-from  start the CC2 ensembles from this gun ensemble instead (skips gun_fine and step 2; a deviation
 #                from the recorded recipe, to be said beside any table it makes)
 # Cost on 2 cores (docs/results.md): gun_fine ~1-1.7 h, cc2_fine ~2-4 h, the gun ensemble ~25 min, each CC2
@@ -35,6 +39,7 @@ SEEDS="1 2 3"
 JOBS=$(nproc)
 UNTIL=table
 INIT=
+GUN=fine
 while [ $# -gt 0 ]; do
   case "$1" in
     --data) DATA=$2; shift 2 ;;
@@ -43,6 +48,7 @@ while [ $# -gt 0 ]; do
     --jobs) JOBS=$2; shift 2 ;;
     --until) UNTIL=$2; shift 2 ;;
     --init-from) INIT=$2; shift 2 ;;
+    --gun) GUN=$2; shift 2 ;;
     *) echo "reproduce_table3.sh: unknown option '$1'" >&2; exit 2 ;;
   esac
 done
@@ -54,10 +60,11 @@ OUT=$(realpath -m "$OUT")
 [ -z "$INIT" ] || INIT=$(realpath -m "$INIT")
 cd "$ROOT"
 case "$UNTIL" in data|gun|cc2|table) ;; *) echo "reproduce_table3.sh: --until: data, gun, cc2 or table, not '$UNTIL'" >&2; exit 2 ;; esac
+case "$GUN" in fine|small) ;; *) echo "reproduce_table3.sh: --gun: fine or small, not '$GUN'" >&2; exit 2 ;; esac
 [ -x "$P" ] || { echo "reproduce_table3.sh: $P is not an executable (bash tools/build.sh first, or set P)" >&2; exit 2; }
 mkdir -p "$DATA" "$OUT"
 log() { echo "[$(date -u +%FT%TZ)] $*" | tee -a "$OUT/reproduce.log" >&2; }
-log "photoinj $("$P" --version | head -1); data $DATA, out $OUT, seeds $SEEDS, jobs $JOBS"
+log "photoinj $("$P" --version | head -1); data $DATA, out $OUT, seeds $SEEDS, jobs $JOBS, gun ${INIT:-$GUN}"
 
 scan() {  # scan CONFIG OUT.h5 [--shard I/N]: fresh, or --resume of what is there (a no-op when finished)
   local cfg=$1 out=$2; shift 2
@@ -73,9 +80,12 @@ if [ ! -e "$DATA/cc2_fine.h5" ]; then
   log "merge -> $DATA/cc2_fine.h5"
   "$P" merge "$DATA/cc2_fine_s0of2.h5" "$DATA/cc2_fine_s1of2.h5" --out "$DATA/cc2_fine.h5"
 fi
+GUN_DATA=
 if [ -z "$INIT" ]; then
-  scan scans/gun_fine.toml "$DATA/gun_fine.h5"
-  "$P" describe "$DATA/gun_fine.h5" > "$OUT/gun_fine_table1.txt"
+  GUN_DATA=$DATA/gun_$GUN.h5
+  # gun_small.h5 is kept in git finished: scanned only when missing (a --resume of it would be a no-op anyway).
+  if [ "$GUN" = fine ] || [ ! -e "$GUN_DATA" ] || [ -e "$GUN_DATA.journal" ]; then scan "scans/gun_$GUN.toml" "$GUN_DATA"; fi
+  "$P" describe "$GUN_DATA" > "$OUT/gun_${GUN}_table1.txt"
 fi
 "$P" describe "$DATA/cc2_fine.h5" > "$OUT/cc2_fine_table1.txt"
 [ "$UNTIL" = data ] && exit 0
@@ -90,9 +100,15 @@ train() {  # train OUT.h5 ARGS...: skipped when OUT.h5 exists (train writes it o
 }
 
 # 2. gun
-if [ -z "$INIT" ]; then
-  INIT=$OUT/gun_mix_ens5.h5
-  train "$INIT" --data "$DATA/gun_fine.h5" --screen gun_exit --config surrogate/configs/gun_paper_ensemble_mixup.toml
+if [ -n "$GUN_DATA" ]; then
+  if [ "$GUN" = fine ]; then
+    INIT=$OUT/gun_mix_ens5.h5
+    train "$INIT" --data "$GUN_DATA" --screen gun_exit --config surrogate/configs/gun_paper_ensemble_mixup.toml
+  else
+    INIT=$OUT/gun_small_ens5.h5
+    log "--gun small: the CC2 ensembles start from the gun_small ensemble (not the recorded recipe's gun_mix_ens5.h5)"
+    train "$INIT" --data "$GUN_DATA" --screen gun_exit --config surrogate/configs/gun_small_ensemble.toml
+  fi
   GUN_TABLE=1
 else
   [ -e "$INIT" ] || { echo "reproduce_table3.sh: --init-from $INIT: no such file" >&2; exit 2; }
@@ -116,9 +132,9 @@ for s in $SEEDS; do
   points+=("$OUT/cc2_ens5_seed${s}_points.csv")
 done
 if [ -n "$GUN_TABLE" ]; then
-  "$P" evaluate --model "$INIT" --data "$DATA/gun_fine.h5" \
-    --points-out "$OUT/gun_mix_ens5_points.csv" > "$OUT/gun_mix_ens5_evaluate.txt"
-  /usr/bin/python3 tools/analysis/paper_tables.py --table 2 "$OUT/gun_mix_ens5_points.csv" \
+  g=$(basename "$INIT" .h5)
+  "$P" evaluate --model "$INIT" --data "$GUN_DATA" --points-out "$OUT/${g}_points.csv" > "$OUT/${g}_evaluate.txt"
+  /usr/bin/python3 tools/analysis/paper_tables.py --table 2 "$OUT/${g}_points.csv" \
     --json "$OUT/table2.json" | tee "$OUT/table2.txt"
 fi
 /usr/bin/python3 tools/analysis/paper_tables.py --table 3 "${points[@]}" --json "$OUT/table3.json" | tee "$OUT/table3.txt"

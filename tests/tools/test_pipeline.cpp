@@ -317,6 +317,30 @@ TEST_F(PipelineFixture, ReproduceTable3ResumesAndSkipsWhatIsFinished) {
     return l.rfind("train ", 0) == 0 && l.find("--seed 2") != l.npos && l.find("--resume") != l.npos;
   });
   EXPECT_NE(resumed, c3.end()) << "the interrupted seed-2 ensemble is not resumed";
+
+  // --gun small: the CC2 ensembles start from the gun_small ensemble, trained on data/gun_small.h5, which is
+  // scanned only when it is not there (git keeps it finished); gun_fine is neither scanned nor trained on.
+  const std::string small = "P=" + fake.string() + " bash " +
+                            (photoinj::testing::source_dir() / "tools/reproduce_table3.sh").string() + " --data " +
+                            (d / "data").string() + " --out " + (d / "out_small").string() +
+                            " --seeds '1 2' --jobs 1 --gun small";
+  auto fourth = run(small);
+  ASSERT_EQ(fourth.status, 0) << fourth.output;
+  auto c4 = read_calls();
+  EXPECT_EQ(count(c4, "scan scans/gun_small.toml"), 1);
+  EXPECT_EQ(count(c4, "gun_fine"), 0);
+  EXPECT_EQ(count(c4, "--config surrogate/configs/gun_small_ensemble.toml"), 1);
+  EXPECT_EQ(count(c4, "--init-from " + (d / "out_small" / "gun_small_ens5.h5").string()), 2);
+  EXPECT_NE(fourth.output.find("--gun small"), std::string::npos) << fourth.output;  // the deviation is said
+  fs::remove(d / "out_small" / "gun_small_ens5.h5");
+  auto fifth = run(small);
+  ASSERT_EQ(fifth.status, 0) << fifth.output;
+  auto c5 = read_calls();
+  EXPECT_EQ(count(c5, "scan "), 0);  // gun_small.h5 is there, finished: not scanned again
+  EXPECT_EQ(count(c5, "train "), 1);
+  auto bad = run(small + " --gun medium");
+  EXPECT_EQ(bad.status, 2);
+  EXPECT_NE(bad.output.find("--gun"), std::string::npos) << bad.output;
 }
 
 TEST(Pipeline, BadEnsembleIsAnError) {
