@@ -219,6 +219,23 @@ std::array<double, 2> image_rms_widths_px(const float* image, int height, int wi
   return {std::sqrt(m.var_x), std::sqrt(m.var_y)};
 }
 
+std::vector<float> quarter_turn(const float* image, int height, int width) {
+  if (height != width || height <= 0)
+    throw InputError("quarter_turn: a " + std::to_string(height) + "x" + std::to_string(width) +
+                     " image is not square: a quarter turn does not map its pixel grid onto itself");
+  const std::size_t n = static_cast<std::size_t>(width);
+  std::vector<float> out(n * n);
+  for (std::size_t r = 0; r < n; ++r)
+    for (std::size_t c = 0; c < n; ++c) out[r * n + c] = image[c * n + (n - 1 - r)];
+  return out;
+}
+
+const std::array<std::size_t, kOutputs>& quarter_turn_outputs() {
+  // n_particles, emit_nx_m <-> emit_ny_m, alpha_x <-> alpha_y, beta_x_m <-> beta_y_m, energy_MeV (output_keys()).
+  static const std::array<std::size_t, kOutputs> map{0, 2, 1, 4, 3, 6, 5, 7};
+  return map;
+}
+
 std::string laser_kind(const std::string& spec) { return spec.substr(0, spec.find(':')); }
 
 }  // namespace photoinj::surrogate

@@ -166,6 +166,9 @@ TrainConfig parse(const toml::table& root, const std::string& file) {
     c.augment.mixup_alpha = a->get<double>("mixup_alpha", c.augment.mixup_alpha);
     if (!(c.augment.mixup_alpha > 0.0 && std::isfinite(c.augment.mixup_alpha)))
       a->fail("mixup_alpha", "is the Beta distribution's parameter: must be positive and finite");
+    c.augment.quarter_turn = a->get<double>("quarter_turn", c.augment.quarter_turn);
+    if (!(c.augment.quarter_turn >= 0.0 && c.augment.quarter_turn <= 1.0))
+      a->fail("quarter_turn", "is a probability: must be in [0, 1]");
     a->finish();
   }
   if (auto o = t.table("optimizer")) {
@@ -256,7 +259,7 @@ std::string TrainConfig::to_toml() const {
   os << "]\n\n[loss]\nkind = \"" << (loss.kind == Loss::Kind::Huber ? "huber" : "mse") << "\"\n"
      << (loss.kind == Loss::Kind::Huber ? "huber_delta = " + num(loss.huber_delta) + "\n" : "")
      << "\n[augment]\nmixup = " << num(augment.mixup) << "\nmixup_alpha = " << num(augment.mixup_alpha)
-     << "\n\n[optimizer]\nschedule = \"" << optimizer.schedule
+     << "\nquarter_turn = " << num(augment.quarter_turn) << "\n\n[optimizer]\nschedule = \"" << optimizer.schedule
      << "\"\nadadelta_fraction = " << num(optimizer.adadelta_fraction)
      << "\nlr_decay_factor = " << num(optimizer.lr_decay_factor)
      << "\nlr_decay_patience = " << optimizer.lr_decay_patience << "\nmin_lr = " << num(optimizer.min_lr)
@@ -276,7 +279,8 @@ std::array<bool, kOutputs> TrainConfig::Targets::log_flags() const {
 
 std::uint64_t member_seed(std::uint64_t seed, int k) {
   if (k == 0) return seed;
-  // Streams 1000 + k are used for nothing else (initialization, shuffling and splits use streams 0-3).
+  // Streams 1000 + k are used for nothing else (initialization, shuffling, splits, mixup and quarter turns use
+  // streams 0-5).
   return Rng(seed, 1000 + static_cast<std::uint64_t>(k)).next();
 }
 

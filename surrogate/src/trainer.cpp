@@ -29,7 +29,7 @@ std::size_t resolve(const SplitSize& s, std::size_t available) {
 }
 
 // Random-stream identifiers of one seed (see Rng).
-constexpr std::uint64_t kStreamSplit = 3, kStreamShuffle = 2, kStreamMixup = 4;
+constexpr std::uint64_t kStreamSplit = 3, kStreamShuffle = 2, kStreamMixup = 4, kStreamQuarterTurn = 5;
 
 }  // namespace
 
@@ -179,41 +179,62 @@ struct Batch {
 
 class Gatherer {
  public:
-  Gatherer(const Dataset& d, const Model& m) : d_(d), m_(m) {
+  /// `quarter_turns`: also prepare every laser's image turned a quarter turn (TrainConfig::Augment).
+  Gatherer(const Dataset& d, const Model& m, bool quarter_turns) : d_(d), m_(m) {
     const Index hw = static_cast<Index>(d.image_size());
     laser_images_.resize(hw, static_cast<Index>(d.n_lasers()));
     for (std::size_t l = 0; l < d.n_lasers(); ++l) m.normalize_image(d.image(l), laser_images_.col(Index(l)).data());
+    if (quarter_turns) {
+      turned_raw_.resize(d.n_lasers());
+      turned_images_.resize(hw, static_cast<Index>(d.n_lasers()));
+      for (std::size_t l = 0; l < d.n_lasers(); ++l) {
+        turned_raw_[l] = quarter_turn(d.image(l), d.height, d.width);
+        m.normalize_image(turned_raw_[l].data(), turned_images_.col(Index(l)).data());
+      }
+    }
   }
   /// Mixup: column j of `b` (gathered for some point) becomes lam * itself + (1 - lam) * point `partner`'s inputs
-  /// and standardized targets. The normalization is affine, so mixing normalized images is normalizing the mix.
-  void mix(Batch& b, Index j, std::size_t partner, double lam) const {
+  /// and standardized targets, the partner turned as column j is (`turned`). The normalization is affine, so
+  /// mixing normalized images is normalizing the mix.
+  void mix(Batch& b, Index j, std::size_t partner, double lam, bool turned) const {
     Batch p;
-    gather(&partner, 1, p);
+    resize(p, 1);
+    fill(p, 0, partner, turned);
     const float l = static_cast<float>(lam), m = 1.0f - l;
     b.images.col(j) = l * b.images.col(j) + m * p.images.col(0);
     b.scalars.col(j) = l * b.scalars.col(j) + m * p.scalars.col(0);
     b.targets.col(j) = l * b.targets.col(j) + m * p.targets.col(0);
   }
-  void gather(const std::size_t* idx, std::size_t n, Batch& b) const {
+  /// The points idx[0..n) as columns; column j turned a quarter turn where turned[j] (null: none).
+  void gather(const std::size_t* idx, std::size_t n, Batch& b, const std::vector<char>* turned = nullptr) const {
+    resize(b, n);
+    for (std::size_t j = 0; j < n; ++j) fill(b, Index(j), idx[j], turned && (*turned)[j]);
+  }
+
+ private:
+  void resize(Batch& b, std::size_t n) const {
     const Index B = static_cast<Index>(n);
     b.images.resize(laser_images_.rows(), B);
     b.scalars.resize(m_.normalization().n_scalar_inputs(), B);
     b.targets.resize(Index(kOutputs), B);
+  }
+  /// Column j: point i, or point i with its beam turned a quarter turn about the axis (image turned, x and y
+  /// targets exchanged, image-moment inputs from the turned image).
+  void fill(Batch& b, Index j, std::size_t i, bool turned) const {
+    const std::size_t l = static_cast<std::size_t>(d_.laser_index[i]);
     const Normalization& nm = m_.normalization();
-    for (Index j = 0; j < B; ++j) {
-      const std::size_t i = idx[j];
-      b.images.col(j) = laser_images_.col(d_.laser_index[i]);
-      m_.normalize_scalars(d_.image(static_cast<std::size_t>(d_.laser_index[i])), d_.phase_deg[i], d_.solenoid[i],
-                           b.scalars.col(j).data());
-      for (std::size_t k = 0; k < kOutputs; ++k)
-        b.targets(Index(k), j) = static_cast<float>(nm.standardized_output(k, d_.outputs[i][k]));
-    }
+    b.images.col(j) = turned ? turned_images_.col(Index(l)) : laser_images_.col(Index(l));
+    m_.normalize_scalars(turned ? turned_raw_[l].data() : d_.image(l), d_.phase_deg[i], d_.solenoid[i],
+                         b.scalars.col(j).data());
+    const auto& from = quarter_turn_outputs();
+    for (std::size_t k = 0; k < kOutputs; ++k)
+      b.targets(Index(k), j) = static_cast<float>(nm.standardized_output(k, d_.outputs[i][turned ? from[k] : k]));
   }
 
- private:
   const Dataset& d_;
   const Model& m_;
-  Mat<float> laser_images_;
+  Mat<float> laser_images_, turned_images_;
+  std::vector<std::vector<float>> turned_raw_;
 };
 
 struct Stage {
@@ -251,8 +272,10 @@ MemberRecord train_member(Network<float>& net, std::uint64_t seed, const MemberC
   MemberRecord r;
   r.seed = seed;
   Rng shuffle(seed, kStreamShuffle);
-  Rng mixing(seed, kStreamMixup);  // drawn from only with mixup, so that without it nothing changes
-  const double mixup = cfg.augment.mixup, alpha = cfg.augment.mixup_alpha;
+  Rng mixing(seed, kStreamMixup);         // drawn from only with mixup, so that without it nothing changes
+  Rng turning(seed, kStreamQuarterTurn);  // likewise, only with quarter turns
+  const double mixup = cfg.augment.mixup, alpha = cfg.augment.mixup_alpha, turn = cfg.augment.quarter_turn;
+  std::vector<char> turned;
   std::vector<std::size_t> order = c.splits.train;
   Batch batch;
   Vec<float> grad, best_params = net.params();
@@ -271,13 +294,16 @@ MemberRecord train_member(Network<float>& net, std::uint64_t seed, const MemberC
       double sum = 0;
       for (std::size_t i0 = 0; i0 < order.size(); i0 += static_cast<std::size_t>(cfg.batch_size)) {
         const std::size_t n = std::min(order.size() - i0, static_cast<std::size_t>(cfg.batch_size));
-        c.gather.gather(order.data() + i0, n, batch);
+        turned.assign(n, 0);
+        if (turn > 0)
+          for (std::size_t j = 0; j < n; ++j) turned[j] = turning.uniform() < turn;
+        c.gather.gather(order.data() + i0, n, batch, &turned);
         if (mixup > 0)
           for (std::size_t j = 0; j < n; ++j) {
             const std::vector<std::size_t>& pool = c.partners[order[i0 + j]];
             if (pool.empty() || !(mixing.uniform() < mixup)) continue;
             const std::size_t partner = pool[mixing.below(pool.size())];
-            c.gather.mix(batch, static_cast<Index>(j), partner, mixing.beta(alpha, alpha));
+            c.gather.mix(batch, static_cast<Index>(j), partner, mixing.beta(alpha, alpha), turned[j]);
           }
         const double loss = net.loss_gradient(batch.images, batch.scalars, batch.targets, grad, cfg.loss);
         if (!std::isfinite(loss))
@@ -433,7 +459,11 @@ Model train(const TrainInputs& in) {
     in.on_info(os.str());
   }
 
-  const Gatherer gather(d, model);
+  if (cfg.augment.quarter_turn > 0 && d.height != d.width)
+    throw InputError(d.path + ": [augment] quarter_turn = " + std::to_string(cfg.augment.quarter_turn) + ", but its " +
+                     std::to_string(d.height) + "x" + std::to_string(d.width) +
+                     " images are not square (a quarter turn does not map the pixel grid onto itself)");
+  const Gatherer gather(d, model, cfg.augment.quarter_turn > 0);
   Batch val;
   if (!splits.validation.empty()) gather.gather(splits.validation.data(), splits.validation.size(), val);
   const std::vector<std::vector<std::size_t>> partners =
@@ -452,6 +482,9 @@ Model train(const TrainInputs& in) {
       in.on_info(os.str());
     }
   }
+  if (cfg.augment.quarter_turn > 0 && in.on_info)
+    in.on_info("quarter turns: probability " + std::to_string(cfg.augment.quarter_turn) +
+               " per training sample and epoch, image turned by 90 degrees and x, y targets exchanged");
   const MemberContext ctx{in, cfg, splits, gather, val, partners, t0};
 
   const int K = cfg.ensemble;

@@ -11,6 +11,8 @@ photoinj_add_test(NAME test_surrogate_log_targets SOURCES test_log_targets.cpp L
 photoinj_add_test(NAME test_surrogate_image_moments SOURCES test_image_moments.cpp LIBS photoinj::surrogate
                   LABELS surrogate)
 photoinj_add_test(NAME test_surrogate_mixup SOURCES test_mixup.cpp LIBS photoinj::surrogate LABELS surrogate)
+photoinj_add_test(NAME test_surrogate_quarter_turn SOURCES test_quarter_turn.cpp LIBS photoinj::surrogate
+                  LABELS surrogate)
 photoinj_add_test(NAME test_surrogate_calibration SOURCES test_calibration.cpp LIBS photoinj::surrogate
                   LABELS surrogate)
 photoinj_add_test(NAME test_surrogate_model_io SOURCES test_model_io.cpp LIBS photoinj::surrogate LABELS surrogate)

@@ -75,6 +75,14 @@ double image_rms_px(const float* image, int height, int width);
 /// image-moment inputs of the network (TrainConfig::Model::image_moments); the ONNX graph computes the same.
 /// Throws InputError when the image's total intensity is not positive and finite (empty or corrupt).
 std::array<double, 2> image_rms_widths_px(const float* image, int height, int width);
+/// The image turned a quarter turn (90 degrees, counter-clockwise as displayed, row 0 at +y) about its centre:
+/// output pixel (row r, column c) is input pixel (row c, column width - 1 - r). The image must be square (the
+/// turn maps the pixel grid onto itself only then); throws InputError otherwise. Four turns are the identity.
+std::vector<float> quarter_turn(const float* image, int height, int width);
+/// The beam parameters under that turn of the whole beam about the axis, (x, y) -> (-y, x): entry k is the index
+/// of the output whose value output k takes, i.e. the x and y emittances, alphas and betas exchange and N_p and E
+/// stay. Second moments of x and y (and of x' and y') exchange, <x x'> -> <y y'>, so Twiss alpha keeps its sign.
+const std::array<std::size_t, kOutputs>& quarter_turn_outputs();
 /// "tophat", "gaussian", "image": the part of a laser spec before ':'.
 std::string laser_kind(const std::string& spec);
 

@@ -81,9 +81,18 @@ struct TrainConfig {
   /// training point at the same phase and solenoid from another distribution), lam ~ Beta(mixup_alpha,
   /// mixup_alpha), drawn anew every epoch. The settings are the same, so the network is taught to vary linearly
   /// between distributions where the data has only a few (docs/surrogate.md, "Mixup"). 0 (the default): off.
+  ///
+  /// Quarter turns (`quarter_turn`): the beamline is axisymmetric (TM010 cavity maps, solenoids, round apertures,
+  /// a space-charge grid square in x and y), so a beam launched from the cathode image turned by 90 degrees about
+  /// the axis arrives turned by 90 degrees: its x and y parameters exchange (quarter_turn_outputs). With
+  /// probability `quarter_turn` a training sample (after any mixup, partner included) is replaced by that turned
+  /// image with the exchanged targets, drawn anew every epoch from its own random stream. This teaches the network
+  /// a symmetry of the physics and shows it every label twice, once per plane (docs/surrogate.md, "Quarter
+  /// turns"). Needs square images. 0 (the default): off.
   struct Augment {
-    double mixup = 0.0;        ///< probability in [0, 1]
-    double mixup_alpha = 1.0;  ///< Beta parameter, > 0 (1: lam uniform)
+    double mixup = 0.0;         ///< probability in [0, 1]
+    double mixup_alpha = 1.0;   ///< Beta parameter, > 0 (1: lam uniform)
+    double quarter_turn = 0.0;  ///< probability in [0, 1]
   } augment;
 
   struct Optimizer {
