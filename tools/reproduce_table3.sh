@@ -11,15 +11,17 @@
 #             with --gun small, surrogate/configs/gun_small_ensemble.toml on DATA/gun_small.h5 (scans/gun_small.toml,
 #             1092 points, kept in git; scanned, ~8 min, only when missing) -> OUT/gun_small_ens5.h5 (~5 min)
 #   3. CC2:   for each seed, the five-member CC2 ensemble from the gun ensemble (--init-from), the committed recipe
-#             surrogate/configs/cc2_paper_split_ensemble_mixup_huber_e1000.toml -> OUT/cc2_ens5_seed<S>.h5;
-#             `train --resume` keeps the finished members of an interrupted ensemble.
+#             surrogate/configs/cc2_paper_split_ensemble_mixup_huber_e1000_qturn.toml (--recipe) ->
+#             OUT/cc2_ens5_seed<S>.h5; `train --resume` keeps the finished members of an interrupted ensemble.
+#             OUT/cc2_recipe.txt records the recipe's path and SHA-256: a later run with another recipe into the
+#             same OUT is refused (its finished models would be skipped as if they were the other recipe's).
 #   4. table: evaluate --points-out for each seed and tools/analysis/paper_tables.py --table 3 over the seeds
 #             (validation MAE against the paper's Table 3, bootstrap band, how many seeds meet each target);
 #             Table 2 for the gun ensemble too, as context: it is the transfer start, not the gun result of issue
 #             6 (that one, gun_paper_split_mixup.toml tested on scans/gun_heldout.toml, is in the README).
 #
 # Usage: bash tools/reproduce_table3.sh [--data DIR] [--out DIR] [--seeds "1 2 3"] [--jobs N] [--until STEP]
-#                                       [--gun fine|small] [--init-from GUN.h5]
+#                                       [--gun fine|small] [--init-from GUN.h5] [--recipe TRAIN.toml]
 #   --data DIR   datasets (default the repository's data/, which git keeps: docs in data/README.md)
 #   --out DIR    models, tables and logs (default the repository's out/table3)
 #   --seeds      CC2 training seeds (default "1 2 3")
@@ -28,8 +30,10 @@
 #                ~1.5-2 h with its scan) or small (gun_small.h5, already in data/: ~5 min; a deviation, logged)
 #   --init-from  start the CC2 ensembles from this gun ensemble instead (skips gun_fine and step 2; a deviation
 #                from the recorded recipe, to be said beside any table it makes)
+#   --recipe F   the CC2 training config (default the quarter-turn recipe of session 17;
+#                surrogate/configs/cc2_paper_split_ensemble_mixup_huber_e1000.toml is sessions 13-16's)
 # Cost on 2 cores (docs/results.md): gun_fine ~1-1.7 h, cc2_fine ~2-4 h, the gun ensemble ~25 min, each CC2
-# ensemble ~55-65 min. Environment: P (the photoinj executable, default build/release/tools/photoinj).
+# ensemble ~35-65 min. Environment: P (the photoinj executable, default build/release/tools/photoinj).
 set -euo pipefail
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
 P=${P:-$ROOT/build/release/tools/photoinj}
@@ -40,6 +44,7 @@ JOBS=$(nproc)
 UNTIL=table
 INIT=
 GUN=fine
+RECIPE=$ROOT/surrogate/configs/cc2_paper_split_ensemble_mixup_huber_e1000_qturn.toml
 while [ $# -gt 0 ]; do
   case "$1" in
     --data) DATA=$2; shift 2 ;;
@@ -49,6 +54,7 @@ while [ $# -gt 0 ]; do
     --until) UNTIL=$2; shift 2 ;;
     --init-from) INIT=$2; shift 2 ;;
     --gun) GUN=$2; shift 2 ;;
+    --recipe) RECIPE=$2; shift 2 ;;
     *) echo "reproduce_table3.sh: unknown option '$1'" >&2; exit 2 ;;
   esac
 done
@@ -56,15 +62,29 @@ done
 # surrogate/ and tools/ are read from there).
 P=$(realpath -m "$P")
 DATA=$(realpath -m "$DATA")
+RECIPE=$(realpath -m "$RECIPE")
 OUT=$(realpath -m "$OUT")
 [ -z "$INIT" ] || INIT=$(realpath -m "$INIT")
 cd "$ROOT"
 case "$UNTIL" in data|gun|cc2|table) ;; *) echo "reproduce_table3.sh: --until: data, gun, cc2 or table, not '$UNTIL'" >&2; exit 2 ;; esac
 case "$GUN" in fine|small) ;; *) echo "reproduce_table3.sh: --gun: fine or small, not '$GUN'" >&2; exit 2 ;; esac
+[ -f "$RECIPE" ] || { echo "reproduce_table3.sh: --recipe $RECIPE: no such file" >&2; exit 2; }
 [ -x "$P" ] || { echo "reproduce_table3.sh: $P is not an executable (bash tools/build.sh first, or set P)" >&2; exit 2; }
 mkdir -p "$DATA" "$OUT"
 log() { echo "[$(date -u +%FT%TZ)] $*" | tee -a "$OUT/reproduce.log" >&2; }
 log "photoinj $("$P" --version | head -1); data $DATA, out $OUT, seeds $SEEDS, jobs $JOBS, gun ${INIT:-$GUN}"
+
+recipe_id="$(basename "$RECIPE") $(sha256sum < "$RECIPE" | cut -d' ' -f1)"
+if [ -e "$OUT/cc2_recipe.txt" ] && [ "$(cat "$OUT/cc2_recipe.txt")" != "$recipe_id" ]; then
+  echo "reproduce_table3.sh: $OUT holds CC2 ensembles of another recipe ($(cat "$OUT/cc2_recipe.txt")); give another --out" >&2
+  exit 2
+fi
+if [ ! -e "$OUT/cc2_recipe.txt" ] && compgen -G "$OUT/cc2_ens5_seed*.h5*" > /dev/null; then
+  echo "reproduce_table3.sh: $OUT holds CC2 ensembles of an unrecorded recipe (made before cc2_recipe.txt); give another --out" >&2
+  exit 2
+fi
+echo "$recipe_id" > "$OUT/cc2_recipe.txt"
+log "CC2 recipe $recipe_id"
 
 scan() {  # scan CONFIG OUT.h5 [--shard I/N]: fresh, or --resume of what is there (a no-op when finished)
   local cfg=$1 out=$2; shift 2
@@ -117,10 +137,10 @@ else
 fi
 [ "$UNTIL" = gun ] && exit 0
 
-# 3. CC2, one ensemble per seed
+# 3. CC2, one ensemble per seed, all of one recipe
 for s in $SEEDS; do
   train "$OUT/cc2_ens5_seed$s.h5" --data "$DATA/cc2_fine.h5" --screen cc2_exit --seed "$s" \
-    --init-from "$INIT" --config surrogate/configs/cc2_paper_split_ensemble_mixup_huber_e1000.toml
+    --init-from "$INIT" --config "$RECIPE"
 done
 [ "$UNTIL" = cc2 ] && exit 0
 

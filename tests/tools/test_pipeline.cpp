@@ -293,6 +293,10 @@ TEST_F(PipelineFixture, ReproduceTable3ResumesAndSkipsWhatIsFinished) {
   EXPECT_EQ(count(c1, "scan scans/gun_fine.toml"), 1);
   EXPECT_EQ(count(c1, "train "), 3);  // the gun ensemble and one CC2 ensemble per seed
   EXPECT_EQ(count(c1, "--init-from " + (d / "out" / "gun_mix_ens5.h5").string()), 2);
+  EXPECT_EQ(count(c1, "--config " + (photoinj::testing::source_dir() /
+                                     "surrogate/configs/cc2_paper_split_ensemble_mixup_huber_e1000_qturn.toml")
+                                        .string()),
+            2);  // the committed CC2 recipe, for every seed
   EXPECT_EQ(count(c1, "--resume"), 0);
   EXPECT_NE(first.output.find("every run meets"), std::string::npos) << first.output;  // Table 3 over 2 seeds
 
@@ -341,6 +345,13 @@ TEST_F(PipelineFixture, ReproduceTable3ResumesAndSkipsWhatIsFinished) {
   auto bad = run(small + " --gun medium");
   EXPECT_EQ(bad.status, 2);
   EXPECT_NE(bad.output.find("--gun"), std::string::npos) << bad.output;
+  // Another CC2 recipe into the same OUT is refused: its finished models would be skipped as that recipe's.
+  auto other = run(
+      small + " --recipe " +
+      (photoinj::testing::source_dir() / "surrogate/configs/cc2_paper_split_ensemble_mixup_huber_e1000.toml").string());
+  EXPECT_EQ(other.status, 2);
+  EXPECT_NE(other.output.find("another recipe"), std::string::npos) << other.output;
+  EXPECT_EQ(read_calls().size(), 1u);  // --version only: nothing scanned or trained
 }
 
 TEST(Pipeline, BadEnsembleIsAnError) {
