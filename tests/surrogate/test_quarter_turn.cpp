@@ -100,12 +100,7 @@ TEST(QuarterTurn, ConfigOffChangesNothingOnIsDeterministic) {
   TrainConfig on = plain;
   on.augment.quarter_turn = 0.5;
   on.augment.mixup = 0.3;  // with mixup too: the partner is turned with its sample
-  const Model a = pt::train_with_threads(f.data, plain, 2), b = pt::train_with_threads(f.data, off, 2);
-  EXPECT_TRUE(a.network().params() == b.network().params());
-  const Model c1 = pt::train_with_threads(f.data, on, 1), c2 = pt::train_with_threads(f.data, on, 2);
-  EXPECT_TRUE(c1.network().params() == c2.network().params());
-  EXPECT_FALSE(c1.network().params() == a.network().params());
-  EXPECT_EQ(c1.record.validation, a.record.validation);
+  const Model c1 = pt::expect_augmentation_contract(f.data, plain, off, on);
   const TrainConfig back = TrainConfig::parse_string(c1.record.config_toml, "again");
   EXPECT_DOUBLE_EQ(back.augment.quarter_turn, 0.5);
   EXPECT_DOUBLE_EQ(back.augment.mixup, 0.3);

@@ -2,6 +2,7 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
 // Small trainings for the surrogate's tests: a tiny network and a few epochs on a synthetic dataset, with the
 // OpenMP thread count chosen per call (for the determinism checks).
+#include <gtest/gtest.h>
 #include <omp.h>
 
 #include <filesystem>
@@ -40,6 +41,22 @@ inline surrogate::Model train_with_threads(const surrogate::Dataset& d, const su
   surrogate::Model m = surrogate::train(in);
   omp_set_num_threads(saved);
   return m;
+}
+
+/// The contract of a training augmentation (mixup, quarter turns): `off` (the augmentation's key given, its
+/// probability 0) trains bit for bit as `plain` (the key absent); `on` gives the same network on 1 and 2 threads,
+/// another network than `plain`, and the same validation split. Returns the `on` model (for its config record).
+inline surrogate::Model expect_augmentation_contract(const surrogate::Dataset& d, const surrogate::TrainConfig& plain,
+                                                     const surrogate::TrainConfig& off,
+                                                     const surrogate::TrainConfig& on) {
+  const surrogate::Model a = train_with_threads(d, plain, 2), b = train_with_threads(d, off, 2);
+  EXPECT_TRUE(a.network().params() == b.network().params()) << "off is not bit for bit the plain training";
+  surrogate::Model c1 = train_with_threads(d, on, 1);
+  const surrogate::Model c2 = train_with_threads(d, on, 2);
+  EXPECT_TRUE(c1.network().params() == c2.network().params()) << "1 and 2 threads differ";
+  EXPECT_FALSE(c1.network().params() == a.network().params()) << "on changes nothing";
+  EXPECT_EQ(c1.record.validation, a.record.validation);  // validation points are never augmented
+  return c1;
 }
 
 /// A synthetic gun_exit dataset of 3 top-hats and 1 Gaussian, phase -30..50 / 10 deg, solenoid 0.6..1.4 / 0.2, in
