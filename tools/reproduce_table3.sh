@@ -1,9 +1,11 @@
 #!/usr/bin/env bash
 # SPDX-License-Identifier: GPL-3.0-or-later
-# The paper-scale CC2 result (docs/results.md, "The complete CC2 data"), every step resumable, so that it can be
-# run across sessions or machines: re-running it continues where it stopped and skips what is finished.
+# The paper-scale CC2 result (docs/results.md, "Table 3"), every step resumable, so that it can be run across
+# interruptions or machines: re-running it continues where it stopped and skips what is finished.
 #
-#   1. data:  scans/cc2_fine.toml in two strided shards -> DATA/cc2_fine_s{0,1}of2.h5, merged into
+#   1. data:  (data/ holds cc2_fine.h5 and gun_small.h5, scanned with sampling = "random"; what this step scans
+#             anew samples a quiet start, the default, since the scan files do not set the key)
+#             scans/cc2_fine.toml in two strided shards -> DATA/cc2_fine_s{0,1}of2.h5, merged into
 #             DATA/cc2_fine.h5 (4347 points, +-5% energy window at cc2_exit), and scans/gun_fine.toml ->
 #             DATA/gun_fine.h5 (4599 points to gun_exit). `scan --resume` continues a shard (its journal keeps every finished
 #             point) and does nothing to a finished one.
@@ -17,8 +19,8 @@
 #             same OUT is refused (its finished models would be skipped as if they were the other recipe's).
 #   4. table: evaluate --points-out for each seed and tools/analysis/paper_tables.py --table 3 over the seeds
 #             (validation MAE against the paper's Table 3, bootstrap band, how many seeds meet each target);
-#             Table 2 for the gun ensemble too, as context: it is the transfer start, not the gun result of issue
-#             6 (that one, gun_paper_split_mixup.toml tested on scans/gun_heldout.toml, is in the README).
+#             Table 2 for the gun ensemble too, as context: it is the transfer start, not the gun result (that one,
+#             gun_paper_split_mixup.toml tested on scans/gun_heldout.toml, is in docs/results.md and the README).
 #
 # Usage: bash tools/reproduce_table3.sh [--data DIR] [--out DIR] [--seeds "1 2 3"] [--jobs N] [--until STEP]
 #                                       [--gun fine|small] [--init-from GUN.h5] [--recipe TRAIN.toml]
@@ -30,8 +32,8 @@
 #                ~1.5-2 h with its scan) or small (gun_small.h5, already in data/: ~5 min; a deviation, logged)
 #   --init-from  start the CC2 ensembles from this gun ensemble instead (skips gun_fine and step 2; a deviation
 #                from the recorded recipe, to be said beside any table it makes)
-#   --recipe F   the CC2 training config (default the quarter-turn recipe of session 17;
-#                surrogate/configs/cc2_paper_split_ensemble_mixup_huber_e1000.toml is sessions 13-16's)
+#   --recipe F   the CC2 training config (default the quarter-turn recipe;
+#                surrogate/configs/cc2_paper_split_ensemble_mixup_huber_e1000.toml is the same without quarter turns)
 # Cost on 2 cores (docs/results.md): gun_fine ~1-1.7 h, cc2_fine ~2-4 h, the gun ensemble ~25 min, each CC2
 # ensemble ~35-65 min. Environment: P (the photoinj executable, default build/release/tools/photoinj).
 set -euo pipefail

@@ -2,9 +2,10 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 """Fits the embedded FAST field models of fieldmaps/src/fast_models.cpp to the public reference maps.
 
-Usage: /usr/bin/python3 fieldmaps/scripts/fit_fast_models.py [../shared/fast-reference]
+Usage: /usr/bin/python3 fieldmaps/scripts/fit_fast_models.py [MAPS_DIR]
 
-Reads (never copies) the SUPERFISH/POISSON on-axis maps of the NIUaard/FAST start-to-end set and prints the
+MAPS_DIR is a directory holding the public maps named below. Reads (never copies) the SUPERFISH/POISSON on-axis
+maps of the NIUaard/FAST start-to-end set (P. Piot) and prints the
 coefficients that fast_models.cpp embeds, with the RMS and max deviation of each model from its map:
   - gun (rfgun_SF2013.dat): cosine series  e(z) = sum_{n<N} a_n cos(n pi z / L), 0 <= z <= L = 0.265 m
     (the even extension about the cathode makes e'(0) = 0, the boundary condition on a conducting plane);

@@ -9,7 +9,7 @@ std::string_view builtin_fast_toml() {
   static constexpr std::string_view text =
       R"toml(# The FAST photoinjector, cathode (z = 0) to z = 8 m: the readable equivalent of the built-in beamline `fast`
 # (photoinj --beamline fast needs no file; a test checks that this file gives the same fields).
-# Numbers from ../shared/fast-reference/README.md (the NIUaard/FAST ASTRA deck round_1nC.in) and the seed paper;
+# Numbers from the public FAST start-to-end set (NIUaard/FAST, P. Piot: the ASTRA deck round_1nC.in) and the seed paper;
 # the schema is described in docs/physics.md, "Beamline files". Lengths in m, fields in V/m and T.
 name = "fast"
 z_end_m = 8.0

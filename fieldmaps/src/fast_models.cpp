@@ -1,7 +1,7 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
 // The embedded FAST field models: the project's own fitted representations of the public FAST maps, so that the
 // built-in `fast` beamline needs no external file. Every number below comes from
-// fieldmaps/scripts/fit_fast_models.py run on ../shared/fast-reference/ (NIUaard/FAST start-to-end set, P. Piot);
+// fieldmaps/scripts/fit_fast_models.py run on the public maps of the NIUaard/FAST start-to-end set (P. Piot);
 // the maps themselves are not part of this repository. docs/physics.md, "Field models", describes each fit.
 #include "photoinj/fieldmaps/fast_models.hpp"
 

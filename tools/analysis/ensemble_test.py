@@ -4,8 +4,8 @@
 For each model, `photoinj predict --data DATA --point I --json` is run for every point I of the held-out
 distribution that passes the transmission filter (status done, n_particles >= transmission_min x particles); the
 ensemble's prediction is the mean of the models' predictions. Printed: the MAE as % of each parameter's range over
-all passing points of DATA (the `evaluate` convention), per model and for the ensemble. Used in docs/results.md,
-"Held-out radius over three seeds, and a three-model ensemble".
+all passing points of DATA (the `evaluate` convention), per model and for the ensemble. Its measurement on three
+gun models is in docs/results.md as of commit 7ee6a29 (`git show 7ee6a29:docs/results.md`).
 
 Usage:
   tools/analysis/ensemble_test.py --photoinj build/release/tools/photoinj --data gun_fine.h5 --screen gun_exit \

@@ -12,7 +12,8 @@ settings) converges with p = 1 for linear interpolation.
 
 With --target the paper's numbers are given (8 values, % of range) and the script prints, for each parameter, the N
 at which the fitted power law reaches it. That is an extrapolation of a fit over a factor of a few in N; a guide to
-what a scan should size, not a prediction. Used in docs/results.md, "How much data CC2 needs".
+what a scan should size, not a prediction. Its CC2 learning curve is in docs/results.md as of commit 20210d2
+(`git show 20210d2:docs/results.md`, "How much data CC2 needs").
 
 Usage:
   tools/analysis/learning_curve.py 136:lc_136_s1.json 136:lc_136_s2.json 408:lc_rest_s1.json ... \

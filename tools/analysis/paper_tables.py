@@ -11,7 +11,7 @@ its split). Per parameter it prints the MAE of the split as % of the parameter's
 of the file, i.e. over the points that pass the filter, as `evaluate` computes it), the 5-95% band of a seeded
 bootstrap of that MAE over the split's points (the validation set is a finite sample: its MAE is uncertain by
 about STD/sqrt(n)), and the share of bootstrap resamples above the paper's value. For Table 2 it also prints the
-issue's second criterion, test MAE <= 2x validation MAE, when the file has a test split.
+project's second gun target, test MAE <= 2x validation MAE, when the file has a test split.
 
 Over several files (the same recipe with other seeds: other weights, shuffles and validation split) it prints
 the mean and the worst over the seeds, and how many seeds meet each target. Reading it: a target that some seeds
