@@ -279,7 +279,7 @@ void setup(CLI::App& root) {
       "settings and distributions the model never saw.");
   cmd->add_option("--model", a->model, "Model file (photoinj train --out)")->required()->check(CLI::ExistingFile);
   cmd->add_option("--scan", a->scan, "Scan file (TOML) of the points to compare on")->required();
-  cmd->add_flag("--json", a->json, "Print one JSON object (../shared/interface.md)");
+  cmd->add_flag("--json", a->json, "Print one JSON object (docs/formats.md)");
   cmd->add_option("--data-out", a->data_out, "Keep the tracker's dataset of the scan in this file");
   cmd->add_flag("--resume", a->resume, "Continue an interrupted --data-out scan");
   cmd->add_option("--out", a->out, "Write predictions and tracker values per point to this HDF5 file (figures)");

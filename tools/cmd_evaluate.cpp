@@ -66,7 +66,7 @@ void setup(CLI::App& root) {
       "training one, every point that passes the filter counts as test.");
   cmd->add_option("--model", a->model, "Model file (photoinj train --out)")->required()->check(CLI::ExistingFile);
   cmd->add_option("--data", a->data, "Dataset file")->required()->check(CLI::ExistingFile);
-  cmd->add_flag("--json", a->json, "One JSON object on stdout (../shared/interface.md)");
+  cmd->add_flag("--json", a->json, "One JSON object on stdout (docs/formats.md)");
   cmd->add_option("--member", a->member,
                   "Evaluate member K (0-based) of a deep ensemble alone, on the ensemble's splits (default: the "
                   "ensemble's mean)")

@@ -23,9 +23,6 @@ struct FieldArgs {
   double solenoid = 1.0;
 };
 
-/// Sets the gun's RF phase from --phase. For now the value is the absolute phase in cos(w t + phase) of the
-/// cavity named "gun" (or the first RF cavity); once the tracker's auto-phasing is available this is the one
-/// place to make it relative to the crest, as ../shared/interface.md defines --phase.
 /// Sets every RF cavity's phase as `photoinj track` does: the reference particle finds each cavity's crest
 /// (auto-phasing, physics/autophase.hpp) and the gun is put `phase_deg` from its crest.
 void apply_gun_phase(photoinj::fieldmaps::Beamline& b, double phase_deg) {

@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
-// `photoinj scan SCAN.toml --out DATA.h5 [--resume] [--shard I/N]`: a dataset of tracker runs (../shared/interface.md).
+// `photoinj scan SCAN.toml --out DATA.h5 [--resume] [--shard I/N]`: a dataset of tracker runs (docs/formats.md).
 #include <cstdio>
 #include <cstdlib>
 #include <memory>
@@ -69,7 +69,7 @@ void setup(CLI::App& root) {
       "(layout: scans/SCHEMA.md). Points run in parallel on all cores; under `mpirun -np N` the ranks share the "
       "points and rank 0 writes the file, identical to a serial run. Each finished point is journaled "
       "(DATA.h5.journal) before it counts, so a killed scan continues with --resume.");
-  cmd->add_option("scan", a->file, "Scan file (TOML, ../shared/interface.md \"Scan file\")")->required();
+  cmd->add_option("scan", a->file, "Scan file (TOML, docs/formats.md \"Scan file\")")->required();
   cmd->add_option("--out", a->out, "Dataset file to write (HDF5)")->required();
   cmd->add_flag("--resume", a->resume,
                 "Continue an interrupted scan in --out (refused if it was made from another config or shard); "

@@ -1,6 +1,6 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
 // Beamlines: the built-in `fast` and `drift` against their readable TOML files, the schema's errors, the FAST
-// numbers (../shared/fast-reference/README.md), apertures, ASTRA-file elements, the resolved source.
+// numbers (the public FAST start-to-end set's ASTRA deck), apertures, ASTRA-file elements, the resolved source.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -108,7 +108,7 @@ TEST(Beamline, BuiltinDriftEqualsFileAndIsFieldFree) {
 }
 
 TEST(Beamline, FastNumbers) {
-  // The numbers of ../shared/fast-reference/README.md (ASTRA deck round_1nC.in) and the seed paper.
+  // The numbers of the public FAST start-to-end set (its ASTRA deck round_1nC.in) and the seed paper.
   const Beamline b = make_fast_beamline();
   const auto rf = b.all<RFCavity>();
   ASSERT_EQ(rf.size(), 3u);

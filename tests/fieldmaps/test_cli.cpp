@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
-// `photoinj field` and `photoinj fieldmap` as ../shared/interface.md defines them (runs the executable).
+// `photoinj field` and `photoinj fieldmap` as docs/formats.md defines them (runs the executable).
 // No new physics: the commands must print what the library computes (to the 17 digits printed), scale with
 // --solenoid, apply --phase, and turn bad input into a one-line error with exit status 1.
 #include <gtest/gtest.h>
@@ -85,7 +85,7 @@ TEST(FieldCommand, SolenoidAndPhaseOptions) {
   ASSERT_EQ(nom.size(), 2u);
   EXPECT_NEAR(half[1][5], 0.5 * nom[1][5], 1e-12);  // Bz at the peak scales with --solenoid (rounding of 0.18 T)
   EXPECT_NEAR(half[0][5], 0.0, 1e-9);               // still bucked on the cathode
-  // --phase is relative to the crest (interface.md): --phase 90 puts the gun 90 deg after its crest, so the
+  // --phase is relative to the crest (docs/formats.md): --phase 90 puts the gun 90 deg after its crest, so the
   // cathode field at t = 0 is E0 f(0) cos(crest + 90 deg), against E0 f(0) cos(crest) on crest (1 V/m of 40 MV/m:
   // the 17 printed digits and the crest found to 1e-4 deg).
   const auto ph =

@@ -6,7 +6,7 @@
 // 1969, ch. 1; docs/physics.md). Reference: an independent code path, the Biot-Savart field of single current
 // loops, Bz = mu0 I a^2 / (2 (a^2 + d^2)^{3/2}), summed over the winding cross-section with Gauss-Legendre
 // quadrature (composite 16-point Gauss-Legendre; the integrand is analytic on the axis, error below 1e-12).
-// Tolerance: 1e-6 relative, as the issue asks (the two agree to ~3e-10, the rounding of the log differences in G).
+// Tolerance: 1e-6 relative, the acceptance figure (the two agree to ~3e-10, the rounding of the log differences in G).
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -128,7 +128,7 @@ TEST(Coil, DerivativesMatchDifferences) {
 
 TEST(BuckedSolenoid, CathodeFieldIsZeroAtEveryStrength) {
   // Physics: the bucking current is solved from Bz(cathode) = 0, linear in the currents, so the cancellation is
-  // exact at every strength. Tolerance 1e-9 T (the issue's), against a 0.27 T peak at strength 1.5; rounding
+  // exact at every strength. Tolerance 1e-9 T (the acceptance figure), against a 0.27 T peak at strength 1.5; rounding
   // leaves ~1e-17 T. The peak must be strength x 0.18 T (to 1e-12 T, the Newton solve of Bz' = 0).
   Beamline b = make_fast_beamline();
   for (double s : {0.5, 1.0, 1.5}) {
@@ -139,7 +139,7 @@ TEST(BuckedSolenoid, CathodeFieldIsZeroAtEveryStrength) {
     EXPECT_NEAR(sol->field(0, 0, 0, 0).B.z(), 0.0, 1e-9) << "element field, strength " << s;
     EXPECT_NEAR(sol->on_axis(sol->z_peak_m).f, 0.18 * s, 1e-12);
     EXPECT_NEAR(sol->on_axis(sol->z_peak_m).d1, 0.0, 1e-9);
-    EXPECT_NEAR(sol->z_peak_m, 0.176, 0.002);  // README: peak at z = 0.176 m
+    EXPECT_NEAR(sol->z_peak_m, 0.176, 0.002);  // the POISSON map fastbothsol_main100A.dat peaks at z = 0.176 m
     // The cached spline and the closed form agree (quintic interpolation at 1 mm nodes: ~1e-9 relative).
     for (double z : {0.05, 0.1, 0.176, 0.3, 0.8}) EXPECT_NEAR(sol->field(0, 0, z, 0).B.z(), sol->on_axis(z).f, 1e-8);
     std::printf("strength %.1f: main %.4f A, bucking %.4f A, Bz(0) = %.3g T, peak %.6f T at z = %.5f m\n", s,

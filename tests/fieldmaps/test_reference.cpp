@@ -1,11 +1,12 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
-// Agreement of the embedded FAST models with the public SUPERFISH/POISSON maps in ../shared/fast-reference/.
+// Agreement of the embedded FAST models with the public SUPERFISH/POISSON maps (read from fast-reference/ under
+// the directory PHOTOINJ_SHARED_DIR names, tests/common/test_support.hpp).
 //
-// Physics/reference: the maps of the NIUaard/FAST start-to-end set (README there). Both sides are normalized as
+// Physics/reference: the maps of the NIUaard/FAST start-to-end set (P. Piot). Both sides are normalized as
 // ASTRA does (max |field| = 1 for the RF maps; the solenoid pair in units of its 0.18 T nominal peak against the
-// map over its max). Tolerances are the acceptance figures: RMS difference <= 2% of the peak over each
-// map's range, and the beta = 1 voltage |int e(z) exp(i k z) dz| (k = w/c, 1.3 GHz) within 0.5%.
-// The maps are not in this repository; without ../shared the tests skip.
+// map over its max). Tolerances are the acceptance figures of docs/physics.md: RMS difference <= 2% of the peak
+// over each map's range, and the beta = 1 voltage |int e(z) exp(i k z) dz| (k = w/c, 1.3 GHz) within 0.5%.
+// The maps are not in this repository; without them the tests skip.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -193,10 +194,10 @@ double crest(RFCavity& cav, const std::function<double()>& energy) {
 
 TEST(ReferenceMaps, OnCrestEnergyGainMatchesTheReferenceTracking) {
   // Physics: a reference electron on axis, each cavity on crest (maximum energy), as ASTRA's auto-phasing does.
-  // Reference: ../shared/fast-reference/README.md, one-particle tracking through the public maps (on crest):
+  // Reference: the start-to-end set's own one-particle tracking through the public maps (on crest):
   // about 4.27 MeV kinetic after the gun (0.50 m), 22.5 MeV after CC1 (4.15 m), 46.0 MeV after CC2 (6.20 m).
-  // Tolerance: 0.5%: the README quotes three digits, and the models' voltages agree with the maps to < 0.1%
-  // (tests above); this test needs no file, so it runs without ../shared too.
+  // Tolerance: 0.5%: the reference quotes three digits, and the models' voltages agree with the maps to < 0.1%
+  // (tests above); this test needs no file, so it runs without the maps too.
   Beamline b = make_fast_beamline();
   auto cav = b.all<RFCavity>();
   const double e_gun = crest(*cav[0], [&] { return track_on_axis(b, 0.50); });

@@ -84,7 +84,7 @@ TEST(ScanCli, TinyScanLayoutReadBackWithH5py) {
   const std::string script = scantest::source_root() + "/tests/scans/check_dataset.py";
   const auto py = run("/usr/bin/python3 " + script + " " + (d / "data.h5") + " 3 18 gun_exit");
   EXPECT_EQ(py.status, 0) << py.output;
-  // The physics is plausible: about 4.3 MeV after the FAST gun near crest (fast-reference/README.md: 4.27 MeV).
+  // The physics is plausible: about 4.3 MeV after the FAST gun near crest (the public FAST ASTRA model: 4.27 MeV).
   const Dataset ds = read_dataset(d / "data.h5");
   const double e = ds.outputs.at("gun_exit").at("energy_MeV")[2];  // phase 0, first laser
   EXPECT_GT(e, 3.5);
@@ -273,7 +273,7 @@ TEST(RenderCli, WritesPngAndTiffAtTheRequestedDepthAndSize) {
   expect_error(exe() + " render --laser tophat:r=1mm --out " + (d / "x.bmp"), {"x.bmp"});
 }
 
-// The datasets kept in git (data/README.md) are what later sessions train on instead of scanning for hours again:
+// The datasets kept in git (data/README.md) are what the paper-scale results train on instead of scanning for hours:
 // each must match the checksum it was committed with (a damaged or half-committed file fails here, not in a
 // two-hour training), read as a dataset, and hold no failed points. `describe --json` counts its points.
 TEST(DataKeptInGit, ChecksumsMatchAndEveryFileReadsAsADataset) {

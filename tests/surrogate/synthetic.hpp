@@ -1,6 +1,6 @@
 #pragma once
 // SPDX-License-Identifier: GPL-3.0-or-later
-// Synthetic scan datasets for the surrogate's tests, written in exactly the layout of ../shared/interface.md
+// Synthetic scan datasets for the surrogate's tests, written in exactly the layout of docs/formats.md
 // ("Dataset file") and scans/SCHEMA.md, so that the trainer is developed and tested before real scans exist.
 //
 // The images are top-hat discs and truncated Gaussians rendered on the scan's grid (row 0 at +y, pixel-averaged
@@ -92,7 +92,7 @@ inline std::array<double, 2> image_rms_m(const std::vector<float>& img, int size
   return {std::sqrt(sxx / s - mx * mx), std::sqrt(syy / s - my * my)};
 }
 
-/// The synthetic beam parameters (interface.md order) of an image of rms sizes (sx, sy) at a setting.
+/// The synthetic beam parameters (docs/formats.md order) of an image of rms sizes (sx, sy) at a setting.
 /// `screen_index` shifts them so that two screens differ.
 inline std::array<double, 8> synthetic_outputs(double sx_m, double sy_m, double phase_deg, double solenoid,
                                                std::int64_t particles, int screen_index = 0) {

@@ -8,7 +8,7 @@
 // ~640 training points and 150 epochs reaches ~0.5-1% in our runs, so 2% leaves margin for seeds and compilers
 // while still failing for a network that learned only the mean (~25% of range) or ignored the image (the test
 // distributions then miss by the spread between distributions, > 5%). Held-out distributions are interpolation
-// in image space, harder than validation: twice the tolerance, as the "test MAE <= 2x validation".
+// in image space, harder than validation: twice the tolerance, as the project's target "test MAE <= 2x validation".
 #include <gtest/gtest.h>
 
 #include <cstdio>

@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
-// `photoinj train`, `evaluate` and `predict` end to end on a small synthetic dataset, their JSON (interface.md),
+// `photoinj train`, `evaluate` and `predict` end to end on a small synthetic dataset, their JSON (docs/formats.md),
 // transfer with --init-from, thread-count independence through the CLI, and clear errors for bad input.
 #include <gtest/gtest.h>
 

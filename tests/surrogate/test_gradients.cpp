@@ -4,7 +4,7 @@
 // What is checked: for a loss L (mean squared error against random targets, so every output carries gradient),
 // dL/dparams and dL/dinputs from backward() against central differences (L(p + h) - L(p - h)) / 2h.
 // Tolerance: the central difference has truncation error h^2 L'''/6 ~ 1e-10 and rounding error ~ 1e-16 |L| / h
-// ~ 1e-11 for h = 1e-5 and O(1) losses, so an error-free backward agrees to better than 1e-8; the issue asks for
+// ~ 1e-11 for h = 1e-5 and O(1) losses, so an error-free backward agrees to better than 1e-8; the acceptance is
 // a relative error <= 1e-6, taken norm-wise for each block of the gradient (each weight tensor, each bias, each
 // input): component-wise, the tiniest components (1e-7 of the largest) are dominated by the finite difference's own
 // rounding error, ~1e-12 absolute.

@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
-// Datasets, filter, splits and training on synthetic datasets written in the interface.md layout (synthetic.hpp).
+// Datasets, filter, splits and training on synthetic datasets written in the docs/formats.md layout (synthetic.hpp).
 #include <gtest/gtest.h>
 #include <omp.h>
 

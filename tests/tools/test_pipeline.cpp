@@ -109,7 +109,7 @@ TEST_F(PipelineFixture, WritesDatasetModelOnnxReportAndFigures) {
 // grid step), so interpolating between grid lines should cost little, while a constant predictor's error is a
 // sizeable fraction of the range; an untrained or broken network sits near ratio 1. Measured with this
 // configuration (seed 5, 200 epochs): energy 0.17, beta_x 0.08, beta_y 0.06 for one network (the pipeline's
-// default until session 15); 0.06, 0.07, 0.03 for the three-member ensemble the fixture now trains. A coarser 9 x 5
+// default before commit d2bc61c); 0.06, 0.07, 0.03 for the three-member ensemble the fixture trains. A coarser 9 x 5
 // grid with 300 epochs gave 0.25-0.32 (underfit), which is why the grid is 17 x 7. Only smooth parameters are checked:
 // the count of transmitted particles at 200 macroparticles is noisy at the level of its range here.
 TEST_F(PipelineFixture, SurrogatePredictsTrackerOnUnseenSettings) {
@@ -254,7 +254,7 @@ TEST_F(PipelineFixture, PaperTablesScriptAgreesWithEvaluate) {
   EXPECT_NE(bad.output.find("no_such.csv"), std::string::npos) << bad.output;
 }
 
-// tools/reproduce_table3.sh runs hours of scans and trainings across sessions, so its bookkeeping is what must
+// tools/reproduce_table3.sh runs hours of scans and trainings across interruptions, so its bookkeeping is what must
 // hold: a first run makes every file in order, a second run makes nothing (every output is there), and an
 // interrupted ensemble (its OUT.partial.h5 there, OUT not) is resumed, alone, with --resume. A stand-in for the
 // photoinj executable records each call and writes the file named by --out (or --points-out: the fixture's real

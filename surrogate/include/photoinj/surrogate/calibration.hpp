@@ -4,7 +4,7 @@
 //
 // An ensemble's spread (its members' standard deviation, Prediction::spread) measures where the members disagree,
 // not how far the mean is from the truth: members trained on the same points share their errors, and the spread
-// under-covers (docs/results.md measured 62-82% of CC2 validation errors within two spreads where a calibrated
+// under-covers (docs/results.md measured 65-83% of CC2 validation errors within two spreads where a calibrated
 // ensemble of 5 would have 86%). The calibrated uncertainty of beam parameter k is u_k = c_k * spread_k, one
 // factor c_k per parameter, fitted by split conformal prediction with the spread as the normalizing scale
 // (Papadopoulos, Proedrou, Vovk and Gammerman 2002, "Inductive confidence machines for regression"; Lei, G'Sell,

@@ -80,7 +80,7 @@ double calibrated_within_2_spread(std::size_t members);
 Evaluation evaluate(const Model& model, const Dataset& data, const std::string& data_sha256,
                     const RangeSource& range_of = {});
 
-/// The JSON of `photoinj evaluate --json` (../shared/interface.md), keys in the order of output_keys().
+/// The JSON of `photoinj evaluate --json` (docs/formats.md), keys in the order of output_keys().
 nlohmann::ordered_json to_json(const Evaluation& e);
 /// The text tables of `photoinj evaluate`.
 std::string format_tables(const Evaluation& e);

@@ -1,6 +1,6 @@
 #pragma once
 // SPDX-License-Identifier: GPL-3.0-or-later
-// ONNX export of a surrogate (../shared/interface.md, "Model file"): opset 13, batch fixed at 1, inputs `image`
+// ONNX export of a surrogate (docs/formats.md, "ONNX"): opset 13, batch fixed at 1, inputs `image`
 // [1, 1, H, W] (as stored in a dataset's /images) and `scalars` [1, 2] (raw phase_deg and solenoid), the input
 // normalization and the output de-standardization inside the graph, output `params` [1, 8] in physical units in
 // the order of output_keys(); an ensemble adds `params_std`. A model with image-moment inputs computes the image's
