@@ -13,3 +13,10 @@ photoinj_add_test(NAME test_spacecharge_tracking
                   LIBS photoinj::physics photoinj::fieldmaps photoinj::common
                   LABELS spacecharge slow
                   TIMEOUT 1200)
+
+# The 1-D sheet model of space-charge-limited emission (physics/sheet_model.hpp): uniform-field limits, convergence,
+# the returned fraction in the FAST gun against phase.
+photoinj_add_test(NAME test_sheet_model
+                  SOURCES test_sheet_model.cpp
+                  LIBS photoinj::physics photoinj::fieldmaps photoinj::common
+                  LABELS spacecharge)
