@@ -21,6 +21,7 @@ struct TrackArgs {
   std::string beamline = "fast";
   photoinj::physics::TrackSettings s;
   std::string space_charge = "on";
+  std::string sampling;  ///< "" = the beamline's [tracking] sampling
   std::string screens;
   bool json = false;
 };
@@ -51,6 +52,7 @@ void run(TrackArgs& a) {
     s.space_charge = false;
   else
     throw InputError("--space-charge: expected on or off, got '" + a.space_charge + "'");
+  if (!a.sampling.empty()) s.sampling = physics::parse_sampling(a.sampling, "--sampling");
   s.screens = split_commas(a.screens);
   s.verbose = cli::global().verbose;
   const fieldmaps::Beamline beamline = fieldmaps::load_beamline(a.beamline);
@@ -61,7 +63,10 @@ void run(TrackArgs& a) {
     j["settings"] = {{"phase_deg", s.phase_deg}, {"solenoid", s.solenoid},   {"laser", s.laser},
                      {"particles", s.particles}, {"charge_C", s.charge_C},   {"space_charge", s.space_charge},
                      {"seed", s.seed},           {"beamline", beamline.name}};
-    if (!s.beam_file.empty()) j["settings"]["beam"] = s.beam_file;
+    if (!s.beam_file.empty())
+      j["settings"]["beam"] = s.beam_file;
+    else
+      j["settings"]["sampling"] = physics::sampling_name(r.sampling);
     if (s.energy_window > 0.0) j["settings"]["energy_window"] = s.energy_window;
     Json ref;
     ref["crest_phase_deg"] = number(r.crest_phase_deg);
@@ -129,9 +134,16 @@ void setup(CLI::App& root) {
       ->capture_default_str();
   cmd->add_option("--charge", a->s.charge_C, "Bunch charge, C (> 0); each macroparticle carries charge/particles")
       ->capture_default_str();
-  cmd->add_option("--seed", a->s.seed, "Random seed of the emission (same seed: same particles, any thread count)")
+  cmd->add_option("--seed", a->s.seed,
+                  "Seed of the emission: the scramble of the quiet sample, or the pseudo-random streams (same seed: "
+                  "same particles, any thread count)")
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
+  cmd->add_option("--sampling", a->sampling,
+                  "Cathode sample: quiet (an Owen-scrambled Sobol' sequence through each coordinate's inverse "
+                  "distribution: smooth at any particle count) or random (pseudo-random draws). Default: the "
+                  "beamline's [tracking] sampling, quiet unless it says otherwise")
+      ->check(CLI::IsMember({"quiet", "random"}));
   cmd->add_option("--space-charge", a->space_charge, "Space charge: on or off")
       ->check(CLI::IsMember({"on", "off"}))
       ->capture_default_str();

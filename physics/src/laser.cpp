@@ -10,8 +10,9 @@
 //            to gray), pixel size `pixel` on the cathode, the image's geometric centre on the axis, row 0 at +y.
 //            Measured-like images: `background` is subtracted (clipped at 0), then pixels below `threshold` x max are
 //            set to 0. The result is normalized to integral 1.
-// Sampling draws exactly from these densities: inverse transforms for tophat/gaussian, for images a pixel from the
-// cumulative table and a uniform point inside it.
+// Sampling draws exactly from these densities. Pseudo-random (sample): inverse transforms for tophat/gaussian, for
+// images a pixel from the cumulative table and a uniform point inside it. Quiet (position): one inverse transform of
+// two quantiles for every kind, continuous inside each pixel, fed with low-discrepancy points by the emission.
 #include "photoinj/physics/laser.hpp"
 
 #include <algorithm>
@@ -238,6 +239,26 @@ LaserDensity LaserDensity::from_spec(const LaserSpec& spec) {
       d.cdf_[i] = acc / sum;
     }
     d.cdf_.back() = 1.0;
+    // The quiet sample's tables: the rows' marginal cumulative distribution, then each row's conditional one.
+    d.row_cdf_.assign(d.height_, 0.0);
+    d.row_cond_cdf_.assign(px.size(), 0.0);
+    double rows_acc = 0.0;
+    for (int r = 0; r < d.height_; ++r) {
+      const double* row = px.data() + static_cast<std::size_t>(r) * d.width_;
+      double row_sum = 0.0;
+      for (int c = 0; c < d.width_; ++c) row_sum += row[c];
+      rows_acc += row_sum;
+      d.row_cdf_[r] = rows_acc / sum;
+      if (row_sum > 0.0) {
+        double in_row = 0.0;
+        for (int c = 0; c < d.width_; ++c) {
+          in_row += row[c];
+          d.row_cond_cdf_[static_cast<std::size_t>(r) * d.width_ + c] = in_row / row_sum;
+        }
+        d.row_cond_cdf_[static_cast<std::size_t>(r) * d.width_ + d.width_ - 1] = 1.0;
+      }
+    }
+    d.row_cdf_.back() = 1.0;
   }
   return d;
 }
@@ -315,6 +336,43 @@ void LaserDensity::sample(std::mt19937_64& rng, std::size_t n, std::vector<doubl
     xy[2 * i] = x;
     xy[2 * i + 1] = y;
   }
+}
+
+namespace {
+/// The bin of the quantile u in (0, 1) on a cumulative table [first, last) ending at 1, and u's fractional position
+/// inside it: the bin is the first entry above u (so it has positive mass), the fraction (u - F_lo) / (F_hi - F_lo)
+/// in [0, 1] (the continuous inverse of a piecewise-constant density).
+std::pair<std::size_t, double> invert_cumulative(const double* first, const double* last, double u) {
+  const double* it = std::upper_bound(first, last, u);
+  if (it == last) --it;                         // u rounded up to the last value: the last bin with mass
+  while (it > first && *it == *(it - 1)) --it;  // (only after that clamp) step back to a bin with mass
+  const double lo = it == first ? 0.0 : *(it - 1);
+  const double frac = std::clamp((u - lo) / (*it - lo), 0.0, 1.0);
+  return {static_cast<std::size_t>(it - first), frac};
+}
+}  // namespace
+
+std::array<double, 2> LaserDensity::position(double u1, double u2) const {
+  switch (spec_.kind) {
+    case LaserSpec::Kind::TopHat: {
+      const double r = spec_.radius_m * std::sqrt(u1), th = 2.0 * pi * u2;
+      return {r * std::cos(th), r * std::sin(th)};
+    }
+    case LaserSpec::Kind::Gaussian: {
+      const double c = spec_.cut_sigmas;
+      const double rho = std::sqrt(-2.0 * std::log1p(-u1 * -std::expm1(-0.5 * c * c))), th = 2.0 * pi * u2;
+      return {spec_.sigma_x_m * rho * std::cos(th), spec_.sigma_y_m * rho * std::sin(th)};
+    }
+    case LaserSpec::Kind::Image: {
+      const auto [r, fy] = invert_cumulative(row_cdf_.data(), row_cdf_.data() + row_cdf_.size(), u1);
+      const double* row = row_cond_cdf_.data() + r * static_cast<std::size_t>(width_);
+      const auto [c, fx] = invert_cumulative(row, row + width_, u2);
+      const double p = spec_.pixel_m;
+      // Row r spans y in [(H/2 - r - 1) p, (H/2 - r) p] (row 0 at +y); the quantile runs down the rows.
+      return {(static_cast<double>(c) - 0.5 * width_ + fx) * p, (0.5 * height_ - static_cast<double>(r) - fy) * p};
+    }
+  }
+  return {0.0, 0.0};
 }
 
 std::vector<float> LaserDensity::render(int size_px, double fov_m) const {

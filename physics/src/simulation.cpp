@@ -112,7 +112,8 @@ DetailedTrackResult simulate_detailed(const fieldmaps::Beamline& beamline_in, co
   validate_settings(settings);
   fieldmaps::Beamline beamline = beamline_in;
   beamline.set_solenoid_scale(settings.solenoid);
-  const TrackingConfig config = TrackingConfig::from_beamline(beamline);
+  TrackingConfig config = TrackingConfig::from_beamline(beamline);
+  if (settings.sampling) config.emission.sampling = *settings.sampling;
   // The [space_charge] table is checked even when space charge is off (an unknown key is an error either way).
   SpaceChargeConfig scc;
   {
@@ -146,6 +147,7 @@ DetailedTrackResult simulate_detailed(const fieldmaps::Beamline& beamline_in, co
 
   DetailedTrackResult out;
   TrackResult& r = out.result;
+  r.sampling = config.emission.sampling;
   out.autophase = autophase(beamline, settings.phase_deg, config, z_last);
   r.crest_phase_deg = out.autophase.has_gun ? rad_to_deg(out.autophase.gun_crest_rad) : 0.0;
   if (settings.verbose) {

@@ -27,6 +27,14 @@ bool known_erk_name(const std::string& name) {
 }
 }  // namespace
 
+const char* sampling_name(Sampling s) { return s == Sampling::Quiet ? "quiet" : "random"; }
+
+Sampling parse_sampling(const std::string& text, const std::string& where) {
+  if (text == "quiet") return Sampling::Quiet;
+  if (text == "random") return Sampling::Random;
+  throw InputError(where + ": must be \"quiet\" or \"random\", got \"" + text + "\"");
+}
+
 std::string TrackingConfig::erk_table_name() const {
   auto it = erk_aliases().find(erk_table);
   return it != erk_aliases().end() ? it->second : erk_table;
@@ -87,6 +95,11 @@ TrackingConfig TrackingConfig::parse(ConfigTable& t) {
   c.initial_step_m = t.get<double>("initial_step_m", c.initial_step_m);
   c.max_steps = t.get<std::int64_t>("max_steps", c.max_steps);
   c.max_time_s = t.get<double>("max_time_s", c.max_time_s);
+  if (auto sampling = t.optional<std::string>("sampling")) {
+    if (*sampling != "quiet" && *sampling != "random")
+      t.fail("sampling", "must be \"quiet\" or \"random\", got \"" + *sampling + "\"");
+    c.emission.sampling = parse_sampling(*sampling, "sampling");
+  }
   c.emission.sigma_t_s = t.get<double>("emission_sigma_t_s", c.emission.sigma_t_s);
   c.emission.cut_sigmas = t.get<double>("emission_cut_sigmas", c.emission.cut_sigmas);
   c.emission.kinetic_energy_eV = t.get<double>("emission_energy_eV", c.emission.kinetic_energy_eV);

@@ -176,6 +176,9 @@ std::string ScanConfig::resolved_toml() const {
      << "min_transmission = " << format_double(min_transmission) << "\n";
   // Written only when set, so that datasets made before the key existed still --resume.
   if (energy_window > 0.0) os << "energy_window = " << format_double(energy_window) << "\n";
+  // The quiet start is written; the absence of the key means the pseudo-random sample, the only one before the key
+  // existed, so that those datasets still --resume with sampling = "random" and refuse a quiet continuation.
+  if (sampling == physics::Sampling::Quiet) os << "sampling     = \"quiet\"\n";
   os << "phase_deg    = " << toml_grid(phase_deg) << "\n"
      << "solenoid     = " << toml_grid(solenoid) << "\n"
      << "[image]\n"
@@ -190,7 +193,7 @@ ScanConfig parse_scan_text(std::string_view text, const std::string& source_name
   ScanConfig c;
   c.source_file = source_name;
   for (const char* key : {"beamline", "screens", "lasers", "particles", "charge_C", "space_charge", "seed", "phase_deg",
-                          "solenoid", "image", "min_transmission", "description", "energy_window"})
+                          "solenoid", "image", "min_transmission", "description", "energy_window", "sampling"})
     c.locations[key] = root.where(key);
 
   c.description = root.get<std::string>("description", "");
@@ -240,6 +243,13 @@ ScanConfig parse_scan_text(std::string_view text, const std::string& source_name
   const std::int64_t seed = root.get<std::int64_t>("seed", 1);
   if (seed < 0) root.fail("seed", "must not be negative");
   c.seed = static_cast<std::uint64_t>(seed);
+  if (auto sampling = root.optional<std::string>("sampling")) {
+    if (*sampling != "quiet" && *sampling != "random")
+      root.fail("sampling", "must be \"quiet\" or \"random\", got \"" + *sampling + "\"");
+    c.sampling = physics::parse_sampling(*sampling, c.where("sampling"));
+  } else {
+    c.sampling = physics::TrackingConfig::from_beamline(fieldmaps::load_beamline(c.beamline)).emission.sampling;
+  }
   c.min_transmission = root.get<double>("min_transmission", 0.2);
   if (c.min_transmission < 0.0 || c.min_transmission > 1.0)
     root.fail("min_transmission", "is a fraction of the launched particles: must be in [0, 1]");
@@ -294,6 +304,7 @@ physics::TrackSettings track_settings(const ScanConfig& config, std::size_t inde
   s.particles = static_cast<std::size_t>(config.particles);
   s.charge_C = config.charge_C;
   s.seed = point_seed(config.seed, index);
+  s.sampling = config.sampling;
   s.space_charge = config.space_charge;
   s.screens = config.screens;
   s.energy_window = config.energy_window;

@@ -12,9 +12,11 @@
 namespace photoinj::physics {
 
 /// n macroparticles of equal weight charge_C / n, at z = 0, each with t = its emission time (mean 0: the bunch
-/// centre leaves the cathode at t = 0). Three independent std::mt19937_64 streams derived from `seed` draw the
-/// positions, the times and the momentum directions, so the result does not depend on the thread count, and
-/// changing the laser does not change the times or the momenta.
+/// centre leaves the cathode at t = 0). Quiet sampling (config.sampling, the default): particle i is point i of a
+/// five-dimensional Owen-scrambled Sobol' sequence whose scramble is seeded by `seed`. Random sampling: three
+/// independent std::mt19937_64 streams derived from `seed` draw the positions, the times and the momentum
+/// directions. Either way the result depends on the seed alone, never on the thread count, and changing the laser
+/// does not change the times or the momenta.
 Bunch emit_from_cathode(const LaserDensity& laser, std::size_t n, double charge_C, const EmissionConfig& config,
                         std::uint64_t seed);
 

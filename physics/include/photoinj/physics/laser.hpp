@@ -5,6 +5,7 @@
 //
 // PUBLIC CONTRACT used by physics/, scans/ and tools/: keep these names; add freely.
 
+#include <array>
 #include <cstdint>
 #include <random>
 #include <string>
@@ -47,6 +48,13 @@ class LaserDensity {
   double extent_m() const;
   /// Draws n positions (x, y interleaved: out[2i], out[2i+1]), m, from exactly this density.
   void sample(std::mt19937_64& rng, std::size_t n, std::vector<double>& xy_out) const;
+  /// The inverse transform of this density: the position, m, of the quantiles (u1, u2) in (0, 1)^2. A uniform
+  /// (u1, u2) gives a position distributed exactly by the density; an even (quiet, low-discrepancy) set of
+  /// quantiles gives an even sample. tophat: r = R sqrt(u1), theta = 2 pi u2; gaussian: the truncated Rayleigh law
+  /// in u1, theta = 2 pi u2; image: u1 through the rows' marginal cumulative distribution, u2 through the chosen
+  /// row's conditional one, each inverted continuously inside its pixel (sub-pixel placement), so that the map is
+  /// piecewise linear and the sample is uniform inside every pixel.
+  std::array<double, 2> position(double u1, double u2) const;
   /// The image of this density on a size_px x size_px grid of full width fov_m (pixel-averaged density,
   /// row-major, row 0 at +y top as an image is displayed, normalized to max 1). What the CNN sees.
   std::vector<float> render(int size_px, double fov_m) const;
@@ -55,8 +63,10 @@ class LaserDensity {
   LaserSpec spec_;
   // Image kind: the density on its pixel grid (row-major), with a cumulative table for sampling.
   int width_ = 0, height_ = 0;
-  std::vector<double> pixels_;  // normalized so that sum * pixel^2 = 1
-  std::vector<double> cdf_;     // cumulative over pixels
+  std::vector<double> pixels_;        // normalized so that sum * pixel^2 = 1
+  std::vector<double> cdf_;           // cumulative over pixels (row-major; the pseudo-random sample)
+  std::vector<double> row_cdf_;       // cumulative of the rows' marginal masses (the quiet sample's first quantile)
+  std::vector<double> row_cond_cdf_;  // per row, the cumulative of its pixels normalized to 1 (0 for empty rows)
 };
 
 }  // namespace photoinj::physics

@@ -7,10 +7,12 @@
 
 #include <cstdint>
 #include <map>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "photoinj/fieldmaps/beamline.hpp"
+#include "photoinj/physics/tracking_config.hpp"
 
 namespace photoinj::physics {
 
@@ -54,6 +56,8 @@ struct TrackSettings {
   std::size_t particles = 5000;
   double charge_C = 1e-9;  ///< bunch charge magnitude, C
   std::uint64_t seed = 1;
+  /// The cathode sample's kind; unset: the beamline's [tracking] sampling (default quiet). Not used with a beam file.
+  std::optional<Sampling> sampling;
   bool space_charge = true;
   std::vector<std::string> screens;  ///< names or NAME@Z; empty: all of the beamline's screens
   /// Relative energy acceptance of the screen diagnostics, dimensionless in [0, 1); 0 = the whole transmitted beam
@@ -69,6 +73,7 @@ struct TrackResult {
   double crest_phase_deg = 0.0;                        ///< the gun's crest (absolute RF phase), deg
   std::map<std::string, double> reference_energy_MeV;  ///< reference particle at each screen, MeV
   std::vector<BeamParameters> screens;
+  Sampling sampling = Sampling::Quiet;  ///< the emission's sampling as resolved (meaningless with a beam file)
   double wall_s = 0.0;
 };
 

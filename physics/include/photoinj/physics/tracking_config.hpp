@@ -15,11 +15,22 @@ struct Beamline;
 
 namespace photoinj::physics {
 
+/// How the cathode sample is drawn (docs/tracker.md, "Emission"). Quiet: every emission coordinate from one point of
+/// an Owen-scrambled Sobol' sequence through its inverse cumulative distribution (low discrepancy: the initial
+/// density is smooth at any particle count, the default). Random: independent pseudo-random draws (shot noise
+/// ~1/sqrt(N); the sample of earlier versions, bit for bit).
+enum class Sampling { Quiet, Random };
+/// "quiet" or "random".
+const char* sampling_name(Sampling s);
+/// Parses "quiet" or "random"; anything else throws InputError naming `where`.
+Sampling parse_sampling(const std::string& text, const std::string& where);
+
 /// Cathode emission (docs/tracker.md, "Emission").
 struct EmissionConfig {
-  double sigma_t_s = 3e-12;         ///< rms of the Gaussian emission-time distribution, s (FAST: 3 ps)
-  double cut_sigmas = 3.0;          ///< emission times truncated at +-cut_sigmas * sigma_t_s
-  double kinetic_energy_eV = 0.55;  ///< initial kinetic energy, eV (Cs2Te, isotropic into the half space z > 0)
+  Sampling sampling = Sampling::Quiet;  ///< quiet (scrambled Sobol') or pseudo-random sample
+  double sigma_t_s = 3e-12;             ///< rms of the Gaussian emission-time distribution, s (FAST: 3 ps)
+  double cut_sigmas = 3.0;              ///< emission times truncated at +-cut_sigmas * sigma_t_s
+  double kinetic_energy_eV = 0.55;      ///< initial kinetic energy, eV (Cs2Te, isotropic into the half space z > 0)
 };
 
 struct TrackingConfig {

@@ -46,6 +46,10 @@ struct ScanConfig {
   /// Added key: the screens' relative energy acceptance (physics::TrackSettings::energy_window), in [0, 1);
   /// 0 (default) = the whole transmitted beam.
   double energy_window = 0.0;
+  /// Added key: the cathode sample, "quiet" or "random" (physics::Sampling); default: the beamline's [tracking]
+  /// sampling (quiet unless it says otherwise). In the resolved config "quiet" is written and "random" is the
+  /// key's absence (the sample of datasets made before the key existed).
+  physics::Sampling sampling = physics::Sampling::Quiet;
 
   struct Point {
     int laser_index = 0;
