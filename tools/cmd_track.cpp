@@ -84,6 +84,8 @@ void run(TrackArgs& a) {
       }
       j["screens"].push_back(o);
     }
+    j["lost"] = Json::object();
+    for (const auto& [cause, count] : r.lost) j["lost"][cause] = count;
     j["wall_s"] = r.wall_s;
     std::cout << j.dump(2) << "\n";
     return;
@@ -103,6 +105,9 @@ void run(TrackArgs& a) {
     auto it = r.reference_energy_MeV.find(p.name);
     std::printf(" %s %.5f MeV", p.name.c_str(), it == r.reference_energy_MeV.end() ? NAN : it->second);
   }
+  std::printf("\nlost before the last screen:");
+  if (r.lost.empty()) std::printf(" none");
+  for (const auto& [cause, count] : r.lost) std::printf(" %s %zu", cause.c_str(), count);
   std::printf("\nwall %.3f s\n", r.wall_s);
 }
 
@@ -161,7 +166,7 @@ void setup(CLI::App& root) {
                   "of the median kinetic energy count (0, the default: the whole transmitted beam). Tracking is "
                   "unchanged; it cuts the low-energy tail that otherwise dominates the rms emittance after CC2")
       ->capture_default_str();
-  cmd->add_flag("--json", a->json, "Print one JSON object (settings, reference, screens, wall_s) on stdout");
+  cmd->add_flag("--json", a->json, "Print one JSON object (settings, reference, screens, lost, wall_s) on stdout");
   cmd->callback([a] { run(*a); });
 }
 

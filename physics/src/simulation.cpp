@@ -177,6 +177,9 @@ DetailedTrackResult simulate_detailed(const fieldmaps::Beamline& beamline_in, co
     for (const auto& f : out.track.failures)
       std::cerr << "tracker: particle " << f.index << " lost, integrator failed: " << f.message << "\n";
   }
+  if (!out.track.at_screen.empty())
+    for (const Particle& p : out.track.at_screen.back())
+      if (p.status != Status::Alive) ++r.lost[status_name(p.status)];
   for (std::size_t k = 0; k < out.track.screens.size(); ++k)
     r.screens.push_back(beam_parameters(out.track.at_screen[k], out.track.screens[k].name, out.track.screens[k].z_m,
                                         settings.energy_window));

@@ -28,6 +28,7 @@
 #include <cmath>
 #include <complex>
 #include <limits>
+#include <optional>
 #include <vector>
 
 #include "photoinj/common/error.hpp"
@@ -135,9 +136,10 @@ std::array<double, 6> extents(const SpaceChargeInput& in, const std::vector<std:
   return e;
 }
 
-/// Grid for given extents and spacings (bunch centred, so one empty cell of margin on each side).
+/// Grid for given extents and spacings: bunch centred, so one empty cell of margin on each side; or, anchored at the
+/// cathode, with the plane s = 0 on the face midway between nodes 0 and 1 (see solve(), "cathode-anchored grid").
 SpaceChargeGrid make_grid(const SpaceChargeConfig& cfg, const std::array<double, 6>& e, const double h[3],
-                          const Frame& f) {
+                          const Frame& f, bool anchored = false) {
   SpaceChargeGrid g;
   g.nx = cfg.nx;
   g.ny = cfg.ny;
@@ -147,7 +149,7 @@ SpaceChargeGrid make_grid(const SpaceChargeConfig& cfg, const std::array<double,
   g.hs_m = h[2];
   g.x0_m = e[0] - 0.5 * (g.nx - 1) * h[0];
   g.y0_m = e[2] - 0.5 * (g.ny - 1) * h[1];
-  g.s0_m = e[4] - 0.5 * (g.nz - 1) * h[2];
+  g.s0_m = anchored ? -0.5 * h[2] : e[4] - 0.5 * (g.nz - 1) * h[2];
   g.gamma_frame = f.gamma;
   g.beta_z = f.beta_z;
   return g;
@@ -209,6 +211,114 @@ double total_abs_charge(const SpaceChargeInput& in, const std::vector<std::size_
   double s = 0;
   for (std::size_t p : members) s += std::abs(in.charge_C[p]);
   return s;
+}
+
+// --- The cathode-anchored grid (see solve()) -------------------------------------------------------------------
+
+/// Sources whose cell starts at a node layer up to this one have their self-field subtracted on an anchored grid: the
+/// own image's pull falls as 1/(2 s)^2, negligible (< 1e-3 of the first cell's) beyond a few cells.
+constexpr int kSelfLayers = 4;
+
+/// The field E' = -grad(pot) at a target from the potential `pot(node)` by centred differences at the nodes of its
+/// cell, with CIC weights. With near_face (a target between the cathode face and node 1, all weight on node 1), the
+/// field is w_face * (the face's) + (1 - w_face) * (node 1's): at the face, E_z = -(pot_1 - pot_0)/hs + corr(column)
+/// (the difference across the face and the correction to the exact face field, CathodeFace::face_kernel) and E_x,
+/// E_y the mean of nodes 0 and 1 (zero for bunch plus image: the total potential is odd about the plane, the
+/// conductor's tangential field vanishes). A probe on the cathode (s = 0) feels the face field.
+template <class Pot, class Corr>
+inline void field_at(const SpaceChargeGrid& g, const Cic& c, double w_face, const Pot& pot, const Corr& corr,
+                     double* acc, bool near_face) {
+  const std::size_t sx = static_cast<std::size_t>(g.ny) * g.nz, sy = static_cast<std::size_t>(g.nz), sz = 1;
+  const double ix2 = -0.5 / g.hx_m, iy2 = -0.5 / g.hy_m, iz2 = -0.5 / g.hs_m;
+  auto node = [&](std::size_t id, double w, double* out) {
+    out[0] += w * ((pot(id + sx) - pot(id - sx)) * ix2);
+    out[1] += w * ((pot(id + sy) - pot(id - sy)) * iy2);
+    out[2] += w * ((pot(id + sz) - pot(id - sz)) * iz2);
+  };
+  if (!near_face) {
+    for (int corner = 0; corner < 8; ++corner) node(c.base + offset(g, corner), c.w[corner], acc);
+    return;
+  }
+  for (int corner = 0; corner < 8; corner += 2) {  // the corners on node 1 (dk = 0); the dk = 1 weights are 0
+    const std::size_t id1 = c.base + offset(g, corner), id0 = id1 - sz;
+    const double w = c.w[corner] + c.w[corner + 1];
+    double at1[3] = {0, 0, 0};
+    node(id1, 1.0, at1);
+    const double at_face[3] = {0.5 * (at1[0] + (pot(id0 + sx) - pot(id0 - sx)) * ix2),
+                               0.5 * (at1[1] + (pot(id0 + sy) - pot(id0 - sy)) * iy2),
+                               -(pot(id1) - pot(id0)) / g.hs_m + corr(id1 / sy)};
+    for (int k = 0; k < 3; ++k) acc[k] += w * ((1.0 - w_face) * at1[k] + w_face * at_face[k]);
+  }
+}
+
+/// Per column (i, j) of an anchored grid, the correction of the face's E_z: sum over the charge of node layers
+/// 1 .. kLayers and transverse offsets up to kReach of CathodeFace::face_kernel (V/m).
+void face_correction(const SpaceChargeGrid& g, const sc_detail::CathodeFace& face, const std::vector<double>& rho,
+                     std::vector<double>& corr) {
+  using CF = sc_detail::CathodeFace;
+  corr.assign(static_cast<std::size_t>(g.nx) * g.ny, 0.0);
+  for (int i = 0; i < g.nx; ++i)
+    for (int j = 0; j < g.ny; ++j) {
+      double e = 0.0;
+      for (int di = -CF::kReach; di <= CF::kReach; ++di)
+        for (int dj = -CF::kReach; dj <= CF::kReach; ++dj) {
+          const int ib = i + di, jb = j + dj;
+          if (ib < 0 || jb < 0 || ib >= g.nx || jb >= g.ny) continue;
+          for (int k = 1; k <= CF::kLayers && k < g.nz; ++k)
+            e += face.face_kernel(di, dj, k) * rho[(static_cast<std::size_t>(ib) * g.ny + jb) * g.nz + k];
+        }
+      corr[static_cast<std::size_t>(i) * g.ny + j] = e;
+    }
+}
+
+/// Subtracts from E (bunch) and Ei (image) the field that a source's own deposit (charge q on the 8 nodes of its
+/// cell with its CIC weights) and that deposit's image produce at the source through the same interpolation: the
+/// macroparticle's self-field, whose pull towards the cathode is an artefact of the macro-charge.
+void subtract_self_field(const SpaceChargeGrid& g, const sc_detail::CathodeFace& face, const Cic& c, double q,
+                         double w_face, bool near_face, double* E, double* Ei) {
+  using CF = sc_detail::CathodeFace;
+  const std::size_t syz = static_cast<std::size_t>(g.ny) * g.nz;
+  auto ijk = [&](std::size_t id, int& i, int& j, int& k) {
+    i = static_cast<int>(id / syz);
+    j = static_cast<int>((id / static_cast<std::size_t>(g.nz)) % static_cast<std::size_t>(g.ny));
+    k = static_cast<int>(id % static_cast<std::size_t>(g.nz));
+  };
+  int own_i[8], own_j[8], own_k[8];
+  for (int corner = 0; corner < 8; ++corner)
+    ijk(c.base + offset(g, corner), own_i[corner], own_j[corner], own_k[corner]);
+  auto bunch = [&](std::size_t id) {
+    int i, j, k;
+    ijk(id, i, j, k);
+    double v = 0.0;
+    for (int b = 0; b < 8; ++b)
+      if (c.w[b] != 0.0) v += c.w[b] * face.bunch_potential(i - own_i[b], j - own_j[b], k - own_k[b]);
+    return q * v;
+  };
+  auto image = [&](std::size_t id) {
+    int i, j, k;
+    ijk(id, i, j, k);
+    double v = 0.0;
+    for (int b = 0; b < 8; ++b)
+      if (c.w[b] != 0.0) v += c.w[b] * face.image_potential(i - own_i[b], j - own_j[b], k + own_k[b]);
+    return q * v;
+  };
+  auto corr = [&](std::size_t col) {
+    const int i = static_cast<int>(col / static_cast<std::size_t>(g.ny)), j = static_cast<int>(col % g.ny);
+    double e = 0.0;
+    for (int b = 0; b < 8; ++b)
+      if (c.w[b] != 0.0 && own_k[b] >= 1 && own_k[b] <= CF::kLayers && std::abs(i - own_i[b]) <= CF::kReach &&
+          std::abs(j - own_j[b]) <= CF::kReach)
+        e += c.w[b] * face.face_kernel(own_i[b] - i, own_j[b] - j, own_k[b]);
+    return q * e;
+  };
+  double sb[3] = {0, 0, 0}, si[3] = {0, 0, 0};
+  field_at(g, c, w_face, bunch, corr, sb, near_face);
+  field_at(
+      g, c, w_face, image, [](std::size_t) { return 0.0; }, si, near_face);
+  for (int k = 0; k < 3; ++k) {
+    E[k] -= sb[k];
+    Ei[k] -= si[k];
+  }
 }
 
 struct GreenEntry {
@@ -281,6 +391,8 @@ struct SpaceChargeSolver::Impl {
   std::vector<std::size_t> active;
   std::vector<std::size_t> targets;  // active particles, then probes (fields wanted, no charge)
   std::vector<std::vector<std::size_t>> bins;
+  std::optional<sc_detail::CathodeFace> cathode_face;  // kernels of the anchored grid's spacing
+  std::vector<double> face_corr;                       // per column: the face E_z correction, V/m
 };
 
 const std::vector<double>& SpaceChargeSolver::Impl::green(const SpaceChargeGrid& g) {
@@ -375,6 +487,19 @@ void SpaceChargeSolver::Impl::solve(const SpaceChargeInput& in, const SpaceCharg
     const auto e = extents(in, targets, f.gamma);  // probes inside the grid too
     double h[3];
     fitting_spacing(cfg, e, h);
+    // Cathode-anchored grid. Near the cathode the bunch grid is placed with the plane s = 0 on the face between
+    // nodes 0 and 1 (node 0 at -h/2, inside the cathode, holds no charge), so that the image grid, its mirror, lies
+    // on the same lattice. The CIC weight a particle within h/2 of the plane would give to node 0 is folded onto
+    // node 1 (the clamp in locate() does it): no real charge sits at or below the plane, where its image would
+    // cancel it. Without this, a charge at height a < h above the plane keeps only the fraction a/h of its field
+    // at the surface (its CIC share on the node at s = 0 is cancelled by its image there), which underestimates the
+    // field that decides space-charge-limited emission: while the laser is on, the slowest, newest electrons are
+    // all within the first cells. With it, the field at the cathode is the full Gauss's-law field of the charge in
+    // front of it (the 1-D limit: sigma / eps0), whatever its distance. Anchored while the image is on and the
+    // lowest particle or probe is within two free-grid cells of the cathode.
+    const double s_lo = e[4] - 0.5 * e[5], s_hi = e[4] + 0.5 * e[5];
+    const bool anchored = image && s_lo < 2.0 * h[2];
+    if (anchored) h[2] = std::max(s_hi, e[5]) / (cfg.nz - 2.5);  // s in [0, s_hi] within nodes 1 .. nz-2
     bool keep = last_h[b][0] > 0;
     for (int a = 0; a < 3 && keep; ++a)
       keep = h[a] <= last_h[b][static_cast<std::size_t>(a)] &&
@@ -385,7 +510,7 @@ void SpaceChargeSolver::Impl::solve(const SpaceChargeInput& in, const SpaceCharg
       for (int a = 0; a < 3; ++a) h[a] *= 1.0 + cfg.grid_slack;
       last_h[b] = {h[0], h[1], h[2]};
     }
-    const SpaceChargeGrid g = make_grid(cfg, e, h, f);
+    const SpaceChargeGrid g = make_grid(cfg, e, h, f, anchored);
     const std::size_t nodes = static_cast<std::size_t>(g.nx) * g.ny * g.nz;
 
     // Deposit.
@@ -432,31 +557,41 @@ void SpaceChargeSolver::Impl::solve(const SpaceChargeInput& in, const SpaceCharg
 
     // Interpolation to every active particle and probe (E' = -grad phi' by centred differences at the 8 nodes of its
     // cell, which are never outermost nodes; the grid's extents cover the probes too) and the lab-frame
-    // transformation.
+    // transformation. On a cathode-anchored grid: the face field (corrected to the exact field of the deposited
+    // charge, CathodeFace) between the cathode and node 1, and the self-field of each source near the cathode
+    // subtracted.
     t0 = Clock::now();
+    const sc_detail::CathodeFace* face = nullptr;
+    if (anchored) {
+      if (!cathode_face || cathode_face->hx() != g.hx_m || cathode_face->hy() != g.hy_m || cathode_face->hs() != g.hs_m)
+        cathode_face.emplace(g.hx_m, g.hy_m, g.hs_m);
+      face = &*cathode_face;
+      face_correction(g, *face, rho, face_corr);
+    }
     const long na = static_cast<long>(targets.size());
     const double bx = f.beta_x, by = f.beta_y, bz = f.beta_z, gf = f.gamma;
-    const std::size_t sx = static_cast<std::size_t>(g.ny) * g.nz, sy = static_cast<std::size_t>(g.nz), sz = 1;
-    const double ix2 = -0.5 / g.hx_m, iy2 = -0.5 / g.hy_m, iz2 = -0.5 / g.hs_m;
     const double* ph = phi.data();
     const double* phm = image ? phi_img.data() : nullptr;
+    const double* corr = anchored ? face_corr.data() : nullptr;
+    auto no_corr = [](std::size_t) { return 0.0; };
 #pragma omp parallel for schedule(static)
     for (long a = 0; a < na; ++a) {
       const std::size_t p = targets[static_cast<std::size_t>(a)];
-      const Cic c = cic(g, in.x[p], in.y[p], gf * in.z[p]);
+      const double s_p = gf * in.z[p];
+      const Cic c = cic(g, in.x[p], in.y[p], s_p);
+      // Between the cathode face (s = 0) and node 1 (s = h/2) every weight is on node 1 (locate()); the field is
+      // interpolated linearly from the face (weight w_face) to node 1.
+      const bool near_face = anchored && s_p < 0.5 * g.hs_m;
+      const double w_face = near_face ? 1.0 - 2.0 * std::max(s_p, 0.0) / g.hs_m : 0.0;
       double E[3] = {0, 0, 0}, Ei[3] = {0, 0, 0};
-      for (int corner = 0; corner < 8; ++corner) {
-        const std::size_t id = c.base + offset(g, corner);
-        const double w = c.w[corner];
-        E[0] += w * ((ph[id + sx] - ph[id - sx]) * ix2);
-        E[1] += w * ((ph[id + sy] - ph[id - sy]) * iy2);
-        E[2] += w * ((ph[id + sz] - ph[id - sz]) * iz2);
-        if (phm) {
-          Ei[0] += w * ((phm[id + sx] - phm[id - sx]) * ix2);
-          Ei[1] += w * ((phm[id + sy] - phm[id - sy]) * iy2);
-          Ei[2] += w * ((phm[id + sz] - phm[id - sz]) * iz2);
-        }
-      }
+      field_at(
+          g, c, w_face, [ph](std::size_t id) { return ph[id]; }, [corr](std::size_t col) { return corr[col]; }, E,
+          near_face);
+      if (phm)
+        field_at(
+            g, c, w_face, [phm](std::size_t id) { return phm[id]; }, no_corr, Ei, near_face);
+      if (anchored && (!in.active || in.active[p] == 1) && static_cast<int>(c.base % g.nz) <= kSelfLayers)
+        subtract_self_field(g, *face, c, in.charge_C[p], w_face, near_face, E, Ei);
       // Bunch: moves with (bx, by, bz) c. E_perp = gamma E'_perp, E_z = E'_z, B = beta x E / c.
       const double Ex = gf * E[0], Ey = gf * E[1], Ez = E[2];
       double ox = Ex, oy = Ey, oz = Ez;

@@ -30,6 +30,44 @@ void integrated_green(int nx, int ny, int nz, double hx, double hy, double hz, d
 /// Distance (in units of the largest cell size) from which the far formula replaces the exact one.
 inline constexpr double kNearCells = 8.0;
 
+/// The cathode's face on a cathode-anchored grid (nodes at s_k = (k - 1/2) hs: the cathode plane s = 0 is the face
+/// between nodes 0 and 1, and the image grid, the bunch grid's mirror, lies on the same lattice). Two local
+/// corrections of the grid field near that face, both tabulated once per spacing from the exact cell average of 1/r
+/// (the integrated Green's function's own kernel), so that they are consistent with the convolution:
+///  * the field on the face. A node's charge is uniform over its cell in the integrated-Green's-function model; the
+///    charge of node 1 fills [0, hs], right against the face. E_z at the face from the difference -(phi_1 - phi_0)/hs
+///    is the mean field over [-hs/2, hs/2], which misses a quarter of that layer's field in the 1-D limit (the field
+///    falls linearly through the layer). face_kernel is, per coulomb at a node of layers 1..3 and transverse offset
+///    (di, dj), the exact face field of its cell and its image minus the difference estimate: adding it to the
+///    difference gives the face field of the deposited charge exactly.
+///  * the self-field of a macroparticle near the cathode: its own deposit and own image act on it (an attraction to
+///    the cathode of order q / (eps0 hx hy), which is an artefact of the macro-charge: it falls as 1/N). The
+///    potentials of a unit charge at a node, bunch and image parts, let the tracker subtract it exactly.
+class CathodeFace {
+ public:
+  static constexpr int kReach = 2;   ///< transverse offsets |di|, |dj| <= kReach in face_kernel
+  static constexpr int kLayers = 3;  ///< node layers k = 1 .. kLayers in face_kernel
+  static constexpr int kDepth = 8;   ///< z offsets tabulated for the potentials: |dk| <= kDepth
+  CathodeFace(double hx, double hy, double hs);
+  double hx() const { return hx_; }
+  double hy() const { return hy_; }
+  double hs() const { return hs_; }
+  /// E_z at the face (V/m per C of charge at node layer k, offset (di, dj)): exact minus the difference estimate.
+  double face_kernel(int di, int dj, int k) const;
+  /// Potential (V per C) at a node of a unit charge at another node di, dj, dk = (a - b) away (the bunch's own
+  /// integrated Green's function, times 1/(4 pi eps0)).
+  double bunch_potential(int di, int dj, int dk) const;
+  /// Potential (V per C) at node a of the image of a unit charge at node b: -1/(4 pi eps0) times the cell average of
+  /// 1/r at the distance (ka + kb - 1) hs in z between a and b's mirror.
+  double image_potential(int di, int dj, int ka_plus_kb) const;
+
+ private:
+  double green(int di, int dj, int dk) const;  // kC * cell average of 1/r at (di hx, dj hy, dk hs)
+  double hx_, hy_, hs_;
+  std::vector<double> table_;  // green(|di|, |dj|, |dk|) for |di|, |dj| <= kReach + 2, |dk| <= 2 kDepth
+  std::vector<double> face_;   // face_kernel(di, dj, k), |di|, |dj| <= kReach, k = 1 .. kLayers
+};
+
 /// Open-boundary convolution on the doubled grid by FFTW with one-dimensional single-threaded plans executed over
 /// lines by OpenMP: every line is transformed by the same plan whatever the thread count, so results are bitwise
 /// identical for any number of threads. The zero padding is pruned: only lines that hold data are transformed.

@@ -20,3 +20,9 @@ photoinj_add_test(NAME test_sheet_model
                   SOURCES test_sheet_model.cpp
                   LIBS photoinj::physics photoinj::fieldmaps photoinj::common
                   LABELS spacecharge)
+
+# Space-charge-limited emission: the tracker on a wide disc against the 1-D sheet model. About a minute: slow.
+photoinj_add_test(NAME test_cathode_limit
+                  SOURCES test_cathode_limit.cpp
+                  LIBS photoinj::physics photoinj::fieldmaps photoinj::common
+                  LABELS spacecharge slow)

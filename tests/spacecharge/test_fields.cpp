@@ -332,6 +332,51 @@ TEST(SpaceChargeImage, ThinDiscAtTheCathodeIsACapacitor) {
   }
 }
 
+// Physics: Gauss's law at a conducting cathode. The field on the cathode's surface at the centre of wide, thin
+// discs of charge in front of it is that of each disc and its image, sigma/eps0 (1 - d/sqrt(d^2 + R^2)) for a disc of
+// radius R at height d, whatever d: in particular for a layer closer to the cathode than one grid cell, which is
+// where the newest electrons of a space-charge-limited emission are. The setting: a disc at 1 mm (which sets the
+// grid: cells ~35 um long) and a layer of the same charge at d = 1, 4, 10 or 20 um (inside the first cell), read by
+// a probe on the cathode (z = 0, where a particle is emitted). A grid that let the layer's charge share a node with
+// its image would lose the fraction 1 - d/h of the layer's field (the d = 1 um case gave 0.49 of the reference
+// before the cathode-anchored grid; with it but without the face correction, 0.87: a quarter of the first layer's
+// field missed by the difference across the face). Reference: the disc formula; tolerance 0.5%: measured 0.1-0.2%
+// (the transverse grid's smoothing of the disc edges, R = 10 mm on 32 cells, and the lattice's discreteness). The
+// field inside the first cell is the grid's (the layer is spread over the cell there), not checked against the
+// infinitely thin layer.
+TEST(SpaceChargeImage, FieldOnTheCathodeCountsChargeInsideTheFirstCell) {
+  for (double d_layer : {1e-6, 4e-6, 10e-6, 20e-6}) {
+    Ensemble e;
+    const double R = 10e-3, d_far = 1e-3;
+    const int m = 60;
+    std::vector<std::array<double, 2>> pts;
+    for (int i = 0; i < m; ++i)
+      for (int j = 0; j < m; ++j) {
+        const double x = -R + (i + 0.5) * 2 * R / m, y = -R + (j + 0.5) * 2 * R / m;
+        if (x * x + y * y <= R * R) pts.push_back({x, y});
+      }
+    const double q_each = kQ / static_cast<double>(pts.size());
+    for (const auto& p : pts) {
+      e.add(p[0], p[1], d_far, q_each);
+      e.add(p[0], p[1], d_layer, q_each);
+    }
+    const std::size_t first = e.size();
+    e.add(0, 0, 0.0, 0.0);
+    e.active[first] = 2;  // a probe: feels the field, carries no charge
+    SpaceChargeSolver solver(config(32, true));
+    e.solve(solver);
+    // The area of the lattice points inside the circle, not pi R^2 (the discrete disc's charge per area).
+    const double sigma = kQ / (static_cast<double>(pts.size()) * (2 * R / m) * (2 * R / m));
+    // E_z = -sigma/eps0 (1 - d/sqrt(d^2 + R^2)) on the cathode (sigma < 0 for electrons: E_z > 0, retarding).
+    auto on_cathode = [&](double d) { return -sigma / kEps0 * (1.0 - d / std::sqrt(d * d + R * R)); };
+    const double ref0 = on_cathode(d_far) + on_cathode(d_layer);
+    const double got0 = e.Ez[first];
+    std::printf("layer at %g um: E_z on the cathode %.5g V/m (reference %.5g)\n", d_layer * 1e6, got0, ref0);
+    EXPECT_NEAR(got0 / ref0, 1.0, 0.005) << "layer at " << d_layer;
+    EXPECT_NEAR(e.Ex[first], 0.0, 1e-6 * std::abs(ref0));  // tangential field on the conductor
+  }
+}
+
 // Physics: the image is switched off once the bunch's mean z exceeds image_charge_until_z_m. Reference: the solve
 // without image. Tolerance: bitwise (the same computation).
 TEST(SpaceChargeImage, SwitchedOffBeyondTheConfiguredDistance) {

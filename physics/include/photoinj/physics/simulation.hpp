@@ -74,6 +74,10 @@ struct TrackResult {
   std::map<std::string, double> reference_energy_MeV;  ///< reference particle at each screen, MeV
   std::vector<BeamParameters> screens;
   Sampling sampling = Sampling::Quiet;  ///< the emission's sampling as resolved (meaningless with a beam file)
+  /// Macroparticles lost before the last screen, by cause (status_name: "cathode", "aperture", "integrator",
+  /// "step-limit", "time-limit"); causes with no loss are absent. "cathode": returned to the cathode, e.g. by
+  /// space-charge-limited emission.
+  std::map<std::string, std::size_t> lost;
   double wall_s = 0.0;
 };
 
