@@ -1,6 +1,6 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
 // `photoinj track`: one tracker run (auto-phasing, cathode emission or a beam file, tracking, beam parameters at
-// the screens), as ../shared/interface.md specifies; --json prints the documented object.
+// the screens), as docs/formats.md specifies; --json prints the documented object.
 #include <cmath>
 #include <cstdio>
 #include <iostream>

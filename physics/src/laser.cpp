@@ -2,7 +2,7 @@
 // The cathode laser's transverse density: parsing of `--laser` specs and the one 2-D density rho(x, y) that both the
 // emission (sample) and the virtual-cathode image (render) are drawn from.
 //
-// Kinds (../shared/interface.md):
+// Kinds (docs/formats.md, "Laser spec"):
 //   tophat   rho = 1/(pi r^2) for x^2 + y^2 <= r^2, else 0.
 //   gaussian rho = exp(-(x^2/(2 sx^2) + y^2/(2 sy^2))) / (2 pi sx sy (1 - exp(-cut^2/2))) inside the ellipse
 //            (x/sx)^2 + (y/sy)^2 <= cut^2 (the truncation is in the normalized radius, as ASTRA's radial cut), else 0.

@@ -232,9 +232,9 @@ def main():
     runs = load_runs(runs_path)
     if not args.report_only:
         todo = []
-        # Small runs first, so that a partial study already has every N below the one it stopped at.
-        for n in [int(x) for x in args.particles.split(",")]:
-            for case in args.cases:
+        # Case by case, small runs first, so that a partial study already has every N below the one it stopped at.
+        for case in args.cases:
+            for n in [int(x) for x in args.particles.split(",")]:
                 for sampling in args.samplings:
                     for grid in args.grids:
                         for seed in range(1, args.seeds + 1):

@@ -14,7 +14,7 @@
 
 namespace photoinj::physics {
 
-/// A parsed `--laser` spec (../shared/interface.md):
+/// A parsed `--laser` spec (docs/formats.md, "Laser spec"):
 ///   tophat:r=0.6mm | gaussian:sx=0.6mm,sy=1.2mm[,cut=3] | image:PATH[,pixel=20um] | image:FILE.h5:/path[,pixel=..]
 /// Measured-like images may add background=<level in the image's units> and threshold=<fraction of max>.
 struct LaserSpec {

@@ -16,7 +16,7 @@
 
 namespace photoinj::physics {
 
-/// Beam parameters at one screen; names as in ../shared/interface.md (openPMD-beamphysics definitions).
+/// Beam parameters at one screen; names as in docs/formats.md (openPMD-beamphysics definitions).
 struct BeamParameters {
   std::string name;
   double z_m = 0.0;
@@ -30,7 +30,7 @@ struct BeamParameters {
   double charge_C = 0.0;                    ///< transmitted charge, C (magnitude)
 };
 
-/// The eight parameters the surrogate learns, in the order of ../shared/interface.md.
+/// The eight parameters the surrogate learns, in the order of docs/formats.md.
 inline const std::vector<std::string>& surrogate_keys() {
   static const std::vector<std::string> k{"n_particles", "emit_nx_m", "emit_ny_m", "alpha_x",
                                           "alpha_y",     "beta_x_m",  "beta_y_m",  "energy_MeV"};
@@ -49,9 +49,9 @@ double parameter(const BeamParameters& p, const std::string& key);
 struct TrackSettings {
   double phase_deg = 0.0;  ///< gun phase relative to crest, deg, in [-180, 180]
   double solenoid = 1.0;   ///< relative solenoid strength, > 0
-  /// Laser spot (interface.md "Laser spec"). Default: FAST's nominal spot, radially uniform with rms 0.6 mm, i.e.
-  /// hard edge 1.2 mm (../shared/fast-reference, round_1nC.in); a 0.6 mm hard edge at 1 nC is beyond the
-  /// space-charge limit of emission (docs/spacecharge.md, "The spot and the space-charge limit").
+  /// Laser spot (docs/formats.md, "Laser spec"). Default: FAST's nominal spot, radially uniform with rms 0.6 mm,
+  /// i.e. hard edge 1.2 mm (the public ASTRA deck of the FAST injector, round_1nC.in); a 0.6 mm hard edge at 1 nC is
+  /// beyond the space-charge limit of emission (docs/spacecharge.md, "The spot and the space-charge limit").
   std::string laser = "tophat:r=1.2mm";
   std::size_t particles = 5000;
   double charge_C = 1e-9;  ///< bunch charge magnitude, C

@@ -1,6 +1,6 @@
 #pragma once
 // SPDX-License-Identifier: GPL-3.0-or-later
-// A scan file (../shared/interface.md, "Scan file"): the grid of tracker settings whose product is a dataset.
+// A scan file (docs/formats.md, "Scan file"): the grid of tracker settings whose product is a dataset.
 // Points are lasers x phases x solenoids, laser slowest, solenoid fastest. Parsed in one place with ConfigTable, so
 // an unknown key is an InputError naming the file, line and key.
 
