@@ -297,18 +297,24 @@ TrackOutput Tracker::track_collective(const Bunch& initial, const std::vector<Pl
     // Sources at t: emitted (its state holds at t) and not lost. Fixed-order mean of gamma for the schedule.
     std::size_t n_active = 0;
     double gamma_sum = 0.0;
+    bool emitting = false;  // a particle is still to leave the cathode after t
     for (std::size_t i = 0; i < n; ++i) {
       const Particle& p = cur[i];
       active[i] = (p.alive() && p.t <= t) ? 1 : 0;
       if (active[i]) {
         ++n_active;
         gamma_sum += p.gamma();
+      } else if (p.alive()) {
+        emitting = true;
       }
     }
     const double gamma_mean = n_active ? gamma_sum / static_cast<double>(n_active) : 1.0;
-    const double dt = sc.config().interval_s > 0
-                          ? sc.config().interval_s
-                          : std::min(config_.sc_interval_max_s, config_.sc_interval_s * gamma_mean * gamma_mean);
+    // While the laser is on, at most sc_emission_interval_s: a particle emitted inside the interval feels the field
+    // solved at its start, and the field at the cathode changes fastest then (docs/spacecharge.md, "The
+    // space-charge limit at the cathode").
+    double dt = std::min(config_.sc_interval_max_s, config_.sc_interval_s * gamma_mean * gamma_mean);
+    if (emitting) dt = std::min(dt, config_.sc_emission_interval_s);
+    if (sc.config().interval_s > 0) dt = sc.config().interval_s;
     // Probes: particles emitted inside [t, t + dt]. They carry no charge yet but feel, from their emission on, the
     // field at their emission point (docs/tracker.md, "Space-charge coupling").
     for (std::size_t i = 0; i < n; ++i)

@@ -64,6 +64,7 @@ std::pair<std::string, std::string> first_problem(const TrackingConfig& c) {
   if (bad_positive(c.sc_interval_s)) return {"sc_interval_s", "must be positive"};
   if (bad_positive(c.sc_interval_max_s) || c.sc_interval_max_s < c.sc_interval_s)
     return {"sc_interval_max_s", "must be positive and >= sc_interval_s"};
+  if (bad_positive(c.sc_emission_interval_s)) return {"sc_emission_interval_s", "must be positive"};
   if (c.phase_scan_points < 8) return {"phase_scan_points", "must be >= 8"};
   if (bad_positive(c.phase_tolerance_deg)) return {"phase_tolerance_deg", "must be positive"};
   return {};
@@ -105,6 +106,7 @@ TrackingConfig TrackingConfig::parse(ConfigTable& t) {
   c.emission.kinetic_energy_eV = t.get<double>("emission_energy_eV", c.emission.kinetic_energy_eV);
   c.sc_interval_s = t.get<double>("sc_interval_s", c.sc_interval_s);
   c.sc_interval_max_s = t.get<double>("sc_interval_max_s", c.sc_interval_max_s);
+  c.sc_emission_interval_s = t.get<double>("sc_emission_interval_s", c.sc_emission_interval_s);
   c.phase_scan_points = static_cast<int>(t.get<std::int64_t>("phase_scan_points", c.phase_scan_points));
   c.phase_tolerance_deg = t.get<double>("phase_tolerance_deg", c.phase_tolerance_deg);
   t.finish();

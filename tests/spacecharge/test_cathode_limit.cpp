@@ -33,8 +33,8 @@ double returned_fraction(const physics::TrackResult& r, std::size_t launched) {
 // the disc is scraped by the gun's irises further on). Phases where the limit bites: -30, -20, -10 deg from crest
 // (sheet model 64%, 38%, 12%); on crest the sheet model returns nothing. Tolerance 3 percentage points: the finite disc's
 // 3-D correction (its field at height d falls as 1 - d/sqrt(d^2 + R^2): ~2% of the field for the ~0.5 mm the bunch
-// moves during emission) and the grid (measured: 37.6% against 37.95% at -20 deg with 5000 macroparticles, 37.9%
-// with 20000).
+// moves during emission) and the grid's discreteness (measured at -20 deg: 36.9% with 5000 macroparticles, 38.4%
+// with 20000, against the sheet model's 37.9%; docs/spacecharge.md).
 TEST(CathodeLimit, WideDiscReturnsWhatTheSheetModelReturns) {
   const auto beamline = fieldmaps::make_fast_beamline();
   const double R = 20e-3, Q = 277.8e-9;

@@ -63,6 +63,10 @@ struct TrackingConfig {
   /// forces fall as 1/gamma^2 in the lab). Halving both changes the FAST emittances by < 1% (docs/spacecharge.md).
   double sc_interval_s = 1e-12;
   double sc_interval_max_s = 40e-12;
+  /// The interval's cap while particles are still being emitted, s: space-charge-limited emission converges to
+  /// within a few tenths of a per cent of the charge at 0.25 ps (docs/spacecharge.md, "The space-charge limit at
+  /// the cathode").
+  double sc_emission_interval_s = 0.25e-12;
   /// Auto-phasing: coarse scan over 360 deg with this many points, then Brent to phase_tolerance_deg.
   int phase_scan_points = 72;
   double phase_tolerance_deg = 1e-4;
