@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
-// Cost of one field evaluation (issue 2): Beamline::field of the built-in FAST beamline at one point, one thread.
+// Cost of one field evaluation: Beamline::field of the built-in FAST beamline at one point, one thread.
 // Points are drawn once (seeded) uniformly over regions of the beamline at r <= 5 mm and over one RF period, and
 // evaluated in sequence, as a tracker stepping many particles does; the figure is ns per point. Regions: the whole
 // beamline 0..8 m (most points see no element), the gun (gun + solenoid overlap, the most expensive region), CC1,

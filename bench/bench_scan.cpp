@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
-// Scan throughput (issue 5): points per minute of `photoinj scan` for the settings of scans/gun_fine.toml and
+// Scan throughput: points per minute of `photoinj scan` for the settings of scans/gun_fine.toml and
 // scans/cc2_coarse.toml (5000 particles, 1 nC, space charge on), for several splits of the cores between points in
 // parallel (--jobs) and OpenMP threads inside each point (--threads-per-point); the projected time to regenerate the
 // whole gun_fine dataset; and the parallel efficiency from 1 to 2 cores. Figures go to docs/perf/scans.md.

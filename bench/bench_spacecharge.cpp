@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
-// Cost of one space-charge solve (issue 4): 32^3 grid, a FAST-like bunch at the gun exit (uniform disc r = 0.6 mm,
+// Cost of one space-charge solve: 32^3 grid, a FAST-like bunch at the gun exit (uniform disc r = 0.6 mm,
 // Gaussian sigma_z = 0.9 mm, 4.3 MeV, 1 nC), 5000 and 10000 particles, 1 and 2 OpenMP threads. Counters give the
 // time per solve of each phase (ms): deposit, Green's function (computing its FFT when the spacing changes), FFT
 // convolution, field (centred differences + interpolation + lab transform). Figures are recorded in

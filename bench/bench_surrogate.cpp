@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
-// Speed of the CNN surrogate (issue 6): training throughput (samples/s through forward + backward + optimizer
+// Speed of the CNN surrogate: training throughput (samples/s through forward + backward + optimizer
 // step, mini-batches of 32) and inference (predictions/s, batched 256 at a time and one at a time), for the
 // default network at the scan's default 64x64 images (input average pool 2, so the convolutions see 32x32) and,
 // for comparison, without the input pool (convolutions on 64x64) and on 32x32 images. Threads: OMP_NUM_THREADS

@@ -2,7 +2,7 @@
 // Benchmark of the tracker (not a test): the nominal FAST case, 5000 particles, 2 threads, wall time of simulate() to
 // gun_exit and to cc2_exit (auto-phasing included, and separately the tracking alone), the median of several runs,
 // and the cost per particle-step. Without space charge by default (docs/perf/tracker.md); --space-charge on with 1 nC
-// for issue 4's whole-track targets (docs/perf/spacecharge.md).
+// for the whole-track targets (docs/perf/spacecharge.md).
 //
 //   bench_track [--particles N] [--threads T] [--runs R] [--table NAME] [--group G] [--space-charge on|off]
 //               [--laser SPEC] [--charge C]

@@ -20,7 +20,9 @@ import sys
 import numpy as np
 from scipy.optimize import least_squares
 
-ref = sys.argv[1] if len(sys.argv) > 1 else '../shared/fast-reference'
+if len(sys.argv) < 2:
+    sys.exit("usage: fit_fast_models.py DIR  (DIR: the public FAST start-to-end set's field maps)")
+ref = sys.argv[1]
 np.set_printoptions(precision=12)
 
 

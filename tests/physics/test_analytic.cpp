@@ -56,7 +56,7 @@ Particle start(double ux, double uy, double uz, double t = 0.0) {
 // a = e E0/(m c); gamma(t) = sqrt(w^2 + u_z^2) with w^2 = 1 + u_perp^2 (u_perp constant);
 // z(t) = (c/a)(gamma - gamma0), x(t) = (c u_x/a)(asinh(u_z/w) - asinh(u_z0/w)) (hyperbolic motion; Jackson,
 // Classical Electrodynamics, 3rd ed., problem 12.3). Reference: these closed forms at the screens (time, position,
-// momentum at z = z_screen). Tolerance: relative 1e-8 (the bound; integration with rtol 1e-11).
+// momentum at z = z_screen). Tolerance: relative 1e-8 (the bound asked of the tracker; integration with rtol 1e-11).
 TEST(Analytic, HyperbolicMotionInAUniformElectricField) {
   const double E0 = 20e6;  // V/m
   auto b = uniform_beamline(Eigen::Vector3d(0, 0, -E0), Eigen::Vector3d::Zero());

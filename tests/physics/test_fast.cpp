@@ -33,7 +33,7 @@ std::map<std::string, double> nominal_reference_energies(const fieldmaps::Beamli
 }
 
 void expect_fast_energies(const std::map<std::string, double>& e, const std::string& what) {
-  // ../shared/fast-reference/README.md: about 4.27, 22.5 and 46.0 MeV on crest; the issue asks for 0.5%.
+  // The public FAST reference: about 4.27, 22.5 and 46.0 MeV on crest; asked: 0.5%.
   const std::pair<const char*, double> expected[] = {{"gun_exit", 4.27}, {"cc1_exit", 22.5}, {"cc2_exit", 46.0}};
   for (const auto& [name, value] : expected) {
     ASSERT_TRUE(e.count(name)) << what << ": " << name;
@@ -47,7 +47,7 @@ void expect_fast_energies(const std::map<std::string, double>& e, const std::str
 
 // Physics: on-axis reference particle, gun and capture cavities auto-phased to crest, no space charge. Reference:
 // ../shared/fast-reference/README.md (one-particle tracking of the public maps: 4.27, 22.5, 46.0 MeV kinetic).
-// Tolerance: 0.5% (the issue's bound; the embedded models agree with the maps to ~0.1% in voltage).
+// Tolerance: 0.5% (the bound asked; the embedded models agree with the maps to ~0.1% in voltage).
 TEST(Fast, NominalEnergiesWithTheEmbeddedModels) {
   expect_fast_energies(nominal_reference_energies(fieldmaps::make_fast_beamline()), "embedded models");
 }
@@ -202,7 +202,7 @@ TEST(Fast, SolenoidFocalLength) {
 }
 
 // Physics/numerics: the results are converged in the integration tolerances. Reference: the same run with rtol and
-// both atol halved. Tolerance: 0.1% on every beam parameter at every screen (the issue's bound; the measured changes
+// both atol halved. Tolerance: 0.1% on every beam parameter at every screen (the bound asked; the measured changes
 // are ~1e-5, docs/perf/tracker.md).
 TEST(Fast, ConvergedInTheTolerances) {
   fieldmaps::Beamline b = fieldmaps::make_fast_beamline();

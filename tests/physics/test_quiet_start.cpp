@@ -165,7 +165,7 @@ TEST(QuietStart, MomentsOfA5000ParticleSample) {
 
 // Physics: an image's quiet sample reproduces the image's own first and second moments (centroid, rms sizes and the
 // x-y correlation of a tilted, off-centre elliptical spot), computed exactly from the piecewise-constant density
-// (each pixel uniform: its second moment adds p^2/12 per axis). Tolerance 1% of the rms size (the target; a
+// (each pixel uniform: its second moment adds p^2/12 per axis). Tolerance 1% of the rms size (the target asked; a
 // quiet sample measures ~0.1%). The sample lies only on lit pixels.
 TEST(QuietStart, ImageSampleHasTheImagesMoments) {
   auto dir = photoinj::testing::temp_dir("quiet_image");

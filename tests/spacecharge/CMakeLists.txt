@@ -1,4 +1,4 @@
-# Space-charge solver tests (issue 4). The internals (integrated Green's function) are tested through
+# Space-charge solver tests. The internals (integrated Green's function) are tested through
 # physics/src/spacecharge_detail.hpp.
 photoinj_add_test(NAME test_spacecharge
                   SOURCES test_green.cpp test_fields.cpp test_deposit.cpp

@@ -65,7 +65,7 @@ Errors compare(const Ensemble& e, std::size_t first_probe, const std::vector<Vec
 // depolarization factors N_i (Kellogg; Landau-Lifshitz vol. 8 sec. 4). Reference: N_i by quadrature of their
 // integral (independent of the solver). Interior points: ellipsoidal radius <= 0.7, i.e. at least ~4 cells from the
 // surface, where the grid's smoothing of the surface (CIC, ~1 cell) does not reach. Tolerance 2% of the interior
-// peak field (the figure); measured 0.1-0.4% on 32^3, the rest being the lattice's staircase surface.
+// peak field (the accuracy asked); measured 0.1-0.4% on 32^3, the rest being the lattice's staircase surface.
 TEST(SpaceChargeFields, UniformEllipsoidAtRestIsLinearInside) {
   const double shapes[][3] = {{1e-3, 1e-3, 1e-3}, {1e-3, 2e-3, 5e-3}, {2e-3, 1e-3, 0.5e-3}, {1e-3, 1e-3, 10e-3}};
   for (const auto& a : shapes) {
