@@ -238,7 +238,7 @@ TEST(SpaceChargeTracking, FastEmittanceGrowsWithCharge) {
 // Convergence of the coupling: the field of each solve is held in the equations of motion over an interval of
 // sc_interval_s * <gamma>^2, capped at sc_interval_max_s (docs/tracker.md, "Space-charge coupling"). Halving both
 // (the schedule's only parameters: 1 -> 0.5 ps, 40 -> 20 ps) must change the nominal emittance at gun_exit and
-// cc2_exit by less than 1% (the tolerance). Reference: the run at the default schedule, same seed and
+// cc2_exit by less than 1% (the accuracy asked). Reference: the run at the default schedule, same seed and
 // particles, so sampling noise cancels and the difference is the scheme's error. Measured (2000 particles,
 // tophat r = 0.6 mm): see docs/spacecharge.md, "Coupling". The former impulse-kick scheme failed this (-10%).
 TEST(SpaceChargeTracking, HalvingTheSolveIntervalChangesEmittanceByLessThanOnePercent) {
@@ -260,6 +260,46 @@ TEST(SpaceChargeTracking, HalvingTheSolveIntervalChangesEmittanceByLessThanOnePe
                 100 * (b.emit_nx_m / a.emit_nx_m - 1), a.emit_ny_m, b.emit_ny_m, 100 * (b.emit_ny_m / a.emit_ny_m - 1));
     EXPECT_NEAR(b.emit_nx_m / a.emit_nx_m, 1.0, 0.01) << name;
     EXPECT_NEAR(b.emit_ny_m / a.emit_ny_m, 1.0, 0.01) << name;
+  }
+}
+
+// Convergence in the number of macroparticles: the quiet start. The initial sample's shot noise, amplified by space
+// charge, puts a numerical error on the beam; a low-discrepancy (quiet) sample removes it, so that a small quiet run
+// is closer to the converged beam than a pseudo-random run of the same size. Setting: FAST nominal (on crest,
+// solenoid 1.0, tophat r = 1.2 mm, 1 nC), gun_exit, 32^3. Reference: a 10000-particle quiet run. Checked on the
+// Twiss beta and alpha (x, y mean), averaged over seeds 2 and 3 so that one lucky random seed cannot pass it:
+// |quiet 2000 - reference| < |random 2000 - reference|, and the quiet run within 3% of the reference (about twice
+// the measured). Measured (the runs of docs/convergence.md): beta -1.4% quiet against -6.4% random, alpha -2.0%
+// against -5.7%. The
+// emittance at gun_exit is not checked: its excess at 2000 particles (+4.0% quiet, +3.2% random) is the grid's
+// (too few particles per cell), the same for both samples; after CC2 the quiet sample's gain is large (2.40 against
+// 3.24 um at 2000 particles, 1.91 converged), but that case is too slow for a test.
+TEST(SpaceChargeTracking, QuietStartConvergesFasterThanRandom) {
+  const auto beamline = fieldmaps::make_fast_beamline();
+  auto run = [&](physics::Sampling sampling, std::size_t n, std::uint64_t seed) {
+    TrackSettings ts;
+    ts.particles = n;
+    ts.seed = seed;
+    ts.sampling = sampling;
+    ts.screens = {"gun_exit"};
+    const auto& s = physics::simulate(beamline, ts).screens.at(0);
+    return std::array<double, 2>{0.5 * (s.beta_x_m + s.beta_y_m), 0.5 * (s.alpha_x + s.alpha_y)};
+  };
+  const auto ref = run(physics::Sampling::Quiet, 10000, 1);
+  std::array<double, 2> quiet{0, 0}, random{0, 0};
+  for (std::uint64_t seed : {2, 3}) {
+    const auto q = run(physics::Sampling::Quiet, 2000, seed), r = run(physics::Sampling::Random, 2000, seed);
+    for (int k = 0; k < 2; ++k) {
+      quiet[k] += 0.5 * q[k];
+      random[k] += 0.5 * r[k];
+    }
+  }
+  const char* names[] = {"beta", "alpha"};
+  for (int k = 0; k < 2; ++k) {
+    std::printf("gun_exit %s: 10000 quiet %.5g; 2000 quiet %.5g (%+.2f%%), 2000 random %.5g (%+.2f%%)\n", names[k],
+                ref[k], quiet[k], 100 * (quiet[k] / ref[k] - 1), random[k], 100 * (random[k] / ref[k] - 1));
+    EXPECT_LT(std::abs(quiet[k] - ref[k]), std::abs(random[k] - ref[k])) << names[k];
+    EXPECT_NEAR(quiet[k] / ref[k], 1.0, 0.03) << names[k];
   }
 }
 

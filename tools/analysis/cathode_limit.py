@@ -7,8 +7,8 @@ distance the bunch moves during emission):
 
   1. the returned fraction against the gun phase, -40 .. +20 deg from crest, for FAST's spot (tophat:r=1.2mm, 1 nC)
      and a wide disc of the same charge per area (tophat:r=20mm, 277.8 nC), at 5000 and 20000 macroparticles;
-  2. convergence at -20 deg: 5000 / 20000 macroparticles, grids 16^3, 32^3, 64^3, the space-charge interval halved
-     and doubled, for the FAST spot and discs of 10 and 20 mm radius.
+  2. convergence at -20 deg: 5000 / 20000 macroparticles, grids 16^3, 32^3, 64^3, the space-charge intervals (the
+     schedule and its emission cap) halved and doubled, for the FAST spot and discs of 10 and 20 mm radius.
 
 Every run is tracked to z = 5 cm (the returns happen within the first millimetre) with OMP_NUM_THREADS=1; runs are
 appended to OUT/runs.jsonl, so an interrupted study resumes. The markdown goes to --report (default stdout).
@@ -33,8 +33,10 @@ VARIANTS = {  # name: (particles, [space_charge] / [tracking] lines)
     "16^3": (5000, "[space_charge]\nnx = 16\nny = 16\nnz = 16\n"),
     "64^3": (5000, "[space_charge]\nnx = 64\nny = 64\nnz = 64\n"),
     "64^3, 20000": (20000, "[space_charge]\nnx = 64\nny = 64\nnz = 64\n"),
-    "interval / 2": (5000, "[tracking]\nsc_interval_s = 0.5e-12\nsc_interval_max_s = 20e-12\n"),
-    "interval x 2": (5000, "[tracking]\nsc_interval_s = 2e-12\nsc_interval_max_s = 80e-12\n"),
+    "intervals / 2": (5000, "[tracking]\nsc_interval_s = 0.5e-12\nsc_interval_max_s = 20e-12\n"
+                            "sc_emission_interval_s = 0.125e-12\n"),
+    "intervals x 2": (5000, "[tracking]\nsc_interval_s = 2e-12\nsc_interval_max_s = 80e-12\n"
+                            "sc_emission_interval_s = 0.5e-12\n"),
 }
 PHASES = [-40, -35, -30, -25, -20, -15, -10, -5, 0, 5, 10, 15, 20]
 

@@ -211,6 +211,9 @@ def main():
     ap.add_argument("--seeds", type=int, default=5)
     ap.add_argument("--grids", default="16,32,64")
     ap.add_argument("--samplings", default="quiet,random")
+    ap.add_argument("--plan", choices=("full", "reduced"), default="full",
+                    help="full: every case x N x sampling x grid x seed; reduced: see the code (fewer seeds at large N, "
+                         "the gun-exit cases and the large-N random runs on the reference grid only)")
     ap.add_argument("--tracking", default="", help="extra [tracking] lines, ';'-separated (e.g. sc_interval_s=5e-13)")
     ap.add_argument("--reference-grid", type=int, default=32)
     ap.add_argument("--target-particles", type=int, default=5000)
@@ -237,7 +240,25 @@ def main():
             for n in [int(x) for x in args.particles.split(",")]:
                 for sampling in args.samplings:
                     for grid in args.grids:
-                        for seed in range(1, args.seeds + 1):
+                        seeds = args.seeds
+                        if args.plan == "reduced":
+                            # The runs that decide the study, in a fraction of the time: fewer seeds where N is large
+                            # (their spread is small), the random sample and the gun-exit cases on the reference grid
+                            # (16^3 too at N <= 5000 for the nominal random sample).
+                            seeds = args.seeds if n <= 10000 else (3 if n <= 20000 else 2)
+                            if case != "nominal" and grid != args.reference_grid:
+                                continue
+                            if sampling == "random" and grid != args.reference_grid and n > 5000:
+                                continue
+                            if n >= 50000 and grid < args.reference_grid:
+                                continue
+                            if grid > args.reference_grid:
+                                # The fine grid costs the same at any N (its FFTs dominate) and is shot noise at
+                                # small N: quiet only, N >= 5000, two or three seeds.
+                                if sampling == "random" or n < 5000:
+                                    continue
+                                seeds = min(seeds, 3 if n <= 5000 else 2)
+                        for seed in range(1, seeds + 1):
                             k = run_key(case, n, sampling, grid, seed, args.tracking)
                             if k not in runs:
                                 todo.append((case, n, sampling, grid, seed))
