@@ -1,33 +1,86 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
 #include "photoinj/common/h5.hpp"
 
+#include <algorithm>
+#include <cerrno>
 #include <cstring>
+#include <limits>
 
 #include "photoinj/common/error.hpp"
+#include "photoinj/common/output.hpp"
 
 namespace photoinj::h5 {
 
 namespace {
-// HDF5 prints its error stack to stderr by default; photoinj reports errors itself.
+// HDF5 prints its error stack to stderr by default; photoinj reports errors itself. And HDF5 1.10's exit handler
+// (H5_term_library) crashes in H5F__close_cb on a file whose H5Fclose failed (a full disk): photoinj closes every
+// file itself, checked, so the handler is not registered (H5dont_atexit must come before any other HDF5 call).
 struct SilenceHdf5 {
-  SilenceHdf5() { H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr); }
+  SilenceHdf5() {
+    H5dont_atexit();
+    H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+  }
 };
 const SilenceHdf5 silence_hdf5;
 }  // namespace
 
-void Handle::reset() {
-  if (id_ < 0) return;
-  switch (H5Iget_type(id_)) {
-    case H5I_FILE: H5Fclose(id_); break;
-    case H5I_GROUP: H5Gclose(id_); break;
-    case H5I_DATASET: H5Dclose(id_); break;
-    case H5I_DATASPACE: H5Sclose(id_); break;
-    case H5I_DATATYPE: H5Tclose(id_); break;
-    case H5I_ATTR: H5Aclose(id_); break;
-    case H5I_GENPROP_LST: H5Pclose(id_); break;
-    default: break;
+namespace {
+herr_t close_id(hid_t id, H5I_type_t type, const char** function) {
+  switch (type) {
+    case H5I_FILE: *function = "H5Fclose"; return H5Fclose(id);
+    case H5I_GROUP: *function = "H5Gclose"; return H5Gclose(id);
+    case H5I_DATASET: *function = "H5Dclose"; return H5Dclose(id);
+    case H5I_DATASPACE: *function = "H5Sclose"; return H5Sclose(id);
+    case H5I_DATATYPE: *function = "H5Tclose"; return H5Tclose(id);
+    case H5I_ATTR: *function = "H5Aclose"; return H5Aclose(id);
+    case H5I_GENPROP_LST: *function = "H5Pclose"; return H5Pclose(id);
+    default: *function = "H5Iget_type"; return -1;
   }
+}
+
+// ": No space left on device" when the last failure looks like the file system's (HDF5 keeps errno from the
+// failed write(2)); "" otherwise.
+std::string errno_reason() {
+  const int e = errno;
+  if (e == ENOSPC || e == EDQUOT || e == EIO || e == EFBIG || e == EROFS || e == EACCES || e == EPERM)
+    return std::string(": ") + std::strerror(e);
+  return "";
+}
+
+[[noreturn]] void fail_write(const char* function, const std::string& what) {
+  throw Error(what + ": HDF5 " + function + " failed" + errno_reason());
+}
+
+herr_t check_read_status(herr_t status, const char* function, const std::string& what) {
+  return static_cast<herr_t>(check_read(status, function, what));
+}
+}  // namespace
+
+hid_t check_read(hid_t status, const char* function, const std::string& what) {
+  if (status < 0) throw InputError(what + ": cannot be read (HDF5 " + function + " failed; a damaged file?)");
+  return status;
+}
+
+void Handle::reset() noexcept {
+  if (id_ < 0) return;
+  const char* function = nullptr;
+  close_id(id_, H5Iget_type(id_), &function);
   id_ = H5I_INVALID_HID;
+}
+
+void Handle::close(const std::string& what) {
+  if (id_ < 0) return;
+  const H5I_type_t type = H5Iget_type(id_);
+  const std::string name = what.empty() ? name_of(id_) : what;
+  errno = 0;
+  const bool injected = type != H5I_DATASPACE && type != H5I_DATATYPE && type != H5I_GENPROP_LST &&
+                        test_hooks::write_step("close " + name);
+  const int injected_errno = errno;
+  const char* function = nullptr;
+  const herr_t rc = close_id(id_, type, &function);
+  id_ = H5I_INVALID_HID;  // released or not, never closed twice
+  if (injected) errno = injected_errno;
+  if (rc < 0 || injected) fail_write(function, name);
 }
 
 std::string name_of(hid_t obj) {
@@ -42,13 +95,16 @@ std::string name_of(hid_t obj) {
 }
 
 hid_t check(hid_t status, const char* function, const std::string& what) {
-  if (status < 0) throw Error(what + ": HDF5 " + function + " failed");
+  if (status < 0) fail_write(function, what);
   return status;
 }
 
 Handle create_file(const std::string& path) {
-  hid_t f = H5Fcreate(path.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT);
-  if (f < 0) throw InputError(path + ": cannot create HDF5 file (is the directory writable?)");
+  errno = 0;
+  Handle fapl(H5Pcreate(H5P_FILE_ACCESS));
+  if (!fapl.valid() || H5Pset_fclose_degree(fapl, H5F_CLOSE_SEMI) < 0) fail_write("H5Pset_fclose_degree", path);
+  hid_t f = H5Fcreate(path.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, fapl);
+  if (f < 0) throw InputError(path + ": cannot create HDF5 file (is the directory writable?)" + errno_reason());
   return Handle(f);
 }
 
@@ -59,7 +115,11 @@ Handle open_file(const std::string& path, bool writable) {
   return Handle(f);
 }
 
-void flush(hid_t file) { check(H5Fflush(file, H5F_SCOPE_GLOBAL), "H5Fflush", name_of(file)); }
+void flush(hid_t file) {
+  errno = 0;
+  if (test_hooks::write_step("H5Fflush " + name_of(file))) fail_write("H5Fflush", name_of(file));
+  check(H5Fflush(file, H5F_SCOPE_GLOBAL), "H5Fflush", name_of(file));
+}
 
 bool exists(hid_t loc, const std::string& path) {
   // Walk the path so that a missing intermediate group is "false", not an error.
@@ -79,7 +139,9 @@ bool exists(hid_t loc, const std::string& path) {
 }
 
 Handle group(hid_t loc, const std::string& path, bool create) {
-  if (exists(loc, path)) return Handle(check(H5Gopen2(loc, path.c_str(), H5P_DEFAULT), "H5Gopen2", path));
+  if (exists(loc, path))
+    return Handle(check_read(H5Gopen2(loc, path.c_str(), H5P_DEFAULT), "H5Gopen2 (is it a group?)",
+                             name_of(loc) + ":" + path));
   if (!create) throw InputError(name_of(loc) + ": missing group '" + path + "'");
   Handle lcpl(H5Pcreate(H5P_LINK_CREATE));
   H5Pset_create_intermediate_group(lcpl, 1);
@@ -88,16 +150,44 @@ Handle group(hid_t loc, const std::string& path, bool create) {
 
 Handle open_dataset(hid_t loc, const std::string& path) {
   if (!exists(loc, path)) throw InputError(name_of(loc) + ": missing dataset '" + path + "'");
-  return Handle(check(H5Dopen2(loc, path.c_str(), H5P_DEFAULT), "H5Dopen2", path));
+  return Handle(check_read(H5Dopen2(loc, path.c_str(), H5P_DEFAULT), "H5Dopen2 (is it a dataset?)",
+                           name_of(loc) + ":" + path));
+}
+
+namespace {
+std::vector<hsize_t> shape_of(hid_t ds, const std::string& what) {
+  Handle space(check_read(H5Dget_space(ds), "H5Dget_space", what));
+  const int rank = H5Sget_simple_extent_ndims(space);
+  check_read(rank, "H5Sget_simple_extent_ndims", what);
+  std::vector<hsize_t> dims(static_cast<std::size_t>(rank));
+  if (rank > 0) check_read(H5Sget_simple_extent_dims(space, dims.data(), nullptr), "H5Sget_simple_extent_dims", what);
+  return dims;
+}
+std::string shape_text(const std::vector<hsize_t>& dims) {
+  std::string s = "[";
+  for (std::size_t i = 0; i < dims.size(); ++i) s += (i ? ", " : "") + std::to_string(dims[i]);
+  return s + "]";
+}
+void check_read_size(const std::vector<hsize_t>& dims, std::size_t element_bytes, const std::string& what) {
+  const hsize_t n = elements(dims);
+  if (n > max_read_bytes / std::max<std::size_t>(element_bytes, 1))
+    throw InputError(what + ": a dataset of shape " + shape_text(dims) + " is larger than the " +
+                     std::to_string(max_read_bytes >> 20) + " MiB photoinj reads at once (refusing to allocate it)");
+}
+}  // namespace
+
+hsize_t elements(const std::vector<hsize_t>& dims) {
+  hsize_t total = 1;
+  for (hsize_t d : dims) {
+    if (d != 0 && total > std::numeric_limits<hsize_t>::max() / d) return std::numeric_limits<hsize_t>::max();
+    total *= d;
+  }
+  return total;
 }
 
 std::vector<hsize_t> shape(hid_t loc, const std::string& path) {
   Handle ds = open_dataset(loc, path);
-  Handle space(H5Dget_space(ds));
-  int rank = H5Sget_simple_extent_ndims(space);
-  std::vector<hsize_t> dims(static_cast<std::size_t>(rank));
-  H5Sget_simple_extent_dims(space, dims.data(), nullptr);
-  return dims;
+  return shape_of(ds, name_of(loc) + ":" + path);
 }
 
 template <>
@@ -129,41 +219,55 @@ hid_t native_type<std::uint64_t>() {
   return H5T_NATIVE_UINT64;
 }
 
+namespace {
+// A dataset write, checked, with the test hook (output.hpp) in front of it.
+void checked_write(hid_t ds, hid_t type, hid_t mem_space, hid_t file_space, const void* data, const std::string& what) {
+  errno = 0;
+  if (test_hooks::write_step("H5Dwrite " + what)) fail_write("H5Dwrite", what);
+  check(H5Dwrite(ds, type, mem_space, file_space, H5P_DEFAULT, data), "H5Dwrite", what);
+}
+Handle intermediate_groups() {
+  Handle lcpl(H5Pcreate(H5P_LINK_CREATE));
+  if (!lcpl.valid() || H5Pset_create_intermediate_group(lcpl, 1) < 0)
+    throw Error("HDF5 H5Pset_create_intermediate_group failed");
+  return lcpl;
+}
+}  // namespace
+
 template <class T>
 void write(hid_t loc, const std::string& path, const T* data, const std::vector<hsize_t>& dims) {
   const std::string what = name_of(loc) + ":" + path;
   Handle space(check(H5Screate_simple(static_cast<int>(dims.size()), dims.data(), nullptr), "H5Screate_simple", what));
   if (exists(loc, path)) check(H5Ldelete(loc, path.c_str(), H5P_DEFAULT), "H5Ldelete", what);
-  Handle lcpl(H5Pcreate(H5P_LINK_CREATE));
-  H5Pset_create_intermediate_group(lcpl, 1);
+  Handle lcpl = intermediate_groups();
   Handle ds(check(H5Dcreate2(loc, path.c_str(), native_type<T>(), space, lcpl, H5P_DEFAULT, H5P_DEFAULT), "H5Dcreate2",
                   what));
-  hsize_t total = 1;
-  for (hsize_t d : dims) total *= d;
-  if (total > 0) check(H5Dwrite(ds, native_type<T>(), H5S_ALL, H5S_ALL, H5P_DEFAULT, data), "H5Dwrite", what);
+  if (elements(dims) > 0) checked_write(ds, native_type<T>(), H5S_ALL, H5S_ALL, data, what);
+  ds.close(what);
 }
 
 template <class T>
 void write_range(hid_t loc, const std::string& path, hsize_t offset, const T* data, hsize_t count) {
   const std::string what = name_of(loc) + ":" + path;
   Handle ds = open_dataset(loc, path);
-  Handle file_space(H5Dget_space(ds));
+  Handle file_space(check(H5Dget_space(ds), "H5Dget_space", what));
   check(H5Sselect_hyperslab(file_space, H5S_SELECT_SET, &offset, nullptr, &count, nullptr), "H5Sselect_hyperslab",
         what);
-  Handle mem_space(H5Screate_simple(1, &count, nullptr));
-  check(H5Dwrite(ds, native_type<T>(), mem_space, file_space, H5P_DEFAULT, data), "H5Dwrite", what);
+  Handle mem_space(check(H5Screate_simple(1, &count, nullptr), "H5Screate_simple", what));
+  checked_write(ds, native_type<T>(), mem_space, file_space, data, what);
+  ds.close(what);
 }
 
 template <class T>
 std::vector<T> read(hid_t loc, const std::string& path, std::vector<hsize_t>* dims) {
-  std::vector<hsize_t> d = shape(loc, path);
-  hsize_t total = 1;
-  for (hsize_t x : d) total *= x;
-  std::vector<T> out(total);
+  const std::string what = name_of(loc) + ":" + path;
   Handle ds = open_dataset(loc, path);
+  const std::vector<hsize_t> d = shape_of(ds, what);
+  check_read_size(d, sizeof(T), what);
+  const hsize_t total = elements(d);
+  std::vector<T> out(static_cast<std::size_t>(total));
   if (total > 0)
-    check(H5Dread(ds, native_type<T>(), H5S_ALL, H5S_ALL, H5P_DEFAULT, out.data()), "H5Dread",
-          name_of(loc) + ":" + path);
+    check_read(H5Dread(ds, native_type<T>(), H5S_ALL, H5S_ALL, H5P_DEFAULT, out.data()), "H5Dread", what);
   if (dims) *dims = d;
   return out;
 }
@@ -199,35 +303,40 @@ void write_strings(hid_t loc, const std::string& path, const std::vector<std::st
   for (std::size_t i = 0; i < values.size(); ++i) std::memcpy(&buf[i * width], values[i].data(), values[i].size());
   Handle type = fixed_string_type(width);
   hsize_t n = values.size();
-  Handle space(H5Screate_simple(1, &n, nullptr));
-  if (exists(loc, path)) H5Ldelete(loc, path.c_str(), H5P_DEFAULT);
-  Handle lcpl(H5Pcreate(H5P_LINK_CREATE));
-  H5Pset_create_intermediate_group(lcpl, 1);
+  Handle space(check(H5Screate_simple(1, &n, nullptr), "H5Screate_simple", what));
+  if (exists(loc, path)) check(H5Ldelete(loc, path.c_str(), H5P_DEFAULT), "H5Ldelete", what);
+  Handle lcpl = intermediate_groups();
   Handle ds(check(H5Dcreate2(loc, path.c_str(), type, space, lcpl, H5P_DEFAULT, H5P_DEFAULT), "H5Dcreate2", what));
-  if (n > 0) check(H5Dwrite(ds, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, buf.data()), "H5Dwrite", what);
+  if (n > 0) checked_write(ds, type, H5S_ALL, H5S_ALL, buf.data(), what);
+  ds.close(what);
 }
 
 std::vector<std::string> read_strings(hid_t loc, const std::string& path) {
   const std::string what = name_of(loc) + ":" + path;
   Handle ds = open_dataset(loc, path);
-  Handle ftype(H5Dget_type(ds));
+  Handle ftype(check_read(H5Dget_type(ds), "H5Dget_type", what));
   if (H5Tget_class(ftype) != H5T_STRING) throw InputError(what + ": not a string dataset");
-  Handle space(H5Dget_space(ds));
-  hssize_t n = H5Sget_simple_extent_npoints(space);
+  const std::vector<hsize_t> dims = shape_of(ds, what);
+  Handle space(check_read(H5Dget_space(ds), "H5Dget_space", what));
+  const hssize_t n = H5Sget_simple_extent_npoints(space);
+  check_read(static_cast<hid_t>(n), "H5Sget_simple_extent_npoints", what);
   std::vector<std::string> out;
   if (H5Tis_variable_str(ftype) > 0) {
+    check_read_size(dims, sizeof(char*), what);
     std::vector<char*> ptrs(static_cast<std::size_t>(n), nullptr);
     Handle mtype(H5Tcopy(H5T_C_S1));
     H5Tset_size(mtype, H5T_VARIABLE);
-    check(H5Dread(ds, mtype, H5S_ALL, H5S_ALL, H5P_DEFAULT, ptrs.data()), "H5Dread", what);
+    check_read(H5Dread(ds, mtype, H5S_ALL, H5S_ALL, H5P_DEFAULT, ptrs.data()), "H5Dread", what);
     for (char* p : ptrs) out.emplace_back(p ? p : "");
     H5Dvlen_reclaim(mtype, space, H5P_DEFAULT, ptrs.data());
     return out;
   }
-  std::size_t width = H5Tget_size(ftype);
+  const std::size_t width = H5Tget_size(ftype);
+  if (width == 0) throw InputError(what + ": a string type of size 0");
+  check_read_size(dims, width, what);
   std::vector<char> buf(static_cast<std::size_t>(n) * width + 1, '\0');
   Handle mtype = fixed_string_type(width);
-  if (n > 0) check(H5Dread(ds, mtype, H5S_ALL, H5S_ALL, H5P_DEFAULT, buf.data()), "H5Dread", what);
+  if (n > 0) check_read(H5Dread(ds, mtype, H5S_ALL, H5S_ALL, H5P_DEFAULT, buf.data()), "H5Dread", what);
   for (hssize_t i = 0; i < n; ++i) {
     const char* p = &buf[static_cast<std::size_t>(i) * width];
     out.emplace_back(p, strnlen(p, width));
@@ -237,30 +346,38 @@ std::vector<std::string> read_strings(hid_t loc, const std::string& path) {
 
 namespace {
 void replace_attr(hid_t obj, const std::string& name) {
-  if (H5Aexists(obj, name.c_str()) > 0) H5Adelete(obj, name.c_str());
+  if (H5Aexists(obj, name.c_str()) > 0) check(H5Adelete(obj, name.c_str()), "H5Adelete", name_of(obj) + "@" + name);
+}
+void checked_attr_write(hid_t attr, hid_t type, const void* data, const std::string& what) {
+  errno = 0;
+  if (test_hooks::write_step("H5Awrite " + what)) fail_write("H5Awrite", what);
+  check(H5Awrite(attr, type, data), "H5Awrite", what);
 }
 template <class T>
 void set_numeric_attr(hid_t obj, const std::string& name, const T* values, hsize_t n) {
+  const std::string what = name_of(obj) + "@" + name;
   replace_attr(obj, name);
-  Handle space(n == 1 ? H5Screate(H5S_SCALAR) : H5Screate_simple(1, &n, nullptr));
+  Handle space(check(n == 1 ? H5Screate(H5S_SCALAR) : H5Screate_simple(1, &n, nullptr), "H5Screate", what));
   Handle attr(check(H5Acreate2(obj, name.c_str(), native_type<T>(), space, H5P_DEFAULT, H5P_DEFAULT), "H5Acreate2",
-                    name_of(obj) + "@" + name));
-  check(H5Awrite(attr, native_type<T>(), values), "H5Awrite", name_of(obj) + "@" + name);
+                    what));
+  checked_attr_write(attr, native_type<T>(), values, what);
+  attr.close(what);
 }
 Handle open_attr(hid_t obj, const std::string& name) {
   if (H5Aexists(obj, name.c_str()) <= 0) throw InputError(name_of(obj) + ": missing attribute '" + name + "'");
-  return Handle(check(H5Aopen(obj, name.c_str(), H5P_DEFAULT), "H5Aopen", name_of(obj) + "@" + name));
+  return Handle(check_read(H5Aopen(obj, name.c_str(), H5P_DEFAULT), "H5Aopen", name_of(obj) + "@" + name));
 }
 }  // namespace
 
 void set_attr(hid_t obj, const std::string& name, const std::string& value) {
+  const std::string what = name_of(obj) + "@" + name;
   replace_attr(obj, name);
   Handle type = fixed_string_type(value.size());
-  Handle space(H5Screate(H5S_SCALAR));
-  Handle attr(check(H5Acreate2(obj, name.c_str(), type, space, H5P_DEFAULT, H5P_DEFAULT), "H5Acreate2",
-                    name_of(obj) + "@" + name));
+  Handle space(check(H5Screate(H5S_SCALAR), "H5Screate", what));
+  Handle attr(check(H5Acreate2(obj, name.c_str(), type, space, H5P_DEFAULT, H5P_DEFAULT), "H5Acreate2", what));
   std::string padded = value.empty() ? std::string(1, '\0') : value;
-  check(H5Awrite(attr, type, padded.data()), "H5Awrite", name_of(obj) + "@" + name);
+  checked_attr_write(attr, type, padded.data(), what);
+  attr.close(what);
 }
 void set_attr(hid_t obj, const std::string& name, double value) { set_numeric_attr(obj, name, &value, 1); }
 void set_attr(hid_t obj, const std::string& name, std::int64_t value) { set_numeric_attr(obj, name, &value, 1); }
@@ -282,30 +399,46 @@ std::string get_attr_string(hid_t obj, const std::string& name) {
     char* p = nullptr;
     Handle mtype(H5Tcopy(H5T_C_S1));
     H5Tset_size(mtype, H5T_VARIABLE);
-    check(H5Aread(attr, mtype, &p), "H5Aread", what);
+    check_read_status(H5Aread(attr, mtype, &p), "H5Aread", what);
     std::string s = p ? p : "";
     H5free_memory(p);
     return s;
   }
   std::size_t width = H5Tget_size(ftype);
+  if (width == 0) throw InputError(what + ": a string type of size 0");
+  {
+    Handle space(check_read(H5Aget_space(attr), "H5Aget_space", what));
+    if (H5Sget_simple_extent_npoints(space) != 1) throw InputError(what + ": not a single string");
+  }
   std::vector<char> buf(width + 1, '\0');
   Handle mtype = fixed_string_type(width);
-  check(H5Aread(attr, mtype, buf.data()), "H5Aread", what);
+  check_read_status(H5Aread(attr, mtype, buf.data()), "H5Aread", what);
   return std::string(buf.data(), strnlen(buf.data(), width));
 }
 
-double get_attr_double(hid_t obj, const std::string& name) {
+namespace {
+// One numeric value: the attribute must be a number (integer or float) holding exactly one element.
+template <class T>
+T read_scalar_attr(hid_t obj, const std::string& name, hid_t mem_type) {
   Handle attr = open_attr(obj, name);
-  double v = 0;
-  check(H5Aread(attr, H5T_NATIVE_DOUBLE, &v), "H5Aread", name_of(obj) + "@" + name);
+  const std::string what = name_of(obj) + "@" + name;
+  Handle ftype(check_read(H5Aget_type(attr), "H5Aget_type", what));
+  const H5T_class_t c = H5Tget_class(ftype);
+  if (c != H5T_INTEGER && c != H5T_FLOAT) throw InputError(what + ": not a numeric attribute");
+  Handle space(check_read(H5Aget_space(attr), "H5Aget_space", what));
+  if (H5Sget_simple_extent_npoints(space) != 1) throw InputError(what + ": not a single number");
+  T v{};
+  check_read_status(H5Aread(attr, mem_type, &v), "H5Aread", what);
   return v;
+}
+}  // namespace
+
+double get_attr_double(hid_t obj, const std::string& name) {
+  return read_scalar_attr<double>(obj, name, H5T_NATIVE_DOUBLE);
 }
 
 std::int64_t get_attr_int(hid_t obj, const std::string& name) {
-  Handle attr = open_attr(obj, name);
-  std::int64_t v = 0;
-  check(H5Aread(attr, H5T_NATIVE_INT64, &v), "H5Aread", name_of(obj) + "@" + name);
-  return v;
+  return read_scalar_attr<std::int64_t>(obj, name, H5T_NATIVE_INT64);
 }
 
 std::uint64_t get_attr_uint64(hid_t obj, const std::string& name) {
@@ -313,22 +446,32 @@ std::uint64_t get_attr_uint64(hid_t obj, const std::string& name) {
   Handle ftype(H5Aget_type(attr));
   const std::string what = name_of(obj) + "@" + name;
   if (H5Tget_class(ftype) != H5T_INTEGER) throw InputError(what + ": not an integer attribute");
+  {
+    Handle space(check_read(H5Aget_space(attr), "H5Aget_space", what));
+    if (H5Sget_simple_extent_npoints(space) != 1) throw InputError(what + ": not a single number");
+  }
   if (H5Tget_sign(ftype) == H5T_SGN_2) {
     std::int64_t v = 0;
-    check(H5Aread(attr, H5T_NATIVE_INT64, &v), "H5Aread", what);
+    check_read_status(H5Aread(attr, H5T_NATIVE_INT64, &v), "H5Aread", what);
     return static_cast<std::uint64_t>(v);
   }
   std::uint64_t v = 0;
-  check(H5Aread(attr, H5T_NATIVE_UINT64, &v), "H5Aread", what);
+  check_read_status(H5Aread(attr, H5T_NATIVE_UINT64, &v), "H5Aread", what);
   return v;
 }
 
 std::vector<double> get_attr_doubles(hid_t obj, const std::string& name) {
   Handle attr = open_attr(obj, name);
-  Handle space(H5Aget_space(attr));
-  hssize_t n = H5Sget_simple_extent_npoints(space);
+  const std::string what = name_of(obj) + "@" + name;
+  Handle ftype(check_read(H5Aget_type(attr), "H5Aget_type", what));
+  const H5T_class_t c = H5Tget_class(ftype);
+  if (c != H5T_INTEGER && c != H5T_FLOAT) throw InputError(what + ": not a numeric attribute");
+  Handle space(check_read(H5Aget_space(attr), "H5Aget_space", what));
+  const hssize_t n = H5Sget_simple_extent_npoints(space);
+  if (n < 0 || static_cast<std::size_t>(n) > max_read_bytes / sizeof(double))
+    throw InputError(what + ": cannot be read (bad size)");
   std::vector<double> v(static_cast<std::size_t>(n));
-  check(H5Aread(attr, H5T_NATIVE_DOUBLE, v.data()), "H5Aread", name_of(obj) + "@" + name);
+  if (n > 0) check_read_status(H5Aread(attr, H5T_NATIVE_DOUBLE, v.data()), "H5Aread", what);
   return v;
 }
 

@@ -2,11 +2,19 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
 // Helpers shared by the test suites: where the reference material and the executable are, and running photoinj.
 
+#include <sys/statvfs.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
 #include <array>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <string>
+#include <vector>
 
 namespace photoinj::testing {
 
@@ -68,6 +76,59 @@ inline std::filesystem::path temp_dir(const std::string& name) {
   std::filesystem::remove_all(p);
   std::filesystem::create_directories(p);
   return p;
+}
+
+/// A small tmpfs mounted on a fresh folder for a full-disk test, unmounted and removed when destroyed. Mounting
+/// needs root (or CAP_SYS_ADMIN): when it fails, `mounted` is false and `why` says so, for GTEST_SKIP.
+struct Tmpfs {
+  std::filesystem::path dir;
+  bool mounted = false;
+  std::string why;
+  Tmpfs(const std::string& name, const std::string& size) : dir(temp_dir("tmpfs_" + name)) {
+    const RunResult r = run("mount -t tmpfs -o size=" + size + " photoinj_test_tmpfs " + dir.string());
+    mounted = r.status == 0;
+    if (!mounted) why = "cannot mount a tmpfs (needs root): " + r.output;
+  }
+  ~Tmpfs() {
+    if (mounted) run("umount " + dir.string());
+    std::error_code ec;
+    std::filesystem::remove_all(dir, ec);
+  }
+  std::string operator/(const std::string& f) const { return (dir / f).string(); }
+  /// Fills the file system with `filler` until at most `leave` bytes are free.
+  void fill(std::size_t leave, const std::string& filler = "filler") const {
+    struct statvfs st {};
+    if (statvfs(dir.c_str(), &st) != 0) return;
+    const std::size_t avail = static_cast<std::size_t>(st.f_bavail) * st.f_frsize;
+    if (avail <= leave) return;
+    std::ofstream f(dir / filler, std::ios::binary | std::ios::app);
+    const std::string block(4096, 'x');
+    for (std::size_t left = avail - leave; left > 0 && f;) {
+      const std::size_t n = std::min(left, block.size());
+      f.write(block.data(), static_cast<std::streamsize>(n));
+      left -= n;
+    }
+  }
+  std::size_t free_bytes() const {
+    struct statvfs st {};
+    return statvfs(dir.c_str(), &st) == 0 ? static_cast<std::size_t>(st.f_bavail) * st.f_frsize : 0;
+  }
+};
+
+/// A file's bytes ("" when missing): to show that a failed command left it exactly as it was.
+inline std::string file_bytes(const std::filesystem::path& p) {
+  std::ifstream f(p, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>());
+}
+
+/// The names in a folder that are photoinj temporaries (TARGET.photoinj-tmp-PID-N...): none may be left behind.
+inline std::vector<std::string> temporaries_in(const std::filesystem::path& dir) {
+  std::vector<std::string> out;
+  std::error_code ec;
+  for (const auto& e : std::filesystem::directory_iterator(dir, ec))
+    if (e.path().filename().string().find(".photoinj-tmp-") != std::string::npos)
+      out.push_back(e.path().filename().string());
+  return out;
 }
 
 }  // namespace photoinj::testing

@@ -2,7 +2,11 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
 // A thin RAII layer over the HDF5 C API, shared by every file photoinj writes (datasets, particle files, models).
 // Strings are written fixed-length (ASCII, null-padded) because h5py and openPMD-beamphysics read those plainly.
-// Every failure throws photoinj::Error naming the file/object and the HDF5 function.
+// Every failure throws photoinj::Error naming the file/object and the HDF5 function (InputError when reading a file
+// the user gave). Every write is checked, closes included: a writer ends with an explicit, checked close() of what
+// it created (the destructor only closes, unchecked, what an exception left open), so that a full disk is an error
+// and never a silently truncated file. Reads are bounded: a dataset is sized from its dataspace before anything
+// is allocated (max_read_bytes).
 
 #include <hdf5.h>
 
@@ -32,16 +36,23 @@ class Handle {
   hid_t get() const { return id_; }
   operator hid_t() const { return id_; }  // NOLINT: used directly with the C API
   bool valid() const { return id_ >= 0; }
-  void reset();
+  /// Closes without checking (the destructor's fallback, after an exception).
+  void reset() noexcept;
+  /// Closes with the right H5*close and checks it: a file's close writes its metadata, so on a full disk it is
+  /// the call that fails. Throws Error naming `what` (default: the object's name) and the function.
+  void close(const std::string& what = "");
 
  private:
   hid_t id_ = H5I_INVALID_HID;
 };
 
-/// Throws photoinj::Error("<what>: <function> failed") if `status` < 0.
+/// Throws photoinj::Error("<what>: <function> failed") if `status` < 0 (a write; a full disk adds strerror).
 hid_t check(hid_t status, const char* function, const std::string& what);
+/// The same for reading a file the user gave: InputError("<what>: cannot be read (...)").
+hid_t check_read(hid_t status, const char* function, const std::string& what);
 
-/// Creates (truncating) or opens an HDF5 file.
+/// Creates (truncating) or opens an HDF5 file. A created file refuses to close while an object in it is still open
+/// (H5F_CLOSE_SEMI), so that its close() is the real one.
 Handle create_file(const std::string& path);
 Handle open_file(const std::string& path, bool writable = false);
 /// Flushes a file's buffers to disk (H5Fflush, global scope): what has been written survives a kill.
@@ -54,6 +65,13 @@ Handle open_dataset(hid_t loc, const std::string& path);
 
 /// Shape of a dataset.
 std::vector<hsize_t> shape(hid_t loc, const std::string& path);
+/// Elements of a shape (saturating at the largest hsize_t instead of overflowing).
+hsize_t elements(const std::vector<hsize_t>& dims);
+
+/// The most bytes one read() or read_strings() allocates (1 GiB): a dataset's dataspace is read first and a larger
+/// one is an InputError naming the file, the object, its shape and this limit (a tiny file can declare a huge,
+/// never written, chunked dataset).
+inline constexpr std::size_t max_read_bytes = std::size_t{1} << 30;
 
 template <class T>
 hid_t native_type();

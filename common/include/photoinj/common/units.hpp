@@ -20,6 +20,12 @@ inline constexpr double pi = 3.14159265358979323846;
 /// Throws InputError naming `context` and the text when the number or the unit is malformed.
 double parse_length_m(std::string_view text, std::string_view context);
 
+/// The same with the unit required: a bare number ("1.2") is an InputError naming `context` (a laser spec, where a
+/// forgotten "mm" would otherwise mean metres).
+double parse_length_with_unit_m(std::string_view text, std::string_view context);
+/// True when `text` ends in one of the length units um, mm, cm, m after a number.
+bool has_length_unit(std::string_view text);
+
 /// Parses a finite double; throws InputError naming `context` otherwise (NaN and inf are rejected).
 double parse_finite(std::string_view text, std::string_view context);
 
