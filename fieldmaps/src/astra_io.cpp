@@ -9,6 +9,7 @@
 #include <sstream>
 
 #include "photoinj/common/error.hpp"
+#include "photoinj/common/output.hpp"
 
 namespace photoinj::fieldmaps {
 
@@ -58,10 +59,14 @@ AxisSamples read_astra_1d(const std::string& path) {
 
 void write_astra_1d(const std::string& path, const std::vector<double>& z_m, const std::vector<double>& value) {
   if (z_m.size() != value.size()) throw Error("write_astra_1d: z and value differ in length");
-  std::FILE* f = std::fopen(path.c_str(), "w");
-  if (!f) throw InputError(path + ": cannot open for writing");
-  for (std::size_t i = 0; i < z_m.size(); ++i) std::fprintf(f, "%.17g\t%.17g\n", z_m[i], value[i]);
-  if (std::fclose(f) != 0) throw Error(path + ": write failed");
+  std::string text;
+  char line[64];
+  for (std::size_t i = 0; i < z_m.size(); ++i) {
+    std::snprintf(line, sizeof line, "%.17g\t%.17g\n", z_m[i], value[i]);
+    text += line;
+  }
+  // Written beside and renamed, every write and the close checked (photoinj/common/output.hpp).
+  write_text_atomically(path, text);
 }
 
 AxisProfile load_astra_profile(const std::string& path, double knot_spacing_m) {

@@ -307,6 +307,7 @@ Beamline build_beamline(toml::table table, const std::string& file, const std::s
     const std::string nm = std::visit([](const auto& x) { return x.name; }, el);
     if (!names.insert(nm).second) e.fail("name", "element name '" + nm + "' is used twice");
     b.elements.push_back(std::move(el));
+    if (auto f = r["file"].value<std::string>()) b.field_files.push_back(*f);
     rel.push_back(std::move(r));
   }
   if (!rel.empty()) resolved.insert_or_assign("element", std::move(rel));

@@ -17,8 +17,13 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
 #include <filesystem>
+#include <limits>
 #include <map>
+#include <memory>
 #include <numeric>
 
 #include <opencv2/core.hpp>
@@ -34,6 +39,13 @@ namespace photoinj::physics {
 namespace {
 
 using constants::pi;
+
+/// The lengths of a laser spec (r, s, sx, sy, pixel) lie in [kMinLaserLength_m, kMaxLaserLength_m].
+constexpr double kMinLaserLength_m = 1e-7;
+constexpr double kMaxLaserLength_m = 0.1;
+/// The largest image photoinj decodes (its header is read first): 4096 x 4096 pixels, each side at most 65536.
+constexpr std::uint64_t kMaxImagePixels = 4096ull * 4096ull;
+constexpr std::uint64_t kMaxImageSide = 65536;
 
 std::string trim(std::string_view s) {
   std::size_t a = 0, b = s.size();
@@ -76,9 +88,168 @@ std::map<std::string, std::string> parse_options(const std::vector<std::string>&
 }
 
 double positive_length(const std::string& text, const std::string& what, const std::string& spec) {
-  double v = parse_length_m(text, "laser spec '" + spec + "': " + what);
+  const std::string context = "laser spec '" + spec + "': " + what;
+  // A bare zero or negative number is reported as such (it needs no unit to be wrong); any other length needs its
+  // unit: "r=1.2" is not silently 1.2 m.
+  const double v = has_length_unit(text) ? parse_length_m(text, context) : parse_finite(text, context);
   if (!(v > 0.0)) throw InputError("laser spec '" + spec + "': " + what + " must be positive, got '" + text + "'");
+  const double m = parse_length_with_unit_m(text, context);
+  if (m < kMinLaserLength_m || m > kMaxLaserLength_m)
+    throw InputError(context + " = " + text + " is outside [0.1um, 10cm] (a cathode spot is a few mm)");
+  return m;
+}
+
+// Image dimensions from the file's header, read before anything is decoded: PNG (IHDR), TIFF and BigTIFF (the
+// first IFD's ImageWidth/ImageLength), JPEG (the SOF segment), BMP and PNM (P1..P6). Other formats are refused, as
+// their size cannot be checked before OpenCV allocates it.
+std::uint64_t be(const unsigned char* p, int n) {
+  std::uint64_t v = 0;
+  for (int i = 0; i < n; ++i) v = (v << 8) | p[i];
   return v;
+}
+std::uint64_t le(const unsigned char* p, int n) {
+  std::uint64_t v = 0;
+  for (int i = n - 1; i >= 0; --i) v = (v << 8) | p[i];
+  return v;
+}
+
+bool read_at(std::FILE* f, std::uint64_t offset, unsigned char* buf, std::size_t n) {
+  if (offset > static_cast<std::uint64_t>(std::numeric_limits<long>::max())) return false;
+  return std::fseek(f, static_cast<long>(offset), SEEK_SET) == 0 && std::fread(buf, 1, n, f) == n;
+}
+
+bool tiff_size(std::FILE* f, const unsigned char* head, std::uint64_t& w, std::uint64_t& h) {
+  const bool little = head[0] == 'I';
+  auto num = [&](const unsigned char* p, int n) { return little ? le(p, n) : be(p, n); };
+  const std::uint64_t version = num(head + 2, 2);
+  const bool big = version == 43;
+  if (version != 42 && !big) return false;
+  std::uint64_t ifd = big ? num(head + 8, 8) : num(head + 4, 4);
+  unsigned char cnt[8];
+  if (!read_at(f, ifd, cnt, big ? 8 : 2)) return false;
+  const std::uint64_t entries = num(cnt, big ? 8 : 2);
+  if (entries == 0 || entries > 4096) return false;
+  const int entry_size = big ? 20 : 12;
+  bool have_w = false, have_h = false;
+  for (std::uint64_t i = 0; i < entries; ++i) {
+    unsigned char e[20];
+    if (!read_at(f, ifd + (big ? 8 : 2) + i * entry_size, e, static_cast<std::size_t>(entry_size))) return false;
+    const std::uint64_t tag = num(e, 2), type = num(e + 2, 2);
+    const unsigned char* value = e + (big ? 12 : 8);
+    std::uint64_t v = 0;
+    if (type == 3)
+      v = num(value, 2);
+    else if (type == 4)
+      v = num(value, 4);
+    else if (type == 16 && big)
+      v = num(value, 8);
+    else
+      continue;
+    if (tag == 256) w = v, have_w = true;
+    if (tag == 257) h = v, have_h = true;
+  }
+  return have_w && have_h;
+}
+
+bool jpeg_size(std::FILE* f, std::uint64_t& w, std::uint64_t& h) {
+  std::uint64_t pos = 2;
+  for (int guard = 0; guard < 100000; ++guard) {
+    unsigned char m[2];
+    if (!read_at(f, pos, m, 2) || m[0] != 0xFF) return false;
+    const unsigned char marker = m[1];
+    if (marker == 0xFF) {  // fill byte
+      ++pos;
+      continue;
+    }
+    if (marker == 0xD8 || marker == 0x01 || (marker >= 0xD0 && marker <= 0xD7)) {
+      pos += 2;
+      continue;
+    }
+    if (marker == 0xD9 || marker == 0xDA) return false;  // end of image or start of scan before any frame header
+    unsigned char seg[7];
+    if (!read_at(f, pos + 2, seg, 2)) return false;
+    const std::uint64_t len = be(seg, 2);
+    if (len < 2) return false;
+    const bool sof = marker >= 0xC0 && marker <= 0xCF && marker != 0xC4 && marker != 0xC8 && marker != 0xCC;
+    if (sof) {
+      if (!read_at(f, pos + 2, seg, 7)) return false;
+      h = be(seg + 3, 2);
+      w = be(seg + 5, 2);
+      return true;
+    }
+    pos += 2 + len;
+  }
+  return false;
+}
+
+bool pnm_size(std::FILE* f, std::uint64_t& w, std::uint64_t& h) {
+  if (std::fseek(f, 2, SEEK_SET) != 0) return false;
+  std::uint64_t v[2] = {0, 0};
+  for (int k = 0; k < 2; ++k) {
+    int c = std::fgetc(f);
+    for (;;) {  // whitespace and comments
+      if (c == '#')
+        while (c != '\n' && c != EOF) c = std::fgetc(f);
+      else if (c == ' ' || c == '\t' || c == '\n' || c == '\r')
+        c = std::fgetc(f);
+      else
+        break;
+    }
+    if (c < '0' || c > '9') return false;
+    int digits = 0;
+    for (; c >= '0' && c <= '9'; c = std::fgetc(f)) {
+      if (++digits > 12) return false;
+      v[k] = v[k] * 10 + static_cast<std::uint64_t>(c - '0');
+    }
+  }
+  w = v[0];
+  h = v[1];
+  return true;
+}
+
+/// The image's width and height from its header; InputError naming the file when the format is not one of those
+/// above or the header is damaged.
+void image_header_size(const std::string& path, std::uint64_t& w, std::uint64_t& h) {
+  std::unique_ptr<std::FILE, int (*)(std::FILE*)> f(std::fopen(path.c_str(), "rb"), &std::fclose);
+  if (!f) throw InputError("laser image '" + path + "': cannot be opened");
+  unsigned char head[32] = {0};
+  const std::size_t got = std::fread(head, 1, sizeof head, f.get());
+  bool ok = false;
+  w = h = 0;
+  if (got >= 24 && std::memcmp(head, "\x89PNG\r\n\x1a\n", 8) == 0 && std::memcmp(head + 12, "IHDR", 4) == 0) {
+    w = be(head + 16, 4);
+    h = be(head + 20, 4);
+    ok = true;
+  } else if (got >= 16 && ((head[0] == 'I' && head[1] == 'I') || (head[0] == 'M' && head[1] == 'M'))) {
+    ok = tiff_size(f.get(), head, w, h);
+  } else if (got >= 4 && head[0] == 0xFF && head[1] == 0xD8) {
+    ok = jpeg_size(f.get(), w, h);
+  } else if (got >= 26 && head[0] == 'B' && head[1] == 'M') {
+    const std::uint64_t header = le(head + 14, 4);
+    if (header == 12) {
+      w = le(head + 18, 2);
+      h = le(head + 20, 2);
+    } else {
+      w = static_cast<std::uint64_t>(std::llabs(static_cast<std::int32_t>(le(head + 18, 4))));
+      h = static_cast<std::uint64_t>(std::llabs(static_cast<std::int32_t>(le(head + 22, 4))));
+    }
+    ok = true;
+  } else if (got >= 3 && head[0] == 'P' && head[1] >= '1' && head[1] <= '6') {
+    ok = pnm_size(f.get(), w, h);
+  } else {
+    throw InputError("laser image '" + path +
+                     "': not a PNG, TIFF, JPEG, BMP or PNM file (photoinj reads an image's size from its header "
+                     "before decoding it)");
+  }
+  if (!ok) throw InputError("laser image '" + path + "': damaged image header (no readable width and height)");
+}
+
+void check_image_pixels(const std::string& name, std::uint64_t w, std::uint64_t h) {
+  if (w < 1 || h < 1) throw InputError("laser image '" + name + "': empty image");
+  if (w > kMaxImageSide || h > kMaxImageSide || w * h > kMaxImagePixels)
+    throw InputError("laser image '" + name + "': " + std::to_string(w) + " x " + std::to_string(h) +
+                     " pixels, more than the limit of " + std::to_string(kMaxImagePixels) +
+                     " pixels (4096 x 4096) photoinj reads");
 }
 
 bool is_h5_name(const std::string& path) {
@@ -121,6 +292,8 @@ LaserSpec LaserSpec::parse(std::string_view spec_in) {
       s.cut_sigmas = parse_finite(opts["cut"], "laser spec '" + spec + "': cut");
       if (!(s.cut_sigmas > 0.0))
         throw InputError("laser spec '" + spec + "': cut must be positive, got '" + opts["cut"] + "'");
+      if (s.cut_sigmas < 0.01 || s.cut_sigmas > 10.0)
+        throw InputError("laser spec '" + spec + "': cut = " + opts["cut"] + " is outside [0.01, 10] (sigmas)");
     }
   } else if (kind == "image") {
     // image:PATH[,opts] or image:FILE.h5:/dataset[,opts]. The path is everything up to the first comma.
@@ -167,20 +340,30 @@ std::vector<double> read_image(const LaserSpec& spec, int& width, int& height) {
     if (!h5::exists(file, spec.image_h5_path))
       throw InputError("laser image '" + name + "': no dataset '" + spec.image_h5_path + "'");
     std::vector<hsize_t> dims;
+    // The dataspace first: [H, W] or [1, H, W] / [H, W, 1], checked against the limit before anything is read.
+    dims = h5::shape(file, spec.image_h5_path);
+    std::vector<hsize_t> d;
+    for (auto v : dims)
+      if (v != 1) d.push_back(v);
+    if (d.size() != 2) throw InputError("laser image '" + name + "': expected a 2-D dataset");
+    check_image_pixels(name, d[0], d[1]);
     try {
       px = h5::read<double>(file, spec.image_h5_path, &dims);
     } catch (const Error& e) {
       throw InputError("laser image '" + name + "': cannot read as numbers (" + e.what() + ")");
     }
-    // [H, W] or [1, H, W] / [H, W, 1].
-    std::vector<hsize_t> d;
-    for (auto v : dims)
-      if (v != 1) d.push_back(v);
-    if (d.size() != 2) throw InputError("laser image '" + name + "': expected a 2-D dataset");
     height = static_cast<int>(d[0]);
     width = static_cast<int>(d[1]);
   } else {
-    cv::Mat img = cv::imread(spec.image_path, cv::IMREAD_UNCHANGED);
+    std::uint64_t w = 0, h = 0;
+    image_header_size(spec.image_path, w, h);
+    check_image_pixels(spec.image_path, w, h);
+    cv::Mat img;
+    try {
+      img = cv::imread(spec.image_path, cv::IMREAD_UNCHANGED);
+    } catch (const cv::Exception& e) {
+      throw InputError("laser image '" + spec.image_path + "': OpenCV cannot read it (" + e.what() + ")");
+    }
     if (img.empty()) throw InputError("laser image '" + spec.image_path + "': OpenCV cannot read it as an image");
     if (img.channels() == 3)
       cv::cvtColor(img, img, cv::COLOR_BGR2GRAY);
@@ -189,6 +372,10 @@ std::vector<double> read_image(const LaserSpec& spec, int& width, int& height) {
     else if (img.channels() != 1)
       throw InputError("laser image '" + spec.image_path + "': unsupported channel count " +
                        std::to_string(img.channels()));
+    if (static_cast<std::uint64_t>(img.cols) != w || static_cast<std::uint64_t>(img.rows) != h)
+      throw InputError("laser image '" + spec.image_path + "': decoded as " + std::to_string(img.cols) + " x " +
+                       std::to_string(img.rows) + " pixels, not the " + std::to_string(w) + " x " + std::to_string(h) +
+                       " of its header");
     cv::Mat f;
     img.convertTo(f, CV_64F);
     width = f.cols;
@@ -424,9 +611,12 @@ std::vector<float> LaserDensity::render(int size_px, double fov_m) const {
       }
   }
   const double vmax = *std::max_element(img.begin(), img.end());
+  if (!(vmax > 0) || !std::isfinite(vmax))
+    throw InputError("laser spec '" + spec_.text + "': renders to an all-zero image of " + std::to_string(size_px) +
+                     " px over " + std::to_string(fov_m) +
+                     " m (the spot lies outside the field of view or is far smaller than a pixel)");
   std::vector<float> out(n, 0.0f);
-  if (vmax > 0)
-    for (std::size_t i = 0; i < n; ++i) out[i] = static_cast<float>(img[i] / vmax);
+  for (std::size_t i = 0; i < n; ++i) out[i] = static_cast<float>(img[i] / vmax);
   return out;
 }
 

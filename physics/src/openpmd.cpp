@@ -9,6 +9,7 @@
 
 #include "photoinj/common/error.hpp"
 #include "photoinj/common/h5.hpp"
+#include "photoinj/common/output.hpp"
 #include "photoinj/common/units.hpp"
 #include "photoinj/common/version.hpp"
 
@@ -38,6 +39,7 @@ void write_component(hid_t group, const std::string& name, const std::vector<T>&
   h5::Handle ds = h5::open_dataset(group, name);
   record_attrs(ds, dim, unit_si);
   h5::set_attr(ds, "unitSymbol", symbol);
+  ds.close();
 }
 
 std::string now_iso() {
@@ -49,7 +51,8 @@ std::string now_iso() {
 
 }  // namespace
 
-void write_openpmd(const std::string& path, const Bunch& particles, const ParticleFileInfo& info) {
+namespace {
+void write_openpmd_file(const std::string& path, const Bunch& particles, const ParticleFileInfo& info) {
   auto file = h5::create_file(path);
   h5::set_attr(file, "openPMD", std::string("2.0.0"));
   h5::set_attr(file, "openPMDextension", std::string("BeamPhysics;SpeciesType"));
@@ -135,13 +138,24 @@ void write_openpmd(const std::string& path, const Bunch& particles, const Partic
   if (!info.beamline_source.empty()) h5::set_attr(ex, "beamline", info.beamline_source);
   write_component(ex, "lost_z_m", lz, dim_length, 1.0, "m");
   write_component(ex, "lost_t_s", lt, dim_time, 1.0, "s");
+  ex.close();
+  sp.close();
+  itg.close();
+  file.close(path);
+}
+}  // namespace
+
+void write_openpmd(const std::string& path, const Bunch& particles, const ParticleFileInfo& info) {
+  write_atomically(path, [&](const std::string& tmp) { write_openpmd_file(tmp, particles, info); });
 }
 
 namespace {
 
 /// A component: a dataset, or a constant component (group with 'value' and 'shape'); times unitSI.
+/// Every physical record needs its unitSI (openPMD requires it; a missing one would be a silent factor of 1e-27 or
+/// so on a momentum in eV/c); only dimensionless ones (particleStatus) may go without (`unit_required` false).
 std::vector<double> read_component(hid_t species, const std::string& name, const std::string& file, bool required,
-                                   std::size_t n_expected, bool* found = nullptr) {
+                                   std::size_t n_expected, bool* found = nullptr, bool unit_required = true) {
   if (found) *found = false;
   if (!h5::exists(species, name)) {
     if (required) throw InputError(file + ": missing particle record '" + name + "'");
@@ -150,7 +164,7 @@ std::vector<double> read_component(hid_t species, const std::string& name, const
   if (found) *found = true;
   H5I_type_t kind;
   {
-    h5::Handle obj(h5::check(H5Oopen(species, name.c_str(), H5P_DEFAULT), "H5Oopen", file + ":" + name));
+    h5::Handle obj(h5::check_read(H5Oopen(species, name.c_str(), H5P_DEFAULT), "H5Oopen", file + ":" + name));
     kind = H5Iget_type(obj);
   }
   std::vector<double> data;
@@ -160,11 +174,22 @@ std::vector<double> read_component(hid_t species, const std::string& name, const
     if (!h5::has_attr(g, "value") || !h5::has_attr(g, "shape"))
       throw InputError(file + ": record '" + name + "' is a group without 'value' and 'shape' (constant component)");
     const double v = h5::get_attr_double(g, "value");
+    if (!h5::has_attr(g, "unitSI") && unit_required)
+      throw InputError(file + ": record '" + name + "' has no unitSI (openPMD requires it: without it the scale of " +
+                       "its values is unknown)");
     if (h5::has_attr(g, "unitSI")) unit_si = h5::get_attr_double(g, "unitSI");
     auto shape = h5::get_attr_doubles(g, "shape");
-    std::size_t count = 1;
-    for (double s : shape) count *= static_cast<std::size_t>(s);
-    data.assign(count, v);
+    double count = 1;
+    for (double s : shape) {
+      if (!(s >= 0 && s == std::floor(s)))
+        throw InputError(file + ": record '" + name + "': its 'shape' holds " + std::to_string(s) +
+                         ", not a count");
+      count *= s;
+    }
+    if (count > static_cast<double>(h5::max_read_bytes / sizeof(double)))
+      throw InputError(file + ": record '" + name + "': a constant component of " + std::to_string(count) +
+                       " particles is larger than photoinj reads");
+    data.assign(static_cast<std::size_t>(count), v);
   } else if (kind == H5I_DATASET) {
     try {
       data = h5::read<double>(species, name);
@@ -172,6 +197,9 @@ std::vector<double> read_component(hid_t species, const std::string& name, const
       throw InputError(file + ": record '" + name + "' cannot be read as numbers (" + e.what() + ")");
     }
     auto ds = h5::open_dataset(species, name);
+    if (!h5::has_attr(ds, "unitSI") && unit_required)
+      throw InputError(file + ": record '" + name + "' has no unitSI (openPMD requires it: without it the scale of " +
+                       "its values is unknown)");
     if (h5::has_attr(ds, "unitSI")) unit_si = h5::get_attr_double(ds, "unitSI");
   } else {
     throw InputError(file + ": record '" + name + "' is neither a dataset nor a group");
@@ -224,7 +252,7 @@ Bunch read_openpmd(const std::string& path, ParticleFileInfo* info) {
     if (!h5::exists(file, parent)) throw InputError(path + ": no group '" + parent + "' (basePath " + base + ")");
     auto g = h5::group(file, parent, false);
     H5G_info_t ginfo;
-    h5::check(H5Gget_info(g, &ginfo), "H5Gget_info", path);
+    h5::check_read(H5Gget_info(g, &ginfo), "H5Gget_info", path);
     if (ginfo.nlinks == 0) throw InputError(path + ": no iteration under '" + parent + "'");
     // The first iteration in name order (numerically when the names are numbers).
     std::string best;
@@ -251,7 +279,7 @@ Bunch read_openpmd(const std::string& path, ParticleFileInfo* info) {
   auto pg = h5::group(file, part, false);
   // The single species.
   H5G_info_t ginfo;
-  h5::check(H5Gget_info(pg, &ginfo), "H5Gget_info", path);
+  h5::check_read(H5Gget_info(pg, &ginfo), "H5Gget_info", path);
   std::string species_name;
   for (hsize_t i = 0; i < ginfo.nlinks; ++i) {
     char name[256] = {0};
@@ -292,7 +320,7 @@ Bunch read_openpmd(const std::string& path, ParticleFileInfo* info) {
     if (h5::has_attr(sp, "chargeUnitSI")) q *= h5::get_attr_double(sp, "chargeUnitSI");
     ws.assign(n, std::abs(q) / static_cast<double>(n));
   }
-  auto ss = read_component(sp, "particleStatus", where, false, n, &has_s);
+  auto ss = read_component(sp, "particleStatus", where, false, n, &has_s, /*unit_required=*/false);
   Bunch b(n);
   // momentum in SI (kg m/s) -> u = p / (m c)
   const double mc = constants::m_e_c2_eV * eV_per_c_SI;

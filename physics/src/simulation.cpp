@@ -13,6 +13,7 @@
 #include <sstream>
 
 #include "photoinj/common/error.hpp"
+#include "photoinj/common/output.hpp"
 #include "photoinj/common/units.hpp"
 #include "photoinj/physics/autophase.hpp"
 #include "photoinj/physics/diagnostics.hpp"
@@ -30,6 +31,18 @@ std::string fmt(double v) {
   std::ostringstream os;
   os << v;
   return os.str();
+}
+
+// The particles' memory (the initial bunch, one copy per screen and the tracker's working copies), against half of
+// this machine's: refused before anything is allocated.
+void check_memory(std::size_t particles, std::size_t screens, const std::string& what) {
+  const double bytes = static_cast<double>(particles) * static_cast<double>(sizeof(Particle)) *
+                       (static_cast<double>(screens) + 4.0);
+  const double memory = static_cast<double>(physical_memory_bytes());
+  if (memory > 0 && bytes > 0.5 * memory)
+    throw InputError(what + ": " + std::to_string(particles) + " particles at " + std::to_string(screens) +
+                     " screen(s) need about " + format_bytes(bytes) + " of memory, more than half of this machine's " +
+                     format_bytes(memory));
 }
 }  // namespace
 
@@ -98,6 +111,9 @@ void validate_settings(const TrackSettings& s) {
                      fmt(s.energy_window));
   if (s.beam_file.empty()) {
     if (s.particles == 0) throw InputError("--particles: must be at least 1");
+    if (s.particles > s.max_particles)
+      throw InputError("--particles " + std::to_string(s.particles) + ": above the limit of " +
+                       std::to_string(s.max_particles) + " macroparticles per run (--max-particles raises it)");
     finite(s.charge_C, "charge");
     if (!(s.charge_C > 0.0)) throw InputError("--charge: must be > 0 C, got " + fmt(s.charge_C));
   }
@@ -126,6 +142,26 @@ DetailedTrackResult simulate_detailed(const fieldmaps::Beamline& beamline_in, co
     }
   }
   std::vector<Plane> screens = resolve_screens(beamline, settings.screens);
+  check_memory(settings.beam_file.empty() ? settings.particles : 0, screens.size(), "--particles");
+  if (!settings.dump_dir.empty()) {
+    // Before any work: no dump file may replace an input (the beam file, the beamline and its field files, the
+    // laser image) nor anything but a regular file.
+    std::vector<NamedPath> inputs{{"--beam", settings.beam_file}, {"--beamline", beamline.source_file}};
+    for (const auto& f : beamline.field_files) inputs.push_back({"a field file of the beamline", f});
+    if (settings.beam_file.empty()) {
+      try {
+        const LaserSpec spec = LaserSpec::parse(settings.laser);
+        if (spec.kind == LaserSpec::Kind::Image) inputs.push_back({"--laser", spec.image_path});
+      } catch (const InputError&) {
+        // reported below, where the spec is used
+      }
+    }
+    std::error_code ec;
+    if (std::filesystem::is_directory(settings.dump_dir, ec))
+      for (const auto& p : screens)
+        refuse_overwriting_inputs({"--dump", (std::filesystem::path(settings.dump_dir) / (p.name + ".h5")).string()},
+                                  inputs);
+  }
   double z_last = 0.0;
   for (const auto& p : screens) z_last = std::max(z_last, p.z_m);
 
@@ -136,6 +172,11 @@ DetailedTrackResult simulate_detailed(const fieldmaps::Beamline& beamline_in, co
     initial = emit_from_cathode(laser, settings.particles, settings.charge_C, config.emission, settings.seed);
   } else {
     initial = read_openpmd(settings.beam_file);
+    if (initial.size() > settings.max_particles)
+      throw InputError("--beam " + settings.beam_file + ": " + std::to_string(initial.size()) +
+                       " particles, above the limit of " + std::to_string(settings.max_particles) +
+                       " per run (--max-particles raises it)");
+    check_memory(initial.size(), screens.size(), "--beam " + settings.beam_file);
     double zmax = -std::numeric_limits<double>::infinity();
     for (const auto& p : initial)
       if (p.alive()) zmax = std::max(zmax, p.z);

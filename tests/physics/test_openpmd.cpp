@@ -80,8 +80,12 @@ TEST(OpenPMD, ConstantComponentsAndMalformedFiles) {
     auto g = h5::group(f, sp);
     h5::set_attr(g, "speciesType", std::string("electron"));
     std::vector<double> x{1e-3, 2e-3}, p{0.0, 1e3}, pz{5e6, 5e6}, t{1e-9, 2e-9};
-    h5::write(f, sp + "/position/x", x);
-    h5::write(f, sp + "/position/y", x);
+    // Every physical record carries its unitSI (openPMD requires it; the reader refuses a record without one).
+    for (const char* c : {"/position/x", "/position/y"}) {
+      h5::write(f, sp + c, x);
+      auto d = h5::open_dataset(f, sp + c);
+      h5::set_attr(d, "unitSI", 1.0);
+    }
     auto zg = h5::group(f, sp + "/position/z");
     h5::set_attr(zg, "value", 0.5);
     h5::set_attr(zg, "shape", std::vector<double>{2.0});
@@ -95,9 +99,12 @@ TEST(OpenPMD, ConstantComponentsAndMalformedFiles) {
     auto d = h5::open_dataset(f, sp + "/momentum/z");
     h5::set_attr(d, "unitSI", constants::e_C / constants::c_m_per_s);
     h5::write(f, sp + "/time", t);
+    auto td = h5::open_dataset(f, sp + "/time");
+    h5::set_attr(td, "unitSI", 1.0);
     auto wg = h5::group(f, sp + "/weight");
     h5::set_attr(wg, "value", 1e-12);
     h5::set_attr(wg, "shape", std::vector<double>{2.0});
+    h5::set_attr(wg, "unitSI", 1.0);
   }
   Bunch b = read_openpmd(file);
   ASSERT_EQ(b.size(), 2u);
@@ -113,8 +120,22 @@ TEST(OpenPMD, ConstantComponentsAndMalformedFiles) {
   const std::string bare = (dir / "b.h5").string();
   { auto f = h5::create_file(bare); }
   EXPECT_THROW(read_openpmd(bare), InputError);
+  // A record without unitSI (here the momentum in eV/c, which read as SI would be 1e27 times too large).
   {
     auto f = h5::open_file(file, true);
+    auto d = h5::open_dataset(f, "/data/7/particles/electron/momentum/z");
+    H5Adelete(d, "unitSI");
+  }
+  try {
+    read_openpmd(file);
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("'momentum/z' has no unitSI"), std::string::npos) << e.what();
+  }
+  {
+    auto f = h5::open_file(file, true);
+    auto d = h5::open_dataset(f, "/data/7/particles/electron/momentum/z");
+    h5::set_attr(d, "unitSI", constants::e_C / constants::c_m_per_s);
     H5Ldelete(f, "/data/7/particles/electron/time", H5P_DEFAULT);
   }
   try {

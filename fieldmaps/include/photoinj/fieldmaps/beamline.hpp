@@ -47,6 +47,8 @@ struct Beamline {
   double z_end_m = 8.0;  ///< end of the beamline, m
   /// The file the beamline came from ("" for built-ins), for error messages about its tables.
   std::string source_file;
+  /// The field files its elements read (absolute paths): with source_file, the inputs an output must not replace.
+  std::vector<std::string> field_files;
   /// Tables of the beamline file that belong to physics/ ([tracking], [space_charge]): kept unparsed here and
   /// parsed (unknown keys rejected) by physics/'s own config structs. Read them through physics_table().
   toml::table physics_tables;

@@ -46,6 +46,10 @@ inline const std::vector<std::string>& beam_parameter_keys() {
 /// Value of a parameter by its key (throws for an unknown key).
 double parameter(const BeamParameters& p, const std::string& key);
 
+/// The default of TrackSettings::max_particles (`--max-particles`): more macroparticles per run are refused before
+/// anything is allocated (each holds about 100 bytes per screen; 10^7 of them are already several GB).
+inline constexpr std::size_t kDefaultMaxParticles = 10000000;
+
 struct TrackSettings {
   double phase_deg = 0.0;  ///< gun phase relative to crest, deg, in [-180, 180]
   double solenoid = 1.0;   ///< relative solenoid strength, > 0
@@ -54,6 +58,7 @@ struct TrackSettings {
   /// beyond the space-charge limit of emission (docs/spacecharge.md, "The spot and the space-charge limit").
   std::string laser = "tophat:r=1.2mm";
   std::size_t particles = 5000;
+  std::size_t max_particles = kDefaultMaxParticles;  ///< the limit on `particles` (and on a beam file's particles)
   double charge_C = 1e-9;  ///< bunch charge magnitude, C
   std::uint64_t seed = 1;
   /// The cathode sample's kind; unset: the beamline's [tracking] sampling (default quiet). Not used with a beam file.

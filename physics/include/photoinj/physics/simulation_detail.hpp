@@ -26,7 +26,8 @@ DetailedTrackResult simulate_detailed(const fieldmaps::Beamline& beamline, const
 std::vector<Plane> resolve_screens(const fieldmaps::Beamline& beamline, const std::vector<std::string>& specs);
 
 /// Throws InputError naming the setting for NaN/inf values, a phase outside [-180, 180], solenoid <= 0, zero
-/// particles or a non-positive charge.
+/// particles or more than max_particles, or a non-positive charge. The one check of a setting shared by `track`,
+/// the scan points and `predict` (which uses its phase and solenoid).
 void validate_settings(const TrackSettings& settings);
 
 }  // namespace photoinj::physics
