@@ -13,6 +13,7 @@
 
 #include "photoinj/common/error.hpp"
 #include "photoinj/common/h5.hpp"
+#include "photoinj/common/output.hpp"
 #include "photoinj/common/version.hpp"
 
 namespace photoinj::scans {
@@ -20,14 +21,6 @@ namespace photoinj::scans {
 namespace fs = std::filesystem;
 namespace {
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-
-void fsync_path(const std::string& path, bool directory) {
-  const int fd = ::open(path.c_str(), directory ? (O_RDONLY | O_DIRECTORY) : O_RDONLY);
-  if (fd < 0) throw Error(path + ": cannot open to fsync");
-  const int rc = ::fsync(fd);
-  ::close(fd);
-  if (rc != 0 && !directory) throw Error(path + ": fsync failed");
-}
 }  // namespace
 
 std::size_t values_per_screen() { return 2 + physics::beam_parameter_keys().size(); }
@@ -174,6 +167,7 @@ void write_contents(const std::string& tmp, const Dataset& ds) {
     h5::set_attr(img, "fov_m", ds.image_fov_m);
     h5::set_attr(img, "pixel_m", ds.image_size_px > 0 ? ds.image_fov_m / ds.image_size_px : 0.0);
     h5::set_attr(img, "size_px", static_cast<std::int64_t>(ds.image_size_px));
+    img.close();
   }
   h5::write<double>(f, "/grid/phase_deg", ds.grid_phase_deg);
   h5::write<double>(f, "/grid/solenoid", ds.grid_solenoid);
@@ -192,33 +186,16 @@ void write_contents(const std::string& tmp, const Dataset& ds) {
       h5::write<double>(f, "/outputs/" + screen + "/" + key, ds.outputs.at(screen).at(key));
     h5::Handle g = h5::group(f, "/outputs/" + screen);
     h5::set_attr(g, "z_m", ds.screen_z_m.at(screen));
+    g.close();
     h5::write<double>(f, "/reference/" + screen + "/energy_MeV", ds.reference_energy_MeV.at(screen));
   }
+  f.close(tmp);  // checked: on a full disk this is the call that fails
 }
 
 }  // namespace
 
 void write_dataset(const std::string& path, const Dataset& ds) {
-  const std::string tmp = path + ".tmp." + std::to_string(::getpid());
-  try {
-    write_contents(tmp, ds);  // the file is closed when write_contents returns
-  } catch (const InputError&) {
-    std::error_code ec;
-    fs::remove(tmp, ec);
-    throw InputError(path + ": cannot write the dataset (is the directory there and writable?)");
-  } catch (...) {
-    std::error_code ec;
-    fs::remove(tmp, ec);
-    throw;
-  }
-  fsync_path(tmp, false);
-  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
-    std::error_code ec;
-    fs::remove(tmp, ec);
-    throw InputError(path + ": cannot replace the dataset file (rename failed)");
-  }
-  fs::path dir = fs::absolute(fs::path(path)).parent_path();
-  fsync_path(dir.string(), true);
+  write_atomically(path, [&](const std::string& tmp) { write_contents(tmp, ds); });
 }
 
 Dataset read_dataset(const std::string& path) {
@@ -229,17 +206,48 @@ Dataset read_dataset(const std::string& path) {
       throw InputError(path + ": missing root attribute '" + std::string(attr) + "' (not a photoinj scan dataset)");
   ds.photoinj_version = h5::get_attr_string(f, "photoinj_version");
   ds.config = h5::get_attr_string(f, "config");
-  ds.seed = static_cast<std::uint64_t>(h5::get_attr_int(f, "seed"));
+  ds.seed = h5::get_attr_uint64(f, "seed");
   ds.particles = h5::has_attr(f, "particles") ? h5::get_attr_int(f, "particles") : 0;
   ds.min_transmission = h5::has_attr(f, "min_transmission") ? h5::get_attr_double(f, "min_transmission") : 0.2;
   ds.shard = h5::has_attr(f, "shard") ? h5::get_attr_string(f, "shard") : "";
   ds.combined_from = h5::has_attr(f, "combined_from") ? h5::get_attr_string(f, "combined_from") : "";
 
+  // Every shape is checked before anything is read, so that a small file declaring huge (never written, chunked)
+  // datasets is a named error and not gigabytes of allocation.
   ds.lasers = h5::read_strings(f, "/lasers");
-  std::vector<hsize_t> dims;
-  ds.images = h5::read<float>(f, "/images", &dims);
+  const std::vector<hsize_t> dims = h5::shape(f, "/images");
   if (dims.size() != 3 || dims[0] != ds.lasers.size() || dims[1] != dims[2])
     throw InputError(path + ": /images must be [L, H, H] with L = the number of /lasers");
+  if (dims[1] < 1 || dims[1] > static_cast<hsize_t>(kMaxImageSize))
+    throw InputError(path + ": /images are " + std::to_string(dims[1]) + " x " + std::to_string(dims[2]) +
+                     " pixels; a scan's images are 1.." + std::to_string(kMaxImageSize) +
+                     " pixels wide (the key [image] size_px)");
+  const std::vector<hsize_t> nd = h5::shape(f, "/points/laser_index");
+  if (nd.size() != 1) throw InputError(path + ": /points/laser_index must be one-dimensional");
+  const std::size_t n = static_cast<std::size_t>(nd[0]);
+  ds.screens = h5::read_strings(f, "/screens");
+  {
+    const double bytes = static_cast<double>(n) * (96.0 + 104.0 * static_cast<double>(ds.screens.size())) +
+                         static_cast<double>(h5::elements(dims)) * 4.0;
+    const double memory = static_cast<double>(physical_memory_bytes());
+    if (memory > 0 && bytes > 0.5 * memory)
+      throw InputError(path + ": " + std::to_string(n) + " points at " + std::to_string(ds.screens.size()) +
+                       " screens need about " + format_bytes(bytes) + " of memory, more than half of this machine's " +
+                       format_bytes(memory));
+  }
+  auto need_n = [&](const std::string& what, std::size_t size) {
+    if (size != n)
+      throw InputError(path + ": " + what + " has " + std::to_string(size) + " entries, expected " + std::to_string(n) +
+                       " (one per point)");
+  };
+  auto read_n = [&](const std::string& what, auto tag) {
+    using T = decltype(tag);
+    const std::vector<hsize_t> d = h5::shape(f, what);
+    need_n(what, d.size() == 1 ? static_cast<std::size_t>(d[0]) : static_cast<std::size_t>(h5::elements(d)));
+    return h5::read<T>(f, what);
+  };
+  std::vector<hsize_t> read_dims;
+  ds.images = h5::read<float>(f, "/images", &read_dims);
   ds.image_size_px = static_cast<int>(dims[1]);
   {
     h5::Handle img = h5::open_dataset(f, "/images");
@@ -247,42 +255,42 @@ Dataset read_dataset(const std::string& path) {
   }
   if (h5::exists(f, "/grid/phase_deg")) ds.grid_phase_deg = h5::read<double>(f, "/grid/phase_deg");
   if (h5::exists(f, "/grid/solenoid")) ds.grid_solenoid = h5::read<double>(f, "/grid/solenoid");
-  ds.screens = h5::read_strings(f, "/screens");
 
   ds.laser_index = h5::read<std::int32_t>(f, "/points/laser_index");
-  const std::size_t n = ds.laser_index.size();
-  auto need_n = [&](const std::string& what, std::size_t size) {
-    if (size != n)
-      throw InputError(path + ": " + what + " has " + std::to_string(size) + " entries, expected " + std::to_string(n) +
-                       " (one per point)");
-  };
-  ds.phase_deg = h5::read<double>(f, "/points/phase_deg");
-  need_n("/points/phase_deg", ds.phase_deg.size());
-  ds.solenoid = h5::read<double>(f, "/points/solenoid");
-  need_n("/points/solenoid", ds.solenoid.size());
-  ds.status = h5::read<std::int8_t>(f, "/points/status");
-  need_n("/points/status", ds.status.size());
-  ds.error = h5::exists(f, "/points/error") ? h5::read_strings(f, "/points/error") : std::vector<std::string>(n);
-  need_n("/points/error", ds.error.size());
-  ds.point_seed =
-      h5::exists(f, "/points/seed") ? h5::read<std::uint64_t>(f, "/points/seed") : std::vector<std::uint64_t>(n, 0);
-  need_n("/points/seed", ds.point_seed.size());
-  ds.wall_s = h5::exists(f, "/points/wall_s") ? h5::read<double>(f, "/points/wall_s") : std::vector<double>(n, kNaN);
-  need_n("/points/wall_s", ds.wall_s.size());
-  ds.crest_phase_deg = h5::exists(f, "/reference/crest_phase_deg") ? h5::read<double>(f, "/reference/crest_phase_deg")
+  for (std::size_t i = 0; i < n; ++i)
+    if (ds.laser_index[i] < 0 || static_cast<std::size_t>(ds.laser_index[i]) >= ds.lasers.size())
+      throw InputError(path + ": /points/laser_index[" + std::to_string(i) + "] = " +
+                       std::to_string(ds.laser_index[i]) + " is not an index into /lasers (0.." +
+                       std::to_string(static_cast<long long>(ds.lasers.size()) - 1) + ")");
+  ds.phase_deg = read_n("/points/phase_deg", double{});
+  ds.solenoid = read_n("/points/solenoid", double{});
+  ds.status = read_n("/points/status", std::int8_t{});
+  for (std::size_t i = 0; i < n; ++i)
+    if (ds.status[i] != kNotRun && ds.status[i] != kDone && ds.status[i] != kFailed)
+      throw InputError(path + ": /points/status[" + std::to_string(i) + "] = " + std::to_string(ds.status[i]) +
+                       " is not a point status (0 not run, 1 done, 2 failed)");
+  if (h5::exists(f, "/points/error")) {
+    need_n("/points/error", static_cast<std::size_t>(h5::elements(h5::shape(f, "/points/error"))));
+    ds.error = h5::read_strings(f, "/points/error");
+  } else {
+    ds.error.assign(n, "");
+  }
+  ds.point_seed = h5::exists(f, "/points/seed") ? read_n("/points/seed", std::uint64_t{}) : std::vector<std::uint64_t>(n, 0);
+  ds.wall_s = h5::exists(f, "/points/wall_s") ? read_n("/points/wall_s", double{}) : std::vector<double>(n, kNaN);
+  ds.crest_phase_deg = h5::exists(f, "/reference/crest_phase_deg") ? read_n("/reference/crest_phase_deg", double{})
                                                                    : std::vector<double>(n, kNaN);
-  need_n("/reference/crest_phase_deg", ds.crest_phase_deg.size());
   for (const auto& screen : ds.screens) {
+    if (screen.empty() || screen.find('/') != std::string::npos || screen == "." || screen == "..")
+      throw InputError(path + ": /screens holds '" + screen + "', not a screen name");
+    if (ds.outputs.count(screen)) throw InputError(path + ": /screens names '" + screen + "' twice");
     for (const auto& key : physics::beam_parameter_keys()) {
       const std::string p = "/outputs/" + screen + "/" + key;
-      ds.outputs[screen][key] = h5::read<double>(f, p);
-      need_n(p, ds.outputs[screen][key].size());
+      ds.outputs[screen][key] = read_n(p, double{});
     }
     h5::Handle g = h5::group(f, "/outputs/" + screen, false);
     ds.screen_z_m[screen] = h5::has_attr(g, "z_m") ? h5::get_attr_double(g, "z_m") : kNaN;
     const std::string p = "/reference/" + screen + "/energy_MeV";
-    ds.reference_energy_MeV[screen] = h5::exists(f, p) ? h5::read<double>(f, p) : std::vector<double>(n, kNaN);
-    need_n(p, ds.reference_energy_MeV[screen].size());
+    ds.reference_energy_MeV[screen] = h5::exists(f, p) ? read_n(p, double{}) : std::vector<double>(n, kNaN);
   }
   return ds;
 }

@@ -186,6 +186,10 @@ JournalLock::JournalLock(const std::string& path, bool truncate) {
   if (truncate && ::ftruncate(fd_, 0) != 0) throw Error(path + ": cannot empty the journal: " + std::strerror(errno));
 }
 
+void JournalLock::truncate() {
+  if (fd_ >= 0 && ::ftruncate(fd_, 0) != 0) throw Error("cannot empty the scan journal: " + std::string(std::strerror(errno)));
+}
+
 JournalLock::~JournalLock() {
   if (fd_ >= 0) ::close(fd_);  // releases the lock
 }

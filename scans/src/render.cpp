@@ -11,6 +11,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "photoinj/common/error.hpp"
+#include "photoinj/common/output.hpp"
 #include "photoinj/physics/laser.hpp"
 #include "photoinj/scans/scan.hpp"
 
@@ -62,13 +63,17 @@ void write_image(const std::string& path, const std::vector<float>& image, int w
     cv::min(cv::max(f, 0.0), 1.0, clipped);
     clipped.convertTo(out, bits == 8 ? CV_8U : CV_16U, full);  // rounds to nearest
   }
-  bool ok = false;
-  try {
-    ok = cv::imwrite(path, out);
-  } catch (const cv::Exception& e) {
-    throw InputError(path + ": cannot write image: " + e.what());
-  }
-  if (!ok) throw InputError(path + ": cannot write image (is the directory there and writable?)");
+  // Written beside and renamed (the temporary keeps the extension, so that OpenCV picks the same encoder).
+  write_atomically(path, [&](const std::string& tmp) {
+    bool ok = false;
+    try {
+      ok = test_hooks::write_step("imwrite " + tmp) ? false : cv::imwrite(tmp, out);
+    } catch (const cv::Exception& e) {
+      throw Error(std::string("OpenCV cannot write the image: ") + e.what());
+    }
+    // OpenCV reports no reason: a full disk and an unwritable folder look alike.
+    if (!ok) throw Error("OpenCV cannot write the image (a full disk?)");
+  });
 }
 
 }  // namespace photoinj::scans

@@ -26,6 +26,9 @@
 #include <thread>
 
 #include "photoinj/common/error.hpp"
+#include "photoinj/common/output.hpp"
+#include "photoinj/fieldmaps/beamline.hpp"
+#include "photoinj/physics/laser.hpp"
 #include "photoinj/scans/dataset.hpp"
 #include "photoinj/scans/journal.hpp"
 
@@ -135,16 +138,6 @@ class Workers {
   std::atomic<bool> stop_{false};
 };
 
-void remove_stale_temporaries(const std::string& out) {
-  const fs::path p = fs::absolute(out);
-  std::error_code ec;
-  const std::string prefix = p.filename().string() + ".tmp.";
-  for (const auto& entry : fs::directory_iterator(p.parent_path(), ec)) {
-    const std::string name = entry.path().filename().string();
-    if (name.rfind(prefix, 0) == 0) fs::remove(entry.path(), ec);
-  }
-}
-
 // What rank 0 prepares: the dataset in memory (fresh or resumed, journal folded in) and the points still to run.
 struct Prepared {
   std::optional<JournalLock> lock;  ///< held until the scan ends
@@ -176,10 +169,11 @@ Prepared prepare_locked(const ScanConfig& config, const ScanOptions& o, const Im
   Prepared p;
   std::error_code ec;
   const bool have_file = fs::exists(o.out, ec);
-  // Lock first (so a second scan on the same file stops here, before touching anything), emptying the journal of
-  // a previous scan unless resuming.
+  // Lock first (so a second scan on the same file stops here, before touching anything). The journal of a previous
+  // scan is emptied (unless resuming) only once the new dataset is written: a fresh scan that cannot write leaves
+  // both the previous dataset and its journal as they were.
   try {
-    p.lock.emplace(journal_path, !o.resume);
+    p.lock.emplace(journal_path, false);
   } catch (const InputError& e) {
     if (!fs::is_directory(fs::absolute(o.out).parent_path(), ec))
       throw InputError(o.out + ": cannot write the dataset (its directory does not exist)");
@@ -208,7 +202,7 @@ Prepared prepare_locked(const ScanConfig& config, const ScanOptions& o, const Im
     }
     p.ds = make_dataset(config, images, shard_text);
   }
-  remove_stale_temporaries(o.out);
+  photoinj::remove_stale_temporaries(o.out);  // only photoinj's own temporaries of dead processes
   std::size_t folded = 0;
   if (o.resume) {
     for (const PointRecord& r : Journal::recover(journal_path, config_text, shard_text))
@@ -223,6 +217,7 @@ Prepared prepare_locked(const ScanConfig& config, const ScanOptions& o, const Im
   // (`train --resume`, `evaluate`) and data/SHA256SUMS checks.
   p.on_disk = o.resume && have_file && folded == 0;
   if (!p.on_disk) write_dataset(o.out, p.ds);
+  if (!o.resume) p.lock->truncate();
   std::vector<bool> wanted(p.ds.n_points(), o.only.empty());
   for (std::size_t i : o.only)
     if (i < wanted.size()) wanted[i] = true;
@@ -252,13 +247,71 @@ std::vector<std::size_t> split_indices(const std::string& s) {
 void run_points(const ScanConfig& config, const ScanOptions& o, Communicator& comm, const PointRunner& runner,
                 const std::vector<std::size_t>& remaining, Prepared& prep, ScanSummary& sum);
 
+// The limits of docs/formats.md, "Outputs and limits", checked before anything is allocated: the points of the
+// whole scan (the product of its axes and lasers), the particles per point, and the dataset's memory.
+void check_limits(const ScanConfig& config, const ScanOptions& o) {
+  const std::string name = config.source_file.empty() ? std::string("the scan") : config.source_file;
+  const double points = static_cast<double>(config.lasers.size()) * static_cast<double>(config.phase_deg.values.size()) *
+                        static_cast<double>(config.solenoid.values.size());
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.4g", points);
+  if (points > static_cast<double>(o.max_points))
+    throw InputError(name + ": " + buf + " points (" + std::to_string(config.lasers.size()) + " lasers x " +
+                     std::to_string(config.phase_deg.values.size()) + " phases x " +
+                     std::to_string(config.solenoid.values.size()) + " solenoids) exceed the limit of " +
+                     std::to_string(o.max_points) + " points per scan (--max-points raises it)");
+  if (config.particles < 1 || static_cast<std::uint64_t>(config.particles) > o.max_particles)
+    throw InputError(config.where("particles") + ": " + std::to_string(config.particles) +
+                     " macroparticles per point exceed the limit of " + std::to_string(o.max_particles) +
+                     " (--max-particles raises it)");
+  // The dataset in memory: per point its settings, status, message, seed, times and 13 values per screen; the
+  // images (and the renderer's double-precision copy of one).
+  const double per_point = 96.0 + 104.0 * static_cast<double>(config.screens.size());
+  const double px = static_cast<double>(config.image.size_px) * static_cast<double>(config.image.size_px);
+  const double bytes = points * per_point + static_cast<double>(config.lasers.size()) * px * 4.0 + px * 8.0;
+  const double memory = static_cast<double>(physical_memory_bytes());
+  if (memory > 0 && bytes > 0.5 * memory)
+    throw InputError(name + ": the dataset of " + buf + " points needs about " + format_bytes(bytes) +
+                     " of memory, more than half of this machine's " + format_bytes(memory) +
+                     " (make the grid coarser or split it into several scans)");
+}
+
 }  // namespace
+
+std::vector<NamedPath> scan_inputs(const ScanConfig& config) {
+  std::vector<NamedPath> in;
+  if (!config.source_file.empty()) in.push_back({"scan file", config.source_file});
+  if (config.beamline != "fast" && config.beamline != "drift") {
+    in.push_back({config.where("beamline"), config.beamline});
+    try {
+      for (const std::string& f : fieldmaps::load_beamline(config.beamline).field_files)
+        in.push_back({"a field file of " + config.where("beamline"), f});
+    } catch (const InputError&) {
+      // A beamline that does not load is reported, with its key, by the runner.
+    }
+  }
+  for (std::size_t l = 0; l < config.lasers.size(); ++l) {
+    try {
+      const physics::LaserSpec spec = physics::LaserSpec::parse(config.lasers[l]);
+      if (spec.kind == physics::LaserSpec::Kind::Image)
+        in.push_back({config.where("lasers") + ": lasers[" + std::to_string(l) + "]", spec.image_path});
+    } catch (const InputError&) {
+      // A bad spec is reported, with its key, when the images are rendered.
+    }
+  }
+  return in;
+}
 
 ScanSummary run_scan(const ScanConfig& config, const ScanOptions& options, Communicator& comm) {
   const auto t0 = Clock::now();
   ScanOptions o = options;
   if (o.out.empty()) throw InputError("scan: no output file given (--out)");
   if (o.threads_per_point < 1) throw InputError("scan: --threads-per-point must be at least 1");
+  // Before any work: the limits, and an output (or its journal) that would replace an input or a device.
+  check_limits(config, o);
+  const std::vector<NamedPath> inputs = scan_inputs(config);
+  refuse_overwriting_inputs({"--out", o.out}, inputs);
+  refuse_overwriting_inputs({"the journal of --out", Journal::path_for(o.out)}, inputs);
   const ImageRenderer renderer = o.renderer ? o.renderer : ImageRenderer(render_laser);
   // Every rank checks its own runner (loads the beamline) before any point starts.
   const PointRunner runner = o.runner ? o.runner : tracker_runner(config);
@@ -364,6 +417,7 @@ void run_points(const ScanConfig& config, const ScanOptions& o, Communicator& co
       if (!o.shard.contains(i)) continue;
       sum.done += prep.ds.status[i] == kDone;
       sum.failed += prep.ds.status[i] == kFailed;
+      if (prep.ds.status[i] == kFailed && sum.first_error.empty()) sum.first_error = prep.ds.error[i];
     }
   } else {
     std::size_t sent = 0;

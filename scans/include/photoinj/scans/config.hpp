@@ -21,6 +21,9 @@ struct Grid {
   std::vector<double> values;  ///< the expanded axis, in scan order
 };
 
+/// The largest `[image] size_px` of a scan (and of a dataset's /images that photoinj reads).
+inline constexpr int kMaxImageSize = 4096;
+
 /// The virtual-cathode image every laser distribution is rendered to (what the CNN sees).
 struct ImageSettings {
   int size_px = 64;     ///< square image, pixels per side

@@ -81,8 +81,10 @@ void apply(Dataset& ds, const PointRecord& record);
 /// The record of point i as stored in the dataset.
 PointRecord record_at(const Dataset& ds, std::size_t index);
 
-/// Writes the dataset to `path` atomically: `path`.tmp.<pid> is written, flushed and fsync'd, then renamed over
-/// `path` and the directory fsync'd. An unwritable location is an InputError naming the path.
+/// Writes the dataset to `path` atomically (photoinj/common/output.hpp): a temporary beside it is written with
+/// checked writes and a checked close, fsync'd, then renamed over `path` and the folder fsync'd. Any failure (an
+/// unwritable folder, a full disk) throws naming `path` and leaves the previous file as it was; `path` must be a
+/// regular file or absent.
 void write_dataset(const std::string& path, const Dataset& ds);
 /// Reads a dataset written by write_dataset (or any file with the same layout); InputError naming the file and the
 /// missing object otherwise.

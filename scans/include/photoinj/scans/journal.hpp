@@ -32,6 +32,8 @@ class JournalLock {
   JournalLock(const std::string& journal_path, bool truncate);
   ~JournalLock();
   JournalLock(JournalLock&& o) noexcept : fd_(o.fd_) { o.fd_ = -1; }
+  /// Empties the journal (a fresh scan, once its first dataset is written).
+  void truncate();
   JournalLock& operator=(JournalLock&& o) noexcept;
   JournalLock(const JournalLock&) = delete;
   JournalLock& operator=(const JournalLock&) = delete;

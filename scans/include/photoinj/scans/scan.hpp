@@ -11,12 +11,17 @@
 #include <string_view>
 #include <vector>
 
+#include "photoinj/common/output.hpp"
 #include "photoinj/physics/simulation.hpp"
 #include "photoinj/scans/communicator.hpp"
 #include "photoinj/scans/config.hpp"
 #include "photoinj/scans/progress.hpp"
 
 namespace photoinj::scans {
+
+/// The default of ScanOptions::max_points (`scan --max-points`): a scan of more points is refused before anything
+/// is allocated (at a second per point it would run for weeks; a mistyped step is the likelier cause).
+inline constexpr std::size_t kDefaultMaxPoints = 1000000;
 
 /// Runs one point; may throw (the point is then recorded as failed, status 2, with the message).
 using PointRunner = std::function<physics::TrackResult(const physics::TrackSettings&)>;
@@ -54,6 +59,10 @@ struct ScanOptions {
   Progress::Mode progress = Progress::Mode::Auto;
   /// If not empty, run only these point indices (others stay as they are): benchmarks and debugging.
   std::vector<std::size_t> only;
+  /// Limits checked before anything is allocated (`scan --max-points`, `--max-particles`): the points of the
+  /// whole scan (lasers x phases x solenoids) and the macroparticles per point.
+  std::size_t max_points = kDefaultMaxPoints;
+  std::size_t max_particles = physics::kDefaultMaxParticles;
 };
 
 struct ScanSummary {
@@ -62,13 +71,20 @@ struct ScanSummary {
   std::size_t already = 0;           ///< finished before this run (resume)
   std::size_t ran = 0;               ///< run now, over all ranks
   std::size_t done = 0, failed = 0;  ///< in the shard at the end
+  std::string first_error;           ///< the message of the first failed point in the shard ("" if none)
   int jobs = 0, threads_per_point = 0, ranks = 1;
   double wall_s = 0.0;
 };
 
 /// Runs (or resumes) a scan. Every rank of `comm` calls it; rank 0 writes the file. InputError for bad input
-/// (unwritable output, --resume against another config, ...), naming the file or key.
+/// (unwritable output, an output that is one of the scan's inputs, --resume against another config, a scan beyond
+/// the limits of `options` or of this machine's memory, ...), naming the file or key, before any point runs.
+/// A failed write (a full disk) throws and leaves the previous dataset and the journal as they were.
 ScanSummary run_scan(const ScanConfig& config, const ScanOptions& options, Communicator& comm);
+
+/// The files a scan reads: the scan file, a beamline file and its field files, the lasers' image files (each named
+/// by its key for errors). An output of the scan must not be one of them.
+std::vector<NamedPath> scan_inputs(const ScanConfig& config);
 
 /// "line K: 'a' in FILE, 'b' in the scan" for the first line where two config texts differ ("" if equal).
 std::string first_difference(const std::string& stored, const std::string& given);
