@@ -8,8 +8,14 @@
 #include "photoinj/common/config.hpp"
 #include "photoinj/common/error.hpp"
 #include "photoinj/common/h5.hpp"
+#include "photoinj/common/output.hpp"
 
 namespace photoinj::surrogate {
+
+namespace {
+/// The widest /images photoinj reads (a scan's [image] size_px is at most 4096).
+constexpr hsize_t kMaxImageSide = 4096;
+}  // namespace
 
 const std::array<std::string, kOutputs>& output_keys() {
   static const std::array<std::string, kOutputs> keys{"n_particles", "emit_nx_m", "emit_ny_m", "alpha_x",
@@ -27,7 +33,7 @@ namespace {
 std::vector<std::string> group_members(hid_t loc, const std::string& path) {
   h5::Handle g = h5::group(loc, path, false);
   H5G_info_t info;
-  h5::check(H5Gget_info(g, &info), "H5Gget_info", h5::name_of(g));
+  h5::check_read(H5Gget_info(g, &info), "H5Gget_info", h5::name_of(g));
   std::vector<std::string> names;
   for (hsize_t i = 0; i < info.nlinks; ++i) {
     ssize_t len = H5Lget_name_by_idx(g, ".", H5_INDEX_NAME, H5_ITER_INC, i, nullptr, 0, H5P_DEFAULT);
@@ -64,11 +70,29 @@ Dataset Dataset::read(const std::string& path, const std::string& screen) {
     throw InputError(path + ": no screen '" + screen + "' in /outputs (the dataset has: " + join(d.screens) + ")");
 
   d.lasers = h5::read_strings(f, "/lasers");
-  std::vector<hsize_t> dims;
-  d.images = h5::read<float>(f, "/images", &dims);
+  // Shapes first: a small file may declare huge datasets; nothing is allocated for one beyond the limits.
+  std::vector<hsize_t> dims = h5::shape(f, "/images");
   if (dims.size() != 3 || dims[0] != d.lasers.size() || dims[1] == 0 || dims[2] == 0)
     throw InputError(path + ": /images must be [L, H, W] with L = " + std::to_string(d.lasers.size()) +
                      " lasers and H, W > 0");
+  if (dims[1] > kMaxImageSide || dims[2] > kMaxImageSide)
+    throw InputError(path + ": /images are " + std::to_string(dims[1]) + " x " + std::to_string(dims[2]) +
+                     " pixels, more than the " + std::to_string(kMaxImageSide) +
+                     " a scan makes (the key [image] size_px)");
+  {
+    const std::vector<hsize_t> nd = h5::shape(f, "/points/status");
+    const double n = static_cast<double>(h5::elements(nd));
+    const double bytes = n * (8.0 * kOutputs + 40.0) + static_cast<double>(h5::elements(dims)) * 4.0;
+    const double memory = static_cast<double>(physical_memory_bytes());
+    if (memory > 0 && bytes > 0.5 * memory)
+      throw InputError(path + ": its " + std::to_string(static_cast<long long>(n)) + " points need about " +
+                       format_bytes(bytes) + " of memory, more than half of this machine's " + format_bytes(memory));
+    for (const char* obj : {"/points/laser_index", "/points/phase_deg", "/points/solenoid"})
+      if (h5::elements(h5::shape(f, obj)) != h5::elements(nd))
+        throw InputError(path + ": " + obj + " has " + std::to_string(h5::elements(h5::shape(f, obj))) +
+                         " entries, /points/status " + std::to_string(h5::elements(nd)));
+  }
+  d.images = h5::read<float>(f, "/images", &dims);
   d.height = static_cast<int>(dims[1]);
   d.width = static_cast<int>(dims[2]);
   for (float v : d.images)
@@ -87,6 +111,10 @@ Dataset Dataset::read(const std::string& path, const std::string& screen) {
   same_length(d.laser_index.size(), "/points/laser_index");
   same_length(d.phase_deg.size(), "/points/phase_deg");
   same_length(d.solenoid.size(), "/points/solenoid");
+  for (std::size_t i = 0; i < n; ++i)
+    if (d.status[i] < 0 || d.status[i] > 2)
+      throw InputError(path + ": /points/status[" + std::to_string(i) + "] = " + std::to_string(d.status[i]) +
+                       " is not a point status (0 not run, 1 done, 2 failed)");
   for (std::size_t i = 0; i < n; ++i)
     if (d.laser_index[i] < 0 || static_cast<std::size_t>(d.laser_index[i]) >= d.lasers.size())
       throw InputError(path + ": /points/laser_index[" + std::to_string(i) + "] = " + std::to_string(d.laser_index[i]) +

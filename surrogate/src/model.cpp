@@ -9,6 +9,7 @@
 
 #include "photoinj/common/error.hpp"
 #include "photoinj/common/h5.hpp"
+#include "photoinj/common/output.hpp"
 #include "photoinj/common/version.hpp"
 
 namespace photoinj::surrogate {
@@ -205,6 +206,11 @@ void Model::save(const std::string& path) const {
                 std::to_string(record.members.size() + 1) + " training records");
   const bool any_log = std::find(norm_.log_output.begin(), norm_.log_output.end(), true) != norm_.log_output.end();
   const std::int64_t format_version = nets_.size() > 1 || any_log || norm_.image_moments ? kFormatVersion : 1;
+  // Written beside and renamed (photoinj/common/output.hpp): a failed or killed save leaves the previous model.
+  write_atomically(path, [&](const std::string& tmp) { save_to(tmp, format_version); });
+}
+
+void Model::save_to(const std::string& path, std::int64_t format_version) const {
   h5::Handle f = h5::create_file(path);
   const Architecture& a = architecture();
   h5::set_attr(f, "format", std::string(kFormat));
@@ -299,6 +305,7 @@ void Model::save(const std::string& path) const {
     h5::set_attr(g, "points", static_cast<std::int64_t>(calibration.points));
   }
   h5::flush(f);
+  f.close(path);  // checked: on a full disk this is the call that fails
 }
 
 namespace {

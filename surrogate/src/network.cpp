@@ -40,13 +40,26 @@ LayerKind layer_kind_from_string(const std::string& name) {
 }
 
 std::vector<Shape> Architecture::shapes() const {
+  // Bounds before any arithmetic (an architecture may come from a damaged file): every size stays far below the
+  // range of int, and no layer holds more than kMaxValues values or weights.
+  constexpr double kMaxValues = double(1 << 28);
+  constexpr int kMaxParameter = 1 << 16;
   std::vector<Shape> s{input};
-  if (input.size() <= 0) throw InputError("architecture: empty input shape " + input.str());
+  if (input.c < 1 || input.h < 1 || input.w < 1 || input.c > kMaxParameter || input.h > kMaxParameter ||
+      input.w > kMaxParameter || double(input.c) * input.h * input.w > kMaxValues)
+    throw InputError("architecture: input shape " + input.str() + " is empty or too large");
+  if (layers.size() > 1024) throw InputError("architecture: " + std::to_string(layers.size()) + " layers (at most 1024)");
   bool concat_seen = false;
   for (std::size_t i = 0; i < layers.size(); ++i) {
     const LayerSpec& l = layers[i];
     const Shape in = s.back();
     const std::string where = "architecture: layer " + std::to_string(i) + " (" + to_string(l.kind) + ")";
+    if (l.units > kMaxParameter || l.kernel > kMaxParameter || l.stride > kMaxParameter || l.pad > kMaxParameter)
+      throw InputError(where + ": units, kernel, stride or padding above " + std::to_string(kMaxParameter));
+    const double weights = l.kind == LayerKind::Conv    ? double(l.units) * in.c * l.kernel * l.kernel
+                           : l.kind == LayerKind::Dense ? double(l.units) * double(in.size())
+                                                        : 0.0;
+    if (weights > kMaxValues) throw InputError(where + ": more than 2^28 weights");
     Shape out = in;
     switch (l.kind) {
       case LayerKind::Conv: {
@@ -83,6 +96,8 @@ std::vector<Shape> Architecture::shapes() const {
         out = {l.units, 1, 1};
         break;
     }
+    if (out.c < 1 || out.h < 1 || out.w < 1 || double(out.c) * out.h * out.w > kMaxValues)
+      throw InputError(where + ": output shape " + out.str() + " is empty or holds more than 2^28 values");
     s.push_back(out);
   }
   if (n_scalars > 0 && !concat_seen)

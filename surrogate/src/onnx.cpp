@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "photoinj/common/error.hpp"
+#include "photoinj/common/output.hpp"
 #include "photoinj/common/version.hpp"
 
 namespace photoinj::surrogate {
@@ -318,9 +319,10 @@ void write_onnx(const Model& model, const std::string& path) {
     }
   }
 
-  std::ofstream out(path, std::ios::binary | std::ios::trunc);
-  if (!out) throw InputError(path + ": cannot create the ONNX file (is the directory writable?)");
-  if (!m.SerializeToOstream(&out) || !out.flush()) throw InputError(path + ": writing the ONNX file failed");
+  std::string bytes;
+  if (!m.SerializeToString(&bytes)) throw Error(path + ": cannot serialize the ONNX model");
+  // Written beside and renamed, every write and the close checked (photoinj/common/output.hpp).
+  write_atomically(path, [&](const std::string& tmp) { write_text_file(tmp, bytes); });
 }
 
 }  // namespace photoinj::surrogate

@@ -171,12 +171,15 @@ class Model {
                                               const std::vector<double>& phase_deg,
                                               const std::vector<double>& solenoid) const;
 
-  /// Writes the model file (HDF5). Throws InputError if the path cannot be written.
+  /// Writes the model file (HDF5) atomically (photoinj/common/output.hpp): beside the target, every write and the
+  /// close checked, fsync'd and renamed over it, so that a failure (a full disk) or a kill leaves the previous file.
+  /// Throws naming the path.
   void save(const std::string& path) const;
   /// Reads a model file; a file that is not one (or is damaged) is an InputError naming it and what is wrong.
   static Model load(const std::string& path);
 
  private:
+  void save_to(const std::string& path, std::int64_t format_version) const;  ///< the file's contents, checked
   std::vector<Network<float>> nets_;  ///< the members; never empty
   Normalization norm_;
 };
