@@ -13,6 +13,7 @@
 
 #include "command.hpp"
 #include "photoinj/common/error.hpp"
+#include "photoinj/common/output.hpp"
 #include "photoinj/surrogate/model.hpp"
 #include "photoinj/surrogate/onnx.hpp"
 
@@ -26,6 +27,10 @@ struct CalibrateArgs {
 
 void run(const CalibrateArgs& a) {
   using namespace photoinj::surrogate;
+  // Before any work: --out may be --model itself (replaced whole, atomically), never --data; --onnx is none of them.
+  photoinj::refuse_overwriting_inputs({"--out", a.out}, {{"--data", a.data}});
+  if (!a.onnx.empty())
+    photoinj::refuse_overwriting_inputs({"--onnx", a.onnx}, {{"--model", a.model}, {"--data", a.data}, {"--out", a.out}});
   Model model = Model::load(a.model);
   if (model.n_members() < 2)
     throw photoinj::InputError(a.model + ": a single network has no spread to calibrate (train with --ensemble K)");
@@ -44,23 +49,9 @@ void run(const CalibrateArgs& a) {
   }
   model.calibration = fit_spread_calibration(model, data, points, split);
   model.calibration.data_sha256 = data_sha256;
-  namespace fs = std::filesystem;
-  if (fs::exists(a.out) && fs::equivalent(a.out, a.model)) {
-    // In place: written beside the file itself (through any symbolic link) and renamed over it, so that a failed
-    // write leaves the original whole and no temporary behind.
-    const fs::path target = fs::canonical(a.model);
-    const fs::path tmp = target.string() + ".calibrating.h5";
-    try {
-      model.save(tmp.string());
-      fs::rename(tmp, target);
-    } catch (...) {
-      std::error_code ignored;
-      fs::remove(tmp, ignored);
-      throw;
-    }
-  } else {
-    model.save(a.out);
-  }
+  // Written beside the target (through any symbolic link) and renamed over it, also in place (--out = --model):
+  // a failed or killed write leaves the original whole and no temporary behind.
+  model.save(a.out);
   if (!a.onnx.empty()) write_onnx(model, a.onnx);
   if (a.json) {
     nlohmann::ordered_json scale = nlohmann::ordered_json::object();
@@ -91,7 +82,10 @@ void setup(CLI::App& root) {
       ->required()
       ->check(CLI::ExistingFile);
   cmd->add_option("--data", a->data, "Dataset of the calibration points")->required()->check(CLI::ExistingFile);
-  cmd->add_option("--out", a->out, "Model file to write, with the calibration (may be --model itself)")->required();
+  cmd->add_option("--out", a->out,
+                  "Model file to write, with the calibration (may be --model itself: replaced whole, atomically; "
+                  "never --data)")
+      ->required();
   cmd->add_option("--onnx", a->onnx,
                   "Also write the calibrated model as ONNX, with its third output params_uncertainty");
   cmd->add_flag("--json", a->json, "The factors as one JSON object on stdout");

@@ -5,6 +5,7 @@
 #include <memory>
 
 #include "command.hpp"
+#include "photoinj/common/output.hpp"
 #include "photoinj/scans/dataset.hpp"
 #include "photoinj/scans/tables.hpp"
 
@@ -18,6 +19,10 @@ struct CombineArgs {
 
 void run(const CombineArgs& a) {
   using namespace photoinj::scans;
+  // Before any work: --out is none of the inputs (after resolving links) and a regular file or absent.
+  std::vector<photoinj::NamedPath> inputs;
+  for (const auto& p : a.inputs) inputs.push_back({"input", p});
+  photoinj::refuse_overwriting_inputs({"--out", a.out}, inputs);
   std::vector<CombineSource> report;
   const Dataset ds = combine_datasets(a.inputs, a.allow_unfinished, &report);
   write_dataset(a.out, ds);
@@ -42,7 +47,10 @@ void setup(CLI::App& root) {
                                       "already holds. For the shards of one "
                                       "scan use `merge`.");
   cmd->add_option("inputs", a->inputs, "Datasets (HDF5), earlier ones first")->required()->check(CLI::ExistingFile);
-  cmd->add_option("--out", a->out, "The combined dataset")->required();
+  cmd->add_option("--out", a->out,
+                  "The combined dataset (written beside and renamed: a failed write leaves the previous file; never "
+                  "one of the inputs or a non-regular file)")
+      ->required();
   cmd->add_flag("--allow-unfinished", a->allow_unfinished,
                 "Take the latest snapshot of an input whose scan is still running or was interrupted");
   cmd->callback([a] { run(*a); });

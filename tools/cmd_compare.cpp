@@ -17,6 +17,7 @@
 #include "command.hpp"
 #include "photoinj/common/error.hpp"
 #include "photoinj/common/h5.hpp"
+#include "photoinj/common/output.hpp"
 #include "photoinj/common/version.hpp"
 #include "photoinj/scans/communicator.hpp"
 #include "photoinj/scans/config.hpp"
@@ -49,6 +50,14 @@ void run(const CompareArgs& a) {
   const sg::Model model = sg::Model::load(a.model);
   const std::string screen = model.record.screen;
   const photoinj::scans::ScanConfig config = photoinj::scans::parse_scan_file(a.scan);
+  // Before any work: neither output names an input (the model, its training data, the scan and what it reads) or
+  // the other output.
+  std::vector<photoinj::NamedPath> inputs{{"--model", a.model}, {"the model's training data", model.record.data_file}};
+  for (const auto& p : photoinj::scans::scan_inputs(config)) inputs.push_back(p);
+  photoinj::refuse_overwriting_inputs({"--out", a.out}, inputs);
+  photoinj::refuse_overwriting_inputs({"--data-out", a.data_out}, inputs);
+  if (!a.out.empty() && photoinj::same_file(a.out, a.data_out))
+    throw InputError("--out " + a.out + ": is also --data-out; give two files");
 
   // The scan must describe what the model sees: its screen, its image size and field of view.
   bool has_screen = false;
@@ -175,8 +184,8 @@ void run(const CompareArgs& a) {
   }
 
   // 3. The comparison file (for the figure of the surrogate against the tracker).
-  if (!a.out.empty()) {
-    auto f = photoinj::h5::create_file(a.out);
+  if (!a.out.empty()) photoinj::write_atomically(a.out, [&](const std::string& tmp) {
+    auto f = photoinj::h5::create_file(tmp);
     photoinj::h5::set_attr(f, "photoinj_version", std::string(photoinj::version()));
     photoinj::h5::set_attr(f, "screen", screen);
     photoinj::h5::set_attr(f, "model", a.model);
@@ -209,7 +218,8 @@ void run(const CompareArgs& a) {
         photoinj::h5::write(f, "/uncertainty/" + sg::output_keys()[j], s);
       }
     }
-  }
+    f.close(tmp);  // checked
+  }, "--out");
   if (a.data_out.empty()) fs::remove(data_path), fs::remove(data_path.string() + ".journal");
 
   if (a.json) {
@@ -280,9 +290,12 @@ void setup(CLI::App& root) {
   cmd->add_option("--model", a->model, "Model file (photoinj train --out)")->required()->check(CLI::ExistingFile);
   cmd->add_option("--scan", a->scan, "Scan file (TOML) of the points to compare on")->required();
   cmd->add_flag("--json", a->json, "Print one JSON object (docs/formats.md)");
-  cmd->add_option("--data-out", a->data_out, "Keep the tracker's dataset of the scan in this file");
+  cmd->add_option("--data-out", a->data_out,
+                  "Keep the tracker's dataset of the scan in this file (never an input, nor --out)");
   cmd->add_flag("--resume", a->resume, "Continue an interrupted --data-out scan");
-  cmd->add_option("--out", a->out, "Write predictions and tracker values per point to this HDF5 file (figures)");
+  cmd->add_option("--out", a->out,
+                  "Write predictions and tracker values per point to this HDF5 file (figures; written beside and "
+                  "renamed, never an input)");
   cmd->add_option("--jobs", a->jobs, "Points run at once (default: all cores)")->check(CLI::NonNegativeNumber);
   cmd->add_option("--progress", a->progress, "auto, lines or off")->check(CLI::IsMember({"auto", "lines", "off"}));
   cmd->callback([a] { run(*a); });

@@ -9,6 +9,7 @@
 
 #include "command.hpp"
 #include "photoinj/common/error.hpp"
+#include "photoinj/common/output.hpp"
 #include "photoinj/surrogate/evaluate.hpp"
 
 namespace {
@@ -23,6 +24,9 @@ struct EvaluateArgs {
 
 void run(const EvaluateArgs& a) {
   using namespace photoinj::surrogate;
+  // Before any work: --points-out is none of the inputs and a regular file or absent.
+  photoinj::refuse_overwriting_inputs({"--points-out", a.points_out},
+                                      {{"--model", a.model}, {"--data", a.data}, {"--range-of", a.range_of}});
   const Model loaded = Model::load(a.model);
   if (a.member >= static_cast<int>(loaded.n_members()))
     throw photoinj::InputError(a.model + ": --member " + std::to_string(a.member) + ": the model has " +
@@ -40,12 +44,7 @@ void run(const EvaluateArgs& a) {
   }
   Evaluation e = evaluate(model, data, sha256_file(a.data), range);
   e.model_path = a.model;
-  if (!a.points_out.empty()) {
-    std::ofstream f(a.points_out);
-    f << format_points_csv(e, data);
-    f.close();
-    if (!f) throw photoinj::InputError(a.points_out + ": --points-out: cannot write the file");
-  }
+  if (!a.points_out.empty()) photoinj::write_text_atomically(a.points_out, format_points_csv(e, data), "--points-out");
   // The table carries the note in its header; the JSON carries it as a key, and a reader of the JSON on a terminal
   // sees it on stderr as well.
   if (a.json) {
@@ -73,7 +72,8 @@ void setup(CLI::App& root) {
       ->check(CLI::NonNegativeNumber);
   cmd->add_option("--points-out", a->points_out,
                   "Also write every evaluated point (split, index, laser, phase, solenoid, transmission, and per "
-                  "parameter the label, the prediction and the ensemble spread) as CSV to this file");
+                  "parameter the label, the prediction and the ensemble spread) as CSV to this file (written beside "
+                  "and renamed; never --model, --data or --range-of)");
   cmd->add_option("--range-of", a->range_of,
                   "Take each parameter's range (for % of range) over the filtered points of this dataset instead of "
                   "--data: the training dataset, when --data is a test set of new distributions, so that test and "

@@ -8,6 +8,7 @@
 
 #include "command.hpp"
 #include "photoinj/common/error.hpp"
+#include "photoinj/common/output.hpp"
 #include "photoinj/fieldmaps/astra_io.hpp"
 #include "photoinj/fieldmaps/beamline.hpp"
 
@@ -43,7 +44,12 @@ void profile_samples(const photoinj::fieldmaps::Element& e, std::vector<double>&
 void run(const FieldmapArgs& a) {
   using namespace photoinj;
   if (a.format != "astra") throw InputError("--format: unknown format '" + a.format + "' (known: astra)");
+  check_output_path({"--out", a.out});
   const fieldmaps::Beamline b = fieldmaps::load_beamline(a.beamline);
+  // --out must be neither the beamline file nor a field map it reads (the map of --element above all).
+  std::vector<NamedPath> inputs{{"--beamline", b.source_file}};
+  for (const auto& f : b.field_files) inputs.push_back({"a field file of --beamline", f});
+  refuse_overwriting_inputs({"--out", a.out}, inputs);
   const fieldmaps::Element* found = nullptr;
   std::string known;
   for (const auto& e : b.elements) {
@@ -72,7 +78,10 @@ void setup(CLI::App& root) {
       ->capture_default_str();
   cmd->add_option("--element", a->element, "Element name, e.g. gun, solenoid, cc1, cc2")->required();
   cmd->add_option("--format", a->format, "Output format (astra)")->capture_default_str();
-  cmd->add_option("--out", a->out, "Output file")->required();
+  cmd->add_option("--out", a->out,
+                  "Output file (written beside and renamed; never the beamline file, one of its maps or a "
+                  "non-regular file)")
+      ->required();
   cmd->callback([a] { run(*a); });
 }
 

@@ -4,6 +4,7 @@
 #include <memory>
 
 #include "command.hpp"
+#include "photoinj/common/output.hpp"
 #include "photoinj/scans/dataset.hpp"
 #include "photoinj/scans/tables.hpp"
 
@@ -16,6 +17,10 @@ struct MergeArgs {
 
 void run(const MergeArgs& a) {
   using namespace photoinj::scans;
+  // Before any work: --out is none of the inputs (after resolving links) and a regular file or absent.
+  std::vector<photoinj::NamedPath> inputs;
+  for (const auto& p : a.inputs) inputs.push_back({"shard", p});
+  photoinj::refuse_overwriting_inputs({"--out", a.out}, inputs);
   std::size_t not_run = 0;
   const Dataset ds = merge_datasets(a.inputs, &not_run);
   write_dataset(a.out, ds);
@@ -32,7 +37,10 @@ void setup(CLI::App& root) {
       "Join the shard files of one scan (`photoinj scan --shard I/N`) into one dataset. The inputs must come from "
       "the same scan config; each point is taken from the shard that ran it.");
   cmd->add_option("shards", a->inputs, "Shard files (HDF5)")->required()->check(CLI::ExistingFile);
-  cmd->add_option("--out", a->out, "The joined dataset")->required();
+  cmd->add_option("--out", a->out,
+                  "The joined dataset (written beside and renamed: a failed write leaves the previous file; never "
+                  "one of the inputs or a non-regular file)")
+      ->required();
   cmd->callback([a] { run(*a); });
 }
 

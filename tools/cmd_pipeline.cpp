@@ -20,6 +20,7 @@
 #include "embedded_scans.hpp"
 #include "photoinj/common/config.hpp"
 #include "photoinj/common/error.hpp"
+#include "photoinj/common/output.hpp"
 #include "photoinj/common/version.hpp"
 #include "photoinj/surrogate/model.hpp"
 
@@ -131,7 +132,7 @@ void run_step(const std::string& step, const std::vector<std::string>& argv, std
 std::string materialize_scan(const std::string& scan, const fs::path& out) {
   if (const char* text = photoinj::embedded_scan(scan)) {
     const fs::path p = out / (scan + ".toml");
-    std::ofstream(p) << text;
+    photoinj::write_text_atomically(p.string(), text);
     return p.string();
   }
   if (!fs::exists(scan)) throw InputError("pipeline: scan file '" + scan + "' does not exist");
@@ -189,7 +190,7 @@ void run(const PipelineArgs& a) {
   std::string train_config = cfg.train_config;
   if (train_config.empty()) {
     train_config = (out / "train.toml").string();
-    std::ofstream(train_config) << kDefaultTrainConfig;
+    photoinj::write_text_atomically(train_config, kDefaultTrainConfig);
   }
   timed("train", [&] {
     std::vector<std::string> argv{exe,        "train",     "--data", data, "--screen", screen,
@@ -242,7 +243,7 @@ void run(const PipelineArgs& a) {
   }
 
   const double total_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
-  std::ofstream r(out / "report.md");
+  std::ostringstream r;
   r << "# photoinj pipeline report\n\n"
     << "photoinj " << photoinj::version() << "; scan `" << fs::path(scan_file).filename().string() << "`; screen `"
     << screen << "`; training settings `" << fs::path(train_config).filename().string() << "`"
@@ -264,7 +265,7 @@ void run(const PipelineArgs& a) {
   r << "## Run time\n\n| step | wall time [s] |\n|---|---|\n";
   for (const auto& [step, s] : timings) r << "| " << step << " | " << s << " |\n";
   r << "| total | " << total_s << " |\n";
-  r.close();
+  photoinj::write_text_atomically((out / "report.md").string(), r.str());
   std::fprintf(stderr, "\npipeline: done in %.0f s; report %s\n", total_s, (out / "report.md").c_str());
   std::cout << (out / "report.md").string() << "\n";
 }

@@ -11,6 +11,7 @@
 #include "command.hpp"
 #include "photoinj/common/error.hpp"
 #include "photoinj/physics/laser.hpp"
+#include "photoinj/physics/simulation_detail.hpp"
 #include "photoinj/surrogate/model.hpp"
 
 namespace {
@@ -34,6 +35,15 @@ void run(const PredictArgs& a, const CLI::App& cmd) {
   if (by_point && !(cmd.count("--data") && cmd.count("--point")))
     throw InputError("predict: --data and --point go together (both are needed)");
 
+  if (by_setting) {
+    // The one check of a setting that `track` and the scans use (physics::validate_settings): a phase in
+    // [-180, 180] deg, a solenoid > 0, both finite.
+    physics::TrackSettings settings;
+    settings.phase_deg = a.phase;
+    settings.solenoid = a.solenoid;
+    settings.laser = a.laser;
+    physics::validate_settings(settings);
+  }
   const Model model = Model::load(a.model);
   std::vector<float> image;
   double phase = a.phase, solenoid = a.solenoid;
@@ -126,8 +136,8 @@ void setup(CLI::App& root) {
       "exactly as a scan renders it, at the model's image size and field of view) or for a point of a dataset.");
   cmd->add_option("--model", a->model, "Model file (photoinj train --out)")->required()->check(CLI::ExistingFile);
   cmd->add_option("--laser", a->laser, "Laser spec, e.g. tophat:r=0.6mm or gaussian:sx=0.6mm,sy=1.2mm");
-  cmd->add_option("--phase", a->phase, "Gun phase from crest, deg");
-  cmd->add_option("--solenoid", a->solenoid, "Relative solenoid strength (1 = nominal)");
+  cmd->add_option("--phase", a->phase, "Gun phase from crest, deg, in [-180, 180] (as track checks it)");
+  cmd->add_option("--solenoid", a->solenoid, "Relative solenoid strength, > 0 (1 = nominal)");
   cmd->add_option("--data", a->data, "Dataset file")->check(CLI::ExistingFile);
   cmd->add_option("--point", a->point, "Point index into the dataset's /points");
   cmd->add_flag("--json", a->json,

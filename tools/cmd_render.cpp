@@ -5,7 +5,9 @@
 
 #include "command.hpp"
 #include "photoinj/common/error.hpp"
+#include "photoinj/common/output.hpp"
 #include "photoinj/common/units.hpp"
+#include "photoinj/physics/laser.hpp"
 #include "photoinj/scans/render.hpp"
 #include "photoinj/scans/scan.hpp"
 
@@ -20,6 +22,17 @@ struct RenderArgs {
 
 void run(const RenderArgs& a) {
   using namespace photoinj;
+  // Before any work: --out must not be the laser's own image (nor a device or a directory).
+  {
+    std::vector<NamedPath> inputs;
+    try {
+      const physics::LaserSpec spec = physics::LaserSpec::parse(a.laser);
+      if (spec.kind == physics::LaserSpec::Kind::Image) inputs.push_back({"--laser", spec.image_path});
+    } catch (const InputError&) {
+      // reported by render_laser below
+    }
+    refuse_overwriting_inputs({"--out", a.out}, inputs);
+  }
   const double fov_m = parse_length_m(a.fov, "--fov");
   if (!(fov_m > 0.0)) throw InputError("--fov '" + a.fov + "': must be positive");
   scans::DetectorEffects fx;
@@ -42,7 +55,10 @@ void setup(CLI::App& root) {
       "pixel-averaged, row 0 at +y, normalized to a maximum of full scale.");
   cmd->add_option("--laser", a->laser, "Laser spec: tophat:r=0.6mm | gaussian:sx=..,sy=..[,cut=3] | image:PATH[,..]")
       ->required();
-  cmd->add_option("--out", a->out, "Image file: .png (8/16 bit) or .tif/.tiff (8/16/32 bit)")->required();
+  cmd->add_option("--out", a->out,
+                  "Image file: .png (8/16 bit) or .tif/.tiff (8/16/32 bit); written beside and renamed, never over "
+                  "the --laser image or a non-regular file")
+      ->required();
   cmd->add_option("--size", a->size_px, "Pixels per side (square image)")
       ->check(CLI::Range(4, 8192))
       ->default_str("64");
@@ -55,7 +71,9 @@ void setup(CLI::App& root) {
                   "(m, mm or um; default 0, off)");
   cmd->add_option("--noise", a->noise, "Detector read noise: rms as a fraction of full scale (default 0, off)")
       ->check(CLI::NonNegativeNumber);
-  cmd->add_option("--seed", a->seed, "Seed of the noise")->check(CLI::NonNegativeNumber)->default_str("1");
+  cmd->add_option("--seed", a->seed, "Seed of the noise (0..9223372036854775807)")
+      ->check(photoinj::cli::unsigned_integer(std::numeric_limits<std::int64_t>::max()))
+      ->default_str("1");
   cmd->callback([a] { run(*a); });
 }
 

@@ -19,6 +19,8 @@ struct ScanArgs {
   bool resume = false;
   int jobs = 0, threads_per_point = 1;
   double snapshot_every_s = 10.0;
+  std::size_t max_points = photoinj::scans::kDefaultMaxPoints;
+  std::size_t max_particles = photoinj::physics::kDefaultMaxParticles;
 };
 
 void run(const ScanArgs& a) {
@@ -37,6 +39,8 @@ void run(const ScanArgs& a) {
     if (photoinj::cli::global().threads > 0 || std::getenv("OMP_NUM_THREADS")) o.cores = omp_get_max_threads();
     o.threads_per_point = a.threads_per_point;
     o.snapshot_every_s = a.snapshot_every_s;
+    o.max_points = a.max_points;
+    o.max_particles = a.max_particles;
     o.progress = a.progress == "bar"     ? Progress::Mode::Bar
                  : a.progress == "lines" ? Progress::Mode::Lines
                  : a.progress == "off"   ? Progress::Mode::Off
@@ -50,6 +54,12 @@ void run(const ScanArgs& a) {
                    o.shard.whole() ? "the scan" : ("shard " + o.shard.text()).c_str(), s.done, s.failed,
                    s.in_shard - s.done - s.failed, s.ran, s.ranks, s.jobs, s.threads_per_point,
                    Progress::duration(s.wall_s).c_str());
+      // A scan that ran points and got not one result is a failed run (a bad setting, not bad luck): the dataset
+      // keeps every message, and the exit status says so.
+      if (s.ran > 0 && s.done == 0 && s.failed > 0)
+        throw photoinj::InputError(a.out + ": every one of the " + std::to_string(s.failed) +
+                                   " points failed (see /points/error, e.g. `photoinj describe`); first: " +
+                                   s.first_error);
     }
   } catch (...) {
     // Errors found before the points start are found by every rank alike: rank 0 reports, the others end quietly.
@@ -68,7 +78,9 @@ void setup(CLI::App& root) {
       "Run every point of a scan file (lasers x phases x solenoids) through the tracker and write the dataset "
       "(layout: scans/SCHEMA.md). Points run in parallel on all cores; under `mpirun -np N` the ranks share the "
       "points and rank 0 writes the file, identical to a serial run. Each finished point is journaled "
-      "(DATA.h5.journal) before it counts, so a killed scan continues with --resume.");
+      "(DATA.h5.journal) before it counts, so a killed scan continues with --resume. DATA.h5 is only ever "
+      "replaced whole (written beside, fsync'd, renamed); a failed write (a full disk) stops the scan with an error "
+      "and leaves the previous DATA.h5 and the journal as they were. A scan whose points all fail exits non-zero.");
   cmd->add_option("scan", a->file, "Scan file (TOML, docs/formats.md \"Scan file\")")->required();
   cmd->add_option("--out", a->out, "Dataset file to write (HDF5)")->required();
   cmd->add_flag("--resume", a->resume,
@@ -92,6 +104,15 @@ void setup(CLI::App& root) {
                   "Seconds between rewrites of --out while the scan runs (the journal holds every point anyway)")
       ->check(CLI::PositiveNumber)
       ->default_str("10");
+  cmd->add_option("--max-points", a->max_points,
+                  "Refuse a scan of more points than this (lasers x phases x solenoids), before anything is "
+                  "allocated")
+      ->check(photoinj::cli::unsigned_integer())
+      ->default_str(std::to_string(photoinj::scans::kDefaultMaxPoints));
+  cmd->add_option("--max-particles", a->max_particles,
+                  "Refuse a scan whose key 'particles' is above this many macroparticles per point")
+      ->check(photoinj::cli::unsigned_integer())
+      ->default_str(std::to_string(photoinj::physics::kDefaultMaxParticles));
   cmd->add_option("--progress", a->progress, "auto: a bar on a terminal, else a line every 5%; bar; lines; off")
       ->check(CLI::IsMember({"auto", "bar", "lines", "off"}))
       ->default_str("auto");

@@ -135,14 +135,20 @@ void setup(CLI::App& root) {
                   "(pixels below F x max are zeroed)")
       ->capture_default_str();
   cmd->add_option("--particles", a->s.particles, "Number of macroparticles (>= 1)")
-      ->check(CLI::NonNegativeNumber)
+      ->check(photoinj::cli::unsigned_integer())
+      ->capture_default_str();
+  cmd->add_option("--max-particles", a->s.max_particles,
+                  "Refuse more macroparticles than this (--particles, or the particles of --beam), before anything "
+                  "is allocated; a run whose particles would need more than half of the machine's memory is "
+                  "refused anyway")
+      ->check(photoinj::cli::unsigned_integer())
       ->capture_default_str();
   cmd->add_option("--charge", a->s.charge_C, "Bunch charge, C (> 0); each macroparticle carries charge/particles")
       ->capture_default_str();
   cmd->add_option("--seed", a->s.seed,
                   "Seed of the emission: the scramble of the quiet sample, or the pseudo-random streams (same seed: "
-                  "same particles, any thread count)")
-      ->check(CLI::NonNegativeNumber)
+                  "same particles, any thread count); 0..18446744073709551615")
+      ->check(photoinj::cli::unsigned_integer())
       ->capture_default_str();
   cmd->add_option("--sampling", a->sampling,
                   "Cathode sample: quiet (an Owen-scrambled Sobol' sequence through each coordinate's inverse "
@@ -160,7 +166,8 @@ void setup(CLI::App& root) {
                   "s@50cm). Default: every screen of the beamline. Tracking stops at the last one.");
   cmd->add_option("--dump", a->s.dump_dir,
                   "Write one openPMD-beamphysics HDF5 file per screen, DIR/<screen>.h5, with every particle and its "
-                  "status (1 alive, 2 cathode, 3 aperture, 4 integrator failure, 5 step limit, 6 time limit)");
+                  "status (1 alive, 2 cathode, 3 aperture, 4 integrator failure, 5 step limit, 6 time limit); each "
+                  "is written beside and renamed, never over an input (--beam, --beamline) or a non-regular file");
   cmd->add_option("--energy-window", a->s.energy_window,
                   "Relative energy acceptance of the screen parameters, in [0, 1): only particles within this fraction "
                   "of the median kinetic energy count (0, the default: the whole transmitted beam). Tracking is "

@@ -11,6 +11,7 @@
 
 #include "command.hpp"
 #include "photoinj/common/error.hpp"
+#include "photoinj/common/output.hpp"
 #include "photoinj/surrogate/onnx.hpp"
 #include "photoinj/surrogate/trainer.hpp"
 
@@ -27,17 +28,20 @@ struct TrainArgs {
 /// Where an ensemble's finished members are kept while the others train (removed once OUT is written).
 std::string checkpoint_path(const std::string& out) { return out + ".partial.h5"; }
 
-void require_writable_parent(const std::string& path, const char* option) {
-  const std::filesystem::path parent = std::filesystem::absolute(path).parent_path();
-  std::error_code ec;
-  if (!std::filesystem::is_directory(parent, ec))
-    throw photoinj::InputError(std::string(option) + " " + path + ": directory " + parent.string() + " does not exist");
-}
-
 void run(const TrainArgs& a, const CLI::App& cmd) {
   using namespace photoinj::surrogate;
-  require_writable_parent(a.out, "--out");
-  if (!a.onnx.empty()) require_writable_parent(a.onnx, "--onnx");
+  // Before any work: no output names an input or another output (after resolving links), and each is a regular
+  // file or absent in an existing folder.
+  const std::vector<photoinj::NamedPath> inputs{
+      {"--data", a.data}, {"--init-from", a.init_from}, {"--config", a.config}};
+  photoinj::refuse_overwriting_inputs({"--out", a.out}, inputs);
+  photoinj::refuse_overwriting_inputs({"the checkpoint of --out", checkpoint_path(a.out)}, inputs);
+  if (!a.onnx.empty()) {
+    std::vector<photoinj::NamedPath> taken = inputs;
+    taken.push_back({"--out", a.out});
+    taken.push_back({"the checkpoint of --out", checkpoint_path(a.out)});
+    photoinj::refuse_overwriting_inputs({"--onnx", a.onnx}, taken);
+  }
   TrainInputs in;
   in.config = a.config.empty() ? TrainConfig{} : TrainConfig::parse_file(a.config);
   if (cmd.count("--epochs")) in.config.epochs = a.epochs;
@@ -69,6 +73,8 @@ void run(const TrainArgs& a, const CLI::App& cmd) {
   // An ensemble of K trains for K times one network's time: each finished member is saved (written beside and
   // renamed, so that an interruption leaves the previous checkpoint whole), and --resume takes them back.
   const std::string checkpoint = checkpoint_path(a.out);
+  // The temporaries a killed run left of its checkpoint (those of --out go when --out is written).
+  photoinj::remove_stale_temporaries(checkpoint);
   std::optional<Model> resume_from;
   if (a.resume && std::filesystem::exists(checkpoint)) {
     resume_from = Model::load(checkpoint);
@@ -80,11 +86,7 @@ void run(const TrainArgs& a, const CLI::App& cmd) {
     std::fprintf(stderr, "resume: no %s, training every member\n", checkpoint.c_str());
   }
   if (in.config.ensemble > 1)
-    in.on_member_done = [&checkpoint](const Model& finished) {
-      const std::string tmp = checkpoint + ".tmp";
-      finished.save(tmp);
-      std::filesystem::rename(tmp, checkpoint);
-    };
+    in.on_member_done = [&checkpoint](const Model& finished) { finished.save(checkpoint); };  // atomic
   const Model model = train(in);
   model.save(a.out);
   std::error_code ec;
@@ -114,16 +116,21 @@ void setup(CLI::App& root) {
       "Settings: --config (docs/surrogate.md).");
   cmd->add_option("--data", a->data, "Dataset file (photoinj scan --out)")->required()->check(CLI::ExistingFile);
   cmd->add_option("--screen", a->screen, "Screen whose beam parameters to learn (a group of /outputs)")->required();
-  cmd->add_option("--out", a->out, "Model file to write (HDF5)")->required();
+  cmd->add_option("--out", a->out,
+                  "Model file to write (HDF5; written beside and renamed, so that a failed or interrupted run leaves "
+                  "an earlier model there whole; never --data, --init-from or --config)")
+      ->required();
   cmd->add_option("--epochs", a->epochs, "Maximum epochs over all optimizer stages (default 1000)")
       ->check(CLI::PositiveNumber);
   cmd->add_option("--init-from", a->init_from,
                   "Start from this model's weights and architecture (transfer, e.g. "
                   "the gun model to start the CC2 model)")
       ->check(CLI::ExistingFile);
-  cmd->add_option("--onnx", a->onnx, "Also write the network as ONNX (opset 13, batch 1)");
+  cmd->add_option("--onnx", a->onnx,
+                  "Also write the network as ONNX (opset 13, batch 1; written beside and renamed, never an input or "
+                  "--out)");
   cmd->add_option("--seed", a->seed, "Seed of the weights, shuffling and validation split (default 1)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(photoinj::cli::unsigned_integer(std::numeric_limits<std::int64_t>::max()));
   cmd->add_option("--ensemble", a->ensemble,
                   "Train a deep ensemble of K networks (own seeds, same splits); "
                   "predictions are their mean, with their spread (default 1)")
