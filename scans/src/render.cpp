@@ -73,6 +73,10 @@ void write_image(const std::string& path, const std::vector<float>& image, int w
     }
     // OpenCV reports no reason: a full disk and an unwritable folder look alike.
     if (!ok) throw Error("OpenCV cannot write the image (a full disk?)");
+    // Nor does every encoder report a short write: the file must decode to the image it was given.
+    const cv::Mat back = cv::imread(tmp, cv::IMREAD_UNCHANGED);
+    if (back.empty() || back.rows != out.rows || back.cols != out.cols || back.depth() != out.depth())
+      throw Error("the written image does not read back whole (a full disk?)");
   });
 }
 
