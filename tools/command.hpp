@@ -44,7 +44,7 @@ inline CLI::Validator unsigned_integer(std::uint64_t max = std::numeric_limits<s
         if (text.empty() || ec != std::errc() || ptr != last) return "'" + text + "' is not a non-negative integer";
         return "";
       },
-      "UINT");
+      "");
 }
 
 }  // namespace photoinj::cli
