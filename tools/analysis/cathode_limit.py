@@ -21,9 +21,9 @@ import json
 import os
 import subprocess
 import sys
-import threading
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
+
+from runlog import RunLog, run_all
 
 REPO = Path(__file__).resolve().parent.parent.parent
 SPOTS = {"fast": ("tophat:r=1.2mm", 1e-9), "disc10": ("tophat:r=10mm", 69.44e-9),
@@ -69,13 +69,8 @@ def main():
     args = ap.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    runs_path = out / "runs.jsonl"
-    runs = {}
-    if runs_path.exists():
-        for line in runs_path.read_text().splitlines():
-            if line.strip():
-                r = json.loads(line)
-                runs[r["key"]] = r
+    log = RunLog(out / "runs.jsonl")
+    runs = log.runs
     todo = []
     for spot in ("fast", "disc20"):
         for ph in PHASES:
@@ -86,8 +81,7 @@ def main():
         for v in VARIANTS:
             todo.append(("track", spot, -20, v))
         todo.append(("sheet", spot, -20, ""))
-    todo = [t for t in dict.fromkeys(todo) if "|".join(map(str, t)) not in runs]
-    lock = threading.Lock()
+    todo = [t for t in dict.fromkeys(todo) if "|".join(map(str, t)) not in log]
 
     def one(item):
         kind, spot, ph, v = item
@@ -102,18 +96,10 @@ def main():
                        laser, "--charge", str(q), "--particles", str(n), "--seed", str(args.seed),
                        "--screens", "near@5cm", "--json"])
             value = res["lost"].get("cathode", 0) / n
-        rec = {"key": "|".join(map(str, item)), "returned": value, "wall_s": res.get("wall_s")}
-        with lock:
-            with open(runs_path, "a") as f:
-                f.write(json.dumps(rec) + "\n")
-                f.flush()
-                os.fsync(f.fileno())
-            runs[rec["key"]] = rec
-            print(f"done {rec['key']}: {100 * value:.2f}%", file=sys.stderr, flush=True)
+        log.add({"key": "|".join(map(str, item)), "returned": value, "wall_s": res.get("wall_s")},
+                f": {100 * value:.2f}%")
 
-    with ThreadPoolExecutor(max_workers=args.jobs) as pool:
-        for f in [pool.submit(one, t) for t in todo]:
-            f.result()
+    run_all(todo, one, args.jobs)
 
     def pct(key):
         r = runs.get(key)

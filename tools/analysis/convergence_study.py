@@ -32,9 +32,9 @@ import math
 import os
 import subprocess
 import sys
-import threading
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
+
+from runlog import RunLog, run_all
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent.parent
@@ -68,16 +68,6 @@ def beamline_file(out: Path, grid: int, tracking: str) -> Path:
 
 def run_key(case, n, sampling, grid, seed, tracking):
     return f"{case}|{n}|{sampling}|{grid}|{seed}|{tracking}"
-
-
-def load_runs(path: Path):
-    runs = {}
-    if path.exists():
-        for line in path.read_text().splitlines():
-            if line.strip():
-                r = json.loads(line)
-                runs[r["key"]] = r
-    return runs
 
 
 def track(exe, out, case, n, sampling, grid, seed, tracking):
@@ -231,8 +221,8 @@ def main():
     args.samplings = args.samplings.split(",")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    runs_path = out / "runs.jsonl"
-    runs = load_runs(runs_path)
+    log = RunLog(out / "runs.jsonl")
+    runs = log.runs
     if not args.report_only:
         todo = []
         # Case by case, small runs first, so that a partial study already has every N below the one it stopped at.
@@ -260,27 +250,18 @@ def main():
                                 seeds = min(seeds, 3 if n <= 5000 else 2)
                         for seed in range(1, seeds + 1):
                             k = run_key(case, n, sampling, grid, seed, args.tracking)
-                            if k not in runs:
+                            if k not in log:
                                 todo.append((case, n, sampling, grid, seed))
-        lock = threading.Lock()
-        print(f"{len(todo)} runs to do ({len(runs)} already in {runs_path})", file=sys.stderr)
+        print(f"{len(todo)} runs to do ({len(runs)} already in {log.path})", file=sys.stderr)
 
         def one(item):
             case, n, sampling, grid, seed = item
             res = track(args.photoinj, out, case, n, sampling, grid, seed, args.tracking)
-            rec = {"key": run_key(case, n, sampling, grid, seed, args.tracking), "case": case, "n": n,
-                   "sampling": sampling, "grid": grid, "seed": seed, "tracking": args.tracking, "result": res}
-            with lock:
-                with open(runs_path, "a") as f:
-                    f.write(json.dumps(rec) + "\n")
-                    f.flush()
-                    os.fsync(f.fileno())
-                runs[rec["key"]] = rec
-                print(f"done {rec['key']} in {res['wall_s']:.1f} s", file=sys.stderr, flush=True)
+            log.add({"key": run_key(case, n, sampling, grid, seed, args.tracking), "case": case, "n": n,
+                     "sampling": sampling, "grid": grid, "seed": seed, "tracking": args.tracking, "result": res},
+                    f" in {res['wall_s']:.1f} s")
 
-        with ThreadPoolExecutor(max_workers=args.jobs) as pool:
-            for f in [pool.submit(one, t) for t in todo]:
-                f.result()
+        run_all(todo, one, args.jobs)
     report(runs, args)
 
 
