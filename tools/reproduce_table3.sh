@@ -3,8 +3,8 @@
 # The paper-scale CC2 result (docs/results.md, "Table 3"), every step resumable, so that it can be run across
 # interruptions or machines: re-running it continues where it stopped and skips what is finished.
 #
-#   1. data:  (data/ holds cc2_fine.h5 and gun_small.h5, scanned with sampling = "random"; what this step scans
-#             anew samples a quiet start, the default, since the scan files do not set the key)
+#   1. data:  (data/ holds cc2_fine.h5 and gun_small.h5, scanned with sampling = "random", which their scan files
+#             set; scans/gun_fine.toml does not, so what this step scans anew from it samples a quiet start)
 #             scans/cc2_fine.toml in two strided shards -> DATA/cc2_fine_s{0,1}of2.h5, merged into
 #             DATA/cc2_fine.h5 (4347 points, +-5% energy window at cc2_exit), and scans/gun_fine.toml ->
 #             DATA/gun_fine.h5 (4599 points to gun_exit). `scan --resume` continues a shard (its journal keeps every finished
