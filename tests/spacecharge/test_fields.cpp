@@ -294,6 +294,17 @@ TEST(SpaceChargeImage, MirrorBunchFieldRelativistic) {
   image_case(0.5e-3, 50e-3, 9.95, 32);  // gamma 10
 }
 
+/// The points of an m x m square lattice over [-R, R]^2 that lie inside the circle of radius R (a flat disc).
+std::vector<std::array<double, 2>> disc_lattice(double R, int m) {
+  std::vector<std::array<double, 2>> pts;
+  for (int i = 0; i < m; ++i)
+    for (int j = 0; j < m; ++j) {
+      const double x = -R + (i + 0.5) * 2 * R / m, y = -R + (j + 0.5) * 2 * R / m;
+      if (x * x + y * y <= R * R) pts.push_back({x, y});
+    }
+  return pts;
+}
+
 // Physics: during emission the bunch is a thin disc just in front of the cathode; between the disc and the cathode
 // the field is that of the disc and its image, like a parallel-plate capacitor: on axis, for a uniform disc of
 // radius R and charge density sigma at z = d, E_z(z) = E_disc(z - d) - E_disc(z + d), E_disc(u) = sigma/(2 eps0)
@@ -305,12 +316,7 @@ TEST(SpaceChargeImage, ThinDiscAtTheCathodeIsACapacitor) {
     Ensemble e;
     const double R = 0.6e-3, t = 10e-6;
     const int m = 80;
-    std::vector<std::array<double, 2>> pts;
-    for (int i = 0; i < m; ++i)
-      for (int j = 0; j < m; ++j) {
-        const double x = -R + (i + 0.5) * 2 * R / m, y = -R + (j + 0.5) * 2 * R / m;
-        if (x * x + y * y <= R * R) pts.push_back({x, y});
-      }
+    const std::vector<std::array<double, 2>> pts = disc_lattice(R, m);
     for (const auto& p : pts)
       for (int k = 0; k < 4; ++k)
         e.add(p[0], p[1], d - 0.5 * t + k * t / 3, kQ / (4.0 * static_cast<double>(pts.size())));
@@ -349,12 +355,7 @@ TEST(SpaceChargeImage, FieldOnTheCathodeCountsChargeInsideTheFirstCell) {
     Ensemble e;
     const double R = 10e-3, d_far = 1e-3;
     const int m = 60;
-    std::vector<std::array<double, 2>> pts;
-    for (int i = 0; i < m; ++i)
-      for (int j = 0; j < m; ++j) {
-        const double x = -R + (i + 0.5) * 2 * R / m, y = -R + (j + 0.5) * 2 * R / m;
-        if (x * x + y * y <= R * R) pts.push_back({x, y});
-      }
+    const std::vector<std::array<double, 2>> pts = disc_lattice(R, m);
     const double q_each = kQ / static_cast<double>(pts.size());
     for (const auto& p : pts) {
       e.add(p[0], p[1], d_far, q_each);
