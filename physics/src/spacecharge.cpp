@@ -323,6 +323,7 @@ void subtract_self_field(const SpaceChargeGrid& g, const sc_detail::CathodeFace&
 
 struct GreenEntry {
   double hx = 0, hy = 0, hs = 0;
+  bool filtered = false;  // the charge filter folded in
   std::vector<double>
       ghat;  // real spectrum (even Green's function), reduced layout of DoubledFft, normalization included
   std::size_t last_use = 0;
@@ -356,12 +357,36 @@ SpaceChargeConfig SpaceChargeConfig::parse(ConfigTable& table) {
     table.fail("grid_slack", "must lie in [0, 1], got " + std::to_string(c.grid_slack));
   c.max_bin_spread = table.get<double>("max_bin_spread", c.max_bin_spread);
   if (!(c.max_bin_spread > 0)) table.fail("max_bin_spread", "must be > 0, got " + std::to_string(c.max_bin_spread));
+  const std::string filter = table.get<std::string>("filter", "none");
+  if (filter == "none")
+    c.filter = ChargeFilter::none;
+  else if (filter == "binomial")
+    c.filter = ChargeFilter::binomial;
+  else if (filter == "compensated")
+    c.filter = ChargeFilter::compensated;
+  else if (filter == "lowpass")
+    c.filter = ChargeFilter::lowpass;
+  else
+    table.fail("filter", "must be \"none\", \"binomial\" or \"compensated\", got \"" + filter + "\"");
+  const std::int64_t passes = table.get<std::int64_t>("filter_passes", c.filter_passes);
+  if (passes < 1 || passes > 8) table.fail("filter_passes", "must lie in [1, 8], got " + std::to_string(passes));
+  c.filter_passes = static_cast<int>(passes);
+  const std::string axes = table.get<std::string>("filter_axes", "xyz");
+  if (axes != "xyz" && axes != "xy" && axes != "z")
+    table.fail("filter_axes", "must be \"xyz\", \"xy\" or \"z\", got \"" + axes + "\"");
+  c.filter_transverse = axes != "z";
+  c.filter_longitudinal = axes != "xy";
+  c.filter_cutoff = table.get<double>("filter_cutoff", c.filter_cutoff);
+  if (!(c.filter_cutoff > 0.0 && c.filter_cutoff <= 1.0))
+    table.fail("filter_cutoff", "is a fraction of the grid's Nyquist wavenumber: must lie in (0, 1], got " +
+                                    std::to_string(c.filter_cutoff));
   table.finish();
   return c;
 }
 
 struct SpaceChargeSolver::Impl {
   explicit Impl(const SpaceChargeConfig& c) : cfg(c), fft(c.nx, c.ny, c.nz) {
+    make_filter();
     spec = fft.alloc_spectrum();
     spec_img = fft.alloc_spectrum();
     ghat_img = fft.alloc_spectrum();
@@ -372,7 +397,8 @@ struct SpaceChargeSolver::Impl {
     sc_detail::DoubledFft::free_spectrum(ghat_img);
   }
 
-  const std::vector<double>& green(const SpaceChargeGrid& g);
+  const std::vector<double>& green(const SpaceChargeGrid& g, bool filtered);
+  void make_filter();
   void solve(const SpaceChargeInput& in, const SpaceChargeOutput& out);
 
   SpaceChargeConfig cfg;
@@ -393,12 +419,43 @@ struct SpaceChargeSolver::Impl {
   std::vector<std::vector<std::size_t>> bins;
   std::optional<sc_detail::CathodeFace> cathode_face;  // kernels of the anchored grid's spacing
   std::vector<double> face_corr;                       // per column: the face E_z correction, V/m
+  std::vector<double> filter;                          // transfer function, reduced layout (empty: no filter)
 };
 
-const std::vector<double>& SpaceChargeSolver::Impl::green(const SpaceChargeGrid& g) {
+void SpaceChargeSolver::Impl::make_filter() {
+  filter.clear();
+  if (cfg.filter == ChargeFilter::none) return;
+  // Per axis the reduced spectrum holds the wavenumbers p' = 0 .. n of the doubled grid (2n points of spacing h):
+  // theta = k h = 2 pi p' / (2 n).
+  auto axis = [&](int n) {
+    std::vector<double> f(static_cast<std::size_t>(n + 1));
+    for (int p = 0; p <= n; ++p) {
+      const double s = std::sin(0.5 * constants::pi * p / n), s2 = s * s;
+      const double x8 = std::pow(static_cast<double>(p) / (n * cfg.filter_cutoff), 8);
+      const double one = cfg.filter == ChargeFilter::binomial      ? 1.0 - s2
+                         : cfg.filter == ChargeFilter::compensated ? 1.0 - s2 * s2
+                                                                   : std::exp(-std::log(2.0) * x8);
+      f[static_cast<std::size_t>(p)] = std::pow(one, cfg.filter_passes);
+    }
+    return f;
+  };
+  const auto one = [](int n) { return std::vector<double>(static_cast<std::size_t>(n + 1), 1.0); };
+  const auto fx = cfg.filter_transverse ? axis(cfg.nx) : one(cfg.nx);
+  const auto fy = cfg.filter_transverse ? axis(cfg.ny) : one(cfg.ny);
+  const auto fz = cfg.filter_longitudinal ? axis(cfg.nz) : one(cfg.nz);
+  const int ty = cfg.ny + 1, kzp = fft.kzp();
+  filter.assign(fft.reduced_size(), 0.0);
+  for (int p = 0; p <= cfg.nx; ++p)
+    for (int q = 0; q <= cfg.ny; ++q)
+      for (int r = 0; r <= cfg.nz; ++r)
+        filter[(static_cast<std::size_t>(p) * ty + q) * kzp + r] =
+            fx[static_cast<std::size_t>(p)] * fy[static_cast<std::size_t>(q)] * fz[static_cast<std::size_t>(r)];
+}
+
+const std::vector<double>& SpaceChargeSolver::Impl::green(const SpaceChargeGrid& g, bool filtered) {
   ++use_counter;
   for (auto& e : cache)
-    if (e.hx == g.hx_m && e.hy == g.hy_m && e.hs == g.hs_m) {
+    if (e.hx == g.hx_m && e.hy == g.hy_m && e.hs == g.hs_m && e.filtered == filtered) {
       e.last_use = use_counter;
       return e.ghat;
     }
@@ -415,6 +472,7 @@ const std::vector<double>& SpaceChargeSolver::Impl::green(const SpaceChargeGrid&
   slot->hx = g.hx_m;
   slot->hy = g.hy_m;
   slot->hs = g.hs_m;
+  slot->filtered = filtered;
   slot->last_use = use_counter;
   gtmp.resize(static_cast<std::size_t>(g.nx + 1) * (g.ny + 1) * fft.mz());
   sc_detail::integrated_green(g.nx, g.ny, g.nz, g.hx_m, g.hy_m, g.hs_m, 0.0, gtmp.data());
@@ -423,6 +481,8 @@ const std::vector<double>& SpaceChargeSolver::Impl::green(const SpaceChargeGrid&
   const double norm = kCoulomb / (static_cast<double>(fft.mx()) * fft.my() * fft.mz());
   slot->ghat.resize(fft.reduced_size());
   for (std::size_t i = 0; i < fft.reduced_size(); ++i) slot->ghat[i] = spec[i].real() * norm;
+  if (filtered)
+    for (std::size_t i = 0; i < fft.reduced_size(); ++i) slot->ghat[i] *= filter[i];
   ++stats.green_computed;
   stats.green_s += seconds_since(t0);
   return slot->ghat;
@@ -520,7 +580,9 @@ void SpaceChargeSolver::Impl::solve(const SpaceChargeInput& in, const SpaceCharg
     stats.deposited_charge_C += static_cast<double>(pq) / quanta_per_C;  // pq = the grid's quanta, exactly
     stats.deposit_s += seconds_since(t0);
 
-    const std::vector<double>& ghat = green(g);
+    // The charge filter (a convolution, so folded into the Green's functions) off on the anchored grid.
+    const bool filtered = !filter.empty() && !anchored;
+    const std::vector<double>& ghat = green(g, filtered);
 
     // Bunch and image potentials.
     t0 = Clock::now();
@@ -534,6 +596,8 @@ void SpaceChargeSolver::Impl::solve(const SpaceChargeInput& in, const SpaceCharg
       gtmp.resize(static_cast<std::size_t>(g.nx + 1) * (g.ny + 1) * mz);
       sc_detail::integrated_green(g.nx, g.ny, g.nz, g.hx_m, g.hy_m, g.hs_m, z_shift, gtmp.data());
       fft.forward_even_xy(gtmp.data(), ghat_img);
+      if (filtered)
+        for (std::size_t i = 0; i < fft.reduced_size(); ++i) ghat_img[i] *= filter[i];
       const double dt = seconds_since(tg);
       stats.green_s += dt;
       t_green_in_fft += dt;

@@ -158,7 +158,8 @@ TEST(SpaceChargeConfigTable, ParsesAndRejects) {
   {
     auto t = parse_toml_string(
         "nx = 16\nny = 24\nnz = 64\nimage_charge = false\nimage_charge_until_z_m = 0.05\nenergy_bins = 4\n"
-        "interval_s = 2e-12\ngrid_slack = 0.1\nmax_bin_spread = 0.03\n",
+        "interval_s = 2e-12\ngrid_slack = 0.1\nmax_bin_spread = 0.03\nfilter = \"lowpass\"\nfilter_passes = 2\n"
+        "filter_cutoff = 0.4\nfilter_axes = \"z\"\n",
         "sc.toml");
     ConfigTable table(t, "sc.toml");
     const auto c = SpaceChargeConfig::parse(table);
@@ -171,6 +172,11 @@ TEST(SpaceChargeConfigTable, ParsesAndRejects) {
     EXPECT_DOUBLE_EQ(c.interval_s, 2e-12);
     EXPECT_DOUBLE_EQ(c.grid_slack, 0.1);
     EXPECT_DOUBLE_EQ(c.max_bin_spread, 0.03);
+    EXPECT_EQ(c.filter, physics::ChargeFilter::lowpass);
+    EXPECT_EQ(c.filter_passes, 2);
+    EXPECT_DOUBLE_EQ(c.filter_cutoff, 0.4);
+    EXPECT_FALSE(c.filter_transverse);
+    EXPECT_TRUE(c.filter_longitudinal);
   }
   {
     auto t = parse_toml_string("", "sc.toml");
@@ -178,6 +184,7 @@ TEST(SpaceChargeConfigTable, ParsesAndRejects) {
     const auto c = SpaceChargeConfig::parse(table);
     EXPECT_EQ(c.nx, 32);
     EXPECT_TRUE(c.image_charge);
+    EXPECT_EQ(c.filter, physics::ChargeFilter::none);
   }
   const std::pair<const char*, const char*> bad[] = {{"nx = 4\n", "nx"},
                                                      {"nz = 10000\n", "nz"},
@@ -187,6 +194,10 @@ TEST(SpaceChargeConfigTable, ParsesAndRejects) {
                                                      {"grid_slack = 2.0\n", "grid_slack"},
                                                      {"max_bin_spread = 0.0\n", "max_bin_spread"},
                                                      {"nx = 32.5\n", "nx"},
+                                                     {"filter = \"tsc\"\n", "filter"},
+                                                     {"filter_passes = 0\n", "filter_passes"},
+                                                     {"filter_cutoff = 1.5\n", "filter_cutoff"},
+                                                     {"filter_axes = \"x\"\n", "filter_axes"},
                                                      {"gridsize = 32\n", "gridsize"}};
   for (const auto& [text, key] : bad) {
     auto t = parse_toml_string(text, "sc.toml");

@@ -7,6 +7,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <random>
 #include <vector>
 
 #include "sc_support.hpp"
@@ -489,6 +490,73 @@ TEST(SpaceChargeFields, EnergyBinsSuperpose) {
   double diff = 0;
   for (std::size_t p = 0; p < both.size(); ++p) diff = std::max(diff, std::abs(one.Ex[p] - both.Ex[p]));
   EXPECT_GT(diff / peak, 0.05);
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// Physics: the charge filter (SpaceChargeConfig::filter) is a low-pass of the gridded charge. On a smooth bunch
+// (the Gaussian lattice) it must leave the field as it is, up to its own smoothing; on a bunch of few macroparticles
+// (5000 drawn at random from the same Gaussian, 0.15 per cell of 32^3) it removes the grid-scale part of the shot
+// noise, and only that: most of the sample's deviation from the smooth field is at the bunch's own scales (k sigma
+// < 3, where a filter that keeps the physics passes everything), which only more particles or a quiet sample
+// lower. Reference: the Coulomb quadrature (sc_support.hpp), rms over the probes of |E - E_ref| / peak, mean over
+// three samples. Measured: lattice none 0.0354, compensated 0.0363, low-pass (half the Nyquist wavenumber)
+// 0.0354; random samples none 0.0672, compensated 0.0641, low-pass 0.0635 (-4.6% and -5.5%). Tolerances: the
+// lattice's change at most 3x the measured (0.003 of peak, and 0.001 for the low-pass, whose cut is above the
+// Gaussian's spectrum); each filter lowers the noisy error by at least 2% (measured 4.6-5.5%, seeds averaged).
+struct FilterErrors {
+  double smooth = 0, noisy = 0;
+};
+
+FilterErrors filter_errors(physics::ChargeFilter filter, double cutoff) {
+  const double s[3] = {1e-3, 1e-3, 1e-3}, c[3] = {0, 0, 0.5};
+  const auto probes = axis_probes(s, 2.5, 10);
+  std::vector<Vec> ref;
+  for (const auto& p : probes) ref.push_back(gaussian_field(kQ, s, p.data()));
+  double peak = 0;
+  for (const auto& v : ref) peak = std::max(peak, std::hypot(v[0], v[1], v[2]));
+  auto rms_error = [&](Ensemble& e, std::size_t first) {
+    SpaceChargeConfig cfg = config(32);
+    cfg.filter = filter;
+    cfg.filter_cutoff = cutoff;
+    for (const auto& p : probes) e.add(p[0], p[1], c[2] + p[2], 0.0);
+    SpaceChargeSolver solver(cfg);
+    e.solve(solver);
+    double sum = 0;
+    for (std::size_t i = 0; i < ref.size(); ++i) {
+      const std::size_t k = first + i;
+      const double d = std::hypot(e.Ex[k] - ref[i][0], e.Ey[k] - ref[i][1], e.Ez[k] - ref[i][2]) / peak;
+      sum += d * d;
+    }
+    return std::sqrt(sum / static_cast<double>(ref.size()));
+  };
+  FilterErrors out;
+  {
+    Ensemble e;
+    add_gaussian_lattice(e, kQ, s, c, 64, 4.0);
+    out.smooth = rms_error(e, e.size());
+  }
+  for (std::uint64_t seed : {1, 2, 3}) {
+    Ensemble e;
+    std::mt19937_64 rng(seed);
+    std::normal_distribution<double> g(0.0, 1.0);
+    const int n = 5000;
+    for (int k = 0; k < n; ++k) e.add(s[0] * g(rng), s[1] * g(rng), c[2] + s[2] * g(rng), kQ / n);
+    out.noisy += rms_error(e, e.size()) / 3.0;
+  }
+  return out;
+}
+
+TEST(SpaceChargeFields, ChargeFilterRemovesShotNoiseAndKeepsTheSmoothField) {
+  const auto none = filter_errors(physics::ChargeFilter::none, 0.5);
+  const auto comp = filter_errors(physics::ChargeFilter::compensated, 0.5);
+  const auto low = filter_errors(physics::ChargeFilter::lowpass, 0.5);
+  std::printf("rms |E - E_ref| / peak, 32^3: lattice none %.5f compensated %.5f lowpass(0.5) %.5f; "
+              "5000 random none %.4f compensated %.4f lowpass(0.5) %.4f\n",
+              none.smooth, comp.smooth, low.smooth, none.noisy, comp.noisy, low.noisy);
+  EXPECT_LT(std::abs(comp.smooth - none.smooth), 0.003);
+  EXPECT_LT(std::abs(low.smooth - none.smooth), 0.001);
+  EXPECT_LT(comp.noisy, 0.98 * none.noisy);
+  EXPECT_LT(low.noisy, 0.98 * none.noisy);
 }
 
 }  // namespace

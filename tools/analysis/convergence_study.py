@@ -32,6 +32,8 @@ import math
 import os
 import subprocess
 import sys
+import threading
+import zlib
 from pathlib import Path
 
 from runlog import RunLog, run_all
@@ -50,29 +52,32 @@ KEYS = ["emit_n", "beta", "alpha", "sigma"]
 LABEL = {"emit_n": "eps_n [um]", "beta": "beta [m]", "alpha": "alpha", "sigma": "sigma [mm]"}
 
 
-def beamline_file(out: Path, grid: int, tracking: str) -> Path:
-    """beamlines/fast.toml with the grid (and optional [tracking] lines) appended."""
-    tag = f"g{grid}" + (f"_{abs(hash(tracking)) % 10**8}" if tracking else "")
+def beamline_file(out: Path, grid: int, tracking: str, space_charge: str = "") -> Path:
+    """beamlines/fast.toml with the grid (and optional [space_charge] and [tracking] lines) appended."""
+    extra = tracking + ("|" + space_charge if space_charge else "")
+    tag = f"g{grid}" + (f"_{zlib.crc32(extra.encode()):08x}" if extra else "")
     path = out / "beamlines" / f"fast_{tag}.toml"
     if not path.exists():
         path.parent.mkdir(parents=True, exist_ok=True)
         text = (REPO / "beamlines" / "fast.toml").read_text()
         text += f"\n[space_charge]\nnx = {grid}\nny = {grid}\nnz = {grid}\n"
+        if space_charge:
+            text += space_charge.replace(";", "\n") + "\n"
         if tracking:
             text += "\n[tracking]\n" + tracking.replace(";", "\n") + "\n"
-        tmp = path.with_suffix(".tmp")
+        tmp = path.with_suffix(f".{os.getpid()}.{threading.get_ident()}.tmp")  # concurrent jobs write it too
         tmp.write_text(text)
         tmp.replace(path)
     return path
 
 
-def run_key(case, n, sampling, grid, seed, tracking):
-    return f"{case}|{n}|{sampling}|{grid}|{seed}|{tracking}"
+def run_key(case, n, sampling, grid, seed, tracking, space_charge=""):
+    return f"{case}|{n}|{sampling}|{grid}|{seed}|{tracking}" + (f"|sc:{space_charge}" if space_charge else "")
 
 
-def track(exe, out, case, n, sampling, grid, seed, tracking):
+def track(exe, out, case, n, sampling, grid, seed, tracking, space_charge):
     c = CASES[case]
-    bl = beamline_file(out, grid, tracking)
+    bl = beamline_file(out, grid, tracking, space_charge)
     cmd = [exe, "track", "--beamline", str(bl), "--phase", str(c["phase"]), "--solenoid", str(c["solenoid"]),
            "--laser", LASER, "--particles", str(n), "--sampling", sampling, "--seed", str(seed),
            "--screens", c["screens"], "--json"]
@@ -110,7 +115,7 @@ def report(runs, args):
     lines = []
     by = {}
     for r in runs.values():
-        if r.get("tracking", "") != args.tracking:
+        if r.get("tracking", "") != args.tracking or r.get("space_charge", "") != args.space_charge:
             continue
         for sc in r["result"]["screens"]:
             by.setdefault((r["case"], sc["name"], r["sampling"], r["grid"], r["n"]), []).append(summarize(sc))
@@ -205,6 +210,8 @@ def main():
                     help="full: every case x N x sampling x grid x seed; reduced: see the code (fewer seeds at large N, "
                          "the gun-exit cases and the large-N random runs on the reference grid only)")
     ap.add_argument("--tracking", default="", help="extra [tracking] lines, ';'-separated (e.g. sc_interval_s=5e-13)")
+    ap.add_argument("--space-charge", default="",
+                    help="extra [space_charge] lines, ';'-separated (e.g. filter=\"compensated\")")
     ap.add_argument("--reference-grid", type=int, default=32)
     ap.add_argument("--target-particles", type=int, default=5000)
     ap.add_argument("--target-sampling", default="quiet")
@@ -249,16 +256,19 @@ def main():
                                     continue
                                 seeds = min(seeds, 3 if n <= 5000 else 2)
                         for seed in range(1, seeds + 1):
-                            k = run_key(case, n, sampling, grid, seed, args.tracking)
+                            k = run_key(case, n, sampling, grid, seed, args.tracking, args.space_charge)
                             if k not in log:
                                 todo.append((case, n, sampling, grid, seed))
         print(f"{len(todo)} runs to do ({len(runs)} already in {log.path})", file=sys.stderr)
 
         def one(item):
             case, n, sampling, grid, seed = item
-            res = track(args.photoinj, out, case, n, sampling, grid, seed, args.tracking)
-            log.add({"key": run_key(case, n, sampling, grid, seed, args.tracking), "case": case, "n": n,
-                     "sampling": sampling, "grid": grid, "seed": seed, "tracking": args.tracking, "result": res},
+            res = track(args.photoinj, out, case, n, sampling, grid, seed, args.tracking, args.space_charge)
+            rec = {"key": run_key(case, n, sampling, grid, seed, args.tracking, args.space_charge), "case": case,
+                   "n": n, "sampling": sampling, "grid": grid, "seed": seed, "tracking": args.tracking}
+            if args.space_charge:
+                rec["space_charge"] = args.space_charge
+            log.add(dict(rec, result=res),
                     f" in {res['wall_s']:.1f} s")
 
         run_all(todo, one, args.jobs)

@@ -16,6 +16,20 @@
 
 namespace photoinj::physics {
 
+/// Low-pass filter of the gridded charge against the grid's particle noise, applied in Fourier space to the
+/// Green's functions (so it costs nothing per solve). Per axis, with theta = k h the wavenumber times the spacing:
+///  - none:        S = 1.
+///  - binomial:    the (1, 2, 1)/4 stencil, S = cos^2(theta/2) = 1 - sin^2(theta/2): second-order smoothing, which
+///                 widens every field feature by a variance of h^2/2 per pass.
+///  - compensated: the binomial followed by its compensator (-1, 6, -1)/4 (Vay et al., J. Comput. Phys. 230, 5908
+///                 (2011), eq. 28), S = 1 - sin^4(theta/2): flat to fourth order at low k, zero at the grid's
+///                 Nyquist wavenumber, where the noise of a few particles per cell lives.
+/// Off on a cathode-anchored grid (during emission): there the face field and the self-field subtraction are exact
+/// for the unfiltered deposit, and the field at the cathode decides the emitted charge.
+///  - lowpass:     S = 2^-(theta / theta_c)^8 with theta_c = pi * filter_cutoff: flat below the cutoff (to 1e-3 at
+///                 half of it), gone above it.
+enum class ChargeFilter { none, binomial, compensated, lowpass };
+
 struct SpaceChargeConfig {
   int nx = 32, ny = 32, nz = 32;        ///< grid cells in the rest frame
   bool image_charge = true;             ///< mirror bunch behind the cathode (z = 0)
@@ -28,6 +42,11 @@ struct SpaceChargeConfig {
   /// Largest relative spread (gamma_max - gamma_min)/mean gamma held by one energy bin; more bins (up to
   /// energy_bins) are used when the spread is larger.
   double max_bin_spread = 0.02;
+  ChargeFilter filter = ChargeFilter::none;  ///< low-pass of the gridded charge (see ChargeFilter)
+  int filter_passes = 1;                     ///< times the filter is applied (its transfer function raised to this)
+  double filter_cutoff = 0.5;                ///< lowpass: the half-power wavenumber, fraction of the grid's Nyquist
+  bool filter_transverse = true;             ///< filter along x and y (key filter_axes = "xyz" | "xy" | "z")
+  bool filter_longitudinal = true;           ///< filter along the rest-frame s
   /// Parses a [space_charge] table; unknown keys are errors.
   static SpaceChargeConfig parse(ConfigTable& table);
 };
