@@ -223,9 +223,9 @@ TEST(ScanConfig, ShippedScanFilesParseAndThePaperScansHaveThePaperSizes) {
       EXPECT_EQ(c.n_points(), 3u * 73u * 21u);
     } else if (e.path().filename() == "cc2_coarse.toml") {
       EXPECT_EQ(c.n_points(), 9u * 37u * 11u);
-    } else if (e.path().filename() == "cc2_fine.toml") {  // the transmitting window, 5 deg x 0.05, 5% window
+    } else if (e.path().filename() == "cc2_fine.toml") {  // the transmitting window, 5 deg x 0.05, whole beam
       EXPECT_EQ(c.n_points(), 9u * 23u * 21u);
-      EXPECT_EQ(c.energy_window, 0.05);
+      EXPECT_EQ(c.energy_window, 0.0);
     } else if (e.path().filename() == "cc2_window.toml") {  // the paper's CC2 grid over -40..70 deg, 5% window
       EXPECT_EQ(c.n_points(), 9u * 12u * 11u);
       EXPECT_EQ(c.energy_window, 0.05);
