@@ -1,7 +1,7 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
 // Space charge coupled to the tracker (photoinj::physics::simulate): free expansion of a cold uniform bunch in the
-// drift against the envelope equation, the FAST nominal case (emittance compensation by the solenoid, charge
-// dependence, the paper's Table 1 ranges) and the convergence of the split-kick schedule. Long: label `slow`.
+// drift against the envelope equation, the FAST nominal case (pinned; emittance compensation by the solenoid,
+// charge dependence) and the convergence of the split-kick schedule and of the quiet start. Long: label `slow`.
 
 #include <gtest/gtest.h>
 
@@ -166,11 +166,11 @@ TEST(SpaceChargeTracking, FreeExpansionFollowsTheEnvelopeEquation) {
 }
 
 // ---------------------------------------------------------------------------------------------------------------
-// The FAST nominal case (built-in beamline, on crest, tophat r = 0.6 mm, 3 ps, 0.55 eV, image charge on). The spot
-// is given, not the default (now FAST's r = 1.2 mm): these tests were set on the 0.6 mm hard edge, where space
-// charge dominates at every charge tested, so the emittance orders with charge at the fixed nominal solenoid. On
-// 1.2 mm the nominal solenoid compensates the 1 nC bunch and that ordering does not hold (cc2_exit, 2000
-// particles: 4.07, 3.34, 3.33 um at 0.1, 0.5, 1 nC): the compensated minimum would have to be searched.
+// FAST cases (built-in beamline, on crest, 3 ps, 0.55 eV, image charge on, quiet start, seed 1). The charge test
+// runs on the 0.6 mm hard edge, where space charge dominates at every charge tested, so the emittance orders with
+// charge at the fixed nominal solenoid; on FAST's 1.2 mm spot the nominal solenoid compensates the 1 nC bunch and
+// that ordering does not hold (the compensated minimum would have to be searched). The solenoid test and the pin
+// use the 1.2 mm spot.
 TrackSettings fast_settings(double solenoid, double charge_C, std::size_t particles) {
   TrackSettings ts;
   ts.laser = "tophat:r=0.6mm";
@@ -185,42 +185,45 @@ TrackSettings fast_settings(double solenoid, double charge_C, std::size_t partic
 
 // Physics: emittance compensation. Space charge's linear part, correlated with the slice position, is undone by
 // the solenoid's focusing near a matched strength, so the emittance after CC2 against the solenoid strength has a
-// minimum inside the scanned 0.5..1.5 (the paper's Figure 2 and Table 1). Reference: the paper's Table 1 ranges
-// (CC2: emittance 9.1e-7 .. 4.0e-4 m rad, energy 42.8 .. 47.2 MeV; gun: 1.6e-6 .. 2.5e-4 m rad, 3.2 .. 4.6 MeV),
-// the ASTRA deck round_1nC.in's nominal setting for the inputs. Tolerances: qualitative (a minimum strictly
-// inside), and the table's ranges as bounds.
+// sharp minimum (the paper's Figure 2), at the nominal 1.0 for FAST's 1.2 mm spot at 1 nC. Reference: the scan of
+// `photoinj track --solenoid S --particles 2000 --seed 1 --screens gun_exit,cc2_exit` (quiet start), measured
+// 4.85, 2.44, 11.1 um at 0.9, 1.0, 1.1 (and 10.0 at 0.8, 15.3 at 1.2, with losses on the apertures beyond). The
+// minimum must be at 1.0 with both neighbours at least 1.6x above it (measured 1.99x and 4.57x; the seed spread of
+// one value at 2000 quiet particles is about 1%, and the ratio is asked to 3x less than measured, so a regression
+// that moves the matched strength by 0.05 fails). Energies: 45.88 MeV after CC2 and 4.256 MeV at the gun,
+// independent of the solenoid to 0.02%; asked to 0.1%.
 TEST(SpaceChargeTracking, FastEmittanceHasAMinimumAgainstSolenoid) {
   const auto beamline = fieldmaps::make_fast_beamline();
-  const double strengths[] = {0.5, 0.75, 1.0, 1.25, 1.5};
+  const double strengths[] = {0.9, 1.0, 1.1};
   std::vector<double> emit;
   for (double sol : strengths) {
-    const auto r = physics::simulate(beamline, fast_settings(sol, 1e-9, 2000));
+    auto ts = fast_settings(sol, 1e-9, 2000);
+    ts.laser = "tophat:r=1.2mm";
+    const auto r = physics::simulate(beamline, ts);
     const auto& gun = screen(r, "gun_exit");
     const auto& cc2 = screen(r, "cc2_exit");
     const double e = std::sqrt(cc2.emit_nx_m * cc2.emit_ny_m);
-    std::printf(
-        "solenoid %.2f: gun_exit emit %.3g/%.3g m rad, %.3f MeV; cc2_exit emit %.3g/%.3g m rad, %.3f MeV, "
-        "%g particles\n",
-        sol, gun.emit_nx_m, gun.emit_ny_m, gun.energy_MeV, cc2.emit_nx_m, cc2.emit_ny_m, cc2.energy_MeV,
-        cc2.n_particles);
+    std::printf("solenoid %.2f: gun_exit emit %.4g/%.4g m rad, %.4f MeV; cc2_exit emit %.4g/%.4g m rad, %.4f MeV, "
+                "%g particles\n",
+                sol, gun.emit_nx_m, gun.emit_ny_m, gun.energy_MeV, cc2.emit_nx_m, cc2.emit_ny_m, cc2.energy_MeV,
+                cc2.n_particles);
     emit.push_back(e);
-    EXPECT_GE(cc2.emit_nx_m, 9.1e-7 * 0.5);
-    EXPECT_LE(cc2.emit_nx_m, 4.0e-4);
-    EXPECT_GE(cc2.energy_MeV, 42.8);
-    EXPECT_LE(cc2.energy_MeV, 47.2);
-    EXPECT_GE(gun.energy_MeV, 3.2);
-    EXPECT_LE(gun.energy_MeV, 4.6);
-    EXPECT_LE(gun.emit_nx_m, 2.5e-4);
+    EXPECT_NEAR(cc2.energy_MeV / 45.88, 1.0, 1e-3);
+    EXPECT_NEAR(gun.energy_MeV / 4.256, 1.0, 1e-3);
+    EXPECT_EQ(cc2.n_particles, 2000.0);  // no losses within 0.9 .. 1.1
   }
-  const auto it = std::min_element(emit.begin(), emit.end());
-  const auto k = static_cast<std::size_t>(it - emit.begin());
-  std::printf("cc2_exit emittance minimum at solenoid %.2f\n", strengths[k]);
-  EXPECT_GT(k, 0u);
-  EXPECT_LT(k, emit.size() - 1);
+  std::printf("cc2_exit emittance ratios to the one at 1.0: %.3f (0.9), %.3f (1.1)\n", emit[0] / emit[1],
+              emit[2] / emit[1]);
+  EXPECT_GT(emit[0], 1.6 * emit[1]);
+  EXPECT_GT(emit[2], 1.6 * emit[1]);
 }
 
-// Physics: space charge grows the emittance with the bunch charge (at the nominal solenoid). Reference: ordering
-// (0.1 < 0.5 < 1 nC), and the 1 nC figure at least 1.5x the 0.1 nC one (space-charge dominated at 1 nC).
+// Physics: space charge grows the emittance with the bunch charge at a fixed solenoid on the 0.6 mm hard-edge spot,
+// where space charge dominates at every charge tested (at 1 nC over half the charge, at 0.5 nC a quarter, returns
+// to the cathode: the spot is beyond the emission limit). Reference: `photoinj track --laser tophat:r=0.6mm --charge
+// Q --particles 2000 --screens cc2_exit` (quiet start), measured 1.370, 1.674, 2.186 um at 0.1, 0.5, 1 nC, seed 1
+// (1.376 and 1.701 with seed 2). Asked: the ordering, and the 1 nC figure at least 1.5x the 0.1 nC one (measured
+// 1.60x; the seed spread of the values is 0.5-1.6%, so 1.5 is about 3x that below the measured ratio).
 TEST(SpaceChargeTracking, FastEmittanceGrowsWithCharge) {
   const auto beamline = fieldmaps::make_fast_beamline();
   std::vector<double> emit;
@@ -228,7 +231,7 @@ TEST(SpaceChargeTracking, FastEmittanceGrowsWithCharge) {
     const auto r = physics::simulate(beamline, fast_settings(1.0, q, 2000));
     const auto& cc2 = screen(r, "cc2_exit");
     emit.push_back(std::sqrt(cc2.emit_nx_m * cc2.emit_ny_m));
-    std::printf("charge %.2g C: cc2_exit emittance %.3g m rad\n", q, emit.back());
+    std::printf("charge %.2g C: cc2_exit emittance %.4g m rad\n", q, emit.back());
   }
   EXPECT_LT(emit[0], emit[1]);
   EXPECT_LT(emit[1], emit[2]);
@@ -300,6 +303,40 @@ TEST(SpaceChargeTracking, QuietStartConvergesFasterThanRandom) {
                 ref[k], quiet[k], 100 * (quiet[k] / ref[k] - 1), random[k], 100 * (random[k] / ref[k] - 1));
     EXPECT_LT(std::abs(quiet[k] - ref[k]), std::abs(random[k] - ref[k])) << names[k];
     EXPECT_NEAR(quiet[k] / ref[k], 1.0, 0.03) << names[k];
+  }
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// The FAST nominal case, pinned: the defaults of `photoinj track` (built-in beamline, on crest, solenoid 1.0,
+// tophat r = 1.2 mm, 3 ps, 0.55 eV, 1 nC, 5000 quiet-start macroparticles, 32^3 grid, image charge on), seed 1.
+// Reference: the mean over seeds 1-5 of the same case (docs/convergence.md, "nominal"; the runs are kept in
+// data/studies/convergence/runs.jsonl, code a957a0a), x and y averaged. Tolerances: about 3x the measured
+// seed-to-seed rms spread (another compiler or CPU rounds differently, and the chaotic many-body motion turns that
+// into what amounts to another sample, so the pin must admit the seed scatter): gun_exit emittance and beta 0.2%
+// (spread 0.055% and 0.053%), cc2_exit 2.5% (spread 0.80% and 0.83%): a change of a few per cent in the emittance
+// after CC2, or of a few tenths of a per cent at the gun, fails. The energy is the same for every seed to 1e-5;
+// 0.05% is 2 keV at the gun and 23 keV after CC2. These are the 5000-particle values, not the converged beam
+// (50000 particles: 8.20 um at the gun, 1.735 um and 22.1 m after CC2; the bias is shown in docs/convergence.md).
+TEST(SpaceChargeTracking, FastNominalIsPinnedAtTheGunAndAfterCc2) {
+  TrackSettings ts;
+  ts.seed = 1;
+  ts.screens = {"gun_exit", "cc2_exit"};
+  const auto r = physics::simulate(fieldmaps::make_fast_beamline(), ts);
+  struct Pin {
+    const char* screen;
+    double energy_MeV, emit_n_um, beta_m, emit_beta_tolerance;
+  };
+  const Pin pins[] = {{"gun_exit", 4.2555, 8.3406, 5.2019, 0.002}, {"cc2_exit", 45.876, 1.9116, 21.019, 0.025}};
+  for (const auto& pin : pins) {
+    const auto& s = screen(r, pin.screen);
+    const double emit_um = 0.5e6 * (s.emit_nx_m + s.emit_ny_m), beta_m = 0.5 * (s.beta_x_m + s.beta_y_m);
+    std::printf("%s: %.5g MeV (pin %.5g), eps_n %.5g um (pin %.5g, %+.2f%%), beta %.5g m (pin %.5g, %+.2f%%)\n",
+                pin.screen, s.energy_MeV, pin.energy_MeV, emit_um, pin.emit_n_um, 100 * (emit_um / pin.emit_n_um - 1),
+                beta_m, pin.beta_m, 100 * (beta_m / pin.beta_m - 1));
+    EXPECT_EQ(s.n_particles, 5000.0) << pin.screen;
+    EXPECT_NEAR(s.energy_MeV / pin.energy_MeV, 1.0, 5e-4) << pin.screen;
+    EXPECT_NEAR(emit_um / pin.emit_n_um, 1.0, pin.emit_beta_tolerance) << pin.screen;
+    EXPECT_NEAR(beta_m / pin.beta_m, 1.0, pin.emit_beta_tolerance) << pin.screen;
   }
 }
 
