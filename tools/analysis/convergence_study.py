@@ -170,6 +170,46 @@ def report(runs, args):
     return ok_all
 
 
+def variant_report(runs, args):
+    """The nominal case at N = target and at the largest N, quiet, reference grid, for every variant in the log
+    (extra [space_charge] / [tracking] lines), as deviations from the default's converged value."""
+    by = {}
+    for r in runs.values():
+        if r["case"] != "nominal" or r["sampling"] != "quiet" or r["grid"] != args.reference_grid:
+            continue
+        v = (r.get("space_charge", ""), r.get("tracking", ""))
+        for sc in r["result"]["screens"]:
+            by.setdefault((v, r["n"], sc["name"]), []).append(summarize(sc))
+    screens = CASES["nominal"]["screens"].split(",")
+    nmax = max(n for (v, n, _) in by if v == ("", ""))
+    conv = {s: {k: mean_spread([x[k] for x in by[(("", ""), nmax, s)]])[0] for k in ("emit_n", "beta")}
+            for s in screens}
+    lines = [f"\nDeviation from the default's converged value (quiet, N = {nmax}, {args.reference_grid}^3) of eps_n / "
+             f"beta, mean over seeds (seeds in brackets)\n",
+             "| variant | N | " + " | ".join(screens) + " |", "|---|---|" + "---|" * len(screens)]
+    variants = sorted({v for (v, _, _) in by}, key=lambda v: (v != ("", ""), v))
+    for v in variants:
+        name = "; ".join(x for x in v if x) or "default"
+        for n in sorted({n for (w, n, _) in by if w == v}):
+            if n not in (args.target_particles, nmax):
+                continue
+            cells = []
+            for s in screens:
+                rows = by.get((v, n, s), [])
+                if not rows:
+                    cells.append("-")
+                    continue
+                e = mean_spread([x["emit_n"] for x in rows])[0]
+                b = mean_spread([x["beta"] for x in rows])[0]
+                cells.append(f"{100 * (e / conv[s]['emit_n'] - 1):+.1f}% / {100 * (b / conv[s]['beta'] - 1):+.1f}%")
+            lines.append(f"| `{name}` | {n} ({len(by[(v, n, screens[0])])}) | " + " | ".join(cells) + " |")
+    text = "\n".join(lines) + "\n"
+    if args.report:
+        Path(args.report).write_text(text)
+    else:
+        sys.stdout.write(text)
+
+
 def figure(data, args):
     import matplotlib
     matplotlib.use("Agg")
@@ -219,6 +259,8 @@ def main():
     ap.add_argument("--report", help="write the markdown tables here (default: stdout)")
     ap.add_argument("--figure", help="write the nominal case's eps_n against N here (PNG)")
     ap.add_argument("--report-only", action="store_true", help="no tracking: the report from runs.jsonl")
+    ap.add_argument("--variant-report", action="store_true",
+                    help="no tracking: the nominal case of every variant in runs.jsonl against the default's converged")
     args = ap.parse_args()
     args.cases = args.cases.split(",")
     for c in args.cases:
@@ -230,6 +272,9 @@ def main():
     out.mkdir(parents=True, exist_ok=True)
     log = RunLog(out / "runs.jsonl")
     runs = log.runs
+    if args.variant_report:
+        variant_report(runs, args)
+        return
     if not args.report_only:
         todo = []
         # Case by case, small runs first, so that a partial study already has every N below the one it stopped at.
