@@ -6,6 +6,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <limits>
 
 #include "field_test_support.hpp"
@@ -13,6 +14,7 @@
 #include "photoinj/common/units.hpp"
 #include "photoinj/fieldmaps/astra_io.hpp"
 #include "photoinj/fieldmaps/beamline.hpp"
+#include "photoinj/fieldmaps/builtin_beamlines.hpp"
 #include "photoinj/fieldmaps/fast_models.hpp"
 #include "test_support.hpp"
 
@@ -89,6 +91,10 @@ TEST(Beamline, BuiltinFastEqualsBeamlinesFastToml) {
   EXPECT_EQ(b.source_file, beamline_file("fast.toml"));
   expect_same_fields(a, b);
   expect_same_fields(a, load_beamline("fast"));
+  // One text: the built-in is the file, compiled in (fieldmaps/CMakeLists.txt).
+  std::ifstream in(beamline_file("fast.toml"), std::ios::binary);
+  const std::string file_text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  EXPECT_EQ(std::string(builtin_fast_toml()), file_text);
 }
 
 TEST(Beamline, BuiltinDriftEqualsFileAndIsFieldFree) {
