@@ -47,6 +47,22 @@ inline std::filesystem::path fast_reference(const std::string& file) {
   auto p = d / "fast-reference" / file;
   return std::filesystem::exists(p) ? p : std::filesystem::path{};
 }
+/// PHOTOINJ_REQUIRE_REFERENCES=1: a missing reference map is a failure, not a skip. CI sets it only where the
+/// reference folder exists (.ci/run), so a fresh clone without it stays green while a set-up one cannot skip.
+inline bool references_required() {
+  const char* v = std::getenv("PHOTOINJ_REQUIRE_REFERENCES");
+  return v && std::string(v) == "1";
+}
+/// Skips the current test with `message` (a stream expression) because a reference map is missing, or fails it
+/// when PHOTOINJ_REQUIRE_REFERENCES=1.
+#define PHOTOINJ_SKIP_WITHOUT_REFERENCE(message)                                                    \
+  do {                                                                                              \
+    if (::photoinj::testing::references_required()) {                                              \
+      FAIL() << message << " (PHOTOINJ_REQUIRE_REFERENCES=1: a missing reference is a failure)"; \
+    } else {                                                                                        \
+      GTEST_SKIP() << message;                                                                      \
+    }                                                                                               \
+  } while (0)
 inline std::filesystem::path source_dir() {
   const std::string d = setting("PHOTOINJ_SOURCE_DIR", PHOTOINJ_TEST_SOURCE_DIR);
   return d.empty() ? std::filesystem::current_path() : std::filesystem::path(d);

@@ -3,7 +3,9 @@ photoinj_add_test(NAME test_fieldmaps
   SOURCES test_axis_profile.cpp test_maxwell.cpp test_pillbox.cpp test_coil.cpp test_reference.cpp
           test_astra_io.cpp test_beamline.cpp
   LIBS photoinj::fieldmaps
-  LABELS fieldmaps)
+  LABELS fieldmaps
+  SKIPPABLE ReferenceMaps.GunProfile ReferenceMaps.Tesla9CellProfile ReferenceMaps.BuckedSolenoidPair
+            ReferenceMaps.AstraFilesLoadAsProfiles)
 photoinj_add_test(NAME test_fieldmaps_cli
   SOURCES test_cli.cpp
   LIBS photoinj::fieldmaps photoinj::physics

@@ -10,9 +10,11 @@ photoinj_add_test(NAME test_physics
 photoinj_add_test(NAME test_physics_fast
   SOURCES test_fast.cpp
   LIBS photoinj::physics photoinj::fieldmaps photoinj::common OpenMP::OpenMP_CXX
-  LABELS physics)
+  LABELS physics
+  SKIPPABLE Fast.NominalEnergiesWithTheReferenceMaps)
 photoinj_add_test(NAME test_track_cli
   SOURCES test_track_cli.cpp
   LIBS photoinj::physics photoinj::common nlohmann_json::nlohmann_json
   LABELS physics
-  NEEDS_EXE)
+  NEEDS_EXE
+  SKIPPABLE TrackCli.DumpHasTheOpenPmdBeamphysicsLayout)

@@ -57,8 +57,9 @@ TEST(Fast, NominalEnergiesWithTheReferenceMaps) {
   const auto tesla = photoinj::testing::fast_reference("tesla_SF2013.dat");
   const auto sol = photoinj::testing::fast_reference("fastbothsol_main100A.dat");
   if (gun.empty() || tesla.empty() || sol.empty())
-    GTEST_SKIP() << "../shared/fast-reference/ (rfgun_SF2013.dat, tesla_SF2013.dat, fastbothsol_main100A.dat) not "
-                    "found: skipping the reference-map energies";
+    PHOTOINJ_SKIP_WITHOUT_REFERENCE(
+        "fast-reference/ (rfgun_SF2013.dat, tesla_SF2013.dat, fastbothsol_main100A.dat) not found under "
+        "PHOTOINJ_SHARED_DIR: skipping the reference-map energies");
   auto dir = photoinj::testing::temp_dir("fast_maps");
   const auto toml = dir / "fast_maps.toml";
   std::ofstream(toml) << "name = \"fast_maps\"\nz_end_m = 8.0\n"

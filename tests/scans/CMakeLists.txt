@@ -8,7 +8,7 @@ photoinj_add_test(NAME test_scans
 photoinj_add_test(NAME test_scans_cli
   SOURCES test_scans_cli.cpp
   LIBS photoinj::scans opencv_core opencv_imgproc opencv_imgcodecs
-  LABELS scans NEEDS_EXE)
+  LABELS scans NEEDS_EXE SKIPPABLE DataKeptInGit.ChecksumsMatchAndEveryFileReadsAsADataset)
 # Fallbacks for ctest's environment (PHOTOINJ_EXE, PHOTOINJ_SOURCE_DIR), so the binaries also run by hand.
 target_compile_definitions(test_scans_cli PRIVATE PHOTOINJ_SCANS_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
                                                   PHOTOINJ_SCANS_EXE="$<TARGET_FILE:photoinj>")

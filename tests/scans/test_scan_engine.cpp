@@ -363,9 +363,11 @@ TEST(ScanEngine, TwoScansCannotWriteOneFile) {
     }
     _exit(0);
   }
-  // Wait until the first scan holds the file (its journal exists), then try a second one on it.
-  for (int i = 0; i < 500 && !fs::exists(Journal::path_for(out)); ++i) ::usleep(10000);
-  ::usleep(50000);
+  // Wait until the first scan holds the file (its journal, created with the lock, exists), then try a second one
+  // on it. The wait is on that state, not on a time: the bound (60 s) only stops a broken child from hanging the
+  // test, and the first scan then runs for 30 x 200 ms, long past the second one's refusal.
+  for (int i = 0; i < 60000 && !fs::exists(Journal::path_for(out)); ++i) ::usleep(1000);
+  ASSERT_TRUE(fs::exists(Journal::path_for(out))) << "the first scan never took the file";
   try {
     run(f.config, options(out));
     ADD_FAILURE() << "a second scan on the same file was not refused";

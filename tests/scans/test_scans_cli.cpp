@@ -147,18 +147,32 @@ TEST(ScanCli, SpaceChargeOnSameForAnyJobsAndThreads) {
   scantest::expect_same_results(ref, read_dataset(d / "t2.h5"));
 }
 
-// The real process, SIGKILLed at random moments, then resumed: the file completes and equals an uninterrupted run.
+namespace {
+// Point records (lines "P ...") in a scan's journal: the scan's durable progress.
+std::size_t journal_records(const std::string& dataset) {
+  std::ifstream in(Journal::path_for(dataset));
+  std::size_t n = 0;
+  for (std::string line; std::getline(in, line);) n += line.rfind("P ", 0) == 0;
+  return n;
+}
+}  // namespace
+
+// The real process, SIGKILLed at chosen points of its progress, then resumed: the file completes and equals an
+// uninterrupted run. The kills are triggered by progress, not by time (so the test does not depend on the
+// machine's speed or load): each attempt is killed once `k` more records than it started with are in the journal
+// (k = 0: as soon as the attempt holds its journal, before or during its first points). With --snapshot-every 0.05
+// the dataset is also rewritten while points run, so some kills land during file writes. The schedule adds at most
+// 5 records (plus those finishing between the poll and the kill) of the 12, so at least the first three attempts
+// cannot finish and are killed.
 TEST(ScanCli, SigkillAndResumeEqualsUninterruptedRun) {
   Dir d("cli_sigkill");
   scantest::write_text(d / "s.toml", small_scan());
-  const auto t0 = std::chrono::steady_clock::now();
   ASSERT_EQ(run(scan_cmd(d / "s.toml", d / "ref.h5", "--jobs 2")).status, 0);
-  const double full_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   const std::string out = d / "killed.h5";
-  std::mt19937 rng(99);
-  std::uniform_real_distribution<double> frac(0.0, 0.6);
+  const std::size_t schedule[] = {0, 1, 1, 2, 1, 0};
   int kills = 0;
   for (int attempt = 0; attempt < 6; ++attempt) {
+    const std::size_t before = journal_records(out), target = before + schedule[attempt];
     const pid_t pid = fork();
     ASSERT_GE(pid, 0);
     if (pid == 0) {
@@ -173,10 +187,23 @@ TEST(ScanCli, SigkillAndResumeEqualsUninterruptedRun) {
       ::execv(e.c_str(), const_cast<char* const*>(argv.data()));
       _exit(127);
     }
-    ::usleep(static_cast<useconds_t>(1e6 * full_s * frac(rng)));
-    ::kill(pid, SIGKILL);
+    // Poll the journal (1 ms) until the attempt has added its `k` records, or it has ended by itself. k = 0 waits
+    // for the journal's header line, written when the attempt has taken the file (a fresh scan rewrites it).
     int status = 0;
-    ::waitpid(pid, &status, 0);
+    bool exited = false;
+    for (;;) {
+      if (::waitpid(pid, &status, WNOHANG) == pid) {
+        exited = true;
+        break;
+      }
+      const std::string journal = photoinj::testing::file_bytes(Journal::path_for(out));
+      if (journal.find('\n') != std::string::npos && journal_records(out) >= target) break;
+      ::usleep(1000);
+    }
+    if (!exited) {
+      ::kill(pid, SIGKILL);
+      ::waitpid(pid, &status, 0);
+    }
     if (WIFSIGNALED(status)) ++kills;
     if (fs::exists(out)) {
       EXPECT_NO_THROW(read_dataset(out)) << "attempt " << attempt;

@@ -3,7 +3,7 @@ photoinj_add_test(NAME test_surrogate_gradients SOURCES test_gradients.cpp LIBS 
 photoinj_add_test(NAME test_surrogate_training SOURCES test_training.cpp LIBS photoinj::surrogate LABELS surrogate)
 photoinj_add_test(NAME test_surrogate_optimizers SOURCES test_optimizers.cpp LIBS photoinj::surrogate LABELS surrogate)
 photoinj_add_test(NAME test_surrogate_onnx SOURCES test_onnx.cpp LIBS photoinj::surrogate opencv_core opencv_dnn
-                  LABELS surrogate)
+                  LABELS surrogate SKIPPABLE Onnx.FileIsValidOnnxForTheOnnxChecker)
 photoinj_add_test(NAME test_surrogate_ensemble SOURCES test_ensemble.cpp LIBS photoinj::surrogate
                   LABELS surrogate)
 photoinj_add_test(NAME test_surrogate_log_targets SOURCES test_log_targets.cpp LIBS photoinj::surrogate
@@ -19,4 +19,4 @@ photoinj_add_test(NAME test_surrogate_model_io SOURCES test_model_io.cpp LIBS ph
 photoinj_add_test(NAME test_surrogate_accuracy SOURCES test_accuracy.cpp LIBS photoinj::surrogate
                   LABELS surrogate slow)
 photoinj_add_test(NAME test_surrogate_cli SOURCES test_cli.cpp LIBS photoinj::surrogate photoinj::physics
-                  LABELS surrogate NEEDS_EXE)
+                  LABELS surrogate NEEDS_EXE SKIPPABLE Cli.ErrorBreakdownFromPointsCsvEqualsPredictPerPoint)

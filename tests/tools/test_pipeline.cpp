@@ -122,8 +122,12 @@ TEST_F(PipelineFixture, SurrogatePredictsTrackerOnUnseenSettings) {
   ASSERT_EQ(res.status, 0) << res.output;
   const auto j = nlohmann::json::parse(res.output);
   EXPECT_EQ(j["points"].get<int>(), 6);
-  EXPECT_GT(j["surrogate_s_per_point"].get<double>(), 0.0);
-  EXPECT_GT(j["tracker_s_per_point"].get<double>(), j["surrogate_s_per_point"].get<double>());
+  // The timings are reported (positive, finite); which is faster is not asserted: wall-clock ratios depend on the
+  // machine's load, and the speed-up is a benchmark's claim (bench/), not a test's.
+  for (const char* t : {"surrogate_s_per_point", "tracker_s_per_point"}) {
+    EXPECT_GT(j[t].get<double>(), 0.0) << t;
+    EXPECT_TRUE(std::isfinite(j[t].get<double>())) << t;
+  }
 
   // The trivial baseline from the files: training-set mean against the compared tracker values.
   auto train = photoinj::h5::open_file((out / "dataset.h5").string());
