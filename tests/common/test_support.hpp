@@ -2,6 +2,8 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
 // Helpers shared by the test suites: where the reference material and the executable are, and running photoinj.
 
+#include <fcntl.h>
+#include <signal.h>
 #include <sys/statvfs.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -135,6 +137,44 @@ struct Tmpfs {
 inline std::string file_bytes(const std::filesystem::path& p) {
   std::ifstream f(p, std::ios::binary);
   return std::string(std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>());
+}
+
+/// Point records (lines "P ...") in a scan's journal (DATA.h5.journal, docs/formats.md): the scan's durable
+/// progress; 0 when the file is absent.
+inline std::size_t journal_records(const std::filesystem::path& journal) {
+  std::ifstream in(journal);
+  std::size_t n = 0;
+  for (std::string line; std::getline(in, line);) n += line.rfind("P ", 0) == 0;
+  return n;
+}
+
+/// Runs `argv` (argv[0]: the executable; its output to /dev/null) and SIGKILLs it as soon as `journal` holds its
+/// header line and at least `records` point records: a kill triggered by the run's progress, not by a time, so
+/// that it lands at the same stage on any machine. Returns true when the process was killed, false when it exited
+/// by itself before reaching that progress (polled every millisecond).
+inline bool kill_at_journal_records(const std::vector<std::string>& argv, const std::filesystem::path& journal,
+                                    std::size_t records) {
+  const pid_t pid = fork();
+  if (pid < 0) return false;
+  if (pid == 0) {
+    const int devnull = ::open("/dev/null", O_WRONLY);
+    ::dup2(devnull, 1);
+    ::dup2(devnull, 2);
+    std::vector<char*> args;
+    for (const auto& a : argv) args.push_back(const_cast<char*>(a.c_str()));
+    args.push_back(nullptr);
+    ::execv(args[0], args.data());
+    _exit(127);
+  }
+  int status = 0;
+  for (;;) {
+    if (::waitpid(pid, &status, WNOHANG) == pid) return WIFSIGNALED(status);
+    if (file_bytes(journal).find('\n') != std::string::npos && journal_records(journal) >= records) break;
+    ::usleep(1000);
+  }
+  ::kill(pid, SIGKILL);
+  ::waitpid(pid, &status, 0);
+  return WIFSIGNALED(status);
 }
 
 /// The names in a folder that are photoinj temporaries (TARGET.photoinj-tmp-PID-N...): none may be left behind.

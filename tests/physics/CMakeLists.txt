@@ -18,3 +18,10 @@ photoinj_add_test(NAME test_track_cli
   LABELS physics
   NEEDS_EXE
   SKIPPABLE TrackCli.DumpHasTheOpenPmdBeamphysicsLayout)
+# Space charge at a size the sanitizer build runs in seconds (label `sanitize`; the asan preset excludes only
+# `slow`): a reduced free expansion and a small FAST case. Uses the space-charge suite's independent references.
+photoinj_add_test(NAME test_spacecharge_small
+  SOURCES test_spacecharge_small.cpp
+  LIBS photoinj::physics photoinj::fieldmaps photoinj::common OpenMP::OpenMP_CXX
+  LABELS physics spacecharge sanitize)
+target_include_directories(test_spacecharge_small PRIVATE ${PROJECT_SOURCE_DIR}/tests/spacecharge)

@@ -203,8 +203,9 @@ TEST(Fast, SolenoidFocalLength) {
 }
 
 // Physics/numerics: the results are converged in the integration tolerances. Reference: the same run with rtol and
-// both atol halved. Tolerance: 0.1% on every beam parameter at every screen (the bound asked; the measured changes
-// are ~1e-5, docs/perf/tracker.md).
+// both atol halved. Measured, 800 particles, largest relative change over every beam parameter at every screen:
+// 6.60e-5, 6.80e-5, 6.33e-5 with seeds 1, 2, 3 (always beta at gun_exit, near its waist; the other parameters
+// ~1e-5, docs/perf/tracker.md). Tolerance 2e-4: 3x the largest, well inside the 0.1% asked.
 TEST(Fast, ConvergedInTheTolerances) {
   fieldmaps::Beamline b = fieldmaps::make_fast_beamline();
   TrackSettings s;
@@ -225,7 +226,7 @@ TEST(Fast, ConvergedInTheTolerances) {
   for (std::size_t k = 0; k < base.screens.size(); ++k)
     for (const auto& key : beam_parameter_keys()) {
       const double a = parameter(base.screens[k], key), f = parameter(fine.screens[k], key);
-      EXPECT_NEAR(a, f, 1e-3 * std::abs(f)) << base.screens[k].name << " " << key;
+      EXPECT_NEAR(a, f, 2e-4 * std::abs(f)) << base.screens[k].name << " " << key;
       if (std::abs(a - f) > worst * std::abs(f)) {
         worst = std::abs(a - f) / std::abs(f);
         worst_what = base.screens[k].name + " " + key;

@@ -1,9 +1,10 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
 // `photoinj track` end to end: bad input is a clear error with a non-zero exit, the same seed gives the same --json
-// with 1 and 2 threads, --dump files have the openPMD-beamphysics layout (read back with h5py), and --beam of a dump
-// reproduces the run downstream.
+// with 1 and 2 threads, --dump files have the openPMD-beamphysics layout (read back with h5py), --beam of a dump
+// reproduces the run downstream, and --charge and --energy-window have their effect.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -11,6 +12,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "photoinj/physics/openpmd.hpp"
 #include "test_support.hpp"
 
 using photoinj::testing::run;
@@ -188,5 +190,75 @@ TEST(TrackCli, BeamFileOfADumpReproducesTheRunDownstream) {
     EXPECT_NEAR(y, x, 1e-4 * std::abs(x)) << key;
   }
   EXPECT_EQ(full["reference"]["crest_phase_deg"], part["reference"]["crest_phase_deg"]);
+  std::filesystem::remove_all(dir);
+}
+
+// --charge sets the bunch charge: without space charge the orbits do not depend on it, so every screen parameter is
+// the same (to the rounding of the charge-weighted moments, 1e-12 relative) and the counted charge scales exactly
+// (charge/particles per transmitted macroparticle); with space charge the self-field grows with it. Reference: the
+// same run at another charge. Tolerance: qualitative for the space-charge effect (a factor 2 in the emittance and
+// 1.4 in the spot at 3 cm, on a 16^3 grid: 200 particles measure 3.6x and 1.85x between 0.01 and 0.5 nC, seeds 1
+// and 2 agreeing to 2%); the numbers themselves are the space-charge suite's.
+TEST(TrackCli, ChargeScalesTheCountedChargeAndTheSpaceChargeEffect) {
+  const std::string off = "track --particles 200 --space-charge off --screens gun_exit";
+  const Json a = track_json(off + " --charge 1e-10"), b = track_json(off + " --charge 3e-10");
+  const Json &sa = screen(a, "gun_exit"), &sb = screen(b, "gun_exit");
+  ASSERT_GT(sa["n_particles"].get<double>(), 100);
+  EXPECT_EQ(sa["n_particles"], sb["n_particles"]);
+  EXPECT_NEAR(sa["charge_C"].get<double>(), 1e-10 * sa["n_particles"].get<double>() / 200, 1e-12 * 1e-10);
+  EXPECT_NEAR(sb["charge_C"].get<double>(), 3 * sa["charge_C"].get<double>(), 1e-12 * 3e-10);
+  for (const auto& key : {"emit_nx_m", "emit_ny_m", "energy_MeV", "sigma_x_m", "sigma_t_s", "beta_x_m"})
+    EXPECT_NEAR(sa[key].get<double>(), sb[key].get<double>(), 1e-12 * std::abs(sb[key].get<double>()))
+        << key << ": the charge changed an orbit without space charge";
+  auto dir = temp_dir("track_charge");
+  std::ifstream fast((photoinj::testing::source_dir() / "beamlines" / "fast.toml").string());
+  std::ofstream((dir / "coarse.toml").string())
+      << fast.rdbuf() << "\n[space_charge]\nnx = 16\nny = 16\nnz = 16\n";
+  const std::string on =
+      "track --beamline " + (dir / "coarse.toml").string() + " --particles 200 --space-charge on --screens s@3cm";
+  const Json lo = track_json(on + " --charge 1e-11"), hi = track_json(on + " --charge 5e-10");
+  const Json &l = screen(lo, "s"), &h = screen(hi, "s");
+  std::printf("space charge at 3 cm: emit_nx %.3g -> %.3g m, sigma_x %.3g -> %.3g m (0.01 -> 0.5 nC)\n",
+              l["emit_nx_m"].get<double>(), h["emit_nx_m"].get<double>(), l["sigma_x_m"].get<double>(),
+              h["sigma_x_m"].get<double>());
+  EXPECT_GT(h["emit_nx_m"].get<double>(), 2.0 * l["emit_nx_m"].get<double>());
+  EXPECT_GT(h["sigma_x_m"].get<double>(), 1.4 * l["sigma_x_m"].get<double>());
+  std::filesystem::remove_all(dir);
+}
+
+// --energy-window W counts at a screen only the particles within W of the median kinetic energy (docs: track
+// --help). Reference: the dump of the same run (every particle, the window does not change tracking): the alive
+// particles within [E_med (1 - W), E_med (1 + W)] are exactly those counted, and the counted charge is theirs.
+// 30 deg off crest, no space charge, 200 particles at cc2_exit: measured 200, 150 and 52 counted at W = 0, 1e-3 and
+// 3e-4; the rms bunch length falls from 4.2 to 3.0 ps as the tail is cut.
+TEST(TrackCli, EnergyWindowCountsOnlyTheParticlesNearTheMedianEnergy) {
+  auto dir = temp_dir("track_window");
+  const std::string base = "track --particles 200 --phase 30 --space-charge off --screens cc2_exit";
+  const Json all = track_json(base + " --dump " + (dir / "d").string());
+  const photoinj::physics::Bunch dump = photoinj::physics::read_openpmd((dir / "d" / "cc2_exit.h5").string());
+  std::vector<double> ek;
+  for (const auto& p : dump)
+    if (p.alive()) ek.push_back(p.kinetic_eV());
+  ASSERT_GT(ek.size(), 100u);
+  EXPECT_EQ(screen(all, "cc2_exit")["n_particles"].get<double>(), static_cast<double>(ek.size()));
+  std::vector<double> sorted = ek;
+  std::sort(sorted.begin(), sorted.end());
+  const std::size_t n = sorted.size();
+  const double median = n % 2 ? sorted[n / 2] : 0.5 * (sorted[n / 2 - 1] + sorted[n / 2]);
+  double previous = static_cast<double>(n);
+  for (double w : {1e-3, 3e-4}) {
+    const Json j = track_json(base + " --energy-window " + std::to_string(w));
+    const Json& s = screen(j, "cc2_exit");
+    const double inside = static_cast<double>(std::count_if(
+        ek.begin(), ek.end(), [&](double e) { return e >= median * (1 - w) && e <= median * (1 + w); }));
+    std::printf("energy window %g: %g of %zu particles counted, sigma_t %.3g s\n", w, s["n_particles"].get<double>(),
+                n, s["sigma_t_s"].get<double>());
+    EXPECT_EQ(s["n_particles"].get<double>(), inside) << w;
+    EXPECT_LT(inside, previous) << w;  // a narrower window counts fewer
+    EXPECT_NEAR(s["charge_C"].get<double>(), 1e-9 * inside / 200, 1e-12 * 1e-9) << w;
+    EXPECT_LT(s["sigma_t_s"].get<double>(), screen(all, "cc2_exit")["sigma_t_s"].get<double>()) << w;
+    previous = inside;
+  }
+  EXPECT_GT(previous, 10);  // the narrowest window still holds a beam
   std::filesystem::remove_all(dir);
 }
