@@ -1,7 +1,8 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
 // `photoinj scan | merge | describe | render` end to end with the real tracker, kept small (few particles, no space
 // charge, to gun_exit): layout read back with h5py, determinism over jobs/threads/shards/MPI ranks, SIGKILL of the
-// real process and --resume, and every bad input a clear one-line error naming the file or key.
+// real process and --resume, describe --all, combine --allow-unfinished, render's noise and blur, and every bad
+// input a clear one-line error naming the file or key.
 #include <gtest/gtest.h>
 
 #include <fcntl.h>
@@ -11,12 +12,14 @@
 
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <random>
 
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "photoinj/physics/simulation.hpp"
 #include "photoinj/scans/dataset.hpp"
 #include "photoinj/scans/journal.hpp"
 #include "scan_test_support.hpp"
@@ -84,11 +87,13 @@ TEST(ScanCli, TinyScanLayoutReadBackWithH5py) {
   const std::string script = scantest::source_root() + "/tests/scans/check_dataset.py";
   const auto py = run("/usr/bin/python3 " + script + " " + (d / "data.h5") + " 3 18 gun_exit");
   EXPECT_EQ(py.status, 0) << py.output;
-  // The physics is plausible: about 4.3 MeV after the FAST gun near crest (the public FAST ASTRA model: 4.27 MeV).
+  // The physics is right: on crest the mean kinetic energy after the FAST gun is the public FAST ASTRA model's
+  // 4.27 MeV (quoted to three digits; the embedded models agree with its maps to ~0.1%). Measured at phase 0,
+  // solenoid 0.9, first laser: 4.26520, 4.26520, 4.26517 MeV with seeds 3, 4, 5 (scatter 3e-5 MeV), 0.0048 MeV
+  // (0.11%) below 4.27. Tolerance 0.015 MeV: 3x that deviation.
   const Dataset ds = read_dataset(d / "data.h5");
-  const double e = ds.outputs.at("gun_exit").at("energy_MeV")[2];  // phase 0, first laser
-  EXPECT_GT(e, 3.5);
-  EXPECT_LT(e, 5.0);
+  const double e = ds.outputs.at("gun_exit").at("energy_MeV")[2];  // phase 0, solenoid 0.9, first laser
+  EXPECT_NEAR(e, 4.27, 0.015);
   EXPECT_EQ(ds.status, std::vector<std::int8_t>(18, kDone));
   // The image laser's spec was made absolute, and its rendered image shows the spot (1.8 x 1.2 mm wide inside the
   // 4 mm field: its centre pixel lit, a corner dark).
@@ -147,64 +152,24 @@ TEST(ScanCli, SpaceChargeOnSameForAnyJobsAndThreads) {
   scantest::expect_same_results(ref, read_dataset(d / "t2.h5"));
 }
 
-namespace {
-// Point records (lines "P ...") in a scan's journal: the scan's durable progress.
-std::size_t journal_records(const std::string& dataset) {
-  std::ifstream in(Journal::path_for(dataset));
-  std::size_t n = 0;
-  for (std::string line; std::getline(in, line);) n += line.rfind("P ", 0) == 0;
-  return n;
-}
-}  // namespace
-
 // The real process, SIGKILLed at chosen points of its progress, then resumed: the file completes and equals an
 // uninterrupted run. The kills are triggered by progress, not by time (so the test does not depend on the
 // machine's speed or load): each attempt is killed once `k` more records than it started with are in the journal
-// (k = 0: as soon as the attempt holds its journal, before or during its first points). With --snapshot-every 0.05
-// the dataset is also rewritten while points run, so some kills land during file writes. The schedule adds at most
-// 5 records (plus those finishing between the poll and the kill) of the 12, so at least the first three attempts
-// cannot finish and are killed.
+// (k = 0: as soon as the attempt's journal has its header). With --snapshot-every 0.05 the dataset is also
+// rewritten while points run, so some kills land during file writes. The schedule adds at most 5 records (plus
+// those finishing between the poll and the kill) of the 12, so at least the first three attempts cannot finish.
 TEST(ScanCli, SigkillAndResumeEqualsUninterruptedRun) {
   Dir d("cli_sigkill");
   scantest::write_text(d / "s.toml", small_scan());
   ASSERT_EQ(run(scan_cmd(d / "s.toml", d / "ref.h5", "--jobs 2")).status, 0);
-  const std::string out = d / "killed.h5";
+  const std::string out = d / "killed.h5", journal = Journal::path_for(out);
   const std::size_t schedule[] = {0, 1, 1, 2, 1, 0};
   int kills = 0;
   for (int attempt = 0; attempt < 6; ++attempt) {
-    const std::size_t before = journal_records(out), target = before + schedule[attempt];
-    const pid_t pid = fork();
-    ASSERT_GE(pid, 0);
-    if (pid == 0) {
-      const int devnull = ::open("/dev/null", O_WRONLY);
-      ::dup2(devnull, 1);
-      ::dup2(devnull, 2);
-      const std::string e = exe(), toml = d / "s.toml";
-      std::vector<const char*> argv{e.c_str(), "scan", toml.c_str(),       "--out", out.c_str(),
-                                    "--jobs",  "2",    "--snapshot-every", "0.05"};
-      if (attempt > 0) argv.push_back("--resume");
-      argv.push_back(nullptr);
-      ::execv(e.c_str(), const_cast<char* const*>(argv.data()));
-      _exit(127);
-    }
-    // Poll the journal (1 ms) until the attempt has added its `k` records, or it has ended by itself. k = 0 waits
-    // for the journal's header line, written when the attempt has taken the file (a fresh scan rewrites it).
-    int status = 0;
-    bool exited = false;
-    for (;;) {
-      if (::waitpid(pid, &status, WNOHANG) == pid) {
-        exited = true;
-        break;
-      }
-      const std::string journal = photoinj::testing::file_bytes(Journal::path_for(out));
-      if (journal.find('\n') != std::string::npos && journal_records(out) >= target) break;
-      ::usleep(1000);
-    }
-    if (!exited) {
-      ::kill(pid, SIGKILL);
-      ::waitpid(pid, &status, 0);
-    }
-    if (WIFSIGNALED(status)) ++kills;
+    std::vector<std::string> argv{exe(), "scan", d / "s.toml", "--out", out, "--jobs", "2", "--snapshot-every", "0.05"};
+    if (attempt > 0) argv.push_back("--resume");
+    const std::size_t target = photoinj::testing::journal_records(journal) + schedule[attempt];
+    kills += photoinj::testing::kill_at_journal_records(argv, journal, target);
     if (fs::exists(out)) {
       EXPECT_NO_THROW(read_dataset(out)) << "attempt " << attempt;
     }
@@ -271,7 +236,62 @@ TEST(ScanCli, DescribePrintsTableOne) {
   for (std::size_t i = 0; i < ds.n_points(); ++i) passed += passes_filter(ds, "gun_exit", i);
   EXPECT_EQ(doc["screens"]["gun_exit"]["passed"], passed);
   EXPECT_GT(passed, 0u);
+  // Without --all the table has the surrogate's eight keys; --all adds the rest (spot sizes, bunch length, charge),
+  // each the max and min over the filtered points of its stored array.
+  EXPECT_FALSE(doc["screens"]["gun_exit"].contains("sigma_x_m")) << doc.dump();
+  const auto all = run(exe() + " describe " + (d / "data.h5") + " --json --all", false);
+  ASSERT_EQ(all.status, 0) << all.output;
+  const auto full = nlohmann::json::parse(all.output)["screens"]["gun_exit"];
+  EXPECT_EQ(full["passed"], passed);
+  for (const auto& key : photoinj::physics::beam_parameter_keys()) {
+    ASSERT_TRUE(full.contains(key)) << key << " not in " << full.dump();
+    double mx = -std::numeric_limits<double>::infinity(), mn = std::numeric_limits<double>::infinity();
+    for (std::size_t i = 0; i < ds.n_points(); ++i)
+      if (passes_filter(ds, "gun_exit", i)) {
+        mx = std::max(mx, ds.outputs.at("gun_exit").at(key)[i]);
+        mn = std::min(mn, ds.outputs.at("gun_exit").at(key)[i]);
+      }
+    EXPECT_EQ(full[key]["max"].get<double>(), mx) << key;
+    EXPECT_EQ(full[key]["min"].get<double>(), mn) << key;
+  }
+  const auto text = run(exe() + " describe " + (d / "data.h5") + " --all");
+  ASSERT_EQ(text.status, 0) << text.output;
+  for (const char* key : {"sigma_x_m", "sigma_t_s", "charge_C"})
+    EXPECT_NE(text.output.find(key), std::string::npos) << key << " not in: " << text.output;
   expect_error(exe() + " describe " + (d / "s.toml"), {"s.toml"});
+}
+
+// combine refuses an input whose scan is unfinished (its journal exists) and names it; with --allow-unfinished it
+// takes the points of that input's latest snapshot, and says so. The unfinished input is a real scan killed once
+// its journal holds 3 records (progress, not time), with a snapshot after every point (--snapshot-every 0.001), on
+// another phase grid than the finished input (so none of its points are duplicates).
+TEST(CombineCli, AllowUnfinishedTakesTheLatestSnapshot) {
+  Dir d("cli_combine_unfinished");
+  scantest::write_text(d / "a.toml", small_scan());
+  std::string other = small_scan();
+  other.replace(other.find("[-20.0, 0.0, 20.0]"), 18, "[-10.0, 10.0]");
+  scantest::write_text(d / "b.toml", other);
+  ASSERT_EQ(run(scan_cmd(d / "a.toml", d / "a.h5")).status, 0);
+  const std::string b = d / "b.h5";
+  ASSERT_TRUE(photoinj::testing::kill_at_journal_records(
+      {exe(), "scan", d / "b.toml", "--out", b, "--jobs", "1", "--snapshot-every", "0.001"}, Journal::path_for(b), 3))
+      << "the 8-point scan finished before its third record";
+  ASSERT_TRUE(fs::exists(Journal::path_for(b)));
+  const Dataset snapshot = read_dataset(b);
+  const std::size_t taken = snapshot.count(kDone) + snapshot.count(kFailed);
+  ASSERT_EQ(snapshot.n_points(), 8u);
+  ASSERT_LT(taken, 8u);
+  expect_error(exe() + " combine " + (d / "a.h5") + " " + b + " --out " + (d / "c.h5"),
+               {b, "unfinished", "--allow-unfinished"});
+  EXPECT_FALSE(fs::exists(d / "c.h5"));
+  const auto r = run(exe() + " combine " + (d / "a.h5") + " " + b + " --out " + (d / "c.h5") + " --allow-unfinished");
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find(std::to_string(taken) + " of 8 points taken"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("unfinished: its latest snapshot"), std::string::npos) << r.output;
+  const Dataset c = read_dataset(d / "c.h5");
+  EXPECT_EQ(c.n_points(), 12u + taken);
+  EXPECT_EQ(c.count(kNotRun), 0u);
+  EXPECT_TRUE(fs::exists(Journal::path_for(b)));  // the unfinished input is left as it was, resumable
 }
 
 TEST(RenderCli, WritesPngAndTiffAtTheRequestedDepthAndSize) {
@@ -298,6 +318,70 @@ TEST(RenderCli, WritesPngAndTiffAtTheRequestedDepthAndSize) {
   EXPECT_EQ(m.rows, 64);
   expect_error(exe() + " render --laser donut:r=1mm --out " + (d / "x.png"), {"donut"});
   expect_error(exe() + " render --laser tophat:r=1mm --out " + (d / "x.bmp"), {"x.bmp"});
+}
+
+// --noise and --blur have the size asked. Images as 32-bit float TIFF (no quantization), 128 px over 4 mm.
+// Noise: the difference from the noiseless image, over the pixels between 25% and 75% of full scale (where the
+// clamp to [0, 1] cannot act: 8 sigma away), has rms = --noise and mean 0. Blur: a Gaussian point-spread function
+// of rms b convolved with the spot adds b^2 to its second moments, so sqrt(var(blurred) - var(sharp)) = b in x and
+// y. Measured (printed): noise rms / 0.03 = 1.0232, 1.0042, 0.9890 with seeds 1, 2, 3 over 3820 pixels (rms
+// deviation 1.5%; the sampling error of an rms of 3820 values is 1/sqrt(2 x 3820) = 1.1%): tolerance 4.5%; blur
+// 99.98 and 199.94 um for 100 and 200 um (-0.03%: the kernel's truncation and the pixels): tolerance 0.1%.
+TEST(RenderCli, NoiseAndBlurHaveTheConfiguredSize) {
+  Dir d("cli_render_fx");
+  auto render = [&](const std::string& laser, const std::string& name, const std::string& fx) {
+    const auto r =
+        run(exe() + " render --laser " + laser + " --size 128 --fov 4mm --bits 32 --out " + (d / name) + " " + fx);
+    EXPECT_EQ(r.status, 0) << r.output;
+    cv::Mat m = cv::imread(d / name, cv::IMREAD_UNCHANGED);
+    EXPECT_EQ(m.type(), CV_32F);
+    return m;
+  };
+  const std::string gauss = "gaussian:sx=0.6mm,sy=0.9mm";
+  const cv::Mat clean = render(gauss, "g.tif", "");
+  for (int seed : {1, 2, 3}) {
+    const cv::Mat noisy = render(gauss, "gn.tif", "--noise 0.03 --seed " + std::to_string(seed));
+    double sum = 0, sum2 = 0;
+    int n = 0;
+    for (int i = 0; i < clean.rows; ++i)
+      for (int j = 0; j < clean.cols; ++j) {
+        const double c = clean.at<float>(i, j);
+        if (c < 0.25 || c > 0.75) continue;
+        const double e = noisy.at<float>(i, j) - c;
+        sum += e;
+        sum2 += e * e;
+        ++n;
+      }
+    const double mean = sum / n, rms = std::sqrt(sum2 / n - mean * mean);
+    std::printf("noise 0.03, seed %d: rms %.5f (ratio %.4f), mean %+.2e over %d pixels\n", seed, rms, rms / 0.03, mean,
+                n);
+    ASSERT_GT(n, 1000);
+    EXPECT_NEAR(rms / 0.03, 1.0, 0.045);
+    EXPECT_NEAR(mean, 0.0, 4 * 0.03 / std::sqrt(n));  // 4 standard errors of the mean
+  }
+  // Second moments in m^2 about the centroid, pixel centres at (k + 0.5) * 4 mm / 128.
+  auto variances = [](const cv::Mat& m) {
+    const double px = 4e-3 / m.cols;
+    double w = 0, sx = 0, sy = 0, sxx = 0, syy = 0;
+    for (int i = 0; i < m.rows; ++i)
+      for (int j = 0; j < m.cols; ++j) {
+        const double v = m.at<float>(i, j), x = (j + 0.5) * px, y = (i + 0.5) * px;
+        w += v;
+        sx += v * x;
+        sy += v * y;
+        sxx += v * x * x;
+        syy += v * y * y;
+      }
+    return std::make_pair(sxx / w - (sx / w) * (sx / w), syy / w - (sy / w) * (sy / w));
+  };
+  const auto sharp = variances(render("tophat:r=1mm", "t.tif", ""));
+  for (double b_um : {100.0, 200.0}) {
+    const auto blurred = variances(render("tophat:r=1mm", "tb.tif", "--blur " + std::to_string(int(b_um)) + "um"));
+    const double bx = std::sqrt(blurred.first - sharp.first), by = std::sqrt(blurred.second - sharp.second);
+    std::printf("blur %.0f um: measured %.2f um in x, %.2f um in y\n", b_um, bx * 1e6, by * 1e6);
+    EXPECT_NEAR(bx / (b_um * 1e-6), 1.0, 1e-3) << b_um;
+    EXPECT_NEAR(by / (b_um * 1e-6), 1.0, 1e-3) << b_um;
+  }
 }
 
 // The datasets kept in git (data/README.md) are what the paper-scale results train on instead of scanning for hours:
