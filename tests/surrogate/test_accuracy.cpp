@@ -2,13 +2,14 @@
 // Training the default network with the default recipe (only the epoch budget shortened) on a synthetic dataset
 // whose beam parameters are known smooth functions of the image moments and the settings (synthetic.hpp) reaches
 // a stated accuracy, as % of each parameter's range (the paper's Table 2 measure):
-//   validation (random points of the training distributions): MAE <= 2% of range for every parameter;
+//   validation (random points of the training distributions): MAE <= 1.2% of range for every parameter;
 //   test (two whole distributions never seen in training, one top-hat and one Gaussian): MAE <= 4%.
-// Why these numbers: the paper's gun model reached 0.4% to 1.8% on validation; a smooth synthetic target with
-// ~640 training points and 150 epochs reaches ~0.5-1% in our runs, so 2% leaves margin for seeds and compilers
-// while still failing for a network that learned only the mean (~25% of range) or ignored the image (the test
-// distributions then miss by the spread between distributions, > 5%). Held-out distributions are interpolation
-// in image space, harder than validation: twice the tolerance, as the project's target "test MAE <= 2x validation".
+// Measured (the worst of the eight parameters), training seeds 1, 2, 3: validation 0.40%, 0.36%, 0.39%; test
+// 1.82%, 2.15%, 2.87% (emit_ny_m each time). The validation bound is 3x its worst; the test bound, 1.4x its worst,
+// is kept at 4% (the project's target "test MAE <= 2x validation" of the paper's 1.8%; the held-out distributions
+// are interpolation in image space, harder and noisier across seeds than validation). Both still fail a network
+// that learned only the mean (~25% of range) or ignored the image (the test distributions then miss by the spread
+// between distributions, > 5%).
 #include <gtest/gtest.h>
 
 #include <cstdio>
@@ -41,7 +42,7 @@ TEST(Accuracy, SyntheticDatasetDefaultRecipe) {
   ASSERT_EQ(e.splits[2].name, "test");
   EXPECT_EQ(m.record.test_lasers.size(), 2u);
   for (std::size_t k = 0; k < kOutputs; ++k) {
-    EXPECT_LE(e.splits[1].params[k].mae_pct_of_range, 2.0) << "validation " << output_keys()[k];
+    EXPECT_LE(e.splits[1].params[k].mae_pct_of_range, 1.2) << "validation " << output_keys()[k];
     EXPECT_LE(e.splits[2].params[k].mae_pct_of_range, 4.0) << "test " << output_keys()[k];
   }
 }
