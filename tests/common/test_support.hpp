@@ -57,13 +57,13 @@ inline bool references_required() {
 }
 /// Skips the current test with `message` (a stream expression) because a reference map is missing, or fails it
 /// when PHOTOINJ_REQUIRE_REFERENCES=1.
-#define PHOTOINJ_SKIP_WITHOUT_REFERENCE(message)                                                    \
-  do {                                                                                              \
-    if (::photoinj::testing::references_required()) {                                              \
+#define PHOTOINJ_SKIP_WITHOUT_REFERENCE(message)                                                 \
+  do {                                                                                           \
+    if (::photoinj::testing::references_required()) {                                            \
       FAIL() << message << " (PHOTOINJ_REQUIRE_REFERENCES=1: a missing reference is a failure)"; \
-    } else {                                                                                        \
-      GTEST_SKIP() << message;                                                                      \
-    }                                                                                               \
+    } else {                                                                                     \
+      GTEST_SKIP() << message;                                                                   \
+    }                                                                                            \
   } while (0)
 inline std::filesystem::path source_dir() {
   const std::string d = setting("PHOTOINJ_SOURCE_DIR", PHOTOINJ_TEST_SOURCE_DIR);

@@ -75,11 +75,12 @@ double voltage_profile(const AxisProfile& p, double k) {
 
 const double kK = 2 * constants::pi * 1.3e9 / constants::c_m_per_s;
 
-#define REQUIRE_REF(s, name)                                                                              \
-  if (s.z_m.empty())                                                                                      \
-  PHOTOINJ_SKIP_WITHOUT_REFERENCE("fast-reference/" name                                                 \
-                                  " is absent under PHOTOINJ_SHARED_DIR (a fresh clone has none); the "  \
-                                  "agreement with the public FAST maps is checked where the reference material exists")
+#define REQUIRE_REF(s, name)                                                \
+  if (s.z_m.empty())                                                        \
+  PHOTOINJ_SKIP_WITHOUT_REFERENCE(                                          \
+      "fast-reference/" name                                                \
+      " is absent under PHOTOINJ_SHARED_DIR (a fresh clone has none); the " \
+      "agreement with the public FAST maps is checked where the reference material exists")
 
 }  // namespace
 
@@ -129,7 +130,8 @@ TEST(ReferenceMaps, AstraFilesLoadAsProfiles) {
   // mesh noise it removes; 0.1% RMS of the peak bounds that (SUPERFISH prints 7 digits; the noise is far lower).
   for (const char* name : {"rfgun_SF2013.dat", "tesla_SF2013.dat", "fastbothsol_main100A.dat", "sol_alone_100A.dat"}) {
     const AxisSamples s = load_ref(name);
-    if (s.z_m.empty()) PHOTOINJ_SKIP_WITHOUT_REFERENCE("fast-reference/" << name << " is absent under PHOTOINJ_SHARED_DIR");
+    if (s.z_m.empty())
+      PHOTOINJ_SKIP_WITHOUT_REFERENCE("fast-reference/" << name << " is absent under PHOTOINJ_SHARED_DIR");
     const AxisProfile p = load_astra_profile(photoinj::testing::fast_reference(name).string());
     const double rms = rms_diff(s, [&](double z) { return p.eval(z).f; });
     std::printf("%s: spline fit of the file, RMS %.2g%% of peak\n", name, 100 * rms);

@@ -132,9 +132,10 @@ TEST(SpaceChargeSmall, FreeExpansionFollowsTheEnvelopeEquation) {
   for (const auto& sc : r.screens) {
     const double sv = sc.z_m - z0;
     const double ex = at(a_grid, sv) / a0 * sx0, ey = at(b_grid, sv) / b0 * sy0;
-    std::printf("free expansion (%d particles, seed %llu) z - z0 = %.3f m: sigma_x/envelope %.4f, sigma_y/envelope "
-                "%.4f\n",
-                n, static_cast<unsigned long long>(seed), sv, sc.sigma_x_m / ex, sc.sigma_y_m / ey);
+    std::printf(
+        "free expansion (%d particles, seed %llu) z - z0 = %.3f m: sigma_x/envelope %.4f, sigma_y/envelope "
+        "%.4f\n",
+        n, static_cast<unsigned long long>(seed), sv, sc.sigma_x_m / ex, sc.sigma_y_m / ey);
     EXPECT_EQ(sc.n_particles, n);
     EXPECT_NEAR(sc.sigma_x_m / ex, 1.0, 0.025) << sc.name;
     EXPECT_NEAR(sc.sigma_y_m / ey, 1.0, 0.025) << sc.name;
@@ -163,14 +164,14 @@ TEST(SpaceChargeSmall, FastGunFewParticles) {
   const auto& a = on.screens[0];
   EXPECT_GE(a.n_particles, 0.95 * 300);
   EXPECT_NEAR(a.charge_C, 1e-10 * a.n_particles / 300, 1e-12 * 1e-10);
-  for (const auto& key : physics::beam_parameter_keys())
-    EXPECT_TRUE(std::isfinite(physics::parameter(a, key))) << key;
+  for (const auto& key : physics::beam_parameter_keys()) EXPECT_TRUE(std::isfinite(physics::parameter(a, key))) << key;
   ts.space_charge = false;
   const auto off = physics::simulate(beamline, ts);
   const auto& b = off.screens[0];
-  std::printf("FAST 300 particles, 0.1 nC at 3 cm: %g transmitted; sigma_x %.4g -> %.4g m, emit_nx %.4g -> %.4g m "
-              "(no space charge -> space charge)\n",
-              a.n_particles, b.sigma_x_m, a.sigma_x_m, b.emit_nx_m, a.emit_nx_m);
+  std::printf(
+      "FAST 300 particles, 0.1 nC at 3 cm: %g transmitted; sigma_x %.4g -> %.4g m, emit_nx %.4g -> %.4g m "
+      "(no space charge -> space charge)\n",
+      a.n_particles, b.sigma_x_m, a.sigma_x_m, b.emit_nx_m, a.emit_nx_m);
   EXPECT_GT(a.sigma_x_m, 1.1 * b.sigma_x_m);
   EXPECT_GT(a.emit_nx_m, 1.2 * b.emit_nx_m);
 }

@@ -212,8 +212,7 @@ TEST(TrackCli, ChargeScalesTheCountedChargeAndTheSpaceChargeEffect) {
         << key << ": the charge changed an orbit without space charge";
   auto dir = temp_dir("track_charge");
   std::ifstream fast((photoinj::testing::source_dir() / "beamlines" / "fast.toml").string());
-  std::ofstream((dir / "coarse.toml").string())
-      << fast.rdbuf() << "\n[space_charge]\nnx = 16\nny = 16\nnz = 16\n";
+  std::ofstream((dir / "coarse.toml").string()) << fast.rdbuf() << "\n[space_charge]\nnx = 16\nny = 16\nnz = 16\n";
   const std::string on =
       "track --beamline " + (dir / "coarse.toml").string() + " --particles 200 --space-charge on --screens s@3cm";
   const Json lo = track_json(on + " --charge 1e-11"), hi = track_json(on + " --charge 5e-10");
@@ -249,10 +248,10 @@ TEST(TrackCli, EnergyWindowCountsOnlyTheParticlesNearTheMedianEnergy) {
   for (double w : {1e-3, 3e-4}) {
     const Json j = track_json(base + " --energy-window " + std::to_string(w));
     const Json& s = screen(j, "cc2_exit");
-    const double inside = static_cast<double>(std::count_if(
-        ek.begin(), ek.end(), [&](double e) { return e >= median * (1 - w) && e <= median * (1 + w); }));
-    std::printf("energy window %g: %g of %zu particles counted, sigma_t %.3g s\n", w, s["n_particles"].get<double>(),
-                n, s["sigma_t_s"].get<double>());
+    const double inside = static_cast<double>(
+        std::count_if(ek.begin(), ek.end(), [&](double e) { return e >= median * (1 - w) && e <= median * (1 + w); }));
+    std::printf("energy window %g: %g of %zu particles counted, sigma_t %.3g s\n", w, s["n_particles"].get<double>(), n,
+                s["sigma_t_s"].get<double>());
     EXPECT_EQ(s["n_particles"].get<double>(), inside) << w;
     EXPECT_LT(inside, previous) << w;  // a narrower window counts fewer
     EXPECT_NEAR(s["charge_C"].get<double>(), 1e-9 * inside / 200, 1e-12 * 1e-9) << w;

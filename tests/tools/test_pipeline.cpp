@@ -178,6 +178,38 @@ TEST_F(PipelineFixture, CompareReportsAnEnsemblesSpread) {
   }
 }
 
+// compare --resume: the tracker's scan of a compare run, SIGKILLed once its journal (of --data-out) holds 2 of the
+// 6 points (progress, not time), is continued by --resume to the same tracker values and the same report as an
+// uninterrupted run (the surrogate is deterministic, the scan resumes bit for bit: ScanCli tests).
+TEST_F(PipelineFixture, CompareResumedAfterAKillEqualsAnUninterruptedRun) {
+  ASSERT_EQ(pipeline.status, 0) << pipeline.output;
+  const fs::path out = dir / "out";
+  const std::string model = (out / "model.h5").string(), scan = (dir / "compare_scan.toml").string();
+  const std::string base = exe() + " compare --model " + model + " --scan " + scan + " --json --progress off --jobs 1";
+  auto ref = run(base + " --data-out " + (dir / "cmp_ref.h5").string(), false);
+  ASSERT_EQ(ref.status, 0) << ref.output;
+  const std::string killed = (dir / "cmp_killed.h5").string();
+  ASSERT_TRUE(photoinj::testing::kill_at_journal_records({exe(), "compare", "--model", model, "--scan", scan, "--json",
+                                                          "--progress", "off", "--jobs", "1", "--data-out", killed},
+                                                         killed + ".journal", 2))
+      << "compare finished before its second point";
+  ASSERT_TRUE(fs::exists(killed + ".journal"));
+  auto resumed = run(base + " --data-out " + killed + " --resume", false);
+  ASSERT_EQ(resumed.status, 0) << resumed.output;
+  EXPECT_FALSE(fs::exists(killed + ".journal"));
+  const auto a = nlohmann::json::parse(ref.output), b = nlohmann::json::parse(resumed.output);
+  EXPECT_EQ(b["points"], a["points"]);
+  for (const char* key :
+       {"n_particles", "emit_nx_m", "emit_ny_m", "alpha_x", "alpha_y", "beta_x_m", "beta_y_m", "energy_MeV"})
+    EXPECT_EQ(b[key]["mae"].get<double>(), a[key]["mae"].get<double>()) << key;
+  auto fa = photoinj::h5::open_file((dir / "cmp_ref.h5").string());
+  auto fb = photoinj::h5::open_file(killed);
+  for (const char* key : {"energy_MeV", "emit_nx_m", "beta_y_m", "sigma_t_s"})
+    EXPECT_EQ(photoinj::h5::read<double>(fb, std::string("/outputs/gun_exit/") + key),
+              photoinj::h5::read<double>(fa, std::string("/outputs/gun_exit/") + key))
+        << key;
+}
+
 TEST(Figures, BadInputFailsLoudly) {
   const std::string script = (photoinj::testing::source_dir() / "tools/plots/figures.py").string();
   const auto dir = photoinj::testing::temp_dir("figures_bad");
