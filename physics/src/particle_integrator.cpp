@@ -251,6 +251,14 @@ void from_block(const double* y, double t_s, Particle& p) {
   p.t = t_s;
 }
 
+/// Marks a member lost, why, with the state ys at tau (c sigma, m).
+void lose(Member& m, Status why, const double* ys, double tau_m) {
+  from_block(ys, tau_m / c + m.offset_s, *m.p);
+  m.p->status = why;
+  m.p->lost_z_m = ys[2];
+  m.p->lost_t_s = tau_m / c + m.offset_s;
+}
+
 }  // namespace
 
 int GroupRhs::eval(double tau, const double* y, double* ydot) {
@@ -385,24 +393,13 @@ double GroupIntegrator::find_crossing(double ta, double fa, double tb, double fb
   return tc;
 }
 
-void GroupIntegrator::advance(std::vector<Member>& members, double sigma0_s, double sigma_stop_s,
-                              const std::vector<double>& screen_z, std::size_t last_screen, bool freeze_on_finish,
-                              const CrossFn& on_cross, double& h_hint, std::int64_t& steps) {
+std::size_t GroupIntegrator::load(std::vector<Member>& members, const AdvanceRequest& request) {
   const std::size_t n = members.size();
-  if (n == 0) return;
-  if (n > capacity_) throw Error("GroupIntegrator: group larger than its capacity");
-  const double tau0 = c * sigma0_s, tau_stop = c * sigma_stop_s;
-  if (!(tau0 < tau_stop)) return;
+  const double tau0 = c * request.sigma_start_s;
   rhs_.n = n;
   std::fill(rhs_.frozen.begin(), rhs_.frozen.end(), 1);
   std::fill(done_.begin(), done_.end(), 0);
   std::fill(y_.begin(), y_.end(), 0.0);
-  auto lose = [&](Member& m, Status why, const double* ys, double tau_s) {
-    from_block(ys, tau_s / c + m.offset_s, *m.p);
-    m.p->status = why;
-    m.p->lost_z_m = ys[2];
-    m.p->lost_t_s = tau_s / c + m.offset_s;
-  };
   std::size_t moving = 0;
   rhs_.any_held = false;
   for (std::size_t i = 0; i < n; ++i) {
@@ -416,14 +413,166 @@ void GroupIntegrator::advance(std::vector<Member>& members, double sigma0_s, dou
       lose(m, Status::LostAperture, &y_[S * i], tau0);
       continue;
     }
-    if (freeze_on_finish && m.finished) continue;
+    if (request.finish == FinishPolicy::Freeze && m.finished) continue;
     rhs_.frozen[i] = 0;
     ++moving;
   }
+  return moving;
+}
+
+void GroupIntegrator::recover_from_failure(std::vector<Member>& members, const AdvanceRequest& request,
+                                           const CrossFn& on_cross, StepState& state, int flag, double tau_prev) {
+  const std::size_t n = members.size();
+  if (n > 1) {
+    // One member may be the culprit: go on with each remaining member alone from the last good state.
+    std::vector<std::size_t> rest;
+    for (std::size_t i = 0; i < n; ++i)
+      if (!rhs_.frozen[i] && !done_[i]) {
+        from_block(&yprev_[S * i], tau_prev / c + members[i].offset_s, *members[i].p);
+        rest.push_back(i);
+      }
+    stepper_->add_stats(stats_);
+    AdvanceRequest rest_request = request;
+    rest_request.sigma_start_s = tau_prev / c;
+    advance_singly(members, rest, rest_request, on_cross, state);
+    return;
+  }
+  std::string msg = stepper_->flag_name(flag);
+  if (rhs_.error) {
+    try {
+      std::rethrow_exception(rhs_.error);
+    } catch (const std::exception& e) {
+      msg += std::string(" (field evaluation: ") + e.what() + ")";
+    } catch (...) {
+      msg += " (field evaluation failed)";
+    }
+  } else if (!stepper_->last_message.empty()) {
+    msg += " (" + stepper_->last_message + ")";
+  }
+  members[0].failure = msg;
+  ++stats_.failures;
+  lose(members[0], Status::IntegratorFailed, &yprev_[0], tau_prev);
+}
+
+GroupIntegrator::StepLoss GroupIntegrator::find_loss(const Member& m, std::size_t i) {
+  const double tau_prev = tau_prev_, tau = tau_now_;
+  const double* yi = &y_[S * i];
+  const double* yp = &yprev_[S * i];
+  StepLoss loss;
+  if (m.p->cathode_armed && yi[2] < 0.0) {
+    loss.tau_m = find_crossing(
+        tau_prev, -yp[2], tau, -yi[2], i, [](const double* s) { return -s[2]; }, ywork_.data(), 0.0);
+    std::copy(&ywork_[S * i], &ywork_[S * i] + S, loss.y);
+    loss.y[2] = 0.0;
+    loss.why = Status::LostCathode;
+  }
+  auto aperture_loss = [&](double ta, double fa, double tb, double fb) {
+    const double t_ap = find_crossing(
+        ta, fa, tb, fb, i, [this](const double* s) { return aperture_excess(s); }, ywork_.data());
+    if (t_ap < loss.tau_m) {
+      loss.tau_m = t_ap;
+      std::copy(&ywork_[S * i], &ywork_[S * i] + S, loss.y);
+      loss.why = Status::LostAperture;
+    }
+  };
+  const double ex_prev = aperture_excess(yp), ex_now = aperture_excess(yi);
+  if (ex_now > 0.0) {
+    aperture_loss(tau_prev, ex_prev, tau, ex_now);
+  } else if (!iris_z_.empty()) {
+    // Irises passed inside the step: check the radius on their planes when the particle is near the wall.
+    const double zlo = std::min(yp[2], yi[2]), zhi = std::max(yp[2], yi[2]);
+    const double r2 = std::max(yp[0] * yp[0] + yp[1] * yp[1], yi[0] * yi[0] + yi[1] * yi[1]);
+    auto it = std::upper_bound(iris_z_.begin(), iris_z_.end(), zlo);
+    for (; it != iris_z_.end() && *it < zhi; ++it) {
+      const double R = beamline_.aperture.radius_at(*it);
+      if (r2 < 0.64 * R * R) continue;  // far from the wall (the radius changes little within a step)
+      const double zi = *it;
+      const double t_i = find_crossing(
+          tau_prev, yp[2] - zi, tau, yi[2] - zi, i, [zi](const double* s) { return s[2] - zi; }, ywork_.data(), zi);
+      double ymid[S];
+      std::copy(&ywork_[S * i], &ywork_[S * i] + S, ymid);
+      const double ex_mid = aperture_excess(ymid);
+      if (ex_mid > 0.0) {
+        aperture_loss(tau_prev, ex_prev, t_i, ex_mid);
+        break;
+      }
+    }
+  }
+  return loss;
+}
+
+void GroupIntegrator::cross_screens(Member& m, std::size_t i, double tau_loss, const AdvanceRequest& request,
+                                    const CrossFn& on_cross) {
+  const double tau_prev = tau_prev_, tau = tau_now_;
+  const double* yi = &y_[S * i];
+  const double* yp = &yprev_[S * i];
+  const std::span<const double> screen_z = request.screen_z_m;
+  std::size_t& next = *m.next_screen;
+  while (next < screen_z.size() && yp[2] < screen_z[next] && yi[2] >= screen_z[next]) {
+    const double zs = screen_z[next];
+    const double t_s = find_crossing(
+        tau_prev, yp[2] - zs, tau, yi[2] - zs, i, [zs](const double* s) { return s[2] - zs; }, ywork_.data(), zs);
+    if (t_s > tau_loss) break;
+    Particle at = *m.p;
+    from_block(&ywork_[S * i], t_s / c + m.offset_s, at);
+    at.z = zs;
+    on_cross(m.index, next, at);
+    if (next + 1 == screen_z.size()) m.finished = true;
+    ++next;
+  }
+}
+
+bool GroupIntegrator::watch(Member& m, std::size_t i, const AdvanceRequest& request, const CrossFn& on_cross,
+                            bool& froze) {
+  const double* yi = &y_[S * i];
+  const StepLoss loss = find_loss(m, i);
+  cross_screens(m, i, loss.tau_m, request, on_cross);
+  if (loss.why != Status::Alive) {  // (after any screens it crossed first)
+    lose(m, loss.why, loss.y, loss.tau_m);
+    rhs_.frozen[i] = 1;
+    froze = true;
+    return false;
+  }
+  if (!m.p->cathode_armed && yi[2] >= 0.0) m.p->cathode_armed = true;
+  if (m.finished && request.finish == FinishPolicy::Freeze) {
+    // Done: its state stays as it was on the last screen's plane. It keeps moving in the ODE (no reset of the
+    // integrator: its members are alike and finish within a few steps of each other) but is no longer watched.
+    if (!done_[i]) {
+      done_[i] = 1;
+      from_block(yi, tau_now_ / c + m.offset_s, *m.p);
+    }
+    return false;
+  }
+  return true;
+}
+
+void GroupIntegrator::stop_at_step_limit(std::vector<Member>& members) {
+  for (std::size_t i = 0; i < members.size(); ++i)
+    if (!rhs_.frozen[i] && !done_[i]) {
+      lose(members[i], Status::StepLimit, &y_[S * i], tau_now_);
+      rhs_.frozen[i] = 1;
+    }
+}
+
+void GroupIntegrator::store_moving(std::vector<Member>& members, const AdvanceRequest& request, double tau) {
+  const double tau_stop = c * request.sigma_stop_s;
+  for (std::size_t i = 0; i < members.size(); ++i)
+    if (!rhs_.frozen[i] && !done_[i])
+      from_block(&y_[S * i], (tau >= tau_stop ? request.sigma_stop_s : tau / c) + members[i].offset_s, *members[i].p);
+}
+
+void GroupIntegrator::advance(std::vector<Member>& members, const AdvanceRequest& request, const CrossFn& on_cross,
+                              StepState& state) {
+  const std::size_t n = members.size();
+  if (n == 0) return;
+  if (n > capacity_) throw Error("GroupIntegrator: group larger than its capacity");
+  const double tau0 = c * request.sigma_start_s, tau_stop = c * request.sigma_stop_s;
+  if (!(tau0 < tau_stop)) return;
+  const std::size_t moving = load(members, request);
   if (moving == 0) return;
   rhs_.error = nullptr;
   stepper_->last_message.clear();
-  stepper_->reinit(tau0, y_.data(), h_hint, tau_stop);
+  stepper_->reinit(tau0, y_.data(), state.h_m, tau_stop);
   stats_.particles += static_cast<std::int64_t>(moving);
   ++stats_.groups;
   double tau = tau0;
@@ -435,158 +584,46 @@ void GroupIntegrator::advance(std::vector<Member>& members, double sigma0_s, dou
     tau_prev_ = tau_prev;
     tau_now_ = tau;
     if (flag < 0) {
-      if (n > 1) {
-        // One member may be the culprit: go on with each remaining member alone from the last good state.
-        std::vector<std::size_t> rest;
-        for (std::size_t i = 0; i < n; ++i)
-          if (!rhs_.frozen[i] && !done_[i]) {
-            from_block(&yprev_[S * i], tau_prev / c + members[i].offset_s, *members[i].p);
-            rest.push_back(i);
-          }
-        stepper_->add_stats(stats_);
-        advance_singly(members, rest, tau_prev / c, sigma_stop_s, screen_z, last_screen, freeze_on_finish, on_cross,
-                       h_hint, steps);
-        return;
-      }
-      std::string msg = stepper_->flag_name(flag);
-      if (rhs_.error) {
-        try {
-          std::rethrow_exception(rhs_.error);
-        } catch (const std::exception& e) {
-          msg += std::string(" (field evaluation: ") + e.what() + ")";
-        } catch (...) {
-          msg += " (field evaluation failed)";
-        }
-      } else if (!stepper_->last_message.empty()) {
-        msg += " (" + stepper_->last_message + ")";
-      }
-      members[0].failure = msg;
-      ++stats_.failures;
-      lose(members[0], Status::IntegratorFailed, &yprev_[0], tau_prev);
+      recover_from_failure(members, request, on_cross, state, flag, tau_prev);
+      if (n > 1) return;  // the members went on one by one
       break;
     }
-    ++steps;
+    ++state.steps;
     stats_.particle_steps += static_cast<std::int64_t>(watched);
     bool froze = false;
     std::size_t still = 0;
     for (std::size_t i = 0; i < n; ++i) {
       if (rhs_.frozen[i] || done_[i]) continue;
-      Member& m = members[i];
-      const double* yi = &y_[S * i];
-      const double* yp = &yprev_[S * i];
-      // Losses inside this step: the earliest of the cathode (z back below 0) and the aperture.
-      double tau_loss = std::numeric_limits<double>::infinity();
-      Status loss = Status::Alive;
-      double yloss[S] = {0, 0, 0, 0, 0, 0};
-      if (m.p->cathode_armed && yi[2] < 0.0) {
-        tau_loss = find_crossing(
-            tau_prev, -yp[2], tau, -yi[2], i, [](const double* s) { return -s[2]; }, ywork_.data(), 0.0);
-        std::copy(&ywork_[S * i], &ywork_[S * i] + S, yloss);
-        yloss[2] = 0.0;
-        loss = Status::LostCathode;
-      }
-      auto aperture_loss = [&](double ta, double fa, double tb, double fb) {
-        const double t_ap = find_crossing(
-            ta, fa, tb, fb, i, [this](const double* s) { return aperture_excess(s); }, ywork_.data());
-        if (t_ap < tau_loss) {
-          tau_loss = t_ap;
-          std::copy(&ywork_[S * i], &ywork_[S * i] + S, yloss);
-          loss = Status::LostAperture;
-        }
-      };
-      const double ex_prev = aperture_excess(yp), ex_now = aperture_excess(yi);
-      if (ex_now > 0.0) {
-        aperture_loss(tau_prev, ex_prev, tau, ex_now);
-      } else if (!iris_z_.empty()) {
-        // Irises passed inside the step: check the radius on their planes when the particle is near the wall.
-        const double zlo = std::min(yp[2], yi[2]), zhi = std::max(yp[2], yi[2]);
-        const double r2 = std::max(yp[0] * yp[0] + yp[1] * yp[1], yi[0] * yi[0] + yi[1] * yi[1]);
-        auto it = std::upper_bound(iris_z_.begin(), iris_z_.end(), zlo);
-        for (; it != iris_z_.end() && *it < zhi; ++it) {
-          const double R = beamline_.aperture.radius_at(*it);
-          if (r2 < 0.64 * R * R) continue;  // far from the wall (the radius changes little within a step)
-          const double zi = *it;
-          const double t_i = find_crossing(
-              tau_prev, yp[2] - zi, tau, yi[2] - zi, i, [zi](const double* s) { return s[2] - zi; }, ywork_.data(), zi);
-          double ymid[S];
-          std::copy(&ywork_[S * i], &ywork_[S * i] + S, ymid);
-          const double ex_mid = aperture_excess(ymid);
-          if (ex_mid > 0.0) {
-            aperture_loss(tau_prev, ex_prev, t_i, ex_mid);
-            break;
-          }
-        }
-      }
-      // Screens crossed (forward) in this step before any loss, in z order.
-      std::size_t& next = *m.next_screen;
-      while (next < screen_z.size() && yp[2] < screen_z[next] && yi[2] >= screen_z[next]) {
-        const double zs = screen_z[next];
-        const double t_s = find_crossing(
-            tau_prev, yp[2] - zs, tau, yi[2] - zs, i, [zs](const double* s) { return s[2] - zs; }, ywork_.data(), zs);
-        if (t_s > tau_loss) break;
-        Particle at = *m.p;
-        from_block(&ywork_[S * i], t_s / c + m.offset_s, at);
-        at.z = zs;
-        on_cross(m.index, next, at);
-        if (next == last_screen) m.finished = true;
-        ++next;
-      }
-      if (loss != Status::Alive) {  // (after any screens it crossed first)
-        lose(m, loss, yloss, tau_loss);
-        rhs_.frozen[i] = 1;
-        froze = true;
-        continue;
-      }
-      if (!m.p->cathode_armed && yi[2] >= 0.0) m.p->cathode_armed = true;
-      if (m.finished && freeze_on_finish) {
-        // Done: its state stays as it was on the last screen's plane. It keeps moving in the ODE (no reset of the
-        // integrator: its members are alike and finish within a few steps of each other) but is no longer watched.
-        if (!done_[i]) {
-          done_[i] = 1;
-          from_block(yi, tau / c + m.offset_s, *m.p);
-        }
-        continue;
-      }
-      ++still;
+      if (watch(members[i], i, request, on_cross, froze)) ++still;
     }
     watched = still;
     if (still == 0) break;
     if (tau >= tau_stop) break;
-    if (steps >= config_.max_steps) {
-      for (std::size_t i = 0; i < n; ++i)
-        if (!rhs_.frozen[i] && !done_[i]) {
-          lose(members[i], Status::StepLimit, &y_[S * i], tau);
-          rhs_.frozen[i] = 1;
-        }
+    if (state.steps >= config_.max_steps) {
+      stop_at_step_limit(members);
       break;
     }
     if (froze) stepper_->reset(tau, y_.data());
   }
-  // Members still moving: their state at the end (exactly sigma_stop when the stop time was reached).
-  for (std::size_t i = 0; i < n; ++i)
-    if (!rhs_.frozen[i] && !done_[i])
-      from_block(&y_[S * i], (tau >= tau_stop ? sigma_stop_s : tau / c) + members[i].offset_s, *members[i].p);
-  h_hint = std::abs(stepper_->last_step());
+  store_moving(members, request, tau);
+  state.h_m = std::abs(stepper_->last_step());
   stepper_->add_stats(stats_);
 }
 
 void GroupIntegrator::advance_singly(std::vector<Member>& members, const std::vector<std::size_t>& which,
-                                     double sigma0_s, double sigma_stop_s, const std::vector<double>& screen_z,
-                                     std::size_t last_screen, bool freeze_on_finish, const CrossFn& on_cross,
-                                     double& h_hint, std::int64_t& steps) {
+                                     const AdvanceRequest& request, const CrossFn& on_cross, StepState& state) {
   if (!single_) single_ = std::make_unique<GroupIntegrator>(beamline_, config_, 1);
-  const std::int64_t steps0 = steps;
+  const std::int64_t steps0 = state.steps;
   std::int64_t most = steps0;
   for (std::size_t i : which) {
     std::vector<Member> one{members[i]};
-    double h = h_hint;
-    std::int64_t s = steps0;
-    single_->advance(one, sigma0_s, sigma_stop_s, screen_z, last_screen, freeze_on_finish, on_cross, h, s);
+    StepState s{state.h_m, steps0};
+    single_->advance(one, request, on_cross, s);
     members[i].finished = one[0].finished;
     members[i].failure = one[0].failure;
-    most = std::max(most, s);
+    most = std::max(most, s.steps);
   }
-  steps = most;
+  state.steps = most;
   stats_.add(single_->stats());
   single_->stats() = SolverStats{};
 }

@@ -14,6 +14,7 @@
 #include <functional>
 #include <limits>
 #include <memory>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -72,6 +73,26 @@ struct Member {
   const double* held_eb = nullptr;
 };
 
+/// What a member does once it has crossed the last screen.
+enum class FinishPolicy {
+  Freeze,    ///< it stops there: its state stays the one on the last screen's plane (no collective field)
+  Continue,  ///< it goes on to the end of the advance (it is still a space-charge source)
+};
+
+/// One advance of a group: from sigma_start_s towards sigma_stop_s (s), watching the screen planes.
+struct AdvanceRequest {
+  double sigma_start_s = 0.0;          ///< s
+  double sigma_stop_s = 0.0;           ///< s
+  std::span<const double> screen_z_m;  ///< screen planes sorted by z, m; crossing the last one finishes a member
+  FinishPolicy finish = FinishPolicy::Freeze;
+};
+
+/// The integrator's state that carries over from one advance of a group (or particle) to the next.
+struct StepState {
+  double h_m = 0.0;        ///< step size in c sigma, m: the first-step guess in (0: the integrator's), the last out
+  std::int64_t steps = 0;  ///< accepted steps so far, for TrackingConfig::max_steps
+};
+
 class GroupIntegrator {
  public:
   GroupIntegrator(const fieldmaps::Beamline& beamline, const TrackingConfig& config, std::size_t capacity);
@@ -81,27 +102,45 @@ class GroupIntegrator {
 
   using CrossFn = std::function<void(std::size_t index, std::size_t screen, const Particle& state)>;
 
-  /// Advances the alive members (at most capacity) from sigma0_s towards sigma_stop_s. A member that crosses screen
-  /// `last_screen` is finished; with freeze_on_finish it stops there (no collective field), otherwise it goes on.
-  /// Lost members get their status, lost_z_m, lost_t_s and the state where they were lost. Members still moving at
-  /// sigma_stop_s get their state there (time sigma_stop + offset). `h_hint` carries the step size (c sigma, m) in and
-  /// out; `steps` accumulates the group's accepted steps for the step limit.
-  void advance(std::vector<Member>& members, double sigma0_s, double sigma_stop_s, const std::vector<double>& screen_z,
-               std::size_t last_screen, bool freeze_on_finish, const CrossFn& on_cross, double& h_hint,
-               std::int64_t& steps);
+  /// Advances the alive members (at most capacity) over the request's interval. A member that crosses the last
+  /// screen is finished, and then stops or goes on as the request's finish policy says. Lost members get their
+  /// status, lost_z_m, lost_t_s and the state where they were lost. Members still moving at sigma_stop_s get their
+  /// state there (time sigma_stop + offset). `state` carries the step size and the step count in and out.
+  void advance(std::vector<Member>& members, const AdvanceRequest& request, const CrossFn& on_cross, StepState& state);
 
   std::size_t capacity() const { return capacity_; }
   SolverStats& stats() { return stats_; }
 
  private:
+  /// A loss found inside a step: when (tau, m), why, and the state there.
+  struct StepLoss {
+    double tau_m = std::numeric_limits<double>::infinity();
+    Status why = Status::Alive;
+    double y[6] = {0, 0, 0, 0, 0, 0};
+  };
+
   /// r^2 - R(z)^2 of member block y (> 0: outside the beam pipe).
   double aperture_excess(const double* y) const;
   template <class G>
   double find_crossing(double ta, double fa, double tb, double fb, std::size_t member, G g, double* ywork,
                        double plane_z = std::numeric_limits<double>::quiet_NaN());
-  void advance_singly(std::vector<Member>& members, const std::vector<std::size_t>& which, double sigma0_s,
-                      double sigma_stop_s, const std::vector<double>& screen_z, std::size_t last_screen,
-                      bool freeze_on_finish, const CrossFn& on_cross, double& h_hint, std::int64_t& steps);
+  /// Loads the members into the state vector and the right-hand side; returns how many of them move.
+  std::size_t load(std::vector<Member>& members, const AdvanceRequest& request);
+  /// After a failed step from tau_prev: the members one by one from there (a group), or the failure recorded.
+  void recover_from_failure(std::vector<Member>& members, const AdvanceRequest& request, const CrossFn& on_cross,
+                            StepState& state, int flag, double tau_prev);
+  /// The earliest loss of member i inside the last step: the cathode (z back below 0) or the aperture.
+  StepLoss find_loss(const Member& m, std::size_t i);
+  /// Screens member i crossed (forward) in the last step before a loss at tau_loss, in z order.
+  void cross_screens(Member& m, std::size_t i, double tau_loss, const AdvanceRequest& request, const CrossFn& on_cross);
+  /// Bookkeeping of member i after an accepted step; returns whether it is still watched.
+  bool watch(Member& m, std::size_t i, const AdvanceRequest& request, const CrossFn& on_cross, bool& froze);
+  /// Members still moving after the step limit: lost there.
+  void stop_at_step_limit(std::vector<Member>& members);
+  /// Members still moving at the end: their state there (exactly sigma_stop when the stop time was reached).
+  void store_moving(std::vector<Member>& members, const AdvanceRequest& request, double tau);
+  void advance_singly(std::vector<Member>& members, const std::vector<std::size_t>& which,
+                      const AdvanceRequest& request, const CrossFn& on_cross, StepState& state);
 
   const fieldmaps::Beamline& beamline_;
   const TrackingConfig& config_;
@@ -112,7 +151,7 @@ class GroupIntegrator {
   std::vector<double> iris_z_;               ///< aperture nodes that are local minima of the radius, m
   std::vector<double> y_, yprev_, ywork_;
   double tau_prev_ = 0.0, tau_now_ = 0.0;  ///< the last step
-  std::vector<unsigned char> done_;        ///< finished members no longer watched (freeze_on_finish)
+  std::vector<unsigned char> done_;        ///< finished members no longer watched (FinishPolicy::Freeze)
   SolverStats stats_;
 };
 

@@ -11,12 +11,14 @@
 #include <exception>
 #include <limits>
 #include <numeric>
+#include <span>
 #include <sstream>
 
 #include "particle_integrator.hpp"
 #include "photoinj/common/error.hpp"
 #include "photoinj/common/units.hpp"
 #include "photoinj/physics/spacecharge.hpp"
+#include "photoinj/physics/spacecharge_role.hpp"
 
 namespace photoinj::physics {
 
@@ -65,6 +67,87 @@ struct ExceptionSlot {
     if (e) std::rethrow_exception(e);
   }
 };
+
+/// A particle still short of the last screen when the time limit is reached: lost where it is.
+void mark_time_limit(Particle& p) {
+  p.status = Status::TimeLimit;
+  p.lost_z_m = p.z;
+  p.lost_t_s = p.t;
+}
+
+/// Per particle of `out.final`, the index of the next screen it will cross (the screen count for a lost one); a
+/// particle that starts on a screen's plane is recorded there and goes on to the next.
+std::vector<std::size_t> enter_screens(TrackOutput& out, const std::vector<double>& screen_z) {
+  const std::size_t ns = screen_z.size(), n = out.final.size();
+  std::vector<std::size_t> next(n, ns);
+  for (std::size_t i = 0; i < n; ++i) {
+    Particle& p = out.final[i];
+    if (!p.alive()) continue;
+    bool on_plane = false;
+    next[i] = first_screen(screen_z, p.z, on_plane);
+    if (on_plane) out.at_screen[next[i]++][i] = p;
+  }
+  return next;
+}
+
+/// Integrator work and failures of the threads of a parallel region, one entry per thread.
+struct ThreadResults {
+  explicit ThreadResults(std::size_t nthreads) : stats(nthreads), failures(nthreads) {}
+  std::vector<SolverStats> stats;
+  std::vector<std::vector<Failure>> failures;
+};
+
+/// The end both tracking modes share: the threads' work summed and their failures in particle order, and each
+/// screen a particle never reached given its final state (where it was lost).
+void collect(TrackOutput& out, ThreadResults& threads, const std::vector<std::size_t>& next) {
+  for (std::size_t tid = 0; tid < threads.stats.size(); ++tid) {
+    out.stats.add(threads.stats[tid]);
+    for (auto& f : threads.failures[tid]) out.failures.push_back(std::move(f));
+  }
+  std::sort(out.failures.begin(), out.failures.end(),
+            [](const Failure& a, const Failure& b) { return a.index < b.index; });
+  const std::size_t ns = out.screens.size();
+  for (std::size_t i = 0; i < next.size(); ++i)
+    for (std::size_t k = next[i]; k < ns; ++k) out.at_screen[k][i] = out.final[i];
+}
+
+/// One group without a collective field: the particles `group` of `out.final`, each from its own emission (start)
+/// time, until it has crossed the last screen or is lost; those still short of it at t_max_s (lab time) reach the
+/// time limit. Integrator failures are appended to `failures`.
+void track_group(detail::GroupIntegrator& integ, std::span<const std::size_t> group, TrackOutput& out,
+                 std::vector<std::size_t>& next, const std::vector<double>& screen_z, double t_max_s,
+                 std::vector<Failure>& failures) {
+  std::vector<detail::Member> members;
+  double earliest = std::numeric_limits<double>::infinity();
+  for (const std::size_t i : group) {
+    detail::Member m;
+    m.p = &out.final[i];
+    m.offset_s = m.p->t;  // each member's clock starts at its own emission (start) time
+    m.next_screen = &next[i];
+    m.index = i;
+    members.push_back(m);
+    earliest = std::min(earliest, m.p->t);
+  }
+  detail::StepState state;
+  auto on_cross = [&](std::size_t i, std::size_t k, const Particle& s) { out.at_screen[k][i] = s; };
+  const detail::AdvanceRequest request{0.0, t_max_s - earliest, screen_z, detail::FinishPolicy::Freeze};
+  integ.advance(members, request, on_cross, state);
+  for (auto& m : members) {
+    Particle& p = *m.p;
+    if (!m.finished && p.alive()) mark_time_limit(p);
+    if (p.status == Status::IntegratorFailed) failures.push_back({m.index, m.failure});
+  }
+}
+
+/// The alive particles that still have a screen to cross, in order of start time (then index), so that a group's
+/// members follow nearly the same orbit in RF phase. Fixed by the particles alone: the same for any thread count.
+std::vector<std::size_t> emission_order(const Bunch& bunch, const std::vector<std::size_t>& next, std::size_t ns) {
+  std::vector<std::size_t> order;
+  for (std::size_t i = 0; i < bunch.size(); ++i)
+    if (bunch[i].alive() && next[i] < ns) order.push_back(i);
+  std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return bunch[a].t < bunch[b].t; });
+  return order;
+}
 
 }  // namespace
 
@@ -118,27 +201,13 @@ TrackOutput Tracker::track(const Bunch& initial, const std::vector<Plane>& scree
 TrackOutput Tracker::track_independent(const Bunch& initial, const std::vector<Plane>& screens_in) const {
   std::vector<double> screen_z;
   TrackOutput out = start_output(initial, screens_in, screen_z);
-  const std::size_t ns = out.screens.size(), n = initial.size();
-  std::vector<std::size_t> next(n, ns);
-  // Groups: alive particles in order of start time (then index), so that a group's members follow nearly the same
-  // orbit in RF phase; chunks of group_size. Fixed by the particles alone: the same for any thread count.
-  std::vector<std::size_t> order;
-  for (std::size_t i = 0; i < n; ++i) {
-    Particle& p = out.final[i];
-    if (!p.alive()) continue;
-    bool on_plane = false;
-    next[i] = first_screen(screen_z, p.z, on_plane);
-    if (on_plane) out.at_screen[next[i]++][i] = p;
-    if (next[i] < ns) order.push_back(i);
-  }
-  std::stable_sort(order.begin(), order.end(),
-                   [&](std::size_t a, std::size_t b) { return out.final[a].t < out.final[b].t; });
+  std::vector<std::size_t> next = enter_screens(out, screen_z);
+  // Groups: chunks of group_size in emission order.
+  const std::vector<std::size_t> order = emission_order(out.final, next, screen_z.size());
   const std::size_t G = static_cast<std::size_t>(config_.group_size);
   const std::size_t n_groups = (order.size() + G - 1) / G;
   ExceptionSlot error;
-  const std::size_t nthreads = static_cast<std::size_t>(omp_get_max_threads());
-  std::vector<std::vector<Failure>> thread_failures(nthreads);
-  std::vector<SolverStats> thread_stats(nthreads);
+  ThreadResults threads(static_cast<std::size_t>(omp_get_max_threads()));
 
 #pragma omp parallel
   {
@@ -155,90 +224,201 @@ TrackOutput Tracker::track_independent(const Bunch& initial, const std::vector<P
     for (std::size_t g = 0; g < n_groups; ++g) {
       if (!integ) continue;
       try {
-        std::vector<detail::Member> members;
-        double earliest = std::numeric_limits<double>::infinity();
-        for (std::size_t j = g * G; j < std::min(order.size(), (g + 1) * G); ++j) {
-          const std::size_t i = order[j];
-          detail::Member m;
-          m.p = &out.final[i];
-          m.offset_s = m.p->t;  // each member's clock starts at its own emission (start) time
-          m.next_screen = &next[i];
-          m.index = i;
-          members.push_back(m);
-          earliest = std::min(earliest, m.p->t);
-        }
-        double h = 0.0;
-        std::int64_t steps = 0;
-        auto on_cross = [&](std::size_t i, std::size_t k, const Particle& s) { out.at_screen[k][i] = s; };
-        integ->advance(members, 0.0, config_.max_time_s - earliest, screen_z, ns - 1, true, on_cross, h, steps);
-        for (auto& m : members) {
-          Particle& p = *m.p;
-          if (!m.finished && p.alive()) {
-            p.status = Status::TimeLimit;
-            p.lost_z_m = p.z;
-            p.lost_t_s = p.t;
-          }
-          if (p.status == Status::IntegratorFailed) thread_failures[tid].push_back({m.index, m.failure});
-        }
+        const std::size_t first = g * G, last = std::min(order.size(), (g + 1) * G);
+        track_group(*integ, std::span<const std::size_t>(order).subspan(first, last - first), out, next, screen_z,
+                    config_.max_time_s, threads.failures[tid]);
       } catch (...) {
         error.capture();
       }
     }
-    if (integ) thread_stats[tid] = integ->stats();
+    if (integ) threads.stats[tid] = integ->stats();
   }
   error.rethrow();
-  for (std::size_t tid = 0; tid < nthreads; ++tid) {
-    out.stats.add(thread_stats[tid]);
-    for (auto& f : thread_failures[tid]) out.failures.push_back(std::move(f));
-  }
-  std::sort(out.failures.begin(), out.failures.end(),
-            [](const Failure& a, const Failure& b) { return a.index < b.index; });
-  // Screens a particle never reached hold its final (lost) state.
-  for (std::size_t i = 0; i < n; ++i)
-    for (std::size_t k = next[i]; k < ns; ++k) out.at_screen[k][i] = out.final[i];
+  collect(out, threads, next);
   return out;
 }
 
 Bunch Tracker::track_one(const Particle& particle, const std::vector<Plane>& planes_in, double max_time_s,
                          SolverStats* stats) const {
   require(!planes_in.empty(), "tracker", "at least one plane is needed");
-  const std::vector<Plane> planes = sorted_screens(planes_in);
-  std::vector<double> plane_z(planes.size());
-  for (std::size_t k = 0; k < planes.size(); ++k) plane_z[k] = planes[k].z_m;
+  std::vector<double> plane_z;
+  TrackOutput out = start_output(Bunch{particle}, planes_in, plane_z);
+  std::vector<std::size_t> next = enter_screens(out, plane_z);
   detail::GroupIntegrator integ(*beamline_, config_, 1);
-  Particle p = particle;
-  Bunch at(planes.size(), p);
-  std::size_t next = planes.size();
-  if (p.alive()) {
-    bool on_plane = false;
-    next = first_screen(plane_z, p.z, on_plane);
-    if (on_plane) at[next++] = p;
-    if (next < planes.size()) {
-      double h = 0.0;
-      std::int64_t steps = 0;
-      auto on_cross = [&](std::size_t, std::size_t k, const Particle& s) { at[k] = s; };
-      const double t_max = max_time_s > 0 ? max_time_s : config_.max_time_s;
-      std::vector<detail::Member> members(1);
-      members[0].p = &p;
-      members[0].offset_s = p.t;
-      members[0].next_screen = &next;
-      integ.advance(members, 0.0, t_max - p.t, plane_z, planes.size() - 1, true, on_cross, h, steps);
-      if (!members[0].finished && p.alive()) {
-        p.status = Status::TimeLimit;
-        p.lost_z_m = p.z;
-        p.lost_t_s = p.t;
-      }
-    }
-  }
-  for (std::size_t k = next; k < planes.size(); ++k) at[k] = p;
+  ThreadResults threads(1);
+  const std::vector<std::size_t> one = emission_order(out.final, next, plane_z.size());
+  if (!one.empty())
+    track_group(integ, one, out, next, plane_z, max_time_s > 0 ? max_time_s : config_.max_time_s,
+                threads.failures[0]);  // the particle's status records a failure
+  threads.stats[0] = integ.stats();
+  collect(out, threads, next);
   // Back to the caller's plane order.
   Bunch result(planes_in.size());
   for (std::size_t j = 0; j < planes_in.size(); ++j)
-    for (std::size_t k = 0; k < planes.size(); ++k)
-      if (planes[k].name == planes_in[j].name && planes[k].z_m == planes_in[j].z_m) result[j] = at[k];
-  if (stats) stats->add(integ.stats());
+    for (std::size_t k = 0; k < out.screens.size(); ++k)
+      if (out.screens[k].name == planes_in[j].name && out.screens[k].z_m == planes_in[j].z_m)
+        result[j] = out.at_screen[k][0];
+  if (stats) stats->add(out.stats);
   return result;
 }
+
+namespace {
+
+/// The particles' state of the collective tracking that lasts from one solve interval to the next.
+struct CollectiveState {
+  explicit CollectiveState(std::size_t n) : step(n), finished(n, 0), role(n, SpaceChargeRole::None), held(6 * n, 0.0) {}
+  std::vector<detail::StepState> step;  ///< each particle's step size and step count, carried over
+  std::vector<unsigned char> finished;  ///< it has crossed the last screen (it goes on as a source)
+  std::vector<SpaceChargeRole> role;    ///< its part in the solve at the interval's start
+  std::vector<double> held;             ///< per particle: E (V/m), B (T) of the last solve
+};
+
+/// The sources at time t, and what the schedule needs of them.
+struct Sources {
+  std::size_t count = 0;    ///< emitted (their state holds at t) and not lost
+  double gamma_mean = 1.0;  ///< fixed-order mean Lorentz factor of the sources (1 without any)
+  bool emitting = false;    ///< a particle is still to leave the cathode after t
+};
+
+/// Sources at t: the particles emitted (their state holds at t) and not lost; every other particle has no role.
+Sources assign_sources(const Bunch& bunch, double t, std::vector<SpaceChargeRole>& role) {
+  Sources s;
+  double gamma_sum = 0.0;
+  for (std::size_t i = 0; i < bunch.size(); ++i) {
+    const Particle& p = bunch[i];
+    role[i] = (p.alive() && p.t <= t) ? SpaceChargeRole::Source : SpaceChargeRole::None;
+    if (role[i] == SpaceChargeRole::Source) {
+      ++s.count;
+      gamma_sum += p.gamma();
+    } else if (p.alive()) {
+      s.emitting = true;
+    }
+  }
+  s.gamma_mean = s.count ? gamma_sum / static_cast<double>(s.count) : 1.0;
+  return s;
+}
+
+/// The solve interval from t, s: sc_interval_s <gamma>^2 (the space-charge force in the lab falls as 1/gamma^2),
+/// at most sc_interval_max_s. While the laser is on, at most sc_emission_interval_s: a particle emitted inside the
+/// interval feels the field solved at its start, and the field at the cathode changes fastest then
+/// (docs/spacecharge.md, "The space-charge limit at the cathode"). The solver's own fixed interval, when set, wins.
+double solve_interval(const TrackingConfig& config, const SpaceChargeConfig& sc, const Sources& sources) {
+  double dt = std::min(config.sc_interval_max_s, config.sc_interval_s * sources.gamma_mean * sources.gamma_mean);
+  if (sources.emitting) dt = std::min(dt, config.sc_emission_interval_s);
+  if (sc.interval_s > 0) dt = sc.interval_s;
+  return dt;
+}
+
+/// Probes: the particles emitted before t_next that are not sources yet. They carry no charge but feel, from their
+/// emission on, the field at their emission point (docs/tracker.md, "Space-charge coupling").
+void mark_probes(const Bunch& bunch, double t_next, std::vector<SpaceChargeRole>& role) {
+  for (std::size_t i = 0; i < bunch.size(); ++i)
+    if (role[i] == SpaceChargeRole::None && bunch[i].alive() && bunch[i].t < t_next) role[i] = SpaceChargeRole::Probe;
+}
+
+/// The snapshot of the ensemble the solver reads and the fields it writes (structure of arrays).
+struct Snapshot {
+  explicit Snapshot(std::size_t n)
+      : x(n), y(n), z(n), ux(n), uy(n), uz(n), q(n), ex(n), ey(n), ez(n), bx(n), by(n), bz(n) {}
+  std::vector<double> x, y, z, ux, uy, uz, q;  ///< m, gamma beta, C
+  std::vector<double> ex, ey, ez, bx, by, bz;  ///< V/m, T
+};
+
+/// The field of the solve at the bunch's present state, for every source and probe, into `held` (6 per particle).
+void solve_field(const Bunch& bunch, const std::vector<SpaceChargeRole>& role, SpaceChargeSolver& sc, Snapshot& s,
+                 std::vector<double>& held) {
+  const std::size_t n = bunch.size();
+  for (std::size_t i = 0; i < n; ++i) {
+    const Particle& p = bunch[i];
+    s.x[i] = p.x;
+    s.y[i] = p.y;
+    s.z[i] = p.z;
+    s.ux[i] = p.ux;
+    s.uy[i] = p.uy;
+    s.uz[i] = p.uz;
+    s.q[i] = -p.weight_C;  // electrons
+  }
+  SpaceChargeInput in{
+      s.x.data(), s.y.data(), s.z.data(), s.ux.data(), s.uy.data(), s.uz.data(), s.q.data(), active_codes(role.data()),
+      n};
+  SpaceChargeOutput out{s.ex.data(), s.ey.data(), s.ez.data(), s.bx.data(), s.by.data(), s.bz.data()};
+  sc.solve(in, out);
+  for (std::size_t i = 0; i < n; ++i) {
+    double* h = &held[6 * i];
+    h[0] = s.ex[i];
+    h[1] = s.ey[i];
+    h[2] = s.ez[i];
+    h[3] = s.bx[i];
+    h[4] = s.by[i];
+    h[5] = s.bz[i];
+  }
+}
+
+/// Particles integrated together over part of a solve interval, from sigma0 (lab time, s).
+struct Job {
+  std::vector<std::size_t> idx;
+  double sigma0 = 0.0;
+};
+
+/// Work for [t, t_next]: groups of up to G synchronized particles (index order), and the particles emitted inside
+/// the interval one by one (each from its own emission time).
+std::vector<Job> interval_jobs(const Bunch& bunch, double t, double t_next, std::size_t G) {
+  std::vector<Job> work;
+  Job group{{}, t};
+  for (std::size_t i = 0; i < bunch.size(); ++i) {
+    const Particle& p = bunch[i];
+    if (!p.alive() || !(p.t < t_next)) continue;
+    if (p.t <= t) {
+      group.idx.push_back(i);
+      if (group.idx.size() == G) {
+        work.push_back(group);
+        group.idx.clear();
+      }
+    } else {
+      work.push_back(Job{{i}, p.t});
+    }
+  }
+  if (!group.idx.empty()) work.push_back(group);
+  return work;
+}
+
+/// The integrators of one thread: groups, and single particles (those emitted inside an interval).
+struct ThreadIntegrators {
+  std::unique_ptr<detail::GroupIntegrator> group, single;
+};
+
+/// One job to t_next, every member holding its field of the last solve; its members share the smallest step size
+/// and the largest step count they carry, and all carry the group's out.
+void run_job(const Job& job, double t_next, detail::GroupIntegrator& integrator, TrackOutput& out,
+             std::vector<std::size_t>& next, CollectiveState& st, const std::vector<double>& screen_z,
+             std::vector<Failure>& failures) {
+  std::vector<detail::Member> members;
+  detail::StepState state{std::numeric_limits<double>::infinity(), 0};
+  for (std::size_t i : job.idx) {
+    detail::Member m;
+    m.p = &out.final[i];
+    m.offset_s = 0.0;
+    m.next_screen = &next[i];
+    m.finished = st.finished[i] != 0;
+    m.index = i;
+    m.held_eb = &st.held[6 * i];
+    members.push_back(m);
+    state.h_m = std::min(state.h_m, st.step[i].h_m > 0 ? st.step[i].h_m : 0.0);
+    state.steps = std::max(state.steps, st.step[i].steps);
+  }
+  if (!std::isfinite(state.h_m)) state.h_m = 0.0;
+  auto on_cross = [&](std::size_t i, std::size_t k, const Particle& s) { out.at_screen[k][i] = s; };
+  const detail::AdvanceRequest request{job.sigma0, t_next, screen_z, detail::FinishPolicy::Continue};
+  integrator.advance(members, request, on_cross, state);
+  for (auto& m : members) {
+    const std::size_t i = m.index;
+    if (m.finished) st.finished[i] = 1;
+    st.step[i] = state;
+    if (m.p->status == Status::IntegratorFailed) failures.push_back({i, m.failure});
+  }
+}
+
+}  // namespace
 
 TrackOutput Tracker::track_collective(const Bunch& initial, const std::vector<Plane>& screens_in,
                                       SpaceChargeSolver& sc) const {
@@ -246,162 +426,58 @@ TrackOutput Tracker::track_collective(const Bunch& initial, const std::vector<Pl
   TrackOutput out = start_output(initial, screens_in, screen_z);
   const std::size_t ns = out.screens.size(), n = initial.size();
   Bunch& cur = out.final;
-
-  std::vector<std::size_t> next(n, ns);
-  std::vector<double> h_hint(n, 0.0);
-  std::vector<std::int64_t> steps(n, 0);
-  std::vector<unsigned char> finished(n, 0);
+  std::vector<std::size_t> next = enter_screens(out, screen_z);
+  CollectiveState st(n);
   double t = std::numeric_limits<double>::infinity();
   for (std::size_t i = 0; i < n; ++i) {
-    Particle& p = cur[i];
-    if (!p.alive()) continue;
-    bool on_plane = false;
-    next[i] = first_screen(screen_z, p.z, on_plane);
-    if (on_plane) out.at_screen[next[i]++][i] = p;
-    if (next[i] >= ns) finished[i] = 1;
-    t = std::min(t, p.t);
+    if (!cur[i].alive()) continue;
+    if (next[i] >= ns) st.finished[i] = 1;
+    t = std::min(t, cur[i].t);
   }
-
-  // Snapshot buffers for the solver (structure of arrays).
-  std::vector<double> sx(n), sy(n), sz(n), sux(n), suy(n), suz(n), sq(n);
-  std::vector<double> ex(n), ey(n), ez(n), bx(n), by(n), bz(n);
-  std::vector<unsigned char> active(n);
-  std::vector<double> held(6 * n, 0.0);  // per particle: E (V/m), B (T) of the last solve
+  Snapshot snapshot(n);
 
   const std::size_t G = static_cast<std::size_t>(config_.group_size);
   const std::size_t nthreads = static_cast<std::size_t>(omp_get_max_threads());
-  std::vector<std::unique_ptr<detail::GroupIntegrator>> integ(nthreads), single(nthreads);
-  for (std::size_t k = 0; k < nthreads; ++k) {
-    integ[k] = std::make_unique<detail::GroupIntegrator>(*beamline_, config_, G);
-    single[k] = std::make_unique<detail::GroupIntegrator>(*beamline_, config_, 1);
+  std::vector<ThreadIntegrators> integ(nthreads);
+  for (auto& k : integ) {
+    k.group = std::make_unique<detail::GroupIntegrator>(*beamline_, config_, G);
+    k.single = std::make_unique<detail::GroupIntegrator>(*beamline_, config_, 1);
   }
-  std::vector<std::vector<Failure>> thread_failures(nthreads);
+  ThreadResults threads(nthreads);
   ExceptionSlot error;
 
+  auto pending = [&](std::size_t i) { return cur[i].alive() && !st.finished[i]; };
   auto any_pending = [&] {
     for (std::size_t i = 0; i < n; ++i)
-      if (cur[i].alive() && !finished[i]) return true;
+      if (pending(i)) return true;
     return false;
   };
 
   while (std::isfinite(t) && any_pending()) {
     if (t >= config_.max_time_s) {
       for (std::size_t i = 0; i < n; ++i)
-        if (cur[i].alive() && !finished[i]) {
-          cur[i].status = Status::TimeLimit;
-          cur[i].lost_z_m = cur[i].z;
-          cur[i].lost_t_s = cur[i].t;
-        }
+        if (pending(i)) mark_time_limit(cur[i]);
       break;
     }
-    // Sources at t: emitted (its state holds at t) and not lost. Fixed-order mean of gamma for the schedule.
-    std::size_t n_active = 0;
-    double gamma_sum = 0.0;
-    bool emitting = false;  // a particle is still to leave the cathode after t
-    for (std::size_t i = 0; i < n; ++i) {
-      const Particle& p = cur[i];
-      active[i] = (p.alive() && p.t <= t) ? 1 : 0;
-      if (active[i]) {
-        ++n_active;
-        gamma_sum += p.gamma();
-      } else if (p.alive()) {
-        emitting = true;
-      }
-    }
-    const double gamma_mean = n_active ? gamma_sum / static_cast<double>(n_active) : 1.0;
-    // While the laser is on, at most sc_emission_interval_s: a particle emitted inside the interval feels the field
-    // solved at its start, and the field at the cathode changes fastest then (docs/spacecharge.md, "The
-    // space-charge limit at the cathode").
-    double dt = std::min(config_.sc_interval_max_s, config_.sc_interval_s * gamma_mean * gamma_mean);
-    if (emitting) dt = std::min(dt, config_.sc_emission_interval_s);
-    if (sc.config().interval_s > 0) dt = sc.config().interval_s;
-    // Probes: particles emitted inside [t, t + dt]. They carry no charge yet but feel, from their emission on, the
-    // field at their emission point (docs/tracker.md, "Space-charge coupling").
-    for (std::size_t i = 0; i < n; ++i)
-      if (!active[i] && cur[i].alive() && cur[i].t < t + dt) active[i] = 2;
-    // The field of the solve at t, held over [t, t + dt] in every particle's equations of motion.
-    if (n_active > 0) {
-      for (std::size_t i = 0; i < n; ++i) {
-        const Particle& p = cur[i];
-        sx[i] = p.x;
-        sy[i] = p.y;
-        sz[i] = p.z;
-        sux[i] = p.ux;
-        suy[i] = p.uy;
-        suz[i] = p.uz;
-        sq[i] = -p.weight_C;  // electrons
-      }
-      SpaceChargeInput in{sx.data(),  sy.data(), sz.data(),     sux.data(), suy.data(),
-                          suz.data(), sq.data(), active.data(), n};
-      SpaceChargeOutput so{ex.data(), ey.data(), ez.data(), bx.data(), by.data(), bz.data()};
-      sc.solve(in, so);
-      ++out.stats.sc_solves;
-      for (std::size_t i = 0; i < n; ++i) {
-        double* h = &held[6 * i];
-        h[0] = ex[i];
-        h[1] = ey[i];
-        h[2] = ez[i];
-        h[3] = bx[i];
-        h[4] = by[i];
-        h[5] = bz[i];
-      }
-    } else {
-      std::fill(held.begin(), held.end(), 0.0);
-    }
+    // Roles and the interval: the sources at t, then the probes emitted inside [t, t + dt].
+    const Sources sources = assign_sources(cur, t, st.role);
+    const double dt = solve_interval(config_, sc.config(), sources);
     const double t_next = t + dt;
-    // Work for [t, t_next]: groups of the synchronized particles (index order), and the particles emitted inside the
-    // interval one by one (each from its own emission time).
-    struct Work {
-      std::vector<std::size_t> idx;
-      double sigma0;
-    };
-    std::vector<Work> work;
-    Work cur_group{{}, t};
-    for (std::size_t i = 0; i < n; ++i) {
-      const Particle& p = cur[i];
-      if (!p.alive() || !(p.t < t_next)) continue;
-      if (p.t <= t) {
-        cur_group.idx.push_back(i);
-        if (cur_group.idx.size() == G) {
-          work.push_back(cur_group);
-          cur_group.idx.clear();
-        }
-      } else {
-        work.push_back(Work{{i}, p.t});
-      }
+    mark_probes(cur, t_next, st.role);
+    // The field of the solve at t, held over [t, t_next] in every particle's equations of motion.
+    if (sources.count > 0) {
+      solve_field(cur, st.role, sc, snapshot, st.held);
+      ++out.stats.sc_solves;
+    } else {
+      std::fill(st.held.begin(), st.held.end(), 0.0);
     }
-    if (!cur_group.idx.empty()) work.push_back(cur_group);
+    const std::vector<Job> work = interval_jobs(cur, t, t_next, G);
 #pragma omp parallel for schedule(dynamic, 1)
     for (std::size_t w = 0; w < work.size(); ++w) {
       try {
         const std::size_t tid = static_cast<std::size_t>(omp_get_thread_num());
-        const Work& job = work[w];
-        auto& integrator = job.idx.size() == 1 ? *single[tid] : *integ[tid];
-        std::vector<detail::Member> members;
-        double h = std::numeric_limits<double>::infinity();
-        std::int64_t st = 0;
-        for (std::size_t i : job.idx) {
-          detail::Member m;
-          m.p = &cur[i];
-          m.offset_s = 0.0;
-          m.next_screen = &next[i];
-          m.finished = finished[i] != 0;
-          m.index = i;
-          m.held_eb = &held[6 * i];
-          members.push_back(m);
-          h = std::min(h, h_hint[i] > 0 ? h_hint[i] : 0.0);
-          st = std::max(st, steps[i]);
-        }
-        if (!std::isfinite(h)) h = 0.0;
-        auto on_cross = [&](std::size_t i, std::size_t k, const Particle& s) { out.at_screen[k][i] = s; };
-        integrator.advance(members, job.sigma0, t_next, screen_z, ns - 1, false, on_cross, h, st);
-        for (auto& m : members) {
-          const std::size_t i = m.index;
-          if (m.finished) finished[i] = 1;
-          h_hint[i] = h;
-          steps[i] = st;
-          if (m.p->status == Status::IntegratorFailed) thread_failures[tid].push_back({i, m.failure});
-        }
+        auto& integrator = work[w].idx.size() == 1 ? *integ[tid].single : *integ[tid].group;
+        run_job(work[w], t_next, integrator, out, next, st, screen_z, threads.failures[tid]);
       } catch (...) {
         error.capture();
       }
@@ -410,14 +486,10 @@ TrackOutput Tracker::track_collective(const Bunch& initial, const std::vector<Pl
     t = t_next;
   }
   for (std::size_t tid = 0; tid < nthreads; ++tid) {
-    out.stats.add(integ[tid]->stats());
-    out.stats.add(single[tid]->stats());
-    for (auto& f : thread_failures[tid]) out.failures.push_back(std::move(f));
+    threads.stats[tid].add(integ[tid].group->stats());
+    threads.stats[tid].add(integ[tid].single->stats());
   }
-  std::sort(out.failures.begin(), out.failures.end(),
-            [](const Failure& a, const Failure& b) { return a.index < b.index; });
-  for (std::size_t i = 0; i < n; ++i)
-    for (std::size_t k = next[i]; k < ns; ++k) out.at_screen[k][i] = cur[i];
+  collect(out, threads, next);
   return out;
 }
 
