@@ -6,8 +6,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
 #include <sstream>
+#include <utility>
+#include <variant>
 
+#include "layers.hpp"
 #include "photoinj/common/error.hpp"
 #include "photoinj/surrogate/rng.hpp"
 
@@ -19,24 +23,48 @@ std::string Shape::str() const {
   return os.str();
 }
 
-std::string to_string(LayerKind kind) {
-  switch (kind) {
-    case LayerKind::Conv: return "conv";
-    case LayerKind::Tanh: return "tanh";
-    case LayerKind::MaxPool: return "maxpool";
-    case LayerKind::AvgPool: return "avgpool";
-    case LayerKind::Flatten: return "flatten";
-    case LayerKind::Concat: return "concat";
-    case LayerKind::Dense: return "dense";
+namespace layers {
+namespace {
+template <std::size_t I = 0>
+Layer from_spec_at(const LayerSpec& spec) {
+  if constexpr (I == std::variant_size_v<Layer>) {
+    throw Error("layer kind " + std::to_string(static_cast<int>(spec.kind)) + " is no layer type");
+  } else {
+    using L = std::variant_alternative_t<I, Layer>;
+    if (spec.kind == L::kind) return L::from_spec(spec);
+    return from_spec_at<I + 1>(spec);
   }
+}
+}  // namespace
+
+Layer from_spec(const LayerSpec& spec) { return from_spec_at(spec); }
+}  // namespace layers
+
+namespace {
+/// The name of each layer type, in the variant's order.
+template <std::size_t... I>
+std::vector<std::pair<LayerKind, const char*>> layer_names(std::index_sequence<I...>) {
+  return {{std::variant_alternative_t<I, layers::Layer>::kind, std::variant_alternative_t<I, layers::Layer>::name}...};
+}
+const std::vector<std::pair<LayerKind, const char*>>& layer_names() {
+  static const auto names = layer_names(std::make_index_sequence<std::variant_size_v<layers::Layer>>{});
+  return names;
+}
+}  // namespace
+
+std::string to_string(LayerKind kind) {
+  for (const auto& [k, name] : layer_names())
+    if (k == kind) return name;
   return "?";
 }
 
 LayerKind layer_kind_from_string(const std::string& name) {
-  for (LayerKind k : {LayerKind::Conv, LayerKind::Tanh, LayerKind::MaxPool, LayerKind::AvgPool, LayerKind::Flatten,
-                      LayerKind::Concat, LayerKind::Dense})
-    if (to_string(k) == name) return k;
-  throw InputError("unknown layer type '" + name + "' (conv, tanh, maxpool, avgpool, flatten, concat, dense)");
+  std::string known;
+  for (const auto& [k, n] : layer_names()) {
+    if (n == name) return k;
+    known += (known.empty() ? "" : ", ") + std::string(n);
+  }
+  throw InputError("unknown layer type '" + name + "' (" + known + ")");
 }
 
 std::vector<Shape> Architecture::shapes() const {
@@ -48,59 +76,26 @@ std::vector<Shape> Architecture::shapes() const {
   if (input.c < 1 || input.h < 1 || input.w < 1 || input.c > kMaxParameter || input.h > kMaxParameter ||
       input.w > kMaxParameter || double(input.c) * input.h * input.w > kMaxValues)
     throw InputError("architecture: input shape " + input.str() + " is empty or too large");
-  if (layers.size() > 1024) throw InputError("architecture: " + std::to_string(layers.size()) + " layers (at most 1024)");
-  bool concat_seen = false;
+  if (layers.size() > 1024)
+    throw InputError("architecture: " + std::to_string(layers.size()) + " layers (at most 1024)");
+  layers::ShapeContext ctx;
+  ctx.n_scalars = n_scalars;
   for (std::size_t i = 0; i < layers.size(); ++i) {
     const LayerSpec& l = layers[i];
     const Shape in = s.back();
     const std::string where = "architecture: layer " + std::to_string(i) + " (" + to_string(l.kind) + ")";
     if (l.units > kMaxParameter || l.kernel > kMaxParameter || l.stride > kMaxParameter || l.pad > kMaxParameter)
       throw InputError(where + ": units, kernel, stride or padding above " + std::to_string(kMaxParameter));
-    const double weights = l.kind == LayerKind::Conv    ? double(l.units) * in.c * l.kernel * l.kernel
-                           : l.kind == LayerKind::Dense ? double(l.units) * double(in.size())
-                                                        : 0.0;
+    const layers::Layer layer = layers::from_spec(l);
+    const double weights = std::visit([&](const auto& x) { return x.n_weights(in); }, layer);
     if (weights > kMaxValues) throw InputError(where + ": more than 2^28 weights");
-    Shape out = in;
-    switch (l.kind) {
-      case LayerKind::Conv: {
-        if (l.units < 1 || l.kernel < 1 || l.stride < 1 || l.pad < 0)
-          throw InputError(where + ": filters, kernel and stride must be >= 1 and padding >= 0");
-        const int hp = in.h + 2 * l.pad, wp = in.w + 2 * l.pad;
-        if (hp < l.kernel || wp < l.kernel)
-          throw InputError(where + ": kernel " + std::to_string(l.kernel) + " larger than the padded input " +
-                           in.str());
-        out = {l.units, (hp - l.kernel) / l.stride + 1, (wp - l.kernel) / l.stride + 1};
-        break;
-      }
-      case LayerKind::Tanh: break;
-      case LayerKind::MaxPool:
-      case LayerKind::AvgPool:
-        if (l.kernel < 1) throw InputError(where + ": pool size must be >= 1");
-        if (in.h < l.kernel || in.w < l.kernel)
-          throw InputError(where + ": pool " + std::to_string(l.kernel) + " larger than its input " + in.str());
-        out = {in.c, in.h / l.kernel, in.w / l.kernel};
-        break;
-      case LayerKind::Flatten: out = {static_cast<int>(in.size()), 1, 1}; break;
-      case LayerKind::Concat:
-        if (!in.flat()) throw InputError(where + ": input " + in.str() + " must be flattened first");
-        if (concat_seen) throw InputError(where + ": only one concat layer is supported");
-        if (l.units != n_scalars)
-          throw InputError(where + ": joins " + std::to_string(l.units) + " scalars but the network has " +
-                           std::to_string(n_scalars));
-        concat_seen = true;
-        out = {in.c + l.units, 1, 1};
-        break;
-      case LayerKind::Dense:
-        if (!in.flat()) throw InputError(where + ": input " + in.str() + " must be flattened first");
-        if (l.units < 1) throw InputError(where + ": units must be >= 1");
-        out = {l.units, 1, 1};
-        break;
-    }
+    ctx.where = where;
+    const Shape out = std::visit([&](const auto& x) { return x.shape(in, ctx); }, layer);
     if (out.c < 1 || out.h < 1 || out.w < 1 || double(out.c) * out.h * out.w > kMaxValues)
       throw InputError(where + ": output shape " + out.str() + " is empty or holds more than 2^28 values");
     s.push_back(out);
   }
-  if (n_scalars > 0 && !concat_seen)
+  if (n_scalars > 0 && !ctx.concat_seen)
     throw InputError("architecture: " + std::to_string(n_scalars) + " scalar inputs but no concat layer");
   return s;
 }
@@ -110,19 +105,8 @@ std::string Architecture::str() const {
   os << "input " << input.str();
   if (n_scalars) os << " + " << n_scalars << " scalars";
   os << ":";
-  for (const auto& l : layers) {
-    os << ' ' << to_string(l.kind);
-    switch (l.kind) {
-      case LayerKind::Conv:
-        os << l.units << "x" << l.kernel << "x" << l.kernel << "/s" << l.stride << "/p" << l.pad;
-        break;
-      case LayerKind::MaxPool:
-      case LayerKind::AvgPool: os << l.kernel; break;
-      case LayerKind::Concat:
-      case LayerKind::Dense: os << l.units; break;
-      default: break;
-    }
-  }
+  for (const auto& l : layers)
+    std::visit([&](const auto& x) { os << ' ' << x.name << x.text(); }, layers::from_spec(l));
   return os.str();
 }
 
@@ -152,227 +136,23 @@ Architecture paper_architecture(int image_h, int image_w, const PaperNetOptions&
 }
 
 // ---------------------------------------------------------------------------------------------------------------
-// Layers
-
-namespace {
-/// floor(a / b) for b > 0.
-inline int floor_div(int a, int b) { return a >= 0 ? a / b : -((-a + b - 1) / b); }
-}  // namespace
+// Layers (layers.hpp): each pass resizes the output, then the layer's own type does the work.
 
 template <class T>
 struct Network<T>::LayerImpl {
   using CRef = Eigen::Ref<const Mat<T>>;
-  LayerSpec spec;
-  Shape in, out;
-  Index w_offset = 0, b_offset = 0;
-  std::size_t index = 0;  // position in the network (selects this layer's workspace buffers)
-
-  // Conv helpers: im2col of one sample x [H*W x C] (column-major) into col [Ho*Wo x C*k*k], the column of
-  // (c, ky, kx) at (c*k + ky)*k + kx, matching the row-major [F, C, k, k] weights.
-  void im2col(const T* x, Mat<T>& col) const {
-    const int k = spec.kernel, s = spec.stride, p = spec.pad;
-    const Index P = Index(out.h) * out.w;
-    col.resize(P, Index(in.c) * k * k);
-    for (int c = 0; c < in.c; ++c) {
-      const T* src = x + Index(c) * in.h * in.w;
-      for (int ky = 0; ky < k; ++ky)
-        for (int kx = 0; kx < k; ++kx) {
-          T* dst = col.col((Index(c) * k + ky) * k + kx).data();
-          // Output columns ox whose input column ix = ox*s - p + kx lies inside the image: [ox0, ox1).
-          const int ox0 = std::min(out.w, std::max(0, -floor_div(kx - p, s)));
-          const int ox1 = std::max(ox0, std::min(out.w, floor_div(in.w - 1 + p - kx, s) + 1));
-          for (int oy = 0; oy < out.h; ++oy) {
-            const int iy = oy * s - p + ky;
-            T* row = dst + Index(oy) * out.w;
-            if (iy < 0 || iy >= in.h) {
-              std::fill(row, row + out.w, T(0));
-              continue;
-            }
-            const T* srow = src + Index(iy) * in.w + (ox0 * s - p + kx);
-            std::fill(row, row + ox0, T(0));
-            if (s == 1)
-              std::copy(srow, srow + (ox1 - ox0), row + ox0);
-            else
-              for (int ox = ox0; ox < ox1; ++ox) row[ox] = srow[Index(ox - ox0) * s];
-            std::fill(row + ox1, row + out.w, T(0));
-          }
-        }
-    }
-  }
-  // The adjoint of im2col: accumulates dcol into dx (which the caller zeroes).
-  void col2im(const Mat<T>& dcol, T* dx) const {
-    const int k = spec.kernel, s = spec.stride, p = spec.pad;
-    for (int c = 0; c < in.c; ++c) {
-      T* dst = dx + Index(c) * in.h * in.w;
-      for (int ky = 0; ky < k; ++ky)
-        for (int kx = 0; kx < k; ++kx) {
-          const T* src = dcol.col((Index(c) * k + ky) * k + kx).data();
-          const int ox0 = std::min(out.w, std::max(0, -floor_div(kx - p, s)));
-          const int ox1 = std::max(ox0, std::min(out.w, floor_div(in.w - 1 + p - kx, s) + 1));
-          for (int oy = 0; oy < out.h; ++oy) {
-            const int iy = oy * s - p + ky;
-            if (iy < 0 || iy >= in.h) continue;
-            const T* row = src + Index(oy) * out.w;
-            T* drow = dst + Index(iy) * in.w + (ox0 * s - p + kx);
-            for (int ox = ox0; ox < ox1; ++ox) drow[Index(ox - ox0) * s] += row[ox];
-          }
-        }
-    }
-  }
+  layers::Layer layer;
+  layers::Placement at;
 
   void forward(const T* prm, const CRef& x, Mat<T>& y, Workspace& ws) const {
-    const Index n = x.cols();
-    y.resize(out.size(), n);
-    switch (spec.kind) {
-      case LayerKind::Conv: {
-        const Index P = Index(out.h) * out.w, K = Index(in.c) * spec.kernel * spec.kernel, F = out.c;
-        Eigen::Map<const RowMat<T>> W(prm + w_offset, F, K);
-        Eigen::Map<const Vec<T>> b(prm + b_offset, F);
-        for (Index i = 0; i < n; ++i) {
-          Mat<T>& col = ws.col[index];
-          im2col(x.col(i).data(), col);
-          Eigen::Map<Mat<T>> Y(y.col(i).data(), P, F);
-          Y.noalias() = col * W.transpose();
-          Y.rowwise() += b.transpose();
-        }
-        break;
-      }
-      case LayerKind::Tanh: y.array() = x.array().tanh(); break;
-      case LayerKind::MaxPool:
-      case LayerKind::AvgPool: {
-        const int k = spec.kernel;
-        const bool is_max = spec.kind == LayerKind::MaxPool;
-        const T inv = T(1) / T(k * k);
-        for (Index i = 0; i < n; ++i)
-          for (int c = 0; c < in.c; ++c) {
-            const T* src = x.col(i).data() + Index(c) * in.h * in.w;
-            T* dst = y.col(i).data() + Index(c) * out.h * out.w;
-            for (int oy = 0; oy < out.h; ++oy) {
-              T* drow = dst + Index(oy) * out.w;
-              if (k == 2) {  // the common case, unrolled
-                const T* r0 = src + Index(2 * oy) * in.w;
-                const T* r1 = r0 + in.w;
-                for (int ox = 0; ox < out.w; ++ox) {
-                  const T a = r0[2 * ox], b = r0[2 * ox + 1], c2 = r1[2 * ox], d = r1[2 * ox + 1];
-                  drow[ox] = is_max ? std::max(std::max(a, b), std::max(c2, d)) : ((a + b) + (c2 + d)) * inv;
-                }
-                continue;
-              }
-              for (int ox = 0; ox < out.w; ++ox) {
-                T acc = is_max ? src[Index(oy * k) * in.w + ox * k] : T(0);
-                for (int dy = 0; dy < k; ++dy)
-                  for (int dx = 0; dx < k; ++dx) {
-                    const T v = src[Index(oy * k + dy) * in.w + ox * k + dx];
-                    acc = is_max ? std::max(acc, v) : acc + v;
-                  }
-                drow[ox] = is_max ? acc : acc * inv;
-              }
-            }
-          }
-        break;
-      }
-      case LayerKind::Flatten: y = x; break;
-      case LayerKind::Concat:
-        y.topRows(in.size()) = x;
-        y.bottomRows(spec.units) = Eigen::Map<const Mat<T>>(ws.scalars, spec.units, n);
-        break;
-      case LayerKind::Dense: {
-        Eigen::Map<const RowMat<T>> W(prm + w_offset, out.c, in.c);
-        Eigen::Map<const Vec<T>> b(prm + b_offset, out.c);
-        // One matrix-vector product per sample, through aligned copies: a sample's output then does not depend on
-        // the batch it is in (its slice size or its column's address), so predicting a point alone or in any
-        // batch gives the same bits. Conv layers are per sample already.
-        Vec<T>& xi = ws.vin[index];
-        Vec<T>& yi = ws.vout[index];
-        for (Index i = 0; i < n; ++i) {
-          xi = x.col(i);
-          yi.noalias() = W * xi;
-          y.col(i) = yi + b;
-        }
-        break;
-      }
-    }
+    y.resize(at.out.size(), x.cols());
+    std::visit([&](const auto& l) { l.template forward<T>(at, prm, x, y, ws); }, layer);
   }
-
   // dy: gradient of the output; dx (may be null): gradient of the input, overwritten; g: parameter gradient, added.
   void backward(const T* prm, const CRef& x, const Mat<T>& y, const CRef& dy, Mat<T>* dx, T* g, Workspace& ws,
                 T* dscalars) const {
-    const Index n = x.cols();
-    if (dx) dx->resize(in.size(), n);
-    switch (spec.kind) {
-      case LayerKind::Conv: {
-        const Index P = Index(out.h) * out.w, K = Index(in.c) * spec.kernel * spec.kernel, F = out.c;
-        Eigen::Map<const RowMat<T>> W(prm + w_offset, F, K);
-        Eigen::Map<RowMat<T>> gW(g + w_offset, F, K);
-        Eigen::Map<Vec<T>> gb(g + b_offset, F);
-        for (Index i = 0; i < n; ++i) {
-          Mat<T>& col = ws.col[index];
-          im2col(x.col(i).data(), col);
-          Eigen::Map<const Mat<T>> dY(dy.col(i).data(), P, F);
-          gW.noalias() += dY.transpose() * col;
-          gb += dY.colwise().sum().transpose();
-          if (dx) {
-            Mat<T>& dcol = ws.dcol[index];
-            dcol.noalias() = dY * W;
-            dx->col(i).setZero();
-            col2im(dcol, dx->col(i).data());
-          }
-        }
-        break;
-      }
-      case LayerKind::Tanh:
-        if (dx) dx->array() = dy.array() * (T(1) - y.array().square());
-        break;
-      case LayerKind::MaxPool:
-      case LayerKind::AvgPool: {
-        if (!dx) break;
-        dx->setZero();
-        const int k = spec.kernel;
-        const bool is_max = spec.kind == LayerKind::MaxPool;
-        const T inv = T(1) / T(k * k);
-        for (Index i = 0; i < n; ++i)
-          for (int c = 0; c < in.c; ++c) {
-            const Index in_off = Index(c) * in.h * in.w, out_off = Index(c) * out.h * out.w;
-            const T* src = x.col(i).data() + in_off;
-            const T* gout = dy.col(i).data() + out_off;
-            T* gin = dx->col(i).data() + in_off;
-            for (int oy = 0; oy < out.h; ++oy)
-              for (int ox = 0; ox < out.w; ++ox) {
-                const T go = gout[Index(oy) * out.w + ox];
-                if (is_max) {
-                  // The gradient goes to the first maximum in window order, the element forward() selected.
-                  Index best = Index(oy * k) * in.w + ox * k;
-                  for (int ddy = 0; ddy < k; ++ddy)
-                    for (int ddx = 0; ddx < k; ++ddx) {
-                      const Index j = Index(oy * k + ddy) * in.w + ox * k + ddx;
-                      if (src[j] > src[best]) best = j;
-                    }
-                  gin[best] += go;
-                } else {
-                  for (int ddy = 0; ddy < k; ++ddy)
-                    for (int ddx = 0; ddx < k; ++ddx) gin[Index(oy * k + ddy) * in.w + ox * k + ddx] += go * inv;
-                }
-              }
-          }
-        break;
-      }
-      case LayerKind::Flatten:
-        if (dx) *dx = dy;
-        break;
-      case LayerKind::Concat:
-        if (dx) *dx = dy.topRows(in.size());
-        if (dscalars) Eigen::Map<Mat<T>>(dscalars, spec.units, n) = dy.bottomRows(spec.units);
-        break;
-      case LayerKind::Dense: {
-        Eigen::Map<const RowMat<T>> W(prm + w_offset, out.c, in.c);
-        Eigen::Map<RowMat<T>> gW(g + w_offset, out.c, in.c);
-        Eigen::Map<Vec<T>> gb(g + b_offset, out.c);
-        gW.noalias() += dy * x.transpose();
-        gb += dy.rowwise().sum();
-        if (dx) dx->noalias() = W.transpose() * dy;
-        break;
-      }
-    }
+    if (dx) dx->resize(at.in.size(), x.cols());
+    std::visit([&](const auto& l) { l.template backward<T>(at, prm, x, y, dy, dx, g, ws, dscalars); }, layer);
   }
 };
 
@@ -407,27 +187,20 @@ Network<T>::Network(Architecture arch) : arch_(std::move(arch)), pool_(std::make
   Index offset = 0;
   for (std::size_t i = 0; i < arch_.layers.size(); ++i) {
     auto impl = std::make_shared<LayerImpl>();
-    impl->spec = arch_.layers[i];
-    impl->index = i;
-    impl->in = shapes_[i];
-    impl->out = shapes_[i + 1];
-    const LayerSpec& l = impl->spec;
-    if (l.kind == LayerKind::Conv || l.kind == LayerKind::Dense) {
+    impl->layer = layers::from_spec(arch_.layers[i]);
+    impl->at.index = i;
+    impl->at.in = shapes_[i];
+    impl->at.out = shapes_[i + 1];
+    const std::optional<layers::ParamDims> dims =
+        std::visit([&](const auto& l) { return l.params(impl->at.in, impl->at.out); }, impl->layer);
+    if (dims) {
       ParamBlock w, b;
       w.layer = b.layer = static_cast<int>(i);
       b.bias = true;
-      if (l.kind == LayerKind::Conv) {
-        const Index k = l.kernel;
-        w.dims = {impl->out.c, impl->in.c, k, k};
-        w.fan_in = impl->in.c * k * k;
-        w.fan_out = impl->out.c * k * k;
-        b.dims = {impl->out.c};
-      } else {
-        w.dims = {impl->out.c, impl->in.c};
-        w.fan_in = impl->in.c;
-        w.fan_out = impl->out.c;
-        b.dims = {impl->out.c};
-      }
+      w.dims = dims->weights;
+      w.fan_in = dims->fan_in;
+      w.fan_out = dims->fan_out;
+      b.dims = dims->bias;
       w.size = 1;
       for (Index d : w.dims) w.size *= d;
       b.size = b.dims[0];
@@ -435,8 +208,8 @@ Network<T>::Network(Architecture arch) : arch_(std::move(arch)), pool_(std::make
       offset += w.size;
       b.offset = offset;
       offset += b.size;
-      impl->w_offset = w.offset;
-      impl->b_offset = b.offset;
+      impl->at.w_offset = w.offset;
+      impl->at.b_offset = b.offset;
       blocks_.push_back(w);
       blocks_.push_back(b);
     }

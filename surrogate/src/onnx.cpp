@@ -6,7 +6,9 @@
 #include <algorithm>
 #include <fstream>
 #include <sstream>
+#include <variant>
 
+#include "layers.hpp"
 #include "photoinj/common/error.hpp"
 #include "photoinj/common/output.hpp"
 #include "photoinj/common/version.hpp"
@@ -89,48 +91,30 @@ std::string add_network(onnx::GraphProto* g, const Network<float>& net, const st
   std::size_t block = 0;
   const auto& blocks = net.blocks();
   for (std::size_t i = 0; i < a.layers.size(); ++i) {
-    const LayerSpec& l = a.layers[i];
-    const std::string y = prefix + "layer" + std::to_string(i) + "_" + to_string(l.kind);
-    switch (l.kind) {
-      case LayerKind::Conv:
-      case LayerKind::Dense: {
-        const ParamBlock& w = blocks[block++];
-        const ParamBlock& b = blocks[block++];
-        add_initializer(g, y + ".W", w.dims, p.data() + w.offset, static_cast<std::size_t>(w.size));
-        add_initializer(g, y + ".B", b.dims, p.data() + b.offset, static_cast<std::size_t>(b.size));
-        if (l.kind == LayerKind::Conv) {
-          onnx::NodeProto* n = add_node(g, "Conv", {x, y + ".W", y + ".B"}, y);
-          attr_ints(n, "kernel_shape", {l.kernel, l.kernel});
-          attr_ints(n, "strides", {l.stride, l.stride});
-          attr_ints(n, "pads", {l.pad, l.pad, l.pad, l.pad});
-          attr_ints(n, "dilations", {1, 1});
-          attr_int(n, "group", 1);
-        } else {
-          onnx::NodeProto* n = add_node(g, "Gemm", {x, y + ".W", y + ".B"}, y);
-          attr_int(n, "transB", 1);
-        }
-        break;
-      }
-      case LayerKind::Tanh: add_node(g, "Tanh", {x}, y); break;
-      case LayerKind::MaxPool:
-      case LayerKind::AvgPool: {
-        onnx::NodeProto* n = add_node(g, l.kind == LayerKind::MaxPool ? "MaxPool" : "AveragePool", {x}, y);
-        attr_ints(n, "kernel_shape", {l.kernel, l.kernel});
-        attr_ints(n, "strides", {l.kernel, l.kernel});
-        break;
-      }
-      case LayerKind::Flatten: {
-        onnx::NodeProto* n = add_node(g, "Flatten", {x}, y);
-        attr_int(n, "axis", 1);
-        break;
-      }
-      case LayerKind::Concat: {
-        onnx::NodeProto* n = add_node(g, "Concat", {x, "scalars_normalized"}, y);
-        attr_int(n, "axis", 1);
-        break;
-      }
-    }
-    x = y;
+    std::visit(
+        [&](const auto& l) {
+          const std::string y = prefix + "layer" + std::to_string(i) + "_" + l.name;
+          const layers::OnnxNode node = l.onnx();
+          std::vector<std::string> inputs{x};
+          if (node.with_params) {
+            const ParamBlock& w = blocks[block++];
+            const ParamBlock& b = blocks[block++];
+            add_initializer(g, y + ".W", w.dims, p.data() + w.offset, static_cast<std::size_t>(w.size));
+            add_initializer(g, y + ".B", b.dims, p.data() + b.offset, static_cast<std::size_t>(b.size));
+            inputs.push_back(y + ".W");
+            inputs.push_back(y + ".B");
+          }
+          if (node.with_scalars) inputs.push_back("scalars_normalized");
+          onnx::NodeProto* n = add_node(g, node.op, inputs, y);
+          for (const layers::OnnxAttribute& at : node.attributes) {
+            if (at.list)
+              attr_ints(n, at.name, at.values);
+            else
+              attr_int(n, at.name, at.values.at(0));
+          }
+          x = y;
+        },
+        layers::from_spec(a.layers[i]));
   }
   return x;
 }
