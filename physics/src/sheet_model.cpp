@@ -329,4 +329,26 @@ SheetModelResult sheet_model(const SheetModelRequest& request, const fieldmaps::
   return run(request, BeamlineAxisField(phased_beamline));
 }
 
+double sheet_model_over_disc(const SheetModelRequest& request, const fieldmaps::Beamline& phased_beamline,
+                             double radius_m, int rings) {
+  check_request(request);
+  require(std::isfinite(radius_m) && radius_m > 0.0, "sheet model", "the disc radius must be positive and finite");
+  require(rings >= 1, "sheet model", "the number of rings must be at least 1");
+  // The elements with an electric field where the sheets are (z below the escape height): in a photoinjector the gun.
+  fieldmaps::Beamline near = phased_beamline;
+  near.elements.clear();
+  for (const fieldmaps::Element& e : phased_beamline.elements) {
+    const bool electric =
+        std::holds_alternative<fieldmaps::RFCavity>(e) || std::holds_alternative<fieldmaps::UniformField>(e);
+    const double z_min = std::visit([](const auto& el) { return el.z_min(); }, e);
+    if (electric && z_min <= request.z_escape_m) near.elements.push_back(e);
+  }
+  double mean = 0.0;
+  for (int k = 0; k < rings; ++k) {
+    const double r = radius_m * std::sqrt((k + 0.5) / rings);
+    mean += sheet_model(request, [&](double z, double t) { return near.field(r, 0.0, z, t).E.z(); }).returned_fraction;
+  }
+  return mean / rings;
+}
+
 }  // namespace photoinj::physics

@@ -215,9 +215,18 @@ double total_abs_charge(const SpaceChargeInput& in, const std::vector<std::size_
 
 // --- The cathode-anchored grid (see solve()) -------------------------------------------------------------------
 
-/// Sources whose cell starts at a node layer up to this one have their self-field subtracted on an anchored grid: the
-/// own image's pull falls as 1/(2 s)^2, negligible (< 1e-3 of the first cell's) beyond a few cells.
+/// On an anchored grid, the macroparticle's own fields are handled for cells starting at a node layer up to this one
+/// (see solve(), "own fields near the cathode"): a source's own deposit is subtracted (on the regular grid away from
+/// the face it vanishes by symmetry), a probe is given its own image. The own image's pull falls as 1/(2 s)^2,
+/// negligible
+/// (< 1e-3 of the first cell's) beyond a few cells.
 constexpr int kSelfLayers = 4;
+
+/// The own image is kept once the grid's transverse spacing is the bunch's: from one source per ten cell columns of
+/// the bunch's transverse extent on. Before that (the first few dozen sources of an emission) it is subtracted with
+/// the own deposit: the grid then fits a handful of particles, and the first one alone fits a grid of nanometre
+/// cells, where its own image would be ~1e18 V/m.
+constexpr double kOwnImageFromPerColumn = 0.1;
 
 /// The field E' = -grad(pot) at a target from the potential `pot(node)` by centred differences at the nodes of its
 /// cell, with CIC weights. With near_face (a target between the cathode face and node 1, all weight on node 1), the
@@ -273,8 +282,9 @@ void face_correction(const SpaceChargeGrid& g, const sc_detail::CathodeFace& fac
 
 /// The field that a source's own deposit (unit charge on the 8 nodes of its cell with the weights `ws`) and that
 /// deposit's image produce through the interpolation at the target `t` (weights t.w): sb (bunch) and si (image), V/m
-/// per C. With ws = t.w this is the macroparticle's self-field, whose pull towards the cathode is an artefact of the
-/// macro-charge. It is bilinear in (t.w, ws): SelfFieldTable tabulates it once per spacing.
+/// per C. With ws = t.w this is the macroparticle's own field: the bunch part is an artefact of the grid near the face
+/// (the forces among the electrons one macroparticle stands for cancel), the image part is physical (their attraction
+/// to each other's images). It is bilinear in (t.w, ws): SelfFieldTable tabulates it once per spacing.
 void self_field_reference(const SpaceChargeGrid& g, const sc_detail::CathodeFace& face, const Cic& t, const double* ws,
                           double w_face, bool near_face, double* sb, double* si) {
   using CF = sc_detail::CathodeFace;
@@ -318,7 +328,7 @@ void self_field_reference(const SpaceChargeGrid& g, const sc_detail::CathodeFace
       g, t, w_face, image, [](std::size_t) { return 0.0; }, si, near_face);
 }
 
-/// The self-field of a source near the cathode (self_field_reference with ws = t.w) as bilinear forms of its CIC
+/// The own field of a macroparticle near the cathode (self_field_reference with ws = t.w) as bilinear forms of its CIC
 /// weights, tabulated once per spacing: E_self = q sum_ab w_a w_b M[a][b] per component. The bunch part is
 /// translation invariant; the image part depends on the source's node layer k (1 .. kSelfLayers; locate() never
 /// gives 0); between the face and node 1 (layer 1, all weight on dk = 0) the field is linear in w_face, so two forms
@@ -353,17 +363,24 @@ class SelfFieldTable {
     for (int layer = 2; layer <= kSelfLayers; ++layer)
       tabulate(layer, 0.0, false, unused, image_[static_cast<std::size_t>(layer)]);
   }
-  /// Subtracts the self-field of charge q at c (its layer `layer` = c.base's node layer) from E (bunch), Ei (image).
-  void subtract(const Cic& c, int layer, double q, double w_face, bool near_face, double* E, double* Ei) const {
+  /// Subtracts the field of the own deposit of charge q at c from E (the bunch's field at that source).
+  void subtract_own_deposit(const Cic& c, double q, double w_face, bool near_face, double* E) const {
     if (near_face) {
       subtract_form(near_bunch_[0], c.w, q * (1.0 - w_face), E);
       subtract_form(near_bunch_[1], c.w, q * w_face, E);
-      subtract_form(near_image_[0], c.w, q * (1.0 - w_face), Ei);
-      subtract_form(near_image_[1], c.w, q * w_face, Ei);
       return;
     }
     subtract_form(bunch_, c.w, q, E);
-    subtract_form(image_[static_cast<std::size_t>(layer)], c.w, q, Ei);
+  }
+  /// Adds the field that the image of charge q deposited at c (its layer `layer` = c.base's node layer) would give
+  /// there to Ei (a probe's image field: the own image it feels once it is a source).
+  void add_own_image(const Cic& c, int layer, double q, double w_face, bool near_face, double* Ei) const {
+    if (near_face) {
+      subtract_form(near_image_[0], c.w, -q * (1.0 - w_face), Ei);
+      subtract_form(near_image_[1], c.w, -q * w_face, Ei);
+      return;
+    }
+    subtract_form(image_[static_cast<std::size_t>(layer)], c.w, -q, Ei);
   }
 
  private:
@@ -697,8 +714,19 @@ void SpaceChargeSolver::Impl::solve(const SpaceChargeInput& in, const SpaceCharg
     // Interpolation to every active particle and probe (E' = -grad phi' by centred differences at the 8 nodes of its
     // cell, which are never outermost nodes; the grid's extents cover the probes too) and the lab-frame
     // transformation. On a cathode-anchored grid: the face field (corrected to the exact field of the deposited
-    // charge, CathodeFace) between the cathode and node 1, and the self-field of each source near the cathode
-    // subtracted.
+    // charge, CathodeFace) between the cathode and node 1, and the macroparticle's own fields near the cathode.
+    // Own fields near the cathode. A macroparticle stands for a cloud of electrons, here of the deposit's shape. The
+    // forces among them cancel, so the field of its own deposit at itself is subtracted from the bunch's field (it
+    // is nonzero only where the face field enters: a charge just above the face feels its own node-1 charge as lying
+    // in front of it). Their attraction to each other's images does not cancel: the own image's field, which the
+    // image convolution already holds for a source, is kept (for a cloud close to the plane it is half its own
+    // sheet's field, the sheet model's sigma_own / 2), and a probe, which carries no charge in the solve, is given
+    // the own image it will have once emitted (once the grid's spacing is the bunch's: kOwnImageFromPerColumn).
+    // Leaving the own image out (as one electron's own image force may be)
+    // lets every macroparticle leave the cathode with the field it would see if its charge were not there: the last
+    // one out of a cell column overshoots the space-charge limit by up to its own charge (half of it on average), a
+    // returned fraction too small by ~1/(particles per cell column) (docs/spacecharge.md, "The space-charge limit at
+    // the cathode").
     t0 = Clock::now();
     const sc_detail::CathodeFace* face = nullptr;
     if (anchored) {
@@ -710,6 +738,9 @@ void SpaceChargeSolver::Impl::solve(const SpaceChargeInput& in, const SpaceCharg
       face = &*cathode_face;
       face_correction(g, *face, rho, face_corr);
     }
+    // The own image kept (kOwnImageFromPerColumn): sources per cell column of the bunch's transverse extent.
+    const double per_column = static_cast<double>(members.size()) * g.hx_m * g.hy_m / (e[1] * e[3]);
+    const bool own_image = per_column >= kOwnImageFromPerColumn;
     const long na = static_cast<long>(targets.size());
     const double bx = f.beta_x, by = f.beta_y, bz = f.beta_z, gf = f.gamma;
     const double* ph = phi.data();
@@ -733,8 +764,15 @@ void SpaceChargeSolver::Impl::solve(const SpaceChargeInput& in, const SpaceCharg
         field_at(
             g, c, w_face, [phm](std::size_t id) { return phm[id]; }, no_corr, Ei, near_face);
       const int layer = static_cast<int>(c.base % static_cast<std::size_t>(g.nz));
-      if (anchored && (!in.active || in.active[p] == 1) && layer <= kSelfLayers)
-        self_field->subtract(c, layer, in.charge_C[p], w_face, near_face, E, Ei);
+      if (anchored && layer <= kSelfLayers) {
+        const double q = in.charge_C[p];
+        if (!in.active || in.active[p] == 1) {
+          self_field->subtract_own_deposit(c, q, w_face, near_face, E);
+          if (!own_image) self_field->add_own_image(c, layer, -q, w_face, near_face, Ei);
+        } else if (phm && own_image) {
+          self_field->add_own_image(c, layer, q, w_face, near_face, Ei);
+        }
+      }
       // Bunch: moves with (bx, by, bz) c. E_perp = gamma E'_perp, E_z = E'_z, B = beta x E / c.
       const double Ex = gf * E[0], Ey = gf * E[1], Ez = E[2];
       double ox = Ex, oy = Ey, oz = Ez;

@@ -21,7 +21,8 @@ photoinj_add_test(NAME test_sheet_model
                   LIBS photoinj::physics photoinj::fieldmaps photoinj::common
                   LABELS spacecharge)
 
-# Space-charge-limited emission: the tracker on a wide disc against the 1-D sheet model. About a minute: slow.
+# Space-charge-limited emission: the tracker on a wide disc against the 1-D sheet model (over the disc, in the gun's
+# field at each radius), and the returned fraction at 2000 against 8000 macroparticles. About a minute: slow.
 photoinj_add_test(NAME test_cathode_limit
                   SOURCES test_cathode_limit.cpp
                   LIBS photoinj::physics photoinj::fieldmaps photoinj::common

@@ -379,6 +379,68 @@ TEST(SpaceChargeImage, FieldOnTheCathodeCountsChargeInsideTheFirstCell) {
   }
 }
 
+// Physics: a macroparticle stands for a cloud of electrons; the forces among them cancel, but their attraction to
+// each other's images does not, so near the cathode a source feels its own image (and not its own deposit), and a
+// probe about to be emitted there is given the same own image: it feels, from its emission on, what it will feel as
+// a source at the next solve. (Without the own image every macroparticle leaves with the field it would see if its
+// charge were absent, and space-charge-limited emission lets out about half a macroparticle too many per cell
+// column: docs/spacecharge.md.) Setting: an emitted layer (a disc lattice, R = 1 mm, 2 x 700 points at 5 and 50 um:
+// more than one per cell column, so the whole own image is kept) and one macroparticle X of 1/200 of its charge on
+// the cathode (z = 0), once as a source, once as a probe with its charge, once as a probe without charge (the
+// others' field alone). Reference: the source's field. Tolerance 1e-9 of it (the own image through the image
+// convolution against the tabulated form, the same arithmetic in another order). The own image is retarding
+// (E_z > 0 for electrons) and much larger than the tolerance.
+TEST(SpaceChargeImage, ProbeOnTheCathodeFeelsWhatItWillFeelOnceEmitted) {
+  const double R = 1e-3, qx = kQ / 200;
+  const std::vector<std::array<double, 2>> pts = disc_lattice(R, 30);
+  auto build = [&](Ensemble& e, unsigned char role, double q) {
+    for (const auto& p : pts)
+      for (double d : {5e-6, 50e-6}) e.add(p[0], p[1], d, kQ / (2.0 * static_cast<double>(pts.size())));
+    e.add(0.1e-3, -0.05e-3, 0.0, q);
+    e.active.back() = role;
+  };
+  Ensemble source, probe, bare;
+  build(source, 1, qx);
+  build(probe, 2, qx);
+  build(bare, 2, 0.0);
+  SpaceChargeSolver s1(config(32, true)), s2(config(32, true)), s3(config(32, true));
+  source.solve(s1);
+  probe.solve(s2);
+  bare.solve(s3);
+  const std::size_t x = source.size() - 1;
+  const double scale = std::hypot(source.Ex[x], source.Ey[x], source.Ez[x]);
+  const double own_z = probe.Ez[x] - bare.Ez[x];
+  std::printf(
+      "E_z at X: source %.6g V/m, probe %.6g V/m (|difference| / |E| %.2g), without its charge %.6g V/m (own image "
+      "%.4g V/m)\n",
+      source.Ez[x], probe.Ez[x],
+      std::hypot(probe.Ex[x] - source.Ex[x], probe.Ey[x] - source.Ey[x], probe.Ez[x] - source.Ez[x]) / scale,
+      bare.Ez[x], own_z);
+  EXPECT_NEAR(probe.Ex[x], source.Ex[x], 1e-9 * scale);
+  EXPECT_NEAR(probe.Ey[x], source.Ey[x], 1e-9 * scale);
+  EXPECT_NEAR(probe.Ez[x], source.Ez[x], 1e-9 * scale);
+  EXPECT_GT(own_z, 1e-4 * scale);
+}
+
+// Physics: the own image is that of a cloud no smaller than the bunch's area per macroparticle, and it is left out
+// while there are too few sources to tell that area (docs/spacecharge.md, "The cathode's face"). The first
+// macroparticle of an emission, alone on the cathode, spans a degenerate grid (nanometre cells): its own image there
+// would be ~1e18 V/m and send it back at once. Setting: one 1 pC source on the cathode, and the same with a second
+// one 1 mm away. Reference: no field beyond what the others give (none; the second's, a charge on the cathode with
+// its image, none on the cathode either). Tolerance 1e5 V/m, the rounding left by subtracting own fields of ~1e18 V/m
+// (measured 4e4 V/m alone, 0.3 V/m with two; the gun's field is ~4e7 V/m).
+TEST(SpaceChargeImage, ALoneMacroparticleOnTheCathodeIsNotHeldByItsOwnImage) {
+  for (int n : {1, 2}) {
+    Ensemble e;
+    e.add(0.1e-3, 0.0, 0.0, -1e-12);
+    if (n == 2) e.add(-0.9e-3, 0.2e-3, 0.0, -1e-12);
+    SpaceChargeSolver solver(config(32, true));
+    e.solve(solver);
+    std::printf("%d source(s) on the cathode: E_z at the first %.4g V/m\n", n, e.Ez[0]);
+    EXPECT_LT(std::abs(e.Ez[0]), 1e5);
+  }
+}
+
 // Physics: the image is switched off once the bunch's mean z exceeds image_charge_until_z_m. Reference: the solve
 // without image. Tolerance: bitwise (the same computation).
 TEST(SpaceChargeImage, SwitchedOffBeyondTheConfiguredDistance) {

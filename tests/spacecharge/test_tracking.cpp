@@ -128,8 +128,9 @@ TrackSettings fast_settings(double solenoid, double charge_C, std::size_t partic
 // the solenoid's focusing near a matched strength, so the emittance after CC2 against the solenoid strength has a
 // sharp minimum (the paper's Figure 2), at the nominal 1.0 for FAST's 1.2 mm spot at 1 nC. Reference: the scan of
 // `photoinj track --solenoid S --particles 2000 --seed 1 --screens gun_exit,cc2_exit` (quiet start), measured
-// 4.85, 2.44, 11.1 um at 0.9, 1.0, 1.1 (and 10.0 at 0.8, 15.3 at 1.2, with losses on the apertures beyond). The
-// minimum must be at 1.0 with both neighbours at least 1.6x above it (measured 1.99x and 4.57x; the seed spread of
+// 4.80, 2.47, 10.9 um at 0.9, 1.0, 1.1 (4.85, 2.44, 11.1 before the macroparticles kept their own image near the
+// cathode; and 10.0 at 0.8, 15.3 at 1.2, with losses on the apertures beyond). The minimum must be at 1.0 with both
+// neighbours at least 1.6x above it (measured 1.94x and 4.39x; the seed spread of
 // one value at 2000 quiet particles is about 1%, and the ratio is asked to 3x less than measured, so a regression
 // that moves the matched strength by 0.05 fails). Energies: 45.88 MeV after CC2 and 4.256 MeV at the gun,
 // independent of the solenoid to 0.02%; asked to 0.1%.
@@ -163,9 +164,13 @@ TEST(SpaceChargeTracking, FastEmittanceHasAMinimumAgainstSolenoid) {
 // Physics: space charge grows the emittance with the bunch charge at a fixed solenoid on the 0.6 mm hard-edge spot,
 // where space charge dominates at every charge tested (at 1 nC over half the charge, at 0.5 nC a quarter, returns
 // to the cathode: the spot is beyond the emission limit). Reference: `photoinj track --laser tophat:r=0.6mm --charge
-// Q --particles 2000 --screens cc2_exit` (quiet start), measured 1.370, 1.674, 2.186 um at 0.1, 0.5, 1 nC, seed 1
-// (1.376 and 1.701 with seed 2). Asked: the ordering, and the 1 nC figure at least 1.5x the 0.1 nC one (measured
-// 1.60x; the seed spread of the values is 0.5-1.6%, so 1.5 is about 3x that below the measured ratio).
+// Q --particles 2000 --screens cc2_exit` (quiet start), measured 1.376, 1.739, 2.055 um at 0.1, 0.5, 1 nC, seed 1
+// (1 nC: 2.191 and 2.264 um with seeds 2 and 3, ratios to 0.1 nC 1.49, 1.59, 1.63x); 1.350, 1.426, 1.756 um
+// at 8000 particles (1.30x; 58.9% of the 1 nC returned, 58.4% at 2000). Before the macroparticles kept their own
+// image near the cathode the 1 nC run returned 53.7% at 2000 particles and reached 2.34 um, the ratio 1.71x (1.60x at
+// an earlier commit, when this was asked at 1.5x): much of that was the 2000-particle run's excess. Asked: the
+// ordering, and the 1 nC figure at least 1.3x the 0.1 nC one (the converged ratio; 13% below the lowest of the three
+// seeds at 2000, whose 1 nC spread is ~5%).
 TEST(SpaceChargeTracking, FastEmittanceGrowsWithCharge) {
   const auto beamline = fieldmaps::make_fast_beamline();
   std::vector<double> emit;
@@ -177,7 +182,7 @@ TEST(SpaceChargeTracking, FastEmittanceGrowsWithCharge) {
   }
   EXPECT_LT(emit[0], emit[1]);
   EXPECT_LT(emit[1], emit[2]);
-  EXPECT_GT(emit[2], 1.5 * emit[0]);
+  EXPECT_GT(emit[2], 1.3 * emit[0]);
 }
 
 // Convergence of the coupling: the field of each solve is held in the equations of motion over an interval of
@@ -251,14 +256,16 @@ TEST(SpaceChargeTracking, QuietStartConvergesFasterThanRandom) {
 // ---------------------------------------------------------------------------------------------------------------
 // The FAST nominal case, pinned: the defaults of `photoinj track` (built-in beamline, on crest, solenoid 1.0,
 // tophat r = 1.2 mm, 3 ps, 0.55 eV, 1 nC, 5000 quiet-start macroparticles, 32^3 grid, image charge on), seed 1.
-// Reference: the mean over seeds 1-5 of the same case (docs/convergence.md, "nominal"; the runs are kept in
-// data/studies/convergence/runs.jsonl, code a957a0a), x and y averaged. Tolerances: about 3x the measured
-// seed-to-seed rms spread (another compiler or CPU rounds differently, and the chaotic many-body motion turns that
-// into what amounts to another sample, so the pin must admit the seed scatter): gun_exit emittance and beta 0.2%
-// (spread 0.055% and 0.053%), cc2_exit 2.5% (spread 0.80% and 0.83%): a change of a few per cent in the emittance
-// after CC2, or of a few tenths of a per cent at the gun, fails. The energy is the same for every seed to 1e-5;
-// 0.05% is 2 keV at the gun and 23 keV after CC2. These are the 5000-particle values, not the converged beam
-// (50000 particles: 8.20 um at the gun, 1.735 um and 22.1 m after CC2; the bias is shown in docs/convergence.md).
+// Reference: the mean over seeds 1-5 of the same case (`photoinj track --screens gun_exit,cc2_exit --seed S
+// --json`, S = 1..5), x and y averaged, with the macroparticles' own image kept near the cathode (docs/spacecharge.md,
+// "The cathode's face"; with it subtracted, code 5de9d3a and docs/convergence.md, the gun_exit pin was 8.3406 um and
+// 5.2019 m, cc2_exit 1.9116 um and 21.019 m). Tolerances: about 3x the measured seed-to-seed rms spread (another
+// compiler or CPU rounds differently, and the chaotic many-body motion turns that into what amounts to another
+// sample, so the pin must admit the seed scatter): gun_exit emittance and beta 0.2% (spread 0.056% and 0.050%),
+// cc2_exit 2.5% (spread 0.88% and 0.86%): a change of a few per cent in the emittance after CC2, or of a few tenths
+// of a per cent at the gun, fails. The energy is the same for every seed to 1e-5; 0.05% is 2 keV at the gun and
+// 23 keV after CC2. These are the 5000-particle values, not the converged beam (50000 particles: 8.20 um at the gun,
+// 1.74 um and 22.2 m after CC2; the bias is shown in docs/convergence.md).
 TEST(SpaceChargeTracking, FastNominalIsPinnedAtTheGunAndAfterCc2) {
   TrackSettings ts;
   ts.seed = 1;
@@ -268,7 +275,7 @@ TEST(SpaceChargeTracking, FastNominalIsPinnedAtTheGunAndAfterCc2) {
     const char* screen;
     double energy_MeV, emit_n_um, beta_m, emit_beta_tolerance;
   };
-  const Pin pins[] = {{"gun_exit", 4.2555, 8.3406, 5.2019, 0.002}, {"cc2_exit", 45.876, 1.9116, 21.019, 0.025}};
+  const Pin pins[] = {{"gun_exit", 4.2553, 8.2719, 5.2001, 0.002}, {"cc2_exit", 45.873, 1.9235, 20.849, 0.025}};
   for (const auto& pin : pins) {
     const auto& s = screen(r, pin.screen);
     const double emit_um = 0.5e6 * (s.emit_nx_m + s.emit_ny_m), beta_m = 0.5 * (s.beta_x_m + s.beta_y_m);

@@ -73,4 +73,13 @@ SheetModelResult sheet_model(const SheetModelRequest& request, const std::functi
 /// cavities' cosine once per stage) with the same arithmetic.
 SheetModelResult sheet_model(const SheetModelRequest& request, const fieldmaps::Beamline& phased_beamline);
 
+/// The sheet model over a top-hat disc of radius radius_m: each of `rings` rings of equal area is its own wide sheet
+/// problem in the applied field at its mid-area radius r_k = radius_m sqrt((k + 1/2) / rings), E_z(r_k, 0, z, t) of
+/// the phased beamline's RF cavities and uniform fields that reach below request.z_escape_m (an RF gun's field
+/// varies with r: FAST's is 6% weaker at 20 mm than on the axis, and near the threshold the returned fraction follows
+/// it); returns the mean of the rings' returned fractions. Each ring keeps the 1-D model's assumptions (no
+/// transverse fields, no edge). Throws InputError for a bad request, radius or ring count (rings >= 1).
+double sheet_model_over_disc(const SheetModelRequest& request, const fieldmaps::Beamline& phased_beamline,
+                             double radius_m, int rings);
+
 }  // namespace photoinj::physics

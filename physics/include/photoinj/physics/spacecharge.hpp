@@ -61,7 +61,8 @@ struct SpaceChargeInput {
   const double* uz = nullptr;        ///< gamma * beta_z
   const double* charge_C = nullptr;  ///< macroparticle charge, C (electrons negative)
   /// 1: emitted and not lost (a source that feels the field); 2: a probe (feels the field, carries no charge: a
-  /// particle about to be emitted; the grid is widened to cover it); others neither source nor feel a field.
+  /// particle about to be emitted; the grid is widened to cover it; near the cathode it also feels the image of its
+  /// own charge, as it will once it is a source); others neither source nor feel a field.
   /// Null: all are 1.
   const unsigned char* active = nullptr;
   std::size_t n = 0;
