@@ -247,6 +247,29 @@ void write(hid_t loc, const std::string& path, const T* data, const std::vector<
 }
 
 template <class T>
+void write_compressed(hid_t loc, const std::string& path, const T* data, const std::vector<hsize_t>& dims,
+                      const std::vector<hsize_t>& chunk) {
+  const std::string what = name_of(loc) + ":" + path;
+  // Without the deflate filter in this HDF5 (it is optional at HDF5's build) the data are written plain.
+  if (elements(dims) == 0 || chunk.size() != dims.size() || H5Zfilter_avail(H5Z_FILTER_DEFLATE) <= 0) {
+    write(loc, path, data, dims);
+    return;
+  }
+  std::vector<hsize_t> c = chunk;
+  for (std::size_t i = 0; i < c.size(); ++i) c[i] = std::max<hsize_t>(1, std::min(c[i], dims[i]));
+  Handle space(check(H5Screate_simple(static_cast<int>(dims.size()), dims.data(), nullptr), "H5Screate_simple", what));
+  if (exists(loc, path)) check(H5Ldelete(loc, path.c_str(), H5P_DEFAULT), "H5Ldelete", what);
+  Handle lcpl = intermediate_groups();
+  Handle dcpl(check(H5Pcreate(H5P_DATASET_CREATE), "H5Pcreate", what));
+  check(H5Pset_chunk(dcpl, static_cast<int>(c.size()), c.data()), "H5Pset_chunk", what);
+  check(H5Pset_shuffle(dcpl), "H5Pset_shuffle", what);
+  check(H5Pset_deflate(dcpl, 4), "H5Pset_deflate", what);
+  Handle ds(check(H5Dcreate2(loc, path.c_str(), native_type<T>(), space, lcpl, dcpl, H5P_DEFAULT), "H5Dcreate2", what));
+  checked_write(ds, native_type<T>(), H5S_ALL, H5S_ALL, data, what);
+  ds.close(what);
+}
+
+template <class T>
 void write_range(hid_t loc, const std::string& path, hsize_t offset, const T* data, hsize_t count) {
   const std::string what = name_of(loc) + ":" + path;
   Handle ds = open_dataset(loc, path);
@@ -271,9 +294,11 @@ std::vector<T> read(hid_t loc, const std::string& path, std::vector<hsize_t>* di
   return out;
 }
 
-#define PHOTOINJ_H5_INSTANTIATE(T)                                                          \
-  template void write<T>(hid_t, const std::string&, const T*, const std::vector<hsize_t>&); \
-  template void write_range<T>(hid_t, const std::string&, hsize_t, const T*, hsize_t);      \
+#define PHOTOINJ_H5_INSTANTIATE(T)                                                                    \
+  template void write<T>(hid_t, const std::string&, const T*, const std::vector<hsize_t>&);           \
+  template void write_compressed<T>(hid_t, const std::string&, const T*, const std::vector<hsize_t>&, \
+                                    const std::vector<hsize_t>&);                                     \
+  template void write_range<T>(hid_t, const std::string&, hsize_t, const T*, hsize_t);                \
   template std::vector<T> read<T>(hid_t, const std::string&, std::vector<hsize_t>*);
 PHOTOINJ_H5_INSTANTIATE(double)
 PHOTOINJ_H5_INSTANTIATE(float)

@@ -245,6 +245,42 @@ const std::vector<std::string>& family_keys() {
   return k;
 }
 
+ShapedLaser family_member(const LaserFamily& f, std::size_t k, const std::array<double, kFamilyDimensions>& u) {
+  std::map<std::string, double> v;
+  const auto& keys = family_keys();
+  for (std::size_t d = 0; d < keys.size(); ++d) {
+    auto it = f.ranges.find(keys[d]);
+    if (it == f.ranges.end()) continue;
+    const auto [lo, hi] = it->second;
+    // hotspots: an integer uniform over floor(lo) .. floor(hi) (u < 1, so floor(hi) + 1 is never reached)
+    v[keys[d]] = keys[d] == "hotspots" ? std::floor(lo + u[d] * (std::floor(hi) - lo + 1.0)) : lo + u[d] * (hi - lo);
+  }
+  const double phi = 2.0 * pi * u[keys.size()];
+  ShapedLaser s;
+  auto get = [&](const char* key, double fallback) { return v.count(key) ? v[key] : fallback; };
+  s.radius_m = get("r_mm", 1.2) * 1e-3;
+  s.order = get("order", s.order);
+  s.ellipticity = get("ellipticity", 1.0);
+  s.angle_rad = deg_to_rad(get("angle_deg", 0.0));
+  const double off = get("offset_mm", 0.0) * 1e-3;
+  s.dx_m = off * std::cos(phi);
+  s.dy_m = off * std::sin(phi);
+  s.hotspots = static_cast<int>(std::min(get("hotspots", 0.0), 50.0));
+  s.hotspot_size_m = get("hotspot_size_mm", s.hotspot_size_m * 1e3) * 1e-3;
+  s.hotspot_amp = get("hotspot_amp", s.hotspot_amp);
+  s.rings = get("rings", 0.0);
+  s.ring_period_m = get("ring_period_mm", s.ring_period_m * 1e3) * 1e-3;
+  s.speckle = get("speckle", 0.0);
+  s.grain_m = get("grain_um", s.grain_m * 1e6) * 1e-6;
+  s.gradient = get("gradient", 0.0);
+  s.gradient_angle_rad = 2.0 * pi * u[keys.size() + 1];
+  s.halo = get("halo", 0.0);
+  s.halo_width_m = get("halo_width_mm", s.halo_width_m * 1e3) * 1e-3;
+  s.clip_m = get("clip_mm", 0.0) * 1e-3;
+  s.seed = splitmix64(f.seed + 0x632be59bd9b4e019ull * (k + 1));
+  return s;
+}
+
 std::vector<ShapedLaser> draw_family(const LaserFamily& f, const std::string& where) {
   for (const auto& [key, range] : f.ranges) {
     if (std::find(family_keys().begin(), family_keys().end(), key) == family_keys().end()) {
@@ -260,38 +296,9 @@ std::vector<ShapedLaser> draw_family(const LaserFamily& f, const std::string& wh
   std::vector<ShapedLaser> out;
   for (std::size_t k = 0; k < f.count; ++k) {
     std::mt19937_64 rng(splitmix64(splitmix64(f.seed) ^ static_cast<std::uint64_t>(k)));
-    std::map<std::string, double> v;
-    for (const std::string& key : family_keys()) {  // one draw per key, in a fixed order, used or not
-      const double u = uniform(rng);
-      auto it = f.ranges.find(key);
-      if (it == f.ranges.end()) continue;
-      const auto [lo, hi] = it->second;
-      v[key] = key == "hotspots" ? std::floor(lo + u * (std::floor(hi) - lo + 1.0)) : lo + u * (hi - lo);
-    }
-    const double phi = 2.0 * pi * uniform(rng);
-    ShapedLaser s;
-    auto get = [&](const char* key, double fallback) { return v.count(key) ? v[key] : fallback; };
-    s.radius_m = get("r_mm", 1.2) * 1e-3;
-    s.order = get("order", s.order);
-    s.ellipticity = get("ellipticity", 1.0);
-    s.angle_rad = deg_to_rad(get("angle_deg", 0.0));
-    const double off = get("offset_mm", 0.0) * 1e-3;
-    s.dx_m = off * std::cos(phi);
-    s.dy_m = off * std::sin(phi);
-    s.hotspots = static_cast<int>(std::min(get("hotspots", 0.0), 50.0));
-    s.hotspot_size_m = get("hotspot_size_mm", s.hotspot_size_m * 1e3) * 1e-3;
-    s.hotspot_amp = get("hotspot_amp", s.hotspot_amp);
-    s.rings = get("rings", 0.0);
-    s.ring_period_m = get("ring_period_mm", s.ring_period_m * 1e3) * 1e-3;
-    s.speckle = get("speckle", 0.0);
-    s.grain_m = get("grain_um", s.grain_m * 1e6) * 1e-6;
-    s.gradient = get("gradient", 0.0);
-    s.gradient_angle_rad = 2.0 * pi * uniform(rng);
-    s.halo = get("halo", 0.0);
-    s.halo_width_m = get("halo_width_mm", s.halo_width_m * 1e3) * 1e-3;
-    s.clip_m = get("clip_mm", 0.0) * 1e-3;
-    s.seed = splitmix64(f.seed + 0x632be59bd9b4e019ull * (k + 1));
-    out.push_back(s);
+    std::array<double, kFamilyDimensions> u{};
+    for (double& x : u) x = uniform(rng);  // one draw per key, in a fixed order, used or not; then the two angles
+    out.push_back(family_member(f, k, u));
   }
   return out;
 }

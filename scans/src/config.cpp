@@ -2,6 +2,8 @@
 // Scan files: parsing (one place, ConfigTable rejects unknown keys), grids, the resolved TOML text, point seeds.
 #include "photoinj/scans/config.hpp"
 
+#include <algorithm>
+#include <array>
 #include <charconv>
 #include <cmath>
 #include <filesystem>
@@ -14,6 +16,7 @@
 #include "photoinj/common/error.hpp"
 #include "photoinj/physics/laser.hpp"
 #include "photoinj/physics/laser_shapes.hpp"
+#include "photoinj/physics/quasirandom.hpp"
 
 namespace photoinj::scans {
 
@@ -108,6 +111,23 @@ Grid parse_grid(ConfigTable& root, const std::string& key, double lo, double hi,
   return g;
 }
 
+// A sampled axis: [min, max] (a single number fixes it), inside [lo, hi] (lo excluded when lo_open).
+std::pair<double, double> parse_range(ConfigTable& root, const std::string& key, double lo, double hi, bool lo_open) {
+  if (!root.contains(key)) throw InputError(root.where(key) + ": missing required key (a range [min, max])");
+  if (!root.raw()[key].is_array() && !root.raw()[key].is_number())
+    root.fail(key, "in a sampled scan is a range [min, max] (a grid's { start, stop, step } is for a grid scan)");
+  std::vector<double> r =
+      root.raw()[key].is_array() ? root.array<double>(key) : std::vector<double>{root.required<double>(key)};
+  if (r.size() == 1) r.push_back(r[0]);
+  if (r.size() != 2) root.fail(key, "must be a range [min, max]");
+  if (r[0] > r[1]) root.fail(key, "is a range [min, max]: min must not exceed max");
+  for (double v : r)
+    if (v > hi || v < lo || (lo_open && v == lo))
+      root.fail(key, "value " + format_double(v) + " is outside " + (lo_open ? "(" : "[") + format_double(lo) + ", " +
+                         (std::isinf(hi) ? std::string("inf)") : format_double(hi) + "]"));
+  return {r[0], r[1]};
+}
+
 bool is_builtin_beamline(const std::string& name) { return name == "fast" || name == "drift"; }
 
 std::string absolute_from(const std::string& base_dir, const std::string& path) {
@@ -144,8 +164,17 @@ bool valid_screen_name(const std::string& name) {
 }  // namespace
 
 ScanConfig::Point ScanConfig::point(std::size_t index) const {
-  const std::size_t ns = solenoid.values.size(), np = phase_deg.values.size();
   if (index >= n_points()) throw Error("scan point " + std::to_string(index) + " out of range");
+  if (is_sampled()) {
+    Point p;
+    const std::size_t setting = family_count > 0 ? index : index % sampled.count;
+    p.phase_deg = sampled.phase_deg[setting];
+    p.solenoid = sampled.solenoid[setting];
+    p.laser_index = static_cast<int>(family_count > 0 ? lasers.size() - family_count + index / sampled.per_laser
+                                                      : index / sampled.count);
+    return p;
+  }
+  const std::size_t ns = solenoid.values.size(), np = phase_deg.values.size();
   Point p;
   p.solenoid = solenoid.values[index % ns];
   p.phase_deg = phase_deg.values[(index / ns) % np];
@@ -169,11 +198,16 @@ std::string ScanConfig::resolved_toml() const {
   if (!description.empty()) os << "description  = " << toml_quote(description) << "\n";
   os << "beamline     = " << toml_quote(beamline) << "\n"
      << "screens      = " << toml_strings(screens) << "\n"
-     << (family_count > 0
+     << (family_count > 0 && !is_sampled()
              ? "# the last " + std::to_string(family_count) + " lasers: [laser_family] " + family_toml + "\n"
-             : std::string())
-     << "lasers       = " << toml_strings(lasers) << "\n"
-     << "particles    = " << particles << "\n"
+             : std::string());
+  // A sampled scan's members are made again from its family's ranges and the design (thousands of specs would
+  // not fit the dataset's config attribute); a grid scan's are written out.
+  if (is_sampled() && family_count > 0)
+    os << "laser_family = { " << family_toml << " }\n";
+  else
+    os << "lasers       = " << toml_strings(lasers) << "\n";
+  os << "particles    = " << particles << "\n"
      << "charge_C     = " << format_double(charge_C) << "\n"
      << "space_charge = " << (space_charge ? "true" : "false") << "\n"
      << "seed         = " << seed << "\n"
@@ -183,9 +217,21 @@ std::string ScanConfig::resolved_toml() const {
   // The quiet start is written; the absence of the key means the pseudo-random sample, the only one before the key
   // existed, so that those datasets still --resume with sampling = "random" and refuse a quiet continuation.
   if (sampling == physics::Sampling::Quiet) os << "sampling     = \"quiet\"\n";
-  os << "phase_deg    = " << toml_grid(phase_deg) << "\n"
-     << "solenoid     = " << toml_grid(solenoid) << "\n"
-     << "[image]\n"
+  if (is_sampled()) {
+    os << "phase_deg    = [" << format_double(sampled.phase_min_deg) << ", " << format_double(sampled.phase_max_deg)
+       << "]\n"
+       << "solenoid     = [" << format_double(sampled.solenoid_min) << ", " << format_double(sampled.solenoid_max)
+       << "]\n"
+       << "[sampled]\n"
+       << "count     = " << sampled.count << "\n"
+       << "method    = \"" << to_string(sampled.method) << "\"\n"
+       << "seed      = " << sampled.seed << "\n";
+    if (family_count > 0) os << "per_laser = " << sampled.per_laser << "\n";
+  } else {
+    os << "phase_deg    = " << toml_grid(phase_deg) << "\n"
+       << "solenoid     = " << toml_grid(solenoid) << "\n";
+  }
+  os << "[image]\n"
      << "size_px = " << image.size_px << "\n"
      << "fov_m   = " << format_double(image.fov_m) << "\n";
   return os.str();
@@ -198,7 +244,7 @@ ScanConfig parse_scan_text(std::string_view text, const std::string& source_name
   c.source_file = source_name;
   for (const char* key :
        {"beamline", "screens", "lasers", "particles", "charge_C", "space_charge", "seed", "phase_deg", "solenoid",
-        "image", "min_transmission", "description", "energy_window", "sampling", "laser_family"})
+        "image", "min_transmission", "description", "energy_window", "sampling", "laser_family", "sampled"})
     c.locations[key] = root.where(key);
 
   c.description = root.get<std::string>("description", "");
@@ -224,6 +270,25 @@ ScanConfig parse_scan_text(std::string_view text, const std::string& source_name
   }
 
   const bool has_family = root.contains("laser_family");
+  const bool sampled = root.contains("sampled");
+  if (sampled) {
+    auto t = *root.table("sampled");
+    const std::int64_t count = t.required<std::int64_t>("count");
+    if (count < 1 || count > 10000000) t.fail("count", "must be in [1, 10^7]");
+    c.sampled.count = static_cast<std::size_t>(count);
+    c.sampled.method = parse_sample_method(t.get<std::string>("method", "lhs"), t.where("method"));
+    const std::int64_t sseed = t.get<std::int64_t>("seed", 1);
+    if (sseed < 0) t.fail("seed", "must not be negative");
+    c.sampled.seed = static_cast<std::uint64_t>(sseed);
+    if (t.contains("per_laser") && !has_family)
+      t.fail("per_laser", "applies to a [laser_family] (with a list of lasers every laser gets every setting)");
+    const std::int64_t per = t.get<std::int64_t>("per_laser", 1);
+    if (per < 1 || per > count) t.fail("per_laser", "must be in [1, count]");
+    c.sampled.per_laser = static_cast<std::size_t>(per);
+    t.finish();
+    if (has_family && root.contains("lasers"))
+      root.fail("lasers", "a sampled scan takes either a list of lasers or a [laser_family], not both");
+  }
   if (!root.contains("lasers") && !has_family)
     throw InputError(root.where("lasers") + ": missing required key (or a [laser_family] table)");
   const auto lasers = root.contains("lasers") ? root.array<std::string>("lasers") : std::vector<std::string>{};
@@ -246,14 +311,24 @@ ScanConfig parse_scan_text(std::string_view text, const std::string& source_name
     // (a single number fixes it). Its members are appended to the lasers as `shaped:` specs.
     auto fam = *root.table("laser_family");
     physics::LaserFamily f;
-    const std::int64_t count = fam.required<std::int64_t>("count");
-    if (count < 1 || count > 100000) fam.fail("count", "must be in [1, 100000]");
-    f.count = static_cast<std::size_t>(count);
+    if (sampled) {
+      if (fam.contains("count"))
+        fam.fail("count", "in a sampled scan the members are [sampled] count / per_laser (rounded up): leave it out");
+      f.count = (c.sampled.count + c.sampled.per_laser - 1) / c.sampled.per_laser;
+      if (f.count > 100000)
+        root.fail("sampled", "count / per_laser gives " + std::to_string(f.count) +
+                                 " family members, more than 100000 (raise per_laser)");
+    } else {
+      const std::int64_t count = fam.required<std::int64_t>("count");
+      if (count < 1 || count > 100000) fam.fail("count", "must be in [1, 100000]");
+      f.count = static_cast<std::size_t>(count);
+    }
     const std::int64_t fseed = fam.get<std::int64_t>("seed", 1);
     if (fseed < 0) fam.fail("seed", "must not be negative");
     f.seed = static_cast<std::uint64_t>(fseed);
     std::ostringstream ft;
-    ft << "count = " << f.count << ", seed = " << f.seed;
+    if (!sampled) ft << "count = " << f.count << ", ";
+    ft << "seed = " << f.seed;
     for (const std::string& key : physics::family_keys()) {
       if (!fam.contains(key)) continue;
       std::vector<double> r;
@@ -271,7 +346,24 @@ ScanConfig parse_scan_text(std::string_view text, const std::string& source_name
     fam.finish();  // an unknown range key names its line
     std::vector<physics::ShapedLaser> members;
     try {
-      members = physics::draw_family(f, root.where("laser_family"));
+      if (sampled) {
+        // Each member a point of a design over the family's coordinates (laser_shapes.hpp, kFamilyDimensions),
+        // independent of the settings' design (another seed).
+        physics::LaserFamily check = f;
+        check.count = 0;
+        (void)physics::draw_family(check, root.where("laser_family"));  // the ranges' checks
+        constexpr std::size_t D = physics::kFamilyDimensions;
+        const std::vector<double> u =
+            sample_design(c.sampled.method, f.count, D, physics::splitmix64(c.sampled.seed ^ 0xfa3117ull));
+        for (std::size_t k = 0; k < f.count; ++k) {
+          std::array<double, D> uk;
+          std::copy(u.begin() + static_cast<std::ptrdiff_t>(k * D),
+                    u.begin() + static_cast<std::ptrdiff_t>((k + 1) * D), uk.begin());
+          members.push_back(physics::family_member(f, k, uk));
+        }
+      } else {
+        members = physics::draw_family(f, root.where("laser_family"));
+      }
     } catch (const InputError& e) {
       throw InputError(std::string(e.what()));
     }
@@ -312,8 +404,30 @@ ScanConfig parse_scan_text(std::string_view text, const std::string& source_name
   if (!(c.energy_window >= 0.0 && c.energy_window < 1.0))
     root.fail("energy_window", "is the screens' relative energy acceptance: must be in [0, 1) (0 = off)");
   constexpr double inf = std::numeric_limits<double>::infinity();
-  c.phase_deg = parse_grid(root, "phase_deg", -180.0, 180.0, false);
-  c.solenoid = parse_grid(root, "solenoid", 0.0, inf, true);
+  if (sampled) {
+    const auto [pmin, pmax] = parse_range(root, "phase_deg", -180.0, 180.0, false);
+    const auto [smin, smax] = parse_range(root, "solenoid", 0.0, inf, true);
+    c.sampled.phase_min_deg = pmin;
+    c.sampled.phase_max_deg = pmax;
+    c.sampled.solenoid_min = smin;
+    c.sampled.solenoid_max = smax;
+    const std::vector<double> u = sample_design(c.sampled.method, c.sampled.count, 2, c.sampled.seed);
+    for (std::size_t i = 0; i < c.sampled.count; ++i) {
+      c.sampled.phase_deg.push_back(pmin + u[2 * i] * (pmax - pmin));
+      c.sampled.solenoid.push_back(smin + u[2 * i + 1] * (smax - smin));
+    }
+    // The axes recorded in the dataset (/grid): the distinct drawn values, ascending.
+    for (auto [grid, drawn] :
+         {std::pair{&c.phase_deg, &c.sampled.phase_deg}, std::pair{&c.solenoid, &c.sampled.solenoid}}) {
+      grid->is_range = false;
+      grid->values = *drawn;
+      std::sort(grid->values.begin(), grid->values.end());
+      grid->values.erase(std::unique(grid->values.begin(), grid->values.end()), grid->values.end());
+    }
+  } else {
+    c.phase_deg = parse_grid(root, "phase_deg", -180.0, 180.0, false);
+    c.solenoid = parse_grid(root, "solenoid", 0.0, inf, true);
+  }
 
   if (auto img = root.table("image")) {
     const std::int64_t size = img->get<std::int64_t>("size_px", 64);

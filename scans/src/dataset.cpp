@@ -184,7 +184,9 @@ void write_contents(const std::string& tmp, const Dataset& ds) {
   h5::write_strings(f, L::kLasers, ds.lasers);
   const auto L = static_cast<hsize_t>(ds.lasers.size());
   const auto H = static_cast<hsize_t>(ds.image_size_px);
-  h5::write<float>(f, L::kImages, ds.images.data(), {L, H, H});
+  // One chunk per image, shuffled and deflated: a sampled scan holds an image per point (a 64 x 64 float image is
+  // 16 KiB raw).
+  h5::write_compressed<float>(f, L::kImages, ds.images.data(), {L, H, H}, {1, H, H});
   {
     h5::Handle img = h5::open_dataset(f, L::kImages);
     h5::set_attr(img, "fov_m", ds.image_fov_m);

@@ -251,16 +251,19 @@ void run_points(const ScanConfig& config, const ScanOptions& o, Communicator& co
 // whole scan (the product of its axes and lasers), the particles per point, and the dataset's memory.
 void check_limits(const ScanConfig& config, const ScanOptions& o) {
   const std::string name = config.source_file.empty() ? std::string("the scan") : config.source_file;
-  const double points = static_cast<double>(config.lasers.size()) *
-                        static_cast<double>(config.phase_deg.values.size()) *
-                        static_cast<double>(config.solenoid.values.size());
+  const double points = config.is_sampled() ? static_cast<double>(config.n_points())
+                                            : static_cast<double>(config.lasers.size()) *
+                                                  static_cast<double>(config.phase_deg.values.size()) *
+                                                  static_cast<double>(config.solenoid.values.size());
   char buf[64];
   std::snprintf(buf, sizeof buf, "%.4g", points);
+  const std::string shape = config.is_sampled() ? "sampled"
+                                                : std::to_string(config.lasers.size()) + " lasers x " +
+                                                      std::to_string(config.phase_deg.values.size()) + " phases x " +
+                                                      std::to_string(config.solenoid.values.size()) + " solenoids";
   if (points > static_cast<double>(o.max_points))
-    throw InputError(name + ": " + buf + " points (" + std::to_string(config.lasers.size()) + " lasers x " +
-                     std::to_string(config.phase_deg.values.size()) + " phases x " +
-                     std::to_string(config.solenoid.values.size()) + " solenoids) exceed the limit of " +
-                     std::to_string(o.max_points) + " points per scan (--max-points raises it)");
+    throw InputError(name + ": " + buf + " points (" + shape + ") exceed the limit of " + std::to_string(o.max_points) +
+                     " points per scan (--max-points raises it)");
   if (config.particles < 1 || static_cast<std::uint64_t>(config.particles) > o.max_particles)
     throw InputError(config.where("particles") + ": " + std::to_string(config.particles) +
                      " macroparticles per point exceed the limit of " + std::to_string(o.max_particles) +

@@ -27,7 +27,7 @@ def main():
             need(attr in f.attrs, f"root attribute {attr}")
         cfg = f.attrs.get("config", b"")
         cfg = cfg.decode() if isinstance(cfg, bytes) else str(cfg)
-        need("phase_deg" in cfg and "lasers" in cfg, "config attribute holds the scan TOML")
+        need("phase_deg" in cfg and ("lasers" in cfg or "laser_family" in cfg), "config attribute holds the scan TOML")
         need(f["/lasers"].shape == (n_lasers,) and f["/lasers"].dtype.kind == "S", "/lasers [L] strings")
         img = f["/images"]
         need(img.ndim == 3 and img.shape[0] == n_lasers and img.dtype == np.float32, "/images [L,H,W] float32")

@@ -4,7 +4,9 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <filesystem>
+#include <set>
 
 #include "photoinj/common/error.hpp"
 #include "photoinj/scans/config.hpp"
@@ -306,4 +308,125 @@ speckle = [0.0, 0.2]
   } catch (const photoinj::InputError& e) {
     EXPECT_NE(std::string(e.what()).find("sparkle"), std::string::npos) << e.what();
   }
+}
+
+// A Latin hypercube puts exactly one point in each of the n equal strata of every dimension (McKay et al. 1979):
+// the defining property, checked by counting, in 20 dimensions (a family's 18 and the two settings). Sobol' (the
+// first 8 dimensions) is a (t, s)-sequence: the first 2^m points put 2^(m-t) in each elementary interval; in one
+// dimension t = 0, so 256 points fill the 256 strata of every Sobol' dimension once as well. Same seed, same
+// design bit for bit; another seed, another design.
+TEST(SampleDesign, EveryDimensionIsStratifiedAndTheDesignIsDeterministic) {
+  const std::size_t n = 256, dims = 20;
+  for (SampleMethod m : {SampleMethod::LatinHypercube, SampleMethod::Sobol}) {
+    const std::vector<double> u = sample_design(m, n, dims, 7);
+    ASSERT_EQ(u.size(), n * dims);
+    for (std::size_t d = 0; d < dims; ++d) {
+      std::vector<int> hits(n, 0);
+      for (std::size_t i = 0; i < n; ++i) {
+        const double x = u[i * dims + d];
+        ASSERT_GE(x, 0.0);
+        ASSERT_LT(x, 1.0);
+        ++hits[static_cast<std::size_t>(x * static_cast<double>(n))];
+      }
+      EXPECT_EQ(*std::min_element(hits.begin(), hits.end()), 1) << to_string(m) << " dimension " << d;
+    }
+    EXPECT_EQ(sample_design(m, n, dims, 7), u);
+    EXPECT_NE(sample_design(m, n, dims, 8), u);
+  }
+  // The dimensions are independent orderings, not copies: the correlation of two LHS dimensions is small
+  // (|r| < 4 / sqrt(n) = 0.25, four standard errors of a correlation of independent uniforms).
+  const std::vector<double> u = sample_design(SampleMethod::LatinHypercube, n, 2, 3);
+  double sxy = 0, sx = 0, sy = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    sx += u[2 * i] - 0.5;
+    sy += u[2 * i + 1] - 0.5;
+    sxy += (u[2 * i] - 0.5) * (u[2 * i + 1] - 0.5);
+  }
+  const double r = (sxy / n - (sx / n) * (sy / n)) / (1.0 / 12.0);
+  EXPECT_LT(std::abs(r), 0.25);
+}
+
+// A sampled scan: `count` points over the phase and solenoid ranges, each `per_laser` points one family member of its
+// own; the settings stratified in each range (one per stratum of count), the resolved TOML parses back to the same
+// points and members (what --resume compares), and a list of lasers gets every setting per laser.
+TEST(ScanConfig, SampledScanDrawsSettingsAndAMemberPerPoint) {
+  const std::string text = R"(screens = ["gun_exit"]
+phase_deg = [-30.0, 20.0]
+solenoid = [0.75, 1.25]
+[laser_family]
+seed = 4
+r_mm = [0.9, 1.4]
+offset_mm = [0.0, 0.2]
+hotspots = [0, 3]
+[sampled]
+count = 40
+per_laser = 2
+seed = 9
+)";
+  const auto c = parse_scan_text(text, "sampled.toml", "");
+  ASSERT_TRUE(c.is_sampled());
+  EXPECT_EQ(c.n_points(), 40u);
+  EXPECT_EQ(c.family_count, 20u);
+  ASSERT_EQ(c.lasers.size(), 20u);
+  std::vector<int> phase_hits(40, 0), sol_hits(40, 0);
+  for (std::size_t i = 0; i < 40; ++i) {
+    const auto p = c.point(i);
+    EXPECT_EQ(p.laser_index, static_cast<int>(i / 2));
+    ASSERT_GE(p.phase_deg, -30.0);
+    ASSERT_LT(p.phase_deg, 20.0);
+    ASSERT_GE(p.solenoid, 0.75);
+    ASSERT_LT(p.solenoid, 1.25);
+    ++phase_hits[static_cast<std::size_t>((p.phase_deg + 30.0) / 50.0 * 40)];
+    ++sol_hits[static_cast<std::size_t>((p.solenoid - 0.75) / 0.5 * 40)];
+  }
+  EXPECT_EQ(*std::min_element(phase_hits.begin(), phase_hits.end()), 1);
+  EXPECT_EQ(*std::min_element(sol_hits.begin(), sol_hits.end()), 1);
+  for (const auto& spec : c.lasers) EXPECT_EQ(spec.rfind("shaped:r=", 0), 0u) << spec;
+  EXPECT_EQ(std::set<std::string>(c.lasers.begin(), c.lasers.end()).size(), 20u);  // distinct members
+  const auto back = parse_scan_text(c.resolved_toml(), "resolved", "");
+  EXPECT_EQ(back.resolved_toml(), c.resolved_toml());
+  EXPECT_EQ(back.lasers, c.lasers);
+  for (std::size_t i = 0; i < 40; ++i) {
+    EXPECT_EQ(back.point(i).phase_deg, c.point(i).phase_deg);
+    EXPECT_EQ(back.point(i).solenoid, c.point(i).solenoid);
+  }
+  EXPECT_EQ(c.phase_deg.values.size(), 40u);  // the dataset's /grid axes: the distinct drawn values
+  EXPECT_TRUE(std::is_sorted(c.phase_deg.values.begin(), c.phase_deg.values.end()));
+
+  const auto listed = parse_scan_text(
+      "screens = [\"gun_exit\"]\nlasers = [\"tophat:r=1mm\", \"gaussian:s=0.5mm\"]\nphase_deg = [-10.0, 10.0]\n"
+      "solenoid = 1.0\n[sampled]\ncount = 5\nmethod = \"sobol\"\n",
+      "l.toml", "");
+  EXPECT_EQ(listed.n_points(), 10u);
+  for (std::size_t i = 0; i < 5; ++i) {
+    EXPECT_EQ(listed.point(i).laser_index, 0);
+    EXPECT_EQ(listed.point(i + 5).laser_index, 1);
+    EXPECT_EQ(listed.point(i + 5).phase_deg, listed.point(i).phase_deg);
+    EXPECT_EQ(listed.point(i).solenoid, 1.0);
+  }
+}
+
+// Bad sampled scans name the file, the key and the reason.
+TEST(ScanConfig, SampledScanErrorsNameTheKey) {
+  const std::string head = "screens = [\"gun_exit\"]\nlasers = [\"tophat:r=1mm\"]\n";
+  auto err = [&](const std::string& body) { return error_of(head + body); };
+  EXPECT_NE(err("phase_deg = { start = 0.0, stop = 1.0, step = 1.0 }\nsolenoid = [1.0, 1.1]\n[sampled]\ncount = 4\n")
+                .find("phase_deg"),
+            std::string::npos);
+  EXPECT_NE(err("phase_deg = [5.0, -5.0]\nsolenoid = 1.0\n[sampled]\ncount = 4\n").find("min must not exceed max"),
+            std::string::npos);
+  EXPECT_NE(err("phase_deg = [0.0, 5.0]\nsolenoid = 1.0\n[sampled]\ncount = 0\n").find("count"), std::string::npos);
+  EXPECT_NE(err("phase_deg = [0.0, 5.0]\nsolenoid = 1.0\n[sampled]\ncount = 4\nmethod = \"grid\"\n").find("method"),
+            std::string::npos);
+  EXPECT_NE(err("phase_deg = [0.0, 5.0]\nsolenoid = 1.0\n[sampled]\ncount = 4\nper_laser = 2\n").find("per_laser"),
+            std::string::npos);
+  EXPECT_NE(err("phase_deg = [0.0, 5.0]\nsolenoid = 1.0\n[sampled]\ncount = 4\nsed = 2\n").find("sed"),
+            std::string::npos);
+  EXPECT_NE(error_of("screens = [\"gun_exit\"]\nphase_deg = [0.0, 5.0]\nsolenoid = 1.0\n[laser_family]\ncount = 3\n"
+                     "r_mm = [1.0, 1.2]\n[sampled]\ncount = 4\n")
+                .find("count"),
+            std::string::npos);
+  EXPECT_NE(err("phase_deg = [0.0, 5.0]\nsolenoid = 1.0\n[laser_family]\nr_mm = [1.0, 1.2]\n[sampled]\ncount = 4\n")
+                .find("not both"),
+            std::string::npos);
 }

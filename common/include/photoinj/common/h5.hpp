@@ -84,6 +84,12 @@ template <class T>
 void write(hid_t loc, const std::string& path, const std::vector<T>& data) {
   write(loc, path, data.data(), {static_cast<hsize_t>(data.size())});
 }
+/// The same, chunked by `chunk` (clipped to dims) with the shuffle and deflate (zlib level 4) filters, which h5py
+/// and every HDF5 reader decode transparently; plain when this HDF5 lacks deflate. For large, compressible arrays
+/// (a dataset's images).
+template <class T>
+void write_compressed(hid_t loc, const std::string& path, const T* data, const std::vector<hsize_t>& dims,
+                      const std::vector<hsize_t>& chunk);
 /// Overwrites elements [offset, offset+count) of an existing 1-D dataset.
 template <class T>
 void write_range(hid_t loc, const std::string& path, hsize_t offset, const T* data, hsize_t count);

@@ -18,6 +18,7 @@
 // The intensity is rasterized on a square grid of `pixel` (default 10 um) and is then an image density
 // (laser.hpp): sampled and rendered exactly as a camera frame.
 
+#include <array>
 #include <cstdint>
 #include <map>
 #include <string>
@@ -75,6 +76,14 @@ struct LaserFamily {
 /// distance from the axis, at a uniform direction), hotspots, hotspot_size_mm, hotspot_amp, rings, ring_period_mm,
 /// speckle, grain_um, gradient, halo, halo_width_mm, clip_mm.
 const std::vector<std::string>& family_keys();
+/// The uniform coordinates behind one member: one per key of family_keys() (in that order, used or not), then the
+/// direction of the centroid offset and the direction of the intensity gradient.
+inline constexpr std::size_t kFamilyDimensions = 18;
+/// Member k of a family from its coordinates u (each in [0, 1)): a range [min, max] maps u linearly (hotspots
+/// uniformly onto the integers floor(min) .. floor(max)); the member's own random structure (hot spots' places,
+/// speckle) is seeded by (family seed, k). What draw_family and a sampled scan (a Latin hypercube or Sobol' point
+/// per member) both call. The ranges are not checked here (draw_family checks them).
+ShapedLaser family_member(const LaserFamily& family, std::size_t k, const std::array<double, kFamilyDimensions>& u);
 /// The members' parameters; InputError for an unknown key, min > max, or a range outside the parameter's domain.
 std::vector<ShapedLaser> draw_family(const LaserFamily& family, const std::string& where);
 

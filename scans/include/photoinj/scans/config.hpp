@@ -1,7 +1,9 @@
 #pragma once
 // SPDX-License-Identifier: GPL-3.0-or-later
-// A scan file (docs/formats.md, "Scan file"): the grid of tracker settings whose product is a dataset.
-// Points are lasers x phases x solenoids, laser slowest, solenoid fastest. Parsed in one place with ConfigTable, so
+// A scan file (docs/formats.md, "Scan file"): the tracker settings whose points make a dataset. A grid scan's points
+// are lasers x phases x solenoids, laser slowest, solenoid fastest; a sampled scan ([sampled]) draws its settings
+// from a space-filling design over the phase and solenoid ranges (and a laser family's parameters, each point or
+// each few points its own member). Parsed in one place with ConfigTable, so
 // an unknown key is an InputError naming the file, line and key.
 
 #include <cstdint>
@@ -11,6 +13,7 @@
 #include <vector>
 
 #include "photoinj/physics/simulation.hpp"
+#include "photoinj/scans/design.hpp"
 
 namespace photoinj::scans {
 
@@ -43,8 +46,8 @@ struct ScanConfig {
   double charge_C = 1e-9;         ///< bunch charge magnitude, C
   bool space_charge = true;
   std::uint64_t seed = 1;  ///< scan seed; point i uses point_seed(seed, i)
-  Grid phase_deg;          ///< gun phase from crest, deg
-  Grid solenoid;           ///< relative solenoid strength (1 = nominal)
+  Grid phase_deg;          ///< gun phase from crest, deg (sampled: the distinct drawn values, ascending)
+  Grid solenoid;           ///< relative solenoid strength (1 = nominal) (sampled: likewise)
   ImageSettings image;
   /// Added key: the paper's filter, the minimum fraction of launched particles a point must transmit to be used
   /// in training and in `describe` (default 0.2: the paper's minimum N_p of about 1000 of 5000). Never deletes data.
@@ -58,13 +61,32 @@ struct ScanConfig {
   /// key's absence (the sample of datasets made before the key existed).
   physics::Sampling sampling = physics::Sampling::Quiet;
 
+  /// A sampled scan (the [sampled] table): the settings drawn from a design (design.hpp) over the ranges
+  /// phase_deg = [min, max] and solenoid = [min, max] instead of a grid. With a [laser_family], the scan has `count`
+  /// points and every `per_laser` consecutive points share one member, whose parameters are drawn from a design of
+  /// their own (ceil(count / per_laser) members, each a point of that design over the family's ranges); with a list
+  /// of lasers, every laser gets the same `count` settings (points = lasers x count, laser slowest).
+  struct Sampled {
+    std::size_t count = 0;  ///< 0: a grid scan
+    SampleMethod method = SampleMethod::LatinHypercube;
+    std::uint64_t seed = 1;  ///< of the designs (the settings' and the members')
+    std::size_t per_laser = 1;
+    double phase_min_deg = 0.0, phase_max_deg = 0.0, solenoid_min = 0.0, solenoid_max = 0.0;
+    std::vector<double> phase_deg, solenoid;  ///< the drawn settings, `count` each, in point order
+  };
+  Sampled sampled;
+  bool is_sampled() const { return sampled.count > 0; }
+
   struct Point {
     int laser_index = 0;
     double phase_deg = 0.0;
     double solenoid = 1.0;
   };
-  std::size_t n_points() const { return lasers.size() * phase_deg.values.size() * solenoid.values.size(); }
-  /// Settings of point `index` (laser slowest, solenoid fastest).
+  std::size_t n_points() const {
+    if (is_sampled()) return family_count > 0 ? sampled.count : lasers.size() * sampled.count;
+    return lasers.size() * phase_deg.values.size() * solenoid.values.size();
+  }
+  /// Settings of point `index` (a grid: laser slowest, solenoid fastest; sampled: see Sampled).
   Point point(std::size_t index) const;
 
   /// The group name of screen i in the dataset (the NAME of NAME@Z).
