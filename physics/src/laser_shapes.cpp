@@ -187,25 +187,29 @@ std::vector<double> rasterize(const ShapedLaser& s, int& width, int& height) {
     const int kr = std::max(1, static_cast<int>(std::ceil(3.0 * sig)));
     std::vector<double> kern(2 * kr + 1);
     for (int i = -kr; i <= kr; ++i) kern[i + kr] = std::exp(-0.5 * i * i / std::max(sig * sig, 1e-12));
+    // Each output sums its taps in ascending offset, skipping taps outside the raster; both passes run a tap over a
+    // whole row at a time (the same sums in the same order, vectorized across the outputs).
     std::vector<double> tmp(n, 0.0);
-    for (int row = 0; row < height; ++row)
-      for (int c = 0; c < width; ++c) {
-        double acc = 0.0;
-        for (int i = -kr; i <= kr; ++i) {
-          const int cc = c + i;
-          if (cc >= 0 && cc < width) acc += kern[i + kr] * z[static_cast<std::size_t>(row) * width + cc];
-        }
-        tmp[static_cast<std::size_t>(row) * width + c] = acc;
+    for (int row = 0; row < height; ++row) {
+      const double* zr = z.data() + static_cast<std::size_t>(row) * width;
+      double* tr = tmp.data() + static_cast<std::size_t>(row) * width;
+      for (int i = -kr; i <= kr; ++i) {
+        const double k = kern[i + kr];
+        const int c0 = std::max(0, -i), c1 = std::min(width, width - i);
+        for (int c = c0; c < c1; ++c) tr[c] += k * zr[c + i];
       }
-    for (int row = 0; row < height; ++row)
-      for (int c = 0; c < width; ++c) {
-        double acc = 0.0;
-        for (int i = -kr; i <= kr; ++i) {
-          const int rr = row + i;
-          if (rr >= 0 && rr < height) acc += kern[i + kr] * tmp[static_cast<std::size_t>(rr) * width + c];
-        }
-        z[static_cast<std::size_t>(row) * width + c] = acc;
+    }
+    std::fill(z.begin(), z.end(), 0.0);
+    for (int row = 0; row < height; ++row) {
+      double* zr = z.data() + static_cast<std::size_t>(row) * width;
+      for (int i = -kr; i <= kr; ++i) {
+        const int rr = row + i;
+        if (rr < 0 || rr >= height) continue;
+        const double k = kern[i + kr];
+        const double* tr = tmp.data() + static_cast<std::size_t>(rr) * width;
+        for (int c = 0; c < width; ++c) zr[c] += k * tr[c];
       }
+    }
     double ss = 0.0;
     for (double v : z) ss += v * v;
     const double rms = std::sqrt(ss / static_cast<double>(n));
@@ -278,6 +282,7 @@ ShapedLaser family_member(const LaserFamily& f, std::size_t k, const std::array<
   s.halo_width_m = get("halo_width_mm", s.halo_width_m * 1e3) * 1e-3;
   s.clip_m = get("clip_mm", 0.0) * 1e-3;
   s.seed = splitmix64(f.seed + 0x632be59bd9b4e019ull * (k + 1));
+  if (f.pixel_m > 0.0) s.pixel_m = f.pixel_m;
   return s;
 }
 
@@ -293,6 +298,8 @@ std::vector<ShapedLaser> draw_family(const LaserFamily& f, const std::string& wh
                        "] is not a range [min, max] of finite numbers with min <= max");
   }
   if (!f.ranges.count("r_mm")) throw InputError(where + ": a laser family needs the range r_mm");
+  if (f.pixel_m != 0.0 && !(f.pixel_m >= 1e-6 && f.pixel_m <= 1e-3))
+    throw InputError(where + ": pixel_um = " + fmt(f.pixel_m * 1e6) + " is outside [1, 1000] um");
   std::vector<ShapedLaser> out;
   for (std::size_t k = 0; k < f.count; ++k) {
     std::mt19937_64 rng(splitmix64(splitmix64(f.seed) ^ static_cast<std::uint64_t>(k)));

@@ -343,6 +343,13 @@ ScanConfig parse_scan_text(std::string_view text, const std::string& source_name
       f.ranges[key] = {r[0], r[1]};
       ft << ", " << key << " = [" << format_double(r[0]) << ", " << format_double(r[1]) << "]";
     }
+    if (fam.contains("pixel_um")) {
+      const double pixel_um = fam.required<double>("pixel_um");
+      if (!(pixel_um >= 1.0 && pixel_um <= 1000.0))
+        fam.fail("pixel_um", "is the members' raster pixel: in [1, 1000] um");
+      f.pixel_m = pixel_um * 1e-6;
+      ft << ", pixel_um = " << format_double(pixel_um);
+    }
     fam.finish();  // an unknown range key names its line
     std::vector<physics::ShapedLaser> members;
     try {

@@ -390,6 +390,15 @@ seed = 9
     EXPECT_EQ(back.point(i).phase_deg, c.point(i).phase_deg);
     EXPECT_EQ(back.point(i).solenoid, c.point(i).solenoid);
   }
+  // pixel_um sets every member's raster pixel (recorded in its spec), and is kept by the resolved TOML.
+  const auto fine = parse_scan_text(text + "", "sampled.toml", "");
+  const std::string coarse_text = std::string(text).insert(text.find("[sampled]"), "pixel_um = 20.0\n");
+  const auto coarse = parse_scan_text(coarse_text, "sampled.toml", "");
+  for (const auto& spec : coarse.lasers) EXPECT_NE(spec.find(",pixel=20um"), std::string::npos) << spec;
+  EXPECT_EQ(parse_scan_text(coarse.resolved_toml(), "resolved", "").lasers, coarse.lasers);
+  EXPECT_NE(error_of(std::string(text).insert(text.find("[sampled]"), "pixel_um = 0.5\n")).find("pixel_um"),
+            std::string::npos);
+  EXPECT_EQ(fine.lasers, c.lasers);
   EXPECT_EQ(c.phase_deg.values.size(), 40u);  // the dataset's /grid axes: the distinct drawn values
   EXPECT_TRUE(std::is_sorted(c.phase_deg.values.begin(), c.phase_deg.values.end()));
 

@@ -71,6 +71,10 @@ struct LaserFamily {
   std::size_t count = 0;
   std::uint64_t seed = 1;
   std::map<std::string, std::pair<double, double>> ranges;  ///< key (family_keys()) -> [min, max] in its unit
+  /// The members' raster pixel, m (the same for all; not drawn); 0: the `shaped:` default (ShapedLaser::pixel_m).
+  /// The raster's pixel count sets an image's cost: 20 um instead of 10 um makes it about four times cheaper, and
+  /// still resolves a spot whose finest structure (edge, grain, hot spot, ring period) is several pixels.
+  double pixel_m = 0.0;
 };
 /// The range keys of a family and their units: r_mm, order, ellipticity, angle_deg, offset_mm (the centroid's
 /// distance from the axis, at a uniform direction), hotspots, hotspot_size_mm, hotspot_amp, rings, ring_period_mm,
