@@ -10,10 +10,10 @@
 
 #include "command.hpp"
 #include "photoinj/common/error.hpp"
-#include "photoinj/physics/laser.hpp"
 #include "photoinj/physics/simulation_detail.hpp"
 #include "photoinj/surrogate/domain.hpp"
 #include "photoinj/surrogate/model.hpp"
+#include "photoinj/workflows/optimize.hpp"
 
 namespace {
 
@@ -53,17 +53,8 @@ void run(const PredictArgs& a, const CLI::App& cmd) {
   truth.fill(std::nan(""));
   std::string source;
   if (by_setting) {
-    if (model.image_height() != model.image_width())
-      throw InputError(a.model + ": the model takes " + std::to_string(model.image_height()) + "x" +
-                       std::to_string(model.image_width()) + " images; --laser renders square images only");
-    if (!(model.fov_m > 0))
-      throw InputError(a.model +
-                       ": the model records no image field of view (its dataset had none), so --laser "
-                       "cannot be rendered as in the scan; use --data DATA.h5 --point I");
-    // Exactly as the scan renders the virtual-cathode image (physics::LaserDensity, the single source of both the
-    // particles and the image), at the size and field of view of the model's training data.
-    image =
-        physics::LaserDensity::from_spec(physics::LaserSpec::parse(a.laser)).render(model.image_height(), model.fov_m);
+    // The rendering a scan does, at the model's image size and field of view (shared with `optimize`).
+    image = workflows::render_for_model(model, a.model, a.laser);
     source = a.laser;
   } else {
     const bool has_screen = [&] {
