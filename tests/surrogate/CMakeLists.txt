@@ -20,3 +20,5 @@ photoinj_add_test(NAME test_surrogate_accuracy SOURCES test_accuracy.cpp LIBS ph
                   LABELS surrogate slow)
 photoinj_add_test(NAME test_surrogate_cli SOURCES test_cli.cpp LIBS photoinj::surrogate photoinj::physics
                   LABELS surrogate NEEDS_EXE SKIPPABLE Cli.ErrorBreakdownFromPointsCsvEqualsPredictPerPoint)
+photoinj_add_test(NAME test_surrogate_optimize SOURCES test_optimize.cpp LIBS photoinj::surrogate LABELS surrogate
+                  NEEDS_EXE)
