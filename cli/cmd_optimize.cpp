@@ -180,8 +180,8 @@ void run(const OptimizeArgs& a, const CLI::App& cmd) {
   // Guardrails (domain.hpp), as predict gives them: the image outside the training images' statistics, and an
   // impossible beam at the optimum.
   const sg::Setting at = optimal ? res.optimum.setting : sg::Setting{req.phase_range_deg[0], req.solenoid_range[0]};
-  for (const auto& o : sg::outside_domain(model.record.domain, image.data(), model.image_height(),
-                                          model.image_width(), at.phase_deg, at.solenoid))
+  for (const auto& o : sg::outside_domain(model.record.domain, image.data(), model.image_height(), model.image_width(),
+                                          at.phase_deg, at.solenoid))
     std::fprintf(stderr, "optimize: warning: %s: the surrogate extrapolates\n", o.message().c_str());
   if (optimal && !on_tracker)
     for (const auto& [key, why] : sg::impossible_outputs(res.optimum.beam.mean, req.particles_ref))
@@ -222,7 +222,8 @@ void run(const OptimizeArgs& a, const CLI::App& cmd) {
     return v.tracker_feasible ? req.objective.cost(v.tracker, req.particles_ref) : INFINITY;
   };
   bool tracker_agrees = !verify.empty() && verify[0].tracker_feasible;
-  for (std::size_t i = 1; i < verify.size(); ++i) tracker_agrees &= cost_on_tracker(verify[0]) <= cost_on_tracker(verify[i]);
+  for (std::size_t i = 1; i < verify.size(); ++i)
+    tracker_agrees &= cost_on_tracker(verify[0]) <= cost_on_tracker(verify[i]);
 
   if (a.json) {
     nlohmann::ordered_json j;
@@ -248,9 +249,8 @@ void run(const OptimizeArgs& a, const CLI::App& cmd) {
                                {"seed", setup.config.seed}};
     if (optimal) {
       auto point = [&](const sg::EvaluatedSetting& e) {
-        nlohmann::ordered_json p = {{"phase_deg", e.setting.phase_deg},
-                                    {"solenoid", e.setting.solenoid},
-                                    {"objective", e.objective}};
+        nlohmann::ordered_json p = {
+            {"phase_deg", e.setting.phase_deg}, {"solenoid", e.setting.solenoid}, {"objective", e.objective}};
         p["beam"] = beam_json(e.beam, req.particles_ref, ensemble, calibrated);
         return p;
       };
@@ -258,9 +258,7 @@ void run(const OptimizeArgs& a, const CLI::App& cmd) {
       j["optimum"]["at_bound"] = {{"phase_deg", res.at_bound[0]}, {"solenoid", res.at_bound[1]}};
       j["best_sweep"] = point(res.best_sweep);
     }
-    j["evaluations"] = {{"total", res.evaluations},
-                        {"sweep", res.sweep_points},
-                        {"refine", res.refine_evaluations}};
+    j["evaluations"] = {{"total", res.evaluations}, {"sweep", res.sweep_points}, {"refine", res.refine_evaluations}};
     j["feasible_sweep_points"] = res.feasible_sweep_points;
     j["wall_s"] = res.wall_s;
     j["sweep_wall_s"] = res.sweep_wall_s;
@@ -292,7 +290,8 @@ void run(const OptimizeArgs& a, const CLI::App& cmd) {
                        {"tracker", t},
                        {"tracker_feasible", v.tracker_feasible}});
       }
-      j["verify"] = {{"points", pts}, {"tracker_optimum_best_of_neighbours", tracker_agrees}, {"wall_s", verify_wall_s}};
+      j["verify"] = {
+          {"points", pts}, {"tracker_optimum_best_of_neighbours", tracker_agrees}, {"wall_s", verify_wall_s}};
     }
     std::cout << j.dump(2) << "\n";
   } else {
@@ -305,19 +304,20 @@ void run(const OptimizeArgs& a, const CLI::App& cmd) {
                 req.phase_range_deg[0], req.phase_range_deg[1], req.solenoid_range[0], req.solenoid_range[1],
                 bounds_source.c_str(), req.grid, req.grid, res.phase_step_deg, res.solenoid_step);
     if (on_tracker || a.verify)
-      std::printf("tracker: %s, %lld particles, %g C, space charge %s, seed %llu (%s)\n",
-                  setup.config.beamline.c_str(), static_cast<long long>(setup.config.particles),
-                  setup.config.charge_C, setup.config.space_charge ? "on" : "off",
-                  static_cast<unsigned long long>(setup.config.seed), setup.source.c_str());
-    std::printf("status: %s (%zu of %zu sweep points feasible)\n", sg::to_string(res.status),
-                res.feasible_sweep_points, res.sweep_points);
+      std::printf("tracker: %s, %lld particles, %g C, space charge %s, seed %llu (%s)\n", setup.config.beamline.c_str(),
+                  static_cast<long long>(setup.config.particles), setup.config.charge_C,
+                  setup.config.space_charge ? "on" : "off", static_cast<unsigned long long>(setup.config.seed),
+                  setup.source.c_str());
+    std::printf("status: %s (%zu of %zu sweep points feasible)\n", sg::to_string(res.status), res.feasible_sweep_points,
+                res.sweep_points);
     if (optimal) {
       const auto& o = res.optimum;
-      std::printf("optimum: phase %.4f deg, solenoid %.5f: %s = %.6g%s%s   (best sweep point: phase %.4g deg, "
-                  "solenoid %.4g: %.6g)\n",
-                  o.setting.phase_deg, o.setting.solenoid, req.objective.key.c_str(), o.objective,
-                  res.at_bound[0] ? "  [phase on a bound]" : "", res.at_bound[1] ? "  [solenoid on a bound]" : "",
-                  res.best_sweep.setting.phase_deg, res.best_sweep.setting.solenoid, res.best_sweep.objective);
+      std::printf(
+          "optimum: phase %.4f deg, solenoid %.5f: %s = %.6g%s%s   (best sweep point: phase %.4g deg, "
+          "solenoid %.4g: %.6g)\n",
+          o.setting.phase_deg, o.setting.solenoid, req.objective.key.c_str(), o.objective,
+          res.at_bound[0] ? "  [phase on a bound]" : "", res.at_bound[1] ? "  [solenoid on a bound]" : "",
+          res.best_sweep.setting.phase_deg, res.best_sweep.setting.solenoid, res.best_sweep.objective);
       std::printf("%-13s %14s%s%s\n", "param", on_tracker ? "tracker" : "surrogate", ensemble ? "         spread" : "",
                   calibrated ? "    uncertainty" : "");
       for (const std::string& key : shown_keys(req.particles_ref)) {
@@ -339,8 +339,7 @@ void run(const OptimizeArgs& a, const CLI::App& cmd) {
     if (!req.front.key.empty()) {
       std::printf("Pareto front of %s and %s over the feasible sweep points (%zu points):\n",
                   req.objective.text().c_str(), req.front.text().c_str(), res.front.size());
-      std::printf("  %10s %10s %14s %14s\n", "phase_deg", "solenoid", req.objective.key.c_str(),
-                  req.front.key.c_str());
+      std::printf("  %10s %10s %14s %14s\n", "phase_deg", "solenoid", req.objective.key.c_str(), req.front.key.c_str());
       for (const auto& p : res.front)
         std::printf("  %10.4g %10.4g %14.6g %14.6g\n", p.setting.phase_deg, p.setting.solenoid, p.objective, p.front);
     }

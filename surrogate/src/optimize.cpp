@@ -30,8 +30,7 @@ std::string known_keys_text() {
 std::pair<std::string, std::string> split_key(const std::string& text, const std::string& where) {
   const auto at = text.find('@');
   std::string key = text.substr(0, at), screen = at == std::string::npos ? "" : text.substr(at + 1);
-  if (!is_optimize_key(key))
-    throw InputError(where + ": unknown key '" + key + "' (known: " + known_keys_text() + ")");
+  if (!is_optimize_key(key)) throw InputError(where + ": unknown key '" + key + "' (known: " + known_keys_text() + ")");
   if (at != std::string::npos && screen.empty()) throw InputError(where + ": empty screen after '@'");
   return {key, screen};
 }
@@ -51,8 +50,9 @@ bool holds(const Constraint& c, double v) {
 
 void check_key_usable(const std::string& key, double particles_ref, const std::string& where) {
   if (key == "transmission" && !(particles_ref > 0))
-    throw InputError(where + ": transmission needs the count of launched particles, and the model records none "
-                             "(particles_ref)");
+    throw InputError(where +
+                     ": transmission needs the count of launched particles, and the model records none "
+                     "(particles_ref)");
 }
 
 void check_range(const std::array<double, 2>& r, const std::string& name) {
@@ -346,7 +346,8 @@ OptimizeResult optimize(const OptimizeRequest& r, const Evaluator& evaluate) {
   // feasible islands), to within one grid step.
   std::vector<Setting> grid(n * n);
   for (std::size_t i = 0; i < n; ++i)
-    for (std::size_t j = 0; j < n; ++j) grid[i * n + j] = box.at({double(i) / double(n - 1), double(j) / double(n - 1)});
+    for (std::size_t j = 0; j < n; ++j)
+      grid[i * n + j] = box.at({double(i) / double(n - 1), double(j) / double(n - 1)});
   std::vector<Prediction> pred;
   pred.reserve(grid.size());
   const std::size_t batch = std::max<std::size_t>(1, r.batch);
@@ -425,8 +426,7 @@ OptimizeResult optimize(const OptimizeRequest& r, const Evaluator& evaluate) {
   std::size_t refine_evals = 0;
   for (std::size_t s : starts) {
     const Vertex start{box.of(grid[s]), cost[s], evaluated(grid[s], pred[s])};
-    const Vertex v = nelder_mead(vertex_cost, start, h, r.refine_tolerance * h, r.refine_max_evaluations,
-                                 refine_evals);
+    const Vertex v = nelder_mead(vertex_cost, start, h, r.refine_tolerance * h, r.refine_max_evaluations, refine_evals);
     if (v.cost < best.cost) best = v;
   }
   res.optimum = best.e;

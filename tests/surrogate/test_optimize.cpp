@@ -168,7 +168,7 @@ TEST(Optimize, ParetoFrontIsNonDominatedAndEndsAtBothOptima) {
   // alone (exact: the same evaluations).
   OptimizeRequest r = bowl_request("min:emit_n_m");
   r.front = Objective::parse("n_particles", "--front", /*allow_bare=*/true);
-  EXPECT_EQ(r.front.sense, Sense::Maximize);  // the natural sense of a count
+  EXPECT_EQ(r.front.sense, Sense::Maximize);                               // the natural sense of a count
   r.constraints = {Constraint::parse("energy_MeV<=4.2", "--constraint")};  // p <= 20: cuts part of the box
   const OptimizeResult res = optimize(r, bowl_evaluator());
   ASSERT_EQ(res.status, OptimizeStatus::Optimal);
@@ -316,10 +316,11 @@ TEST(Optimize, OnATrainedModelAgreesWithABruteForceFineSweep) {
   // The optimum's beam is the model's prediction there.
   const Prediction again = f({res.optimum.setting})[0];
   EXPECT_EQ(again.mean, res.optimum.beam.mean);
-  std::printf("trained model: optimum (%.4f deg, %.5f) emit_n_m %.6g, fine sweep (%.4f, %.5f) %.6g; %zu evaluations "
-              "(%zu refinement), %.3f s\n",
-              res.optimum.setting.phase_deg, res.optimum.setting.solenoid, res.optimum.objective, s[best].phase_deg,
-              s[best].solenoid, fine_best, res.evaluations, res.refine_evaluations, res.wall_s);
+  std::printf(
+      "trained model: optimum (%.4f deg, %.5f) emit_n_m %.6g, fine sweep (%.4f, %.5f) %.6g; %zu evaluations "
+      "(%zu refinement), %.3f s\n",
+      res.optimum.setting.phase_deg, res.optimum.setting.solenoid, res.optimum.objective, s[best].phase_deg,
+      s[best].solenoid, fine_best, res.evaluations, res.refine_evaluations, res.wall_s);
 }
 
 namespace {
@@ -344,8 +345,9 @@ TEST(OptimizeCli, JsonReportsTheLibrarysOptimumAndFront) {
   // the same rendering of --laser: equal to 1e-9 relative, the JSON's 17 digits of the setting).
   const TrainedModel& t = trained();
   const std::string base = pt::exe() + " optimize --model " + t.path + " --laser tophat:r=0.7mm";
-  const auto j = run_json(base + " --objective min:emit_n_m --constraint 'transmission>=0.5' --grid 41 --front "
-                                 "transmission --json");
+  const auto j = run_json(base +
+                          " --objective min:emit_n_m --constraint 'transmission>=0.5' --grid 41 --front "
+                          "transmission --json");
   ASSERT_EQ(j["status"], "optimal");
   EXPECT_EQ(j["screen"], "gun_exit");
   EXPECT_EQ(j["evaluations"]["sweep"].get<int>(), 41 * 41);

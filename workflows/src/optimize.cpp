@@ -20,9 +20,10 @@ std::vector<float> render_for_model(const sg::Model& model, const std::string& m
     throw InputError(model_path + ": the model takes " + std::to_string(model.image_height()) + "x" +
                      std::to_string(model.image_width()) + " images; --laser renders square images only");
   if (!(model.fov_m > 0))
-    throw InputError(model_path +
-                     ": the model records no image field of view (its dataset had none), so --laser "
-                     "cannot be rendered as in the scan (predict --data DATA.h5 --point I takes a dataset's image instead)");
+    throw InputError(
+        model_path +
+        ": the model records no image field of view (its dataset had none), so --laser "
+        "cannot be rendered as in the scan (predict --data DATA.h5 --point I takes a dataset's image instead)");
   // Exactly as the scan renders the virtual-cathode image (physics::LaserDensity, the single source of both the
   // particles and the image), at the size and field of view of the model's training data.
   return scans::render_laser(spec, model.image_height(), model.fov_m);
@@ -55,8 +56,8 @@ TrackerSetup tracker_setup(const sg::Model& model) {
     if (model.record.particles_ref > 0) t.config.particles = static_cast<std::int64_t>(model.record.particles_ref);
     t.config.energy_window = model.energy_window;
     t.source = "defaults (beamline fast, 1 nC, space charge on, quiet sampling, seed 1; " +
-               std::string(data.empty() ? "the model names no training dataset" : "training dataset " + data +
-                                                                                       " not readable") +
+               std::string(data.empty() ? "the model names no training dataset"
+                                        : "training dataset " + data + " not readable") +
                ")";
   }
   t.config.screens = {screen};

@@ -99,9 +99,9 @@ struct OptimizeRequest {
   /// by default: a surrogate is only trusted inside it). min < max, both finite.
   std::array<double, 2> phase_range_deg{-30.0, 30.0};
   std::array<double, 2> solenoid_range{0.5, 1.5};
-  int grid = 101;           ///< sweep points per axis (>= 2): grid x grid settings including the bounds
+  int grid = 101;            ///< sweep points per axis (>= 2): grid x grid settings including the bounds
   std::size_t batch = 1024;  ///< settings per Evaluator call during the sweep
-  int refine_starts = 3;    ///< Nelder-Mead runs from the best feasible sweep points, at least 2 steps apart
+  int refine_starts = 3;     ///< Nelder-Mead runs from the best feasible sweep points, at least 2 steps apart
   /// Refinement ends when the simplex spans less than this fraction of the grid step on both axes, or after
   /// refine_max_evaluations evaluations per start.
   double refine_tolerance = 1e-4;
@@ -133,8 +133,8 @@ struct FrontPoint {
 /// For an infeasible search: how close the sweep came to each constraint.
 struct ConstraintReach {
   Constraint constraint;
-  double best = 0.0;            ///< the largest (KEY>=V) or smallest (KEY<=V) tested value over the sweep
-  std::size_t satisfied = 0;    ///< sweep points satisfying this constraint alone
+  double best = 0.0;          ///< the largest (KEY>=V) or smallest (KEY<=V) tested value over the sweep
+  std::size_t satisfied = 0;  ///< sweep points satisfying this constraint alone
 };
 
 struct OptimizeResult {
