@@ -146,22 +146,36 @@ std::vector<Prediction> Model::predict_with_spread(const std::vector<const float
   if (phase_deg.size() != images.size() || solenoid.size() != images.size())
     throw Error("Model::predict_with_spread: images, phases and solenoids differ in number");
   const Index HW = network().input_size();
-  Mat<float> x(HW, B), s(norm_.n_scalar_inputs(), B), y;
+  Mat<float> x(HW, B), s(norm_.n_scalar_inputs(), B);
   for (Index b = 0; b < B; ++b) {
     const std::size_t i = static_cast<std::size_t>(b);
     normalize_image(images[i], x.col(b).data());
     normalize_scalars(images[i], phase_deg[i], solenoid[i], s.col(b).data());
   }
+  // A batch that shares one image (a sweep over the settings): the image's layers run once per member, with the
+  // same bits (Network::predict_shared_image).
+  const bool shared =
+      B > 1 && std::all_of(images.begin(), images.end(), [&](const float* p) { return p == images[0]; });
+  std::vector<Mat<float>> y(nets_.size());
+  for (std::size_t k = 0; k < nets_.size(); ++k) {
+    if (shared)
+      nets_[k].predict_shared_image(x.col(0).data(), s, y[k]);
+    else
+      nets_[k].predict(x, s, y[k]);
+  }
+  return combine_members(y);
+}
+
+std::vector<Prediction> Model::combine_members(const std::vector<Mat<float>>& y) const {
   // Every member's output in physical units (ln-learned outputs exponentiated member by member), then their
   // mean and sample standard deviation (ddof 1, two passes). One member: its values, bit for bit.
-  const std::size_t K = nets_.size();
+  const std::size_t K = y.size();
+  const Index B = y.front().cols();
   std::vector<Eigen::MatrixXd> phys(K, Eigen::MatrixXd(Index(kOutputs), B));
-  for (std::size_t k = 0; k < K; ++k) {
-    nets_[k].predict(x, s, y);
+  for (std::size_t k = 0; k < K; ++k)
     for (Index b = 0; b < B; ++b)
       for (std::size_t j = 0; j < kOutputs; ++j)
-        phys[k](Index(j), b) = norm_.physical_output(j, double(y(Index(j), b)));
-  }
+        phys[k](Index(j), b) = norm_.physical_output(j, double(y[k](Index(j), b)));
   std::vector<Prediction> out(static_cast<std::size_t>(B));
   for (Index b = 0; b < B; ++b)
     for (std::size_t j = 0; j < kOutputs; ++j) {
@@ -182,6 +196,30 @@ std::vector<Prediction> Model::predict_with_spread(const std::vector<const float
     for (std::size_t j = 0; j < kOutputs; ++j)
       p.uncertainty[j] = calibrated() ? calibration.scale[j] * p.spread[j] : std::numeric_limits<double>::quiet_NaN();
   return out;
+}
+
+Model::ImageSweep::ImageSweep(const Model& model, const float* image) : model_(&model) {
+  const Index HW = model.network().input_size();
+  image_.assign(image, image + HW);
+  std::vector<float> x(static_cast<std::size_t>(HW));
+  model.normalize_image(image, x.data());
+  for (std::size_t k = 0; k < model.n_members(); ++k) features_.push_back(model.member(k).image_features(x.data()));
+}
+
+std::vector<Prediction> Model::ImageSweep::predict_with_spread(const std::vector<double>& phase_deg,
+                                                               const std::vector<double>& solenoid) const {
+  if (phase_deg.size() != solenoid.size())
+    throw Error("Model::ImageSweep::predict_with_spread: phases and solenoids differ in number");
+  const Model& m = *model_;
+  const Index B = static_cast<Index>(phase_deg.size());
+  Mat<float> s(m.norm_.n_scalar_inputs(), B);
+  for (Index b = 0; b < B; ++b)
+    m.normalize_scalars(image_.data(), phase_deg[static_cast<std::size_t>(b)], solenoid[static_cast<std::size_t>(b)],
+                        s.col(b).data());
+  if (B == 0) return {};
+  std::vector<Mat<float>> y(features_.size());
+  for (std::size_t k = 0; k < features_.size(); ++k) m.member(k).predict_from_features(features_[k], s, y[k]);
+  return m.combine_members(y);
 }
 
 std::vector<std::array<double, kOutputs>> Model::predict(const std::vector<const float*>& images,

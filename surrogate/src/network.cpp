@@ -328,6 +328,87 @@ void Network<T>::predict(const Mat<T>& images, const Mat<T>& scalars, Mat<T>& ou
   }
 }
 
+template <class T>
+std::size_t Network<T>::head_layer() const {
+  for (std::size_t i = 0; i < layers_.size(); ++i)
+    if (std::holds_alternative<layers::Concat>(layers_[i]->layer)) return i;
+  return layers_.size();
+}
+
+template <class T>
+const Mat<T>& Network<T>::run_layers(std::size_t first, std::size_t last, const Eigen::Ref<const Mat<T>>& x,
+                                     Workspace& ws) const {
+  ws.act.resize(layers_.size());
+  ws.col.resize(layers_.size());
+  ws.dcol.resize(layers_.size());
+  ws.vin.resize(layers_.size());
+  ws.vout.resize(layers_.size());
+  const T* p = params_.data();
+  for (std::size_t i = first; i < last; ++i) {
+    if (i == first)
+      layers_[i]->forward(p, x, ws.act[i], ws);
+    else
+      layers_[i]->forward(p, ws.act[i - 1], ws.act[i], ws);
+  }
+  return ws.act[last - 1];
+}
+
+template <class T>
+Mat<T> Network<T>::image_features(const T* image) const {
+  Mat<T> features = Eigen::Map<const Mat<T>>(image, input_size(), 1);
+  const std::size_t head = head_layer();
+  if (head == 0) return features;
+  auto ws = acquire();
+  ws->n = 1;
+  ws->images = image;
+  ws->scalars = nullptr;
+  features = run_layers(0, head, features, *ws);
+  release(std::move(ws));
+  return features;
+}
+
+template <class T>
+void Network<T>::predict_from_features(const Mat<T>& features, const Mat<T>& scalars, Mat<T>& out) const {
+  const Index B = scalars.cols();
+  const std::size_t head = head_layer();
+  if (n_scalars() > 0 && scalars.rows() != n_scalars())
+    throw Error("Network::predict_from_features: scalar shapes do not match the architecture");
+  if (features.cols() != 1 || features.rows() != shapes_[head].size())
+    throw Error("Network::predict_from_features: the features are not this network's image features");
+  out.resize(n_outputs(), B);
+  if (B == 0) return;
+  if (head == layers_.size()) {  // no scalars: one output for all
+    for (Index b = 0; b < B; ++b) out.col(b) = features;
+    return;
+  }
+  const Index S = kPredictSlice, n_slices = n_slices_of(B, S);
+  auto run = [&](Index s, Workspace& ws) {
+    const Index i0 = s * S, n = std::min(S, B - i0);
+    ws.n = n;
+    ws.scalars = scalars.data() + i0 * n_scalars();
+    const Mat<T> x = features.replicate(1, n);
+    out.middleCols(i0, n) = run_layers(head, layers_.size(), x, ws);
+  };
+  if (n_slices <= 1 || omp_get_max_threads() == 1 || omp_in_parallel()) {
+    auto ws = acquire();
+    for (Index s = 0; s < n_slices; ++s) run(s, *ws);
+    release(std::move(ws));
+    return;
+  }
+#pragma omp parallel
+  {
+    auto ws = acquire();
+#pragma omp for schedule(dynamic, 1)
+    for (Index s = 0; s < n_slices; ++s) run(s, *ws);
+    release(std::move(ws));
+  }
+}
+
+template <class T>
+void Network<T>::predict_shared_image(const T* image, const Mat<T>& scalars, Mat<T>& out) const {
+  predict_from_features(image_features(image), scalars, out);
+}
+
 namespace {
 // Sum of Huber's rho over the elements of r (Loss): r^2 inside delta, 2 delta |r| - delta^2 outside.
 template <class T>

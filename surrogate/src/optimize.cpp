@@ -265,16 +265,16 @@ Evaluator model_evaluator(const Model& model, std::vector<float> image) {
   if (image.size() != n)
     throw Error("model_evaluator: the image has " + std::to_string(image.size()) + " pixels, the model takes " +
                 std::to_string(n));
-  auto img = std::make_shared<const std::vector<float>>(std::move(image));
-  return [&model, img](const std::vector<Setting>& settings) {
-    // One image for the whole batch: the laser is fixed, only the two knobs vary.
-    std::vector<const float*> images(settings.size(), img->data());
+  // One image for the whole search: the laser is fixed, only the two knobs vary, so each member's image layers run
+  // once (Model::ImageSweep) and every evaluation runs only the layers that see the settings.
+  auto sweep = std::make_shared<const Model::ImageSweep>(model, image.data());
+  return [sweep](const std::vector<Setting>& settings) {
     std::vector<double> phase(settings.size()), solenoid(settings.size());
     for (std::size_t i = 0; i < settings.size(); ++i) {
       phase[i] = settings[i].phase_deg;
       solenoid[i] = settings[i].solenoid;
     }
-    return model.predict_with_spread(images, phase, solenoid);
+    return sweep->predict_with_spread(phase, solenoid);
   };
 }
 

@@ -6,6 +6,7 @@
 // the file round trip is bitwise; evaluate's spread statistics match a direct count; deterministic for 1 and 2
 // threads.
 #include <gtest/gtest.h>
+#include <omp.h>
 
 #include <cmath>
 #include <filesystem>
@@ -366,4 +367,40 @@ TEST(Ensemble, EvaluateReportsTheSpreadAndItsCoverage) {
   const auto j1 = to_json(evaluate(m.member_model(0), f.data, ""));
   EXPECT_FALSE(j1.contains("ensemble_members"));
   EXPECT_FALSE(j1["splits"]["test"]["energy_MeV"].contains("spread_mean"));
+}
+
+// A sweep over the settings for one image (the optimizer's batches) runs the image's layers once per member
+// (Network::predict_shared_image). Every layer computes each sample on its own, so the result must be the same
+// bits as the same batch with every point's own copy of the image (the general path), for a batch of 37 points
+// (two full inference slices of 16 and a partial one) and for 1 and 2 threads. Reference: that general path.
+// Tolerance: none (bitwise).
+TEST(Ensemble, ASweepOverOneImageEqualsThePointsWithTheirOwnCopies) {
+  Fixture f("ensemble_shared_image");
+  const Model m = train_on(f.data, small_config(3, 2));
+  const float* image = f.data.image(0);
+  const std::size_t n = static_cast<std::size_t>(m.image_height()) * m.image_width();
+  std::vector<std::vector<float>> copies(37, std::vector<float>(image, image + n));
+  std::vector<const float*> shared(37, image), own;
+  std::vector<double> ph, so;
+  for (std::size_t b = 0; b < 37; ++b) {
+    own.push_back(copies[b].data());
+    ph.push_back(-30.0 + 1.5 * static_cast<double>(b));
+    so.push_back(0.8 + 0.01 * static_cast<double>(b));
+  }
+  const int saved = omp_get_max_threads();
+  for (int threads : {1, 2}) {
+    omp_set_num_threads(threads);
+    const auto a = m.predict_with_spread(shared, ph, so);
+    const auto b = m.predict_with_spread(own, ph, so);
+    const Model::ImageSweep sweep(m, image);
+    const auto c = sweep.predict_with_spread(ph, so);
+    ASSERT_EQ(c.size(), 37u);
+    for (std::size_t i = 0; i < 37; ++i) {
+      EXPECT_EQ(a[i].mean, b[i].mean) << "point " << i << ", " << threads << " thread(s)";
+      EXPECT_EQ(a[i].spread, b[i].spread) << "point " << i;
+      EXPECT_EQ(c[i].mean, b[i].mean) << "point " << i << " (ImageSweep)";
+      EXPECT_EQ(c[i].spread, b[i].spread) << "point " << i << " (ImageSweep)";
+    }
+  }
+  omp_set_num_threads(saved);
 }

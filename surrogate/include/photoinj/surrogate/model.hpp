@@ -174,6 +174,21 @@ class Model {
                                               const std::vector<double>& phase_deg,
                                               const std::vector<double>& solenoid) const;
 
+  /// One image prepared for many settings (an optimizer's sweep and its refinement): the normalized image and each
+  /// member's image features (Network::image_features) computed once; predict_with_spread then runs only the layers
+  /// that see the settings, with the same bits as Model::predict_with_spread for that image. Keeps a reference to
+  /// the model, which must outlive it.
+  class ImageSweep {
+   public:
+    ImageSweep(const Model& model, const float* image);
+    std::vector<Prediction> predict_with_spread(const std::vector<double>& phase_deg,
+                                                const std::vector<double>& solenoid) const;
+
+   private:
+    const Model* model_;
+    std::vector<float> image_;          ///< the raw image (the scalars' image moments are taken from it)
+    std::vector<Mat<float>> features_;  ///< per member
+  };
   /// Writes the model file (HDF5) atomically (photoinj/common/output.hpp): beside the target, every write and the
   /// close checked, fsync'd and renamed over it, so that a failure (a full disk) or a kill leaves the previous file.
   /// Throws naming the path.
@@ -183,7 +198,9 @@ class Model {
 
  private:
   void save_to(const std::string& path, std::int64_t format_version) const;  ///< the file's contents, checked
-  std::vector<Network<float>> nets_;                                         ///< the members; never empty
+  /// The ensemble's mean, spread and calibrated uncertainty from each member's standardized outputs [8 x B].
+  std::vector<Prediction> combine_members(const std::vector<Mat<float>>& member_outputs) const;
+  std::vector<Network<float>> nets_;  ///< the members; never empty
   Normalization norm_;
 };
 

@@ -171,6 +171,16 @@ class Network {
 
   /// Batch inference in parallel over slices: images [input_size x B], scalars [n_scalars x B] -> out [n_outputs x B].
   void predict(const Mat<T>& images, const Mat<T>& scalars, Mat<T>& out) const;
+  /// Batch inference of B samples that share one image (a sweep over the scalars, the optimizer's case): the layers
+  /// before the Concat, which see the image alone, run once; the rest run per sample. Every layer computes each
+  /// sample on its own, so the outputs are bit for bit those of predict() on B copies of the image.
+  /// image [input_size], scalars [n_scalars x B] -> out [n_outputs x B].
+  void predict_shared_image(const T* image, const Mat<T>& scalars, Mat<T>& out) const;
+  /// The two halves of predict_shared_image: the output of the layers before the Concat for one image
+  /// ([size x 1]; the image itself when the Concat is first), and the outputs of B samples from those features and
+  /// their scalars (bit for bit predict()'s). Features from another network are an Error.
+  Mat<T> image_features(const T* image) const;
+  void predict_from_features(const Mat<T>& features, const Mat<T>& scalars, Mat<T>& out) const;
   /// The mean of the per-element loss over samples and outputs, L = sum rho(y - t) / (B * n_outputs) (rho = r^2
   /// by default: the mean squared error), and dL/dparams in `grad`.
   T loss_gradient(const Mat<T>& images, const Mat<T>& scalars, const Mat<T>& targets, Vec<T>& grad,
@@ -183,6 +193,10 @@ class Network {
   struct WorkspacePool;
   /// A workspace from the pool (kept between calls, so that repeated calls do not allocate); thread-safe.
   std::unique_ptr<Workspace> acquire() const;
+  /// The index of the Concat layer (the first that sees the scalars), or the number of layers without one.
+  std::size_t head_layer() const;
+  /// Layers [first, last) on x in ws; the last one's output, owned by ws.
+  const Mat<T>& run_layers(std::size_t first, std::size_t last, const Eigen::Ref<const Mat<T>>& x, Workspace& ws) const;
   void release(std::unique_ptr<Workspace> ws) const;
   Architecture arch_;
   std::vector<Shape> shapes_;
