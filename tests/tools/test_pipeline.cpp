@@ -329,6 +329,42 @@ TEST_F(PipelineFixture, PaperTablesScriptAgreesWithEvaluate) {
   EXPECT_NE(bad.output.find("no_such.csv"), std::string::npos) << bad.output;
 }
 
+// tools/analysis/generalization.py (a model on test sets of images it never saw, against the paper's tables, and
+// the guards on frames outside the family): its validation row is evaluate's own validation MAE % of range (the
+// same points and ranges, so they agree to rounding), a test set's row is evaluate's on that set, and each frame
+// no family member looks like (saturated, a spot at the edge of the field of view, blank) is refused or flagged by
+// predict, never predicted silently.
+TEST_F(PipelineFixture, GeneralizationScriptAgreesWithEvaluateAndFlagsForeignFrames) {
+  ASSERT_EQ(pipeline.status, 0) << pipeline.output;
+  const fs::path out = dir / "out";
+  const std::string model = (out / "model.h5").string(), data = (out / "dataset.h5").string();
+  auto ev = run(exe() + " evaluate --model " + model + " --data " + data + " --json", false);
+  ASSERT_EQ(ev.status, 0) << ev.output;
+  const auto j = nlohmann::json::parse(ev.output);
+  const std::string script =
+      "/usr/bin/python3 " + (photoinj::testing::source_dir() / "tools/analysis/generalization.py").string();
+  const fs::path js = dir / "generalization.json";
+  auto g = run(script + " --photoinj " + exe() + " --model " + model + " --train " + data + " --table 2 --json " +
+               js.string());
+  ASSERT_EQ(g.status, 0) << g.output;
+  std::ifstream f(js);
+  const auto r = nlohmann::json::parse(f);
+  const char* keys[] = {"n_particles", "emit_nx_m", "emit_ny_m", "alpha_x",
+                        "alpha_y",     "beta_x_m",  "beta_y_m",  "energy_MeV"};
+  const auto& row = r["sets"]["validation"];
+  EXPECT_EQ(row["count"].get<int>(), j["splits"]["validation"]["count"].get<int>());
+  for (std::size_t k = 0; k < 8; ++k) {
+    const double want = j["splits"]["validation"][keys[k]]["mae_pct_of_range"];
+    EXPECT_NEAR(row["mae_pct"][k].get<double>(), want, 1e-9 * want) << keys[k];
+  }
+  ASSERT_EQ(r["frames"].size(), 3u);
+  for (const auto& fr : r["frames"]) EXPECT_NE(fr["verdict"].get<std::string>(), "PREDICTED SILENTLY") << fr.dump();
+  auto bad =
+      run(script + " --model " + model + " --train " + data + " --table 2 --test x=" + (dir / "none.h5").string());
+  EXPECT_EQ(bad.status, 1);
+  EXPECT_NE(bad.output.find("none.h5"), std::string::npos) << bad.output;
+}
+
 // tools/reproduce_table3.sh runs hours of scans and trainings across interruptions, so its bookkeeping is what must
 // hold: a first run makes every file in order, a second run makes nothing (every output is there), and an
 // interrupted ensemble (its OUT.partial.h5 there, OUT not) is resumed, alone, with --resume. A stand-in for the
