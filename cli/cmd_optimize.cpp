@@ -17,6 +17,7 @@
 
 #include "command.hpp"
 #include "photoinj/common/error.hpp"
+#include "photoinj/common/output.hpp"
 #include "photoinj/surrogate/domain.hpp"
 #include "photoinj/surrogate/model.hpp"
 #include "photoinj/surrogate/optimize.hpp"
@@ -35,6 +36,7 @@ struct OptimizeArgs {
   double constraint_sigmas = 0.0;
   long long particles = 0;  ///< tracker runs: 0 = the training scan's
   bool verify = false, json = false;
+  std::string landscape;  ///< --landscape FILE.csv: every sweep point
 };
 
 /// "A,B" -> {A, B}: two finite numbers, A < B, inside [lo, hi] (lo_open: strictly above lo).
@@ -106,6 +108,8 @@ struct VerifyPoint {
 };
 
 void run(const OptimizeArgs& a, const CLI::App& cmd) {
+  // Before any work: --landscape is not the model and is a regular file or absent.
+  photoinj::refuse_overwriting_inputs({"--landscape", a.landscape}, {{"--model", a.model}});
   using namespace photoinj;
   const sg::Model model = sg::Model::load(a.model);
   const std::string& screen = model.record.screen;
@@ -173,7 +177,21 @@ void run(const OptimizeArgs& a, const CLI::App& cmd) {
   } else {
     evaluate = sg::model_evaluator(model, image);
   }
+  req.keep_sweep = !a.landscape.empty();
   const sg::OptimizeResult res = sg::optimize(req, evaluate);
+  if (!a.landscape.empty()) {
+    // The objective's landscape over the bounds (tools/plots/optimize_landscape.py draws it), with the optimum.
+    std::string csv = "phase_deg,solenoid," + req.objective.key + "," + req.objective.key + "_uncertainty,feasible\n";
+    char line[256];
+    for (std::size_t i = 0; i < res.sweep.size(); ++i) {
+      const auto& e = res.sweep[i];
+      const sg::QuantityValue q = sg::quantity(req.objective.key, e.beam, req.particles_ref);
+      std::snprintf(line, sizeof line, "%.17g,%.17g,%.17g,%.17g,%d\n", e.setting.phase_deg, e.setting.solenoid, q.mean,
+                    q.uncertainty, res.sweep_feasible[i] ? 1 : 0);
+      csv += line;
+    }
+    photoinj::write_text_atomically(a.landscape, csv, "--landscape");
+  }
   const bool optimal = res.status == sg::OptimizeStatus::Optimal;
   const bool ensemble = !on_tracker && model.n_members() > 1, calibrated = !on_tracker && model.calibrated();
 
@@ -390,6 +408,9 @@ void setup(CLI::App& root) {
                   "MIN,MAX of the relative solenoid strength, > 0 (default: the model's training range)");
   cmd->add_option("--grid", a->grid, "Sweep points per axis, >= 2 (default 101; 11 with --on tracker)")
       ->check(CLI::Range(2, 2001));
+  cmd->add_option("--landscape", a->landscape,
+                  "Also write every sweep point (phase_deg, solenoid, the objective's value and uncertainty, "
+                  "feasible 0/1) as CSV to this file (written beside and renamed; never --model)");
   cmd->add_option("--front", a->front,
                   "Second objective KEY (or min:KEY, max:KEY; bare: max for n_particles, transmission, energy_MeV, "
                   "min otherwise): print the Pareto front of the objective and KEY over the feasible sweep points");

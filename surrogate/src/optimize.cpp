@@ -366,6 +366,14 @@ OptimizeResult optimize(const OptimizeRequest& r, const Evaluator& evaluate) {
       feasible_idx.push_back(i);
     }
   res.feasible_sweep_points = feasible_idx.size();
+  if (r.keep_sweep) {
+    res.sweep.reserve(grid.size());
+    res.sweep_feasible.assign(grid.size(), false);
+    for (std::size_t i = 0; i < grid.size(); ++i) {
+      res.sweep.push_back({grid[i], pred[i], quantity(r.objective.key, pred[i], r.particles_ref).mean});
+      res.sweep_feasible[i] = std::isfinite(cost[i]);
+    }
+  }
   for (const Constraint& c : r.constraints) {
     ConstraintReach reach{c, c.relation == Relation::AtLeast ? -kInf : kInf, 0};
     for (const Prediction& p : pred) {

@@ -4,6 +4,9 @@
 // Pareto front against a brute-force dominance check, a small trained model against a brute-force fine sweep of
 // the same model, and the command line's answers and errors.
 #include <gtest/gtest.h>
+#include <cstdio>
+#include <fstream>
+#include <limits>
 
 #include <nlohmann/json.hpp>
 
@@ -367,6 +370,33 @@ TEST(OptimizeCli, JsonReportsTheLibrarysOptimumAndFront) {
   const auto pj = run_json(pt::exe() + " predict --model " + t.path + " --laser tophat:r=0.7mm" + setting + " --json");
   EXPECT_NEAR(pj["emit_nx_m"].get<double>(), o["beam"]["mean"]["emit_nx_m"].get<double>(),
               1e-9 * std::abs(pj["emit_nx_m"].get<double>()));
+  // --landscape: every sweep point once, phase slowest, with the feasibility the search used; the smallest feasible
+  // value is the best sweep point's objective (the same numbers, 17 digits).
+  const std::string land = (std::filesystem::temp_directory_path() / "optimize_landscape_test.csv").string();
+  const auto jl = run_json(base + " --objective min:emit_n_m --constraint 'transmission>=0.5' --grid 41 --landscape " +
+                           land + " --json");
+  std::ifstream lf(land);
+  std::string line;
+  std::getline(lf, line);
+  EXPECT_EQ(line, "phase_deg,solenoid,emit_n_m,emit_n_m_uncertainty,feasible");
+  std::size_t rows = 0, feasible = 0;
+  double best = std::numeric_limits<double>::infinity(), last_phase = -1e300;
+  while (std::getline(lf, line)) {
+    double ph = 0, so = 0, v = 0, u = 0;
+    int ok = 0;
+    ASSERT_EQ(std::sscanf(line.c_str(), "%lf,%lf,%lf,%lf,%d", &ph, &so, &v, &u, &ok), 5) << line;
+    EXPECT_GE(ph, last_phase);
+    last_phase = ph;
+    ++rows;
+    if (ok) {
+      ++feasible;
+      best = std::min(best, v);
+    }
+  }
+  EXPECT_EQ(rows, 41u * 41u);
+  EXPECT_EQ(feasible, jl["feasible_sweep_points"].get<std::size_t>());
+  EXPECT_DOUBLE_EQ(best, jl["best_sweep"]["objective"].get<double>());
+  std::filesystem::remove(land);
   // Text output names the status, the optimum and the evaluations.
   const auto txt = pt::run(base + " --objective min:emit_n_m --grid 21");
   EXPECT_EQ(txt.status, 0) << txt.output;

@@ -114,6 +114,8 @@ struct OptimizeRequest {
   double constraint_sigmas = 0.0;
   /// Second objective of the Pareto front (with `objective`); key "" = no front.
   Objective front;
+  /// Keep every sweep point in OptimizeResult::sweep (the objective's landscape over the bounds).
+  bool keep_sweep = false;
 };
 
 /// A setting and what the evaluator predicts there.
@@ -154,6 +156,9 @@ struct OptimizeResult {
   /// The non-dominated feasible sweep points of (objective, front), ordered from the objective's best to its
   /// worst (so the front key from its worst to its best); empty without request.front.
   std::vector<FrontPoint> front;
+  /// With request.keep_sweep: every sweep point (phase slowest, solenoid fastest) and whether it is feasible.
+  std::vector<EvaluatedSetting> sweep;
+  std::vector<bool> sweep_feasible;
 };
 
 /// Runs the search. Throws InputError for a bad request (an unknown key, transmission without particles_ref,
