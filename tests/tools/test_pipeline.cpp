@@ -359,8 +359,8 @@ TEST_F(PipelineFixture, GeneralizationScriptAgreesWithEvaluateAndFlagsForeignFra
   }
   ASSERT_EQ(r["frames"].size(), 3u);
   for (const auto& fr : r["frames"]) EXPECT_NE(fr["verdict"].get<std::string>(), "PREDICTED SILENTLY") << fr.dump();
-  auto bad =
-      run(script + " --model " + model + " --train " + data + " --table 2 --test x=" + (dir / "none.h5").string());
+  auto bad = run(script + " --photoinj " + exe() + " --model " + model + " --train " + data +
+                 " --table 2 --test x=" + (dir / "none.h5").string());
   EXPECT_EQ(bad.status, 1);
   EXPECT_NE(bad.output.find("none.h5"), std::string::npos) << bad.output;
 }
