@@ -218,11 +218,20 @@ void run(const OptimizeArgs& a, const CLI::App& cmd) {
       v.setting = s;
       verify.push_back(v);
     };
+    // Neighbours outside the search bounds (an optimum on a bound) are left out: the bounds are the model's
+    // training domain by default, where the comparison means something.
+    const auto inside = [&req](sg::Setting t) {
+      const double ep = 1e-9 * (req.phase_range_deg[1] - req.phase_range_deg[0]);
+      const double es = 1e-9 * (req.solenoid_range[1] - req.solenoid_range[0]);
+      return t.phase_deg >= req.phase_range_deg[0] - ep && t.phase_deg <= req.phase_range_deg[1] + ep &&
+             t.solenoid >= req.solenoid_range[0] - es && t.solenoid <= req.solenoid_range[1] + es;
+    };
     add("optimum", o);
-    add("phase-step", {std::max(-180.0, o.phase_deg - dp), o.solenoid});
-    add("phase+step", {std::min(180.0, o.phase_deg + dp), o.solenoid});
-    add("solenoid-step", {o.phase_deg, std::max(1e-6, o.solenoid - ds)});
-    add("solenoid+step", {o.phase_deg, o.solenoid + ds});
+    for (const auto& [label, t] : {std::pair<const char*, sg::Setting>{"phase-step", {o.phase_deg - dp, o.solenoid}},
+                                   {"phase+step", {o.phase_deg + dp, o.solenoid}},
+                                   {"solenoid-step", {o.phase_deg, o.solenoid - ds}},
+                                   {"solenoid+step", {o.phase_deg, o.solenoid + ds}}})
+      if (inside(t)) add(label, t);
     std::vector<sg::Setting> s;
     for (const auto& v : verify) s.push_back(v.setting);
     const auto surrogate = sg::model_evaluator(model, image)(s);
@@ -373,7 +382,7 @@ void run(const OptimizeArgs& a, const CLI::App& cmd) {
                       sg::quantity(key, v.tracker, req.particles_ref).mean);
         std::printf("  %s\n", v.tracker_feasible ? "yes" : "no");
       }
-      std::printf("on the tracker the optimum is feasible and no worse than its four neighbours: %s\n",
+      std::printf("on the tracker the optimum is feasible and no worse than its neighbours: %s\n",
                   tracker_agrees ? "yes" : "no");
     }
   }
