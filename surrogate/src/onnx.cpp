@@ -9,6 +9,7 @@
 #include <variant>
 
 #include "layers.hpp"
+#include "photoinj/surrogate/controller.hpp"
 #include "photoinj/common/error.hpp"
 #include "photoinj/common/output.hpp"
 #include "photoinj/common/version.hpp"
@@ -320,6 +321,56 @@ void write_onnx(const Model& model, const std::string& path) {
   std::string bytes;
   if (!m.SerializeToString(&bytes)) throw Error(path + ": cannot serialize the ONNX model");
   // Written beside and renamed, every write and the close checked (photoinj/common/output.hpp).
+  write_atomically(path, [&](const std::string& tmp) { write_text_file(tmp, bytes); });
+}
+
+void write_controller_onnx(const Controller& c, const std::string& path) {
+  const Architecture& a = c.architecture();
+  const ControllerNormalization& nm = c.normalization();
+  onnx::ModelProto m;
+  m.set_ir_version(kIrVersion);
+  m.set_producer_name("photoinj");
+  m.set_producer_version(photoinj::version());
+  m.set_domain("photoinj.controller");
+  m.set_model_version(1);
+  m.set_doc_string("photoinj neural controller (" + a.str() + ") for " + c.record.objective +
+                   ": input image [batch,1,H,W] as in a dataset's /images; output settings [batch,2] = phase_deg, "
+                   "solenoid in physical units, row b from the image's row b");
+  onnx::OperatorSetIdProto* op = m.add_opset_import();
+  op->set_domain("");
+  op->set_version(kOpset);
+  metadata(m, "setting_keys", "phase_deg,solenoid");
+  metadata(m, "objective", c.record.objective);
+  std::string cons;
+  for (const std::string& k : c.record.constraints) cons += (cons.empty() ? "" : ";") + k;
+  metadata(m, "constraints", cons);
+  metadata(m, "model_sha256", c.record.model_sha256);
+  const auto exact = [](double v) {  // 17 significant digits: the double round-trips
+    std::ostringstream os;
+    os.precision(17);
+    os << v;
+    return os.str();
+  };
+  metadata(m, "fov_m", exact(c.fov_m));
+
+  onnx::GraphProto* g = m.mutable_graph();
+  g->set_name("photoinj_controller");
+  batched_value_info(g->add_input(), "image", {1, a.input.h, a.input.w}, "virtual-cathode image as in /images");
+  batched_value_info(g->add_output(), "settings", {2}, "phase_deg, solenoid");
+  // Image normalization as Controller::predict: (image - mean) / std, one scalar each.
+  add_initializer(g, "image_mean", {1}, std::vector<double>{nm.image_mean});
+  add_initializer(g, "image_std", {1}, std::vector<double>{nm.image_std});
+  add_node(g, "Sub", {"image", "image_mean"}, "image_centred");
+  add_node(g, "Div", {"image_centred", "image_std"}, "image_normalized");
+  const std::string y = add_network(g, c.network(), "");
+  // De-standardization x = mean + std * z per setting (1-D constants [2], broadcast over the batch: see write_onnx).
+  add_initializer(g, "setting_std", {2}, std::vector<double>(nm.setting_std.begin(), nm.setting_std.end()));
+  add_initializer(g, "setting_mean", {2}, std::vector<double>(nm.setting_mean.begin(), nm.setting_mean.end()));
+  add_node(g, "Mul", {y, "setting_std"}, "settings_scaled");
+  add_node(g, "Add", {"settings_scaled", "setting_mean"}, "settings");
+
+  std::string bytes;
+  if (!m.SerializeToString(&bytes)) throw Error(path + ": cannot serialize the ONNX model");
   write_atomically(path, [&](const std::string& tmp) { write_text_file(tmp, bytes); });
 }
 
