@@ -104,10 +104,14 @@ void run(const ControlArgs& a, const CLI::App& cmd) {
   // The controller alone on the whole batch at once (one Network::predict), per image.
   std::vector<const float*> ptrs;
   for (const auto& img : images) ptrs.push_back(img.data());
-  const auto tb = std::chrono::steady_clock::now();
-  (void)c.predict(ptrs);
-  const double batch_per_image_s =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - tb).count() / double(images.size());
+  // The median of five runs (the first pays for the network's workspaces).
+  std::vector<double> batch_s;
+  for (int k = 0; k < 5; ++k) {
+    const auto tb = std::chrono::steady_clock::now();
+    (void)c.predict(ptrs);
+    batch_s.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - tb).count());
+  }
+  const double batch_per_image_s = median(batch_s) / double(images.size());
 
   const sg::OptimizeRequest req = sg::controller_request(c, model, a.check_grid);
   const double pref = req.particles_ref;

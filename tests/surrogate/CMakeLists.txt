@@ -22,3 +22,5 @@ photoinj_add_test(NAME test_surrogate_cli SOURCES test_cli.cpp LIBS photoinj::su
                   LABELS surrogate NEEDS_EXE SKIPPABLE Cli.ErrorBreakdownFromPointsCsvEqualsPredictPerPoint)
 photoinj_add_test(NAME test_surrogate_optimize SOURCES test_optimize.cpp LIBS photoinj::surrogate LABELS surrogate
                   NEEDS_EXE)
+photoinj_add_test(NAME test_surrogate_controller SOURCES test_controller.cpp LIBS photoinj::surrogate opencv_core
+                  opencv_dnn LABELS surrogate NEEDS_EXE)

@@ -17,6 +17,7 @@
 // uncertainty above a fraction of its value), optionally against a fresh search (the objective's gap).
 
 #include <array>
+#include <cmath>
 #include <cstdint>
 #include <functional>
 #include <string>
@@ -43,7 +44,12 @@ struct ControllerLabel {
   bool feasible = false;  ///< the search found a feasible optimum
   Setting setting;        ///< the optimum (meaningful when feasible)
   double objective = 0.0;  ///< the objective's quantity there (physical units; NaN when infeasible)
-  bool operator==(const ControllerLabel&) const = default;
+  /// Field by field, NaN equal to NaN (an infeasible label's setting and objective).
+  bool operator==(const ControllerLabel& o) const {
+    auto same = [](double a, double b) { return a == b || (std::isnan(a) && std::isnan(b)); };
+    return laser == o.laser && feasible == o.feasible && same(setting.phase_deg, o.setting.phase_deg) &&
+           same(setting.solenoid, o.setting.solenoid) && same(objective, o.objective);
+  }
 };
 
 /// How the controller was made.
