@@ -145,9 +145,8 @@ void run(const ControlArgs& a, const CLI::App& cmd) {
       j["laser"] = specs[i];
       j["phase_deg"] = r.setting.phase_deg;
       j["solenoid"] = r.setting.solenoid;
-      j["objective"] = {{"key", req.objective.key},
-                        {"value", r.objective.mean},
-                        {"uncertainty", r.objective_uncertainty}};
+      j["objective"] = {
+          {"key", req.objective.key}, {"value", r.objective.mean}, {"uncertainty", r.objective_uncertainty}};
       j["beam"] = beam_json(r.beam, pref, ensemble, calibrated);
       j["unsure"] = r.unsure;
       nlohmann::ordered_json why = nlohmann::ordered_json::array();

@@ -174,8 +174,7 @@ void setup(CLI::App& root) {
   cmd->add_option("--epochs", a->epochs, "Epochs of Adam (default 300; the best validation epoch is kept)")
       ->check(CLI::Range(1, 1000000));
   cmd->add_option("--batch", a->batch, "Images per mini-batch (default 16)")->check(CLI::Range(1, 100000));
-  cmd->add_option("--learning-rate", a->learning_rate, "Adam's step size (default 1e-3)")
-      ->check(CLI::PositiveNumber);
+  cmd->add_option("--learning-rate", a->learning_rate, "Adam's step size (default 1e-3)")->check(CLI::PositiveNumber);
   cmd->add_option("--validation", a->validation, "Share of the labelled images held out for validation (default 0.2)")
       ->check(CLI::Range(0.0, 0.9));
   cmd->add_option("--seed", a->seed, "Seed of the weights, the validation split and the shuffling (default 1)")

@@ -324,8 +324,8 @@ ControlResult apply_controller(const Controller& c, const Model& model, const st
   };
   char buf[256];
   if (outside(res.setting.phase_deg, c.phase_range_deg)) {
-    std::snprintf(buf, sizeof buf, "phase_deg = %g is outside the controller's bounds [%g, %g]",
-                  res.setting.phase_deg, c.phase_range_deg[0], c.phase_range_deg[1]);
+    std::snprintf(buf, sizeof buf, "phase_deg = %g is outside the controller's bounds [%g, %g]", res.setting.phase_deg,
+                  c.phase_range_deg[0], c.phase_range_deg[1]);
     flag(UnsureReason::SettingOutsideBounds, buf);
   }
   if (outside(res.setting.solenoid, c.solenoid_range)) {
@@ -416,7 +416,8 @@ void Controller::save(const std::string& path) const {
     h5::write(f, "/normalization/image_mean", std::vector<double>{norm_.image_mean});
     h5::write(f, "/normalization/image_std", std::vector<double>{norm_.image_std});
     h5::write_strings(f, "/normalization/setting_keys", {"phase_deg", "solenoid"});
-    h5::write(f, "/normalization/setting_mean", std::vector<double>(norm_.setting_mean.begin(), norm_.setting_mean.end()));
+    h5::write(f, "/normalization/setting_mean",
+              std::vector<double>(norm_.setting_mean.begin(), norm_.setting_mean.end()));
     h5::write(f, "/normalization/setting_std", std::vector<double>(norm_.setting_std.begin(), norm_.setting_std.end()));
     h5::write(f, "/bounds/phase_deg", std::vector<double>(phase_range_deg.begin(), phase_range_deg.end()));
     h5::write(f, "/bounds/solenoid", std::vector<double>(solenoid_range.begin(), solenoid_range.end()));

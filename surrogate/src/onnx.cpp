@@ -9,10 +9,10 @@
 #include <variant>
 
 #include "layers.hpp"
-#include "photoinj/surrogate/controller.hpp"
 #include "photoinj/common/error.hpp"
 #include "photoinj/common/output.hpp"
 #include "photoinj/common/version.hpp"
+#include "photoinj/surrogate/controller.hpp"
 
 namespace photoinj::surrogate {
 

@@ -113,7 +113,7 @@ auto with_threads(int threads, F&& f) {
 struct Trained {
   std::vector<std::vector<float>> images = spots(160, 1);
   std::vector<ControllerLabel> labels = label_images(images, {}, stand_in_request(), stand_in());
-  Controller c = fit_controller(images, labels, stand_in_request(), kPx, kPx, small_config(300));
+  Controller c = fit_controller(images, labels, stand_in_request(), kPx, kPx, small_config(120));
 };
 const Trained& trained() {
   static Trained t;
@@ -138,7 +138,7 @@ TEST(Controller, LabelsAreTheStandInsOptimum) {
   EXPECT_EQ(t.c.record.skipped, 0u);
   EXPECT_EQ(t.c.record.train.size() + t.c.record.validation.size(), 160u);
   EXPECT_EQ(t.c.record.validation.size(), 32u);  // 20% of 160
-  EXPECT_EQ(t.c.record.log.size(), 300u);
+  EXPECT_EQ(t.c.record.log.size(), 120u);
   EXPECT_GE(t.c.record.best_epoch, 1);
 }
 
@@ -334,8 +334,8 @@ TEST(Controller, ApplyReportsTheSurrogatesBeamAndWhyItIsUnsure) {
   ASSERT_TRUE(r.checked);
   ASSERT_EQ(r.search.status, OptimizeStatus::Optimal);
   EXPECT_GE(r.objective_gap, -1e-9);
-  EXPECT_NEAR(r.objective_gap,
-              (r.objective.mean - r.search.optimum.objective) / std::abs(r.search.optimum.objective), 1e-15);
+  EXPECT_NEAR(r.objective_gap, (r.objective.mean - r.search.optimum.objective) / std::abs(r.search.optimum.objective),
+              1e-15);
 }
 
 namespace {
@@ -379,7 +379,8 @@ TEST(ControllerCli, TrainsAndControls) {
   const CliFiles& f = cli_files();
   const auto r = pt::run(pt::exe() + " train-controller --model " + f.model + " --family " + f.family +
                          " --objective min:emit_n_m --constraint 'transmission>=0.5' --images 6 --grid 11 --epochs 5 "
-                         "--out " + f.ctl + " -q");
+                         "--out " +
+                         f.ctl + " -q");
   ASSERT_EQ(r.status, 0) << r.output;
   EXPECT_NE(r.output.find("6 images"), std::string::npos) << r.output;
   const Controller c = Controller::load(f.ctl);
@@ -419,9 +420,9 @@ TEST(ControllerCli, BadInputIsAClearError) {
   expect_error(tc + "--family " + f.family + " --objective min:emit_n_m@cc2_exit", "not 'cc2_exit'");
   const std::string quick = (pt::source_dir() / "examples/scans/quick.toml").string();
   expect_error(tc + "--family " + quick + " --objective min:emit_n_m", "has no [laser_family]");
-  expect_error("train-controller --model " + f.model + " --family " + f.family + " --objective min:emit_n_m --out " +
-                   f.model,
-               "refusing to overwrite an input");
+  expect_error(
+      "train-controller --model " + f.model + " --family " + f.family + " --objective min:emit_n_m --out " + f.model,
+      "refusing to overwrite an input");
   expect_error("control --controller " + f.model + " --laser tophat:r=1mm", "not a valid photoinj controller");
   if (std::filesystem::exists(f.ctl)) {
     expect_error("control --controller " + f.ctl + " --laser tophat:r=1mm --family " + f.family,

@@ -40,9 +40,9 @@ struct ControllerNormalization {
 
 /// One training image's label: the surrogate's optimum for it, or infeasible (skipped in the fit).
 struct ControllerLabel {
-  std::string laser;      ///< the spec the image was rendered from ("" for an array given directly)
-  bool feasible = false;  ///< the search found a feasible optimum
-  Setting setting;        ///< the optimum (meaningful when feasible)
+  std::string laser;       ///< the spec the image was rendered from ("" for an array given directly)
+  bool feasible = false;   ///< the search found a feasible optimum
+  Setting setting;         ///< the optimum (meaningful when feasible)
   double objective = 0.0;  ///< the objective's quantity there (physical units; NaN when infeasible)
   /// Field by field, NaN equal to NaN (an infeasible label's setting and objective).
   bool operator==(const ControllerLabel& o) const {
@@ -58,12 +58,12 @@ struct ControllerRecord {
   std::string objective;                 ///< "min:emit_n_m"
   std::vector<std::string> constraints;  ///< "transmission>=0.95", ...
   double constraint_sigmas = 0.0;
-  int grid = 0;                              ///< the labelling search's sweep points per axis
-  std::string family_file, family_sha256;    ///< the scan file whose [laser_family] drew the images ("" if none)
-  std::uint64_t family_seed = 0;             ///< the family's seed as used
-  std::uint64_t seed = 0;                    ///< of the weights, the validation split and the shuffling
-  std::size_t images = 0, skipped = 0;       ///< training images, and of them infeasible (not fitted)
-  std::vector<ControllerLabel> labels;       ///< per image, in order
+  int grid = 0;                                 ///< the labelling search's sweep points per axis
+  std::string family_file, family_sha256;       ///< the scan file whose [laser_family] drew the images ("" if none)
+  std::uint64_t family_seed = 0;                ///< the family's seed as used
+  std::uint64_t seed = 0;                       ///< of the weights, the validation split and the shuffling
+  std::size_t images = 0, skipped = 0;          ///< training images, and of them infeasible (not fitted)
+  std::vector<ControllerLabel> labels;          ///< per image, in order
   std::vector<std::int64_t> train, validation;  ///< indices into labels (feasible ones only)
   std::vector<EpochRecord> log;
   int epochs = 0, best_epoch = 0;
@@ -158,17 +158,17 @@ struct ControlOptions {
 };
 
 struct ControlResult {
-  Setting setting;                         ///< the controller's choice
-  Prediction beam;                         ///< the surrogate there
-  QuantityValue objective;                 ///< the objective's quantity there
-  double objective_uncertainty = 0.0;      ///< the u the threshold tested (NaN when none)
+  Setting setting;                     ///< the controller's choice
+  Prediction beam;                     ///< the surrogate there
+  QuantityValue objective;             ///< the objective's quantity there
+  double objective_uncertainty = 0.0;  ///< the u the threshold tested (NaN when none)
   bool unsure = false;
   std::vector<UnsureReason> reasons;
-  std::vector<std::string> messages;       ///< one line per reason
-  double controller_wall_s = 0.0;          ///< the controller's forward pass
-  double surrogate_wall_s = 0.0;           ///< the surrogate's evaluation at the choice
-  bool checked = false;                    ///< with ControlOptions::check
-  OptimizeResult search;                   ///< the search's result (when checked)
+  std::vector<std::string> messages;  ///< one line per reason
+  double controller_wall_s = 0.0;     ///< the controller's forward pass
+  double surrogate_wall_s = 0.0;      ///< the surrogate's evaluation at the choice
+  bool checked = false;               ///< with ControlOptions::check
+  OptimizeResult search;              ///< the search's result (when checked)
   /// When checked and optimal: (cost at the controller's choice - cost at the optimum) / |objective at the optimum|,
   /// cost the objective's value for min and its negation for max: >= 0 means the controller is worse by that share.
   double objective_gap = 0.0;
