@@ -77,8 +77,7 @@ std::vector<ControllerLabel> label_images(const std::vector<std::vector<float>>&
                 " images");
   std::vector<ControllerLabel> labels(images.size());
   if (images.empty()) return labels;
-  // A bad request is found once, before the parallel loop (optimize throws on the first image otherwise).
-  (void)optimize_keys();
+  // An error (a bad request throws on every image) is kept per image and the first one rethrown after the loop.
   std::vector<std::string> errors(images.size());
   const long n = static_cast<long>(images.size());
   // One image per iteration: each search is serial inside (Network::predict runs serially within a parallel
