@@ -469,3 +469,51 @@ TEST(Progress, PlainLinesEveryFivePercentWhenNotATerminal) {
   EXPECT_EQ(Progress::duration(3725), "1h02m");
   EXPECT_EQ(Progress::duration(185), "3m05s");
 }
+
+// A sampled scan ([sampled] with a laser family, each two points one member) runs through the same engine: its
+// points are fixed by the config before any runs, so shards merge into the whole scan and 1 and 3 jobs agree (bit
+// for bit, with the fake runner's outputs a function of each point's setting, laser and seed), and the dataset
+// holds every point's drawn setting and one image per member.
+TEST(ScanEngine, SampledScanShardsAndJobsGiveTheWholeScan) {
+  Fixture f("engine_sampled");
+  const ScanConfig c = parse_scan_text(R"(screens = ["gun_exit"]
+particles = 100
+space_charge = false
+phase_deg = [-20.0, 20.0]
+solenoid = [0.8, 1.2]
+[laser_family]
+seed = 5
+r_mm = [0.8, 1.4]
+offset_mm = [0.0, 0.2]
+[sampled]
+count = 12
+per_laser = 2
+seed = 3
+[image]
+size_px = 16
+)",
+                                       "sampled.toml", "/tmp");
+  auto o = options(f.path("whole.h5"));
+  o.jobs = 1;
+  run(c, o);
+  const Dataset whole = read_dataset(f.path("whole.h5"));
+  ASSERT_EQ(whole.n_points(), 12u);
+  EXPECT_EQ(whole.lasers.size(), 6u);
+  for (std::size_t i = 0; i < 12; ++i) {
+    EXPECT_EQ(whole.phase_deg[i], c.point(i).phase_deg);
+    EXPECT_EQ(whole.solenoid[i], c.point(i).solenoid);
+    EXPECT_EQ(whole.laser_index[i], static_cast<int>(i / 2));
+  }
+  std::vector<std::string> shards;
+  for (int i = 0; i < 2; ++i) {
+    auto os = options(f.path("s" + std::to_string(i) + ".h5"));
+    os.jobs = 3;
+    os.shard = Shard{i, 2};
+    run(c, os);
+    shards.push_back(os.out);
+  }
+  std::size_t not_run = 99;
+  const Dataset merged = merge_datasets(shards, &not_run);
+  EXPECT_EQ(not_run, 0u);
+  scantest::expect_same_results(whole, merged);
+}
