@@ -235,6 +235,22 @@ TEST(ScanConfig, ShippedScanFilesParseAndThePaperScansHaveThePaperSizes) {
       EXPECT_EQ(c.lasers, coarse.lasers);
       EXPECT_EQ(c.particles, coarse.particles);
       EXPECT_EQ(c.image.fov_m, coarse.image.fov_m);
+    } else if (e.path().filename() == "gun_sampled.toml") {  // 4000 points over 1000 members, the gun dataset
+      EXPECT_EQ(c.n_points(), 4000u);
+      EXPECT_EQ(c.family_count, 1000u);
+    } else if (e.path().filename() == "cc2_sampled.toml") {  // 3000 points over 1000 members, whole beam
+      EXPECT_EQ(c.n_points(), 3000u);
+      EXPECT_EQ(c.family_count, 1000u);
+      EXPECT_EQ(c.energy_window, 0.0);
+    } else if (e.path().filename() == "gun_sampled_test.toml") {  // each point its own new member
+      EXPECT_EQ(c.n_points(), 400u);
+      EXPECT_EQ(c.family_count, 400u);
+      const ScanConfig train = parse_scan_file((dir / "gun_sampled.toml").string());
+      for (const auto& spec : c.lasers)  // no test image is a training image
+        EXPECT_EQ(std::count(train.lasers.begin(), train.lasers.end(), spec), 0) << spec;
+      EXPECT_EQ(c.image.fov_m, train.image.fov_m);
+    } else if (e.path().filename() == "gun_idealized_test.toml") {  // the paper's nine x 40 settings
+      EXPECT_EQ(c.n_points(), 9u * 40u);
     } else if (e.path().filename() == "gun_small.toml") {  // gun_fine's top-hats and beam line, 2000 particles
       EXPECT_EQ(c.n_points(), 4u * 13u * 21u);
     } else if (e.path().filename() == "gun_small_calibration_wide.toml") {  // six more new top-hats, same settings
