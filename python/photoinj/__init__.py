@@ -191,6 +191,21 @@ class Model:
         out["keys"] = output_keys
         return out
 
+    def optimize(self, laser, objective="min:emit_n_m", constraints=(), grid=101, phase_range=None,
+                 solenoid_range=None):
+        """The best gun phase and solenoid for a laser spec on this surrogate, as ``photoinj optimize`` finds them
+        (docs/optimize.md): a ``grid`` x ``grid`` sweep over the bounds (the model's training domain unless
+        ``phase_range`` / ``solenoid_range`` = (min, max) are given), then a bounded Nelder-Mead refinement.
+
+        ``objective`` is ``"min:KEY"`` or ``"max:KEY"`` and each constraint ``"KEY>=V"`` or ``"KEY<=V"``, KEY one of
+        the eight outputs, ``emit_n_m`` (the mean of the two planes) or ``transmission``. Returns a dict:
+        ``status`` (``"optimal"`` or ``"infeasible"``), ``evaluations``, ``wall_s`` and, when optimal,
+        ``phase_deg``, ``solenoid``, ``objective`` and ``beam`` = ``{key: (mean, calibrated uncertainty)}``.
+        """
+        return dict(self._m.optimize(str(laser), str(objective), [str(c) for c in constraints], int(grid),
+                                     None if phase_range is None else tuple(map(float, phase_range)),
+                                     None if solenoid_range is None else tuple(map(float, solenoid_range))))
+
 
 def evaluator(model, laser, size=None, fov=None):
     """A function of the shape optimizers such as Xopt expect: ``f({"phase": deg, "solenoid": s}) -> dict`` of the

@@ -10,6 +10,7 @@
 #include <array>
 #include <cstdint>
 #include <map>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -26,6 +27,8 @@
 #include "photoinj/scans/scan.hpp"
 #include "photoinj/surrogate/dataset.hpp"
 #include "photoinj/surrogate/model.hpp"
+#include "photoinj/surrogate/optimize.hpp"
+#include "photoinj/workflows/optimize.hpp"
 #include "photoinj/workflows/track_report.hpp"
 
 namespace py = pybind11;
@@ -234,6 +237,46 @@ class PyModel {
     d["impossible"] = impossible;
     return d;
   }
+  /// The controller's search on this model (surrogate/optimize.hpp, `photoinj optimize`) for a laser spec:
+  /// objective "min:KEY" / "max:KEY", constraints "KEY>=V" / "KEY<=V"; bounds default to the training domain.
+  /// Returns {status, phase_deg, solenoid, objective, beam: {key: (mean, uncertainty)}, evaluations, wall_s}.
+  py::dict optimize(const std::string& laser, const std::string& objective, const std::vector<std::string>& constraints,
+                    int grid, std::optional<std::array<double, 2>> phase_range,
+                    std::optional<std::array<double, 2>> solenoid_range) const {
+    surrogate::OptimizeRequest req;
+    req.objective = surrogate::Objective::parse(objective, "objective", /*allow_bare=*/true);
+    for (const auto& c : constraints) req.constraints.push_back(surrogate::Constraint::parse(c, "constraints"));
+    req.grid = grid;
+    req.particles_ref = model_.record.particles_ref;
+    const auto& d = model_.record.domain;
+    req.phase_range_deg = phase_range ? *phase_range
+                          : d.known() ? std::array<double, 2>{d.range[0].min, d.range[0].max}
+                                      : req.phase_range_deg;
+    req.solenoid_range = solenoid_range ? *solenoid_range
+                         : d.known()    ? std::array<double, 2>{d.range[1].min, d.range[1].max}
+                                        : req.solenoid_range;
+    const std::vector<float> image = workflows::render_for_model(model_, path_, laser);
+    surrogate::OptimizeResult r;
+    {
+      py::gil_scoped_release release;
+      r = surrogate::optimize(req, surrogate::model_evaluator(model_, image));
+    }
+    py::dict out;
+    out["status"] = surrogate::to_string(r.status);
+    out["evaluations"] = r.evaluations;
+    out["wall_s"] = r.wall_s;
+    if (r.status != surrogate::OptimizeStatus::Optimal) return out;
+    out["phase_deg"] = r.optimum.setting.phase_deg;
+    out["solenoid"] = r.optimum.setting.solenoid;
+    out["objective"] = r.optimum.objective;
+    py::dict beam;
+    for (const std::string& key : surrogate::optimize_keys()) {
+      const auto q = surrogate::quantity(key, r.optimum.beam, req.particles_ref);
+      beam[key.c_str()] = py::make_tuple(q.mean, q.uncertainty);
+    }
+    out["beam"] = beam;
+    return out;
+  }
   /// {key: (min, max)} of the training inputs (domain.hpp); empty when the model records none.
   py::dict training_ranges() const {
     py::dict d;
@@ -314,6 +357,9 @@ PYBIND11_MODULE(_photoinj, m) {
   py::class_<PyModel>(m, "Model")
       .def(py::init<const std::string&>(), py::arg("path"))
       .def("predict", &PyModel::predict, py::arg("images"), py::arg("phase_deg"), py::arg("solenoid"))
+      .def("optimize", &PyModel::optimize, py::arg("laser"), py::arg("objective"),
+           py::arg("constraints") = std::vector<std::string>{}, py::arg("grid") = 101,
+           py::arg("phase_range") = py::none(), py::arg("solenoid_range") = py::none())
       .def_property_readonly("training_ranges", &PyModel::training_ranges)
       .def_property_readonly("image_height", &PyModel::image_height)
       .def_property_readonly("image_width", &PyModel::image_width)

@@ -167,6 +167,24 @@ def test_evaluator_is_a_function_of_the_settings(tiny_model):
         assert key + "_uncertainty" in out
 
 
+def test_model_optimize_equals_the_command_line(tiny_model):
+    # Model.optimize is `photoinj optimize --json` (the same request, image and search): the same optimum and beam,
+    # to the 17 digits the JSON prints; an infeasible constraint is a status, not an exception; a bad key raises.
+    m = photoinj.Model(tiny_model)
+    r = m.optimize("tophat:r=1.1mm", "min:emit_n_m", ["transmission>=0.5"], grid=21)
+    cli = cli_json("optimize", "--model", str(tiny_model), "--laser", "tophat:r=1.1mm", "--objective",
+                   "min:emit_n_m", "--constraint", "transmission>=0.5", "--grid", "21", "--json")
+    assert r["status"] == cli["status"] == "optimal"
+    assert math.isclose(r["phase_deg"], cli["optimum"]["phase_deg"], rel_tol=1e-12, abs_tol=1e-12)
+    assert math.isclose(r["solenoid"], cli["optimum"]["solenoid"], rel_tol=1e-12)
+    assert math.isclose(r["objective"], cli["optimum"]["objective"], rel_tol=1e-12)
+    assert math.isclose(r["beam"]["emit_n_m"][0], r["objective"], rel_tol=0, abs_tol=0)
+    assert r["evaluations"] == cli["evaluations"]["total"]
+    assert m.optimize("tophat:r=1.1mm", "min:emit_n_m", ["transmission>=2"], grid=11)["status"] == "infeasible"
+    with pytest.raises(ValueError, match="emit_q"):
+        m.optimize("tophat:r=1.1mm", "min:emit_q")
+
+
 TINY_SCAN = {
     "beamline": "fast", "screens": ["gun_exit"], "lasers": ["tophat:r=1.0mm"], "particles": 100,
     "charge_C": 1e-9, "space_charge": False, "seed": 11,
