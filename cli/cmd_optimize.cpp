@@ -18,6 +18,7 @@
 #include "command.hpp"
 #include "photoinj/common/error.hpp"
 #include "photoinj/common/output.hpp"
+#include "photoinj/physics/tracking_config.hpp"
 #include "photoinj/surrogate/domain.hpp"
 #include "photoinj/surrogate/model.hpp"
 #include "photoinj/surrogate/optimize.hpp"
@@ -273,6 +274,8 @@ void run(const OptimizeArgs& a, const CLI::App& cmd) {
                                {"particles", setup.config.particles},
                                {"charge_C", setup.config.charge_C},
                                {"space_charge", setup.config.space_charge},
+                               {"sampling", physics::sampling_name(setup.config.sampling)},
+                               {"energy_window", setup.config.energy_window},
                                {"seed", setup.config.seed}};
     if (optimal) {
       auto point = [&](const sg::EvaluatedSetting& e) {
