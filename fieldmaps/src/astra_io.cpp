@@ -9,20 +9,10 @@
 #include <sstream>
 
 #include "photoinj/common/error.hpp"
+#include "photoinj/common/numbers.hpp"
 #include "photoinj/common/output.hpp"
 
 namespace photoinj::fieldmaps {
-
-namespace {
-/// Parses one token as a finite double; false otherwise (strtod accepts the Fortran-style "1.0E+00" too).
-bool parse_number(const std::string& tok, double& out) {
-  const char* b = tok.c_str();
-  char* e = nullptr;
-  errno = 0;
-  out = std::strtod(b, &e);
-  return e != b && *e == '\0' && errno != ERANGE && std::isfinite(out);
-}
-}  // namespace
 
 AxisSamples read_astra_1d(const std::string& path) {
   std::ifstream in(path);
@@ -41,8 +31,8 @@ AxisSamples read_astra_1d(const std::string& path) {
     if (tf.empty()) throw InputError(where + ": expected two columns 'z[m] field', found one ('" + tz + "')");
     if (ls >> extra) throw InputError(where + ": expected two columns 'z[m] field', found a third ('" + extra + "')");
     double z = 0.0, f = 0.0;
-    if (!parse_number(tz, z)) throw InputError(where + ": z '" + tz + "' is not a finite number");
-    if (!parse_number(tf, f)) throw InputError(where + ": field '" + tf + "' is not a finite number");
+    if (!parse_finite_number(tz, z)) throw InputError(where + ": z '" + tz + "' is not a finite number");
+    if (!parse_finite_number(tf, f)) throw InputError(where + ": field '" + tf + "' is not a finite number");
     if (!s.z_m.empty() && !(z > s.z_m.back())) {
       std::ostringstream os;
       os.precision(9);

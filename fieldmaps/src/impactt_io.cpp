@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "photoinj/common/error.hpp"
+#include "photoinj/common/numbers.hpp"
 #include "photoinj/common/output.hpp"
 #include "photoinj/common/units.hpp"
 
@@ -151,13 +152,8 @@ void read_impactt_rfdata(const std::string& path, FourierSeries& ez, FourierSeri
     ++lineno;
     std::istringstream ls(line);
     for (std::string tok; ls >> tok;) {
-      // Fortran writes 1.0D+00; strtod reads E only.
-      std::replace(tok.begin(), tok.end(), 'D', 'E');
-      std::replace(tok.begin(), tok.end(), 'd', 'e');
-      char* e = nullptr;
-      errno = 0;
-      const double x = std::strtod(tok.c_str(), &e);
-      if (e == tok.c_str() || *e != '\0' || errno == ERANGE || !std::isfinite(x))
+      double x = 0.0;  // Fortran writes 1.0D+00
+      if (!parse_finite_number(tok, x, FortranExponent::Accept))
         throw InputError(path + ":" + std::to_string(lineno) + ": '" + tok + "' is not a finite number");
       v.push_back(x);
       lines.push_back(lineno);

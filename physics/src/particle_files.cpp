@@ -11,6 +11,7 @@
 #include <sstream>
 
 #include "photoinj/common/error.hpp"
+#include "photoinj/common/numbers.hpp"
 #include "photoinj/common/output.hpp"
 #include "photoinj/common/units.hpp"
 
@@ -23,18 +24,10 @@ constexpr int kAstraStandard = 5, kAstraProbe = 3, kAstraCathode = -1, kAstraPro
 constexpr double kNs = 1e-9;  ///< s per ns (ASTRA's clock)
 constexpr double kNc = 1e-9;  ///< C per nC (ASTRA's macro-charge)
 
-bool parse_number(const std::string& tok, double& out) {
-  const char* b = tok.c_str();
-  char* e = nullptr;
-  errno = 0;
-  out = std::strtod(b, &e);
-  return e != b && *e == '\0' && errno != ERANGE && std::isfinite(out);
-}
-
 /// An integer column (species, flag), written by ASTRA as an integer and by some tools as a float ("5.0").
 bool parse_integer(const std::string& tok, int& out) {
   double v = 0.0;
-  if (!parse_number(tok, v) || v != std::floor(v) || std::abs(v) > 1e6) return false;
+  if (!parse_finite_number(tok, v) || v != std::floor(v) || std::abs(v) > 1e6) return false;
   out = static_cast<int>(v);
   return true;
 }
@@ -84,7 +77,7 @@ Bunch read_astra_particles(const std::string& path) {
     double* num[8] = {&r.x, &r.y, &r.z, &r.px, &r.py, &r.pz, &r.clock_ns, &r.q_nC};
     static const char* names[8] = {"x", "y", "z", "px", "py", "pz", "clock", "charge"};
     for (int c = 0; c < 8; ++c)
-      if (!parse_number(tok[c], *num[c]))
+      if (!parse_finite_number(tok[c], *num[c]))
         throw InputError(where + ": column " + std::to_string(c + 1) + " (" + names[c] + ") '" + tok[c] +
                          "' is not a finite number");
     if (!parse_integer(tok[8], r.species))
