@@ -28,13 +28,7 @@ import subprocess
 import sys
 import tempfile
 
-KEYS = ["n_particles", "emit_nx_m", "emit_ny_m", "alpha_x", "alpha_y", "beta_x_m", "beta_y_m", "energy_MeV"]
-SHORT = ["N_p", "e_nx", "e_ny", "a_x", "a_y", "b_x", "b_y", "E"]
-# The paper's validation MAE as % of range: Table 2 (gun exit) and Table 3 (CC2 exit) (docs/results.md).
-PAPER = {
-    2: [1.77, 0.97, 1.01, 1.38, 1.33, 1.56, 1.59, 0.39],
-    3: [3.08, 3.0, 3.0, 2.06, 2.00, 1.79, 1.75, 1.05],
-}
+from paper_tables import KEYS, PAPER, SHORT  # the eight parameters and the paper's Tables 2 and 3
 
 
 class InputError(Exception):

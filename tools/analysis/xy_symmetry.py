@@ -24,7 +24,8 @@ import sys
 import h5py
 import numpy as np
 
-KEYS = ["n_particles", "emit_nx_m", "emit_ny_m", "alpha_x", "alpha_y", "beta_x_m", "beta_y_m", "energy_MeV"]
+from paper_tables import KEYS  # the eight beam parameters
+
 TURN = {"emit_nx_m": "emit_ny_m", "emit_ny_m": "emit_nx_m", "alpha_x": "alpha_y", "alpha_y": "alpha_x",
         "beta_x_m": "beta_y_m", "beta_y_m": "beta_x_m"}
 
