@@ -24,3 +24,5 @@ photoinj_add_test(NAME test_surrogate_optimize SOURCES test_optimize.cpp LIBS ph
                   NEEDS_EXE)
 photoinj_add_test(NAME test_surrogate_controller SOURCES test_controller.cpp LIBS photoinj::surrogate opencv_core
                   opencv_dnn LABELS surrogate NEEDS_EXE)
+photoinj_add_test(NAME test_shipped_models SOURCES test_shipped_models.cpp LIBS photoinj::surrogate opencv_core
+                  opencv_dnn LABELS surrogate)

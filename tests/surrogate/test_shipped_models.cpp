@@ -1,0 +1,111 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// The models kept in models/ are what models/README.md says they are: the files whose checksums it records,
+// trained on the dataset whose checksum data/SHA256SUMS records, as accurate on their own validation points as
+// the docs report, and their ONNX files compute what the HDF5 models compute.
+#include <gtest/gtest.h>
+
+#include <opencv2/dnn.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <map>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "photoinj/surrogate/evaluate.hpp"
+#include "photoinj/surrogate/model.hpp"
+#include "test_support.hpp"
+
+namespace {
+
+using namespace photoinj::surrogate;
+namespace fs = std::filesystem;
+
+/// NAME -> SHA-256 of a `sha256sum` listing.
+std::map<std::string, std::string> checksums(const fs::path& listing) {
+  std::map<std::string, std::string> m;
+  std::ifstream in(listing);
+  std::string line;
+  while (std::getline(in, line)) {
+    std::istringstream ls(line);
+    std::string sum, name;
+    if (ls >> sum >> name) m[name] = sum;
+  }
+  return m;
+}
+
+const fs::path kModels = photoinj::testing::source_dir() / "models";
+const fs::path kData = photoinj::testing::source_dir() / "data";
+
+TEST(ShippedModels, FilesAreTheRecordedOnesAndTheModelNamesItsDataset) {
+  const auto sums = checksums(kModels / "SHA256SUMS");
+  for (const char* f : {"gun_exit.h5", "gun_exit.onnx", "gun_exit_controller.h5", "gun_exit_controller.onnx"}) {
+    ASSERT_TRUE(fs::exists(kModels / f)) << f;
+    ASSERT_TRUE(sums.count(f)) << f << " is not in models/SHA256SUMS";
+    EXPECT_EQ(sha256_file((kModels / f).string()), sums.at(f)) << f;
+  }
+  const Model m = Model::load((kModels / "gun_exit.h5").string());
+  EXPECT_EQ(m.record.screen, "gun_exit");
+  EXPECT_EQ(m.n_members(), 5u);
+  EXPECT_TRUE(m.calibrated());
+  EXPECT_EQ(m.record.data_file, "data/gun_sampled.h5");
+  EXPECT_EQ(m.record.data_sha256, checksums(kData / "SHA256SUMS").at("gun_sampled.h5"));
+}
+
+// The validation split's MAE as % of the range, recomputed here from the data and the weights, against the paper's
+// Table 2 (docs/results.md): the shipped model measured 0.44-0.80% for the eight parameters (7 of 8 below the
+// paper; energy 0.44 against 0.39). The bound is the paper's figure x 1.25 for each parameter: it holds the model to
+// the paper's accuracy within the 400-point split's sampling spread (~8% of the MAE: the errors' std over the MAE is
+// ~1.2, over sqrt(400)) plus a margin, so that a damaged file, a changed inference path or a model trained on other
+// data fails. The calibrated uncertainty must cover 90-98% of those errors within 2u (split conformal: 95.45% on the
+// points it was fitted on, which these are).
+TEST(ShippedModels, GunExitMeetsItsValidationFigures) {
+  const Model m = Model::load((kModels / "gun_exit.h5").string());
+  const std::string data_path = (kData / "gun_sampled.h5").string();
+  const Dataset data = Dataset::read(data_path, "gun_exit");
+  const Evaluation e = evaluate(m, data, sha256_file(data_path));
+  const SplitStats* val = nullptr;
+  for (const SplitStats& s : e.splits)
+    if (s.name == "validation") val = &s;
+  ASSERT_NE(val, nullptr);
+  ASSERT_EQ(val->points.size(), 400u);
+  const double paper[kOutputs] = {1.77, 0.97, 1.01, 1.38, 1.33, 1.56, 1.59, 0.39};
+  for (std::size_t k = 0; k < kOutputs; ++k) {
+    EXPECT_LE(val->params[k].mae_pct_of_range, 1.25 * paper[k]) << output_keys()[k];
+    EXPECT_GE(val->params[k].within_2_uncertainty, 0.90) << output_keys()[k];
+    EXPECT_LE(val->params[k].within_2_uncertainty, 0.98) << output_keys()[k];
+  }
+}
+
+// The ONNX graph (normalization, five networks, their mean) read by OpenCV's dnn gives predict's mean for the first
+// validation points to float precision: 1e-5 of the value (or of the output's training std where the value is
+// near zero), the float network's rounding.
+TEST(ShippedModels, GunExitOnnxComputesWhatTheModelComputes) {
+  const Model m = Model::load((kModels / "gun_exit.h5").string());
+  const Dataset data = Dataset::read((kData / "gun_sampled.h5").string(), "gun_exit");
+  cv::dnn::Net net = cv::dnn::readNetFromONNX((kModels / "gun_exit.onnx").string());
+  ASSERT_FALSE(net.empty());
+  const int H = m.image_height(), W = m.image_width();
+  for (std::size_t n = 0; n < 8; ++n) {
+    const auto i = static_cast<std::size_t>(m.record.validation.at(n));
+    std::vector<float> img(data.image(static_cast<std::size_t>(data.laser_index[i])),
+                           data.image(static_cast<std::size_t>(data.laser_index[i])) + data.image_size());
+    const auto want = m.predict(img.data(), data.phase_deg[i], data.solenoid[i]);
+    const int dims[4] = {1, 1, H, W};
+    cv::Mat image(4, dims, CV_32F, img.data());
+    float s[2] = {static_cast<float>(data.phase_deg[i]), static_cast<float>(data.solenoid[i])};
+    cv::Mat scalars(1, 2, CV_32F, s);
+    net.setInput(image, "image");
+    net.setInput(scalars, "scalars");
+    const cv::Mat out = net.forward("params").clone();
+    ASSERT_EQ(out.total(), kOutputs);
+    for (std::size_t k = 0; k < kOutputs; ++k) {
+      const double scale = std::max(std::abs(want[k]), m.normalization().output_std[k]);
+      EXPECT_LE(std::abs(double(out.ptr<float>()[k]) - want[k]) / scale, 1e-5) << output_keys()[k] << " point " << i;
+    }
+  }
+}
+
+}  // namespace
