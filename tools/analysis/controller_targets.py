@@ -21,8 +21,8 @@ family seed the model was not trained on):
 Every track uses the tracker settings that `optimize` reports for the model's training scan (its beamline,
 particles, charge, space charge and one emission seed), so the tracked objective varies with the knobs alone.
 
-Targets: the tracker's objective at the surrogate's optimum within 5% of the tracker's best, the controller's
-within 10%; the surrogate's search at least 1000x faster than the tracker's; the controller under 1 ms per image.
+Targets: the tracker's objective at the surrogate's optimum within 5% of the tracker's best and feasible on the
+tracker, the controller's within 10% and feasible; the surrogate's search at least 1000x faster than the tracker's; the controller under 1 ms per image.
 DIR gets summary.json, tracks.jsonl (every track, read back by a rerun so that an interrupted run loses nothing) and
 per image the optimize / control JSON, the landscape CSV and its figure (tools/plots/optimize_landscape.py).
 
@@ -217,10 +217,14 @@ def main():
             row["controller"] = {"phase_deg": img["phase_deg"], "solenoid": img["solenoid"],
                                  "wall_s": img["controller_wall_s"], "unsure": img["unsure"], "track": ct}
         if k < a.tracker_search:
-            t = run_json([a.photoinj, "optimize", "--model", a.model, "--laser", laser, *req, "--on", "tracker",
-                          "--json"])
-            with open(base + "_tracker_search.json", "w") as f:
-                json.dump(t, f, indent=1)
+            if os.path.exists(base + "_tracker_search.json"):  # a rerun keeps the search already made
+                with open(base + "_tracker_search.json") as f:
+                    t = json.load(f)
+            else:
+                t = run_json([a.photoinj, "optimize", "--model", a.model, "--laser", laser, *req, "--on", "tracker",
+                              "--json"])
+                with open(base + "_tracker_search.json", "w") as f:
+                    json.dump(t, f, indent=1)
             row["tracker_search"] = {"wall_s": t["wall_s"], "evaluations": t["evaluations"]["total"]}
             if t["status"] == "optimal":
                 tp, ts = t["optimum"]["phase_deg"], t["optimum"]["solenoid"]
@@ -256,6 +260,7 @@ def main():
         rows.append(row)
         s = row["surrogate"]
         print(f"member {k:3d}: surrogate {s['phase_deg']:7.2f} deg {s['solenoid']:.4f}: tracked {s['tracked']:.4g}"
+              + ("" if s["tracked_feasible"] else " INFEASIBLE on the tracker") +
               f" (x{s.get('ratio', float('nan')):.3f} of the tracker's best"
               f" {row.get('tracker_best', {}).get('objective', float('nan')):.4g}, {row['tracks']} tracks)"
               + (f"; controller x{row['controller'].get('ratio', float('nan')):.3f}" if a.controller else ""),
@@ -267,7 +272,10 @@ def main():
                "tracker_settings": tracker.t if tracker else None, "images": rows}
     if ok:
         sr = sorted(r["surrogate"]["ratio"] for r in ok)
-        summary["surrogate"] = {"images": len(ok), "within_5pct": sum(x <= 1.05 for x in sr),
+        # A setting counts as within the target only where the tracker finds it feasible too.
+        summary["surrogate"] = {"images": len(ok),
+                                "within_5pct": sum(r["surrogate"]["ratio"] <= 1.05 and r["surrogate"]["tracked_feasible"]
+                                                   for r in ok),
                                 "feasible_on_tracker": sum(r["surrogate"]["tracked_feasible"] for r in ok),
                                 "ratio_median": sr[len(sr) // 2], "ratio_max": sr[-1],
                                 "search_wall_s_median": sorted(r["surrogate"]["wall_s"] for r in ok)[len(ok) // 2]}
@@ -278,7 +286,9 @@ def main():
         if a.controller:
             cr = sorted(r["controller"]["ratio"] for r in ok)
             cw = sorted(r["controller"]["wall_s"] for r in ok)
-            summary["controller"] = {"within_10pct": sum(x <= 1.10 for x in cr), "ratio_median": cr[len(cr) // 2],
+            summary["controller"] = {"within_10pct": sum(r["controller"]["ratio"] <= 1.10 and
+                                                         r["controller"]["tracked_feasible"] for r in ok),
+                                     "ratio_median": cr[len(cr) // 2],
                                      "ratio_max": cr[-1], "wall_s_median": cw[len(cw) // 2], "wall_s_max": cw[-1],
                                      "feasible_on_tracker": sum(r["controller"]["tracked_feasible"] for r in ok),
                                      "unsure": sum(bool(r["controller"]["unsure"]) for r in ok)}
