@@ -14,8 +14,7 @@ enum class FortranExponent { Refuse, Accept };
 
 /// Parses the whole token as a finite double into `out`; false for an empty token, trailing characters, an
 /// overflow or a non-finite value. strtod reads 1.0E+00; with FortranExponent::Accept also 1.0D+00 / 1.0d+00.
-inline bool parse_finite_number(std::string token, double& out,
-                                FortranExponent exponent = FortranExponent::Refuse) {
+inline bool parse_finite_number(std::string token, double& out, FortranExponent exponent = FortranExponent::Refuse) {
   if (exponent == FortranExponent::Accept)
     for (char& c : token)
       if (c == 'D' || c == 'd') c = (c == 'D') ? 'E' : 'e';
