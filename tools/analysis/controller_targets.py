@@ -125,6 +125,16 @@ def objective_of(beam, objective, constraints):
     return (v if sense == "min" else -v), feasible
 
 
+def feasible_costs(items, objective, constraints):
+    """[(value to minimize, key)] of the (key, tracked row) pairs whose beam is feasible."""
+    out = []
+    for key, r in items:
+        cost, feasible = objective_of(r["beam"], objective, constraints)
+        if feasible:
+            out.append((cost, key))
+    return out
+
+
 def lattice_search(tracker, laser, start, bounds, objective, constraints, max_rounds=6):
     """The tracker's best on the 2.5 deg x 0.025 lattice through start (a pattern search; module doc)."""
     p0, s0 = start
@@ -146,8 +156,7 @@ def lattice_search(tracker, laser, start, bounds, objective, constraints, max_ro
         rows = tracker.many(laser, [(p0 + i * PHASE_STEP_DEG, s0 + j * SOLENOID_STEP) for i, j in new])
         for ij, r in zip(new, rows):
             tracked[ij] = r
-        feas = [(objective_of(r["beam"], objective, constraints)[0], ij) for ij, r in tracked.items()
-                if objective_of(r["beam"], objective, constraints)[1]]
+        feas = feasible_costs(tracked.items(), objective, constraints)
         if not feas:
             break
         best = min(feas)[1]
@@ -230,8 +239,7 @@ def main():
                 tp, ts = t["optimum"]["phase_deg"], t["optimum"]["solenoid"]
                 tracked.append(tracker.many(laser, [(tp, ts)])[0])
                 row["tracker_search"].update(phase_deg=tp, solenoid=ts)
-        feas = [(objective_of(r["beam"], objective, constraints)[0], i) for i, r in enumerate(tracked)
-                if objective_of(r["beam"], objective, constraints)[1]]
+        feas = feasible_costs(enumerate(tracked), objective, constraints)
         sv, sfeas = objective_of(surrogate_at_opt["beam"], objective, constraints)
         row["surrogate"].update(tracked=sv if sense == "min" else -sv, tracked_feasible=sfeas)
         row["tracks"] = len({(r["phase_deg"], r["solenoid"]) for r in tracked})
