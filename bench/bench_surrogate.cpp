@@ -79,8 +79,7 @@ void PredictOneAtATime(benchmark::State& state) {
   // The control-room use: Model::predict of one image and setting (normalization and de-standardization
   // included), as `photoinj predict` and `photoinj compare` call it.
   const int size = int(state.range(0)), pool = int(state.range(1));
-  Normalization n;
-  n.output_std.fill(1.0);
+  const Normalization n;  // the paper's eight outputs, unit scales
   Model m(Setup::make_arch(size, pool), n);
   m.network().initialize(1);
   std::vector<float> img(std::size_t(size) * size, 0.5f);
@@ -98,8 +97,7 @@ void PredictEnsembleBatched(benchmark::State& state) {
   // of the uncertainty, about K times one network.
   const int members = int(state.range(0));
   const Index batch = 256;
-  Normalization n;
-  n.output_std.fill(1.0);
+  const Normalization n;
   Model m(Setup::make_arch(64, 2), n);
   m.network().initialize(1);
   for (int k = 1; k < members; ++k) m.add_member().initialize(static_cast<std::uint64_t>(k + 1));

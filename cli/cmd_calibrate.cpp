@@ -35,7 +35,7 @@ void run(const CalibrateArgs& a) {
   Model model = Model::load(a.model);
   if (model.n_members() < 2)
     throw photoinj::InputError(a.model + ": a single network has no spread to calibrate (train with --ensemble K)");
-  const Dataset data = Dataset::read(a.data, model.record.screen);
+  const Dataset data = Dataset::read(a.data, model.record.screen, model.output_keys());
   model.check_energy_window(data.energy_window, a.model, a.data);
   const std::string data_sha256 = sha256_file(a.data);
   const bool training_data = model.trained_on(data_sha256);
@@ -56,7 +56,7 @@ void run(const CalibrateArgs& a) {
   if (!a.onnx.empty()) write_onnx(model, a.onnx);
   if (a.json) {
     nlohmann::ordered_json scale = nlohmann::ordered_json::object();
-    for (std::size_t k = 0; k < kOutputs; ++k) scale[output_keys()[k]] = model.calibration.scale[k];
+    for (std::size_t k = 0; k < model.n_outputs(); ++k) scale[model.output_keys()[k]] = model.calibration.scale[k];
     nlohmann::ordered_json j{{"model", a.out},
                              {"split", model.calibration.split},
                              {"points", model.calibration.points},
@@ -67,8 +67,8 @@ void run(const CalibrateArgs& a) {
   }
   std::printf("calibrated %s on %zu points (%s): u = c * spread, mean +- 2u covering %.2f%% of them\n", a.out.c_str(),
               model.calibration.points, model.calibration.split.c_str(), 100.0 * model.calibration.coverage);
-  for (std::size_t k = 0; k < kOutputs; ++k)
-    std::printf("%-12s c = %.4g\n", output_keys()[k].c_str(), model.calibration.scale[k]);
+  for (std::size_t k = 0; k < model.n_outputs(); ++k)
+    std::printf("%-12s c = %.4g\n", model.output_keys()[k].c_str(), model.calibration.scale[k]);
 }
 
 void setup(CLI::App& root) {

@@ -47,7 +47,7 @@ double median(std::vector<double> v) {
 
 nlohmann::ordered_json beam_json(const sg::Prediction& p, double particles_ref, bool ensemble, bool calibrated) {
   nlohmann::ordered_json mean = nlohmann::ordered_json::object(), spread = mean, u = mean;
-  for (const std::string& key : sg::optimize_keys()) {
+  for (const std::string& key : sg::available_keys(*p.keys)) {
     if (key == "transmission" && !(particles_ref > 0)) continue;
     const sg::QuantityValue q = sg::quantity(key, p, particles_ref);
     mean[key] = q.mean;
@@ -202,7 +202,7 @@ void run(const ControlArgs& a, const CLI::App& cmd) {
                 r.setting.phase_deg, r.setting.solenoid, 1e3 * r.controller_wall_s);
     std::printf("%-13s %14s%s%s\n", "param", "surrogate", ensemble ? "         spread" : "",
                 calibrated ? "    uncertainty" : "");
-    for (const std::string& key : sg::optimize_keys()) {
+    for (const std::string& key : sg::available_keys(*r.beam.keys)) {
       if (key == "transmission" && !(pref > 0)) continue;
       const sg::QuantityValue q = sg::quantity(key, r.beam, pref);
       std::printf("%-13s %14.6g", key.c_str(), q.mean);

@@ -33,12 +33,12 @@ void run(const EvaluateArgs& a) {
                                std::to_string(loaded.n_members()) + " member(s), 0.." +
                                std::to_string(loaded.n_members() - 1));
   const Model model = a.member >= 0 ? loaded.member_model(static_cast<std::size_t>(a.member)) : loaded;
-  const Dataset data = Dataset::read(a.data, model.record.screen);
+  const Dataset data = Dataset::read(a.data, model.record.screen, model.output_keys());
   model.check_energy_window(data.energy_window, a.model, a.data);
   std::optional<Dataset> range_data;
   RangeSource range;
   if (!a.range_of.empty()) {
-    range_data = Dataset::read(a.range_of, model.record.screen);
+    range_data = Dataset::read(a.range_of, model.record.screen, model.output_keys());
     model.check_energy_window(range_data->energy_window, a.model, a.range_of);
     range = {&*range_data, sha256_file(a.range_of)};
   }

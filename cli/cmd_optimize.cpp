@@ -68,17 +68,17 @@ void check_screen(const std::string& screen, const std::string& model_screen, co
     throw InputError(what + ": the model predicts at screen '" + model_screen + "', not '" + screen + "'");
 }
 
-/// The quantities shown for a beam: the eight outputs, then the derived ones the model can give.
-std::vector<std::string> shown_keys(double particles_ref) {
+/// The quantities shown for a beam of the outputs `outputs`: those, then the derived ones the model can give.
+std::vector<std::string> shown_keys(const std::vector<std::string>& outputs, double particles_ref) {
   std::vector<std::string> k;
-  for (const std::string& key : sg::optimize_keys())
+  for (const std::string& key : sg::available_keys(outputs))
     if (key != "transmission" || particles_ref > 0) k.push_back(key);
   return k;
 }
 
 nlohmann::ordered_json beam_json(const sg::Prediction& p, double particles_ref, bool ensemble, bool calibrated) {
   nlohmann::ordered_json mean = nlohmann::ordered_json::object(), spread = mean, u = mean;
-  for (const std::string& key : shown_keys(particles_ref)) {
+  for (const std::string& key : shown_keys(*p.keys, particles_ref)) {
     const sg::QuantityValue q = sg::quantity(key, p, particles_ref);
     mean[key] = q.mean;
     spread[key] = q.spread;
@@ -117,6 +117,7 @@ void run(const OptimizeArgs& a, const CLI::App& cmd) {
   const bool on_tracker = a.on == "tracker";
 
   sg::OptimizeRequest req;
+  req.output_keys = model.output_keys();
   req.particles_ref = model.record.particles_ref;
   req.objective = sg::Objective::parse(a.objective, "--objective");
   check_screen(req.objective.screen, screen, "--objective '" + a.objective + "'");
@@ -170,7 +171,7 @@ void run(const OptimizeArgs& a, const CLI::App& cmd) {
   if (on_tracker) {
     // A track costs about a second, so the baseline evaluates the whole coarse sweep as one parallel batch and
     // refines once, to a hundredth of its (coarse) step.
-    evaluate = workflows::tracker_evaluator(setup, a.laser);
+    evaluate = workflows::tracker_evaluator(setup, a.laser, model.output_keys());
     req.batch = static_cast<std::size_t>(req.grid) * static_cast<std::size_t>(req.grid);
     req.refine_starts = 1;
     req.refine_tolerance = 1e-2;
@@ -203,7 +204,8 @@ void run(const OptimizeArgs& a, const CLI::App& cmd) {
                                           at.phase_deg, at.solenoid))
     std::fprintf(stderr, "optimize: warning: %s: the surrogate extrapolates\n", o.message().c_str());
   if (optimal && !on_tracker)
-    for (const auto& [key, why] : sg::impossible_outputs(res.optimum.beam.mean, req.particles_ref))
+    for (const auto& [key, why] :
+         sg::impossible_outputs(*res.optimum.beam.keys, res.optimum.beam.mean, req.particles_ref))
       std::fprintf(stderr, "optimize: warning: at the optimum %s = %s is impossible for a beam\n", key.c_str(),
                    why.c_str());
 
@@ -237,7 +239,7 @@ void run(const OptimizeArgs& a, const CLI::App& cmd) {
     for (const auto& v : verify) s.push_back(v.setting);
     const auto surrogate = sg::model_evaluator(model, image)(s);
     const auto t0 = std::chrono::steady_clock::now();
-    const auto tracker = workflows::tracker_evaluator(setup, a.laser)(s);
+    const auto tracker = workflows::tracker_evaluator(setup, a.laser, model.output_keys())(s);
     verify_wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     for (std::size_t i = 0; i < verify.size(); ++i) {
       verify[i].surrogate = surrogate[i];
@@ -309,7 +311,7 @@ void run(const OptimizeArgs& a, const CLI::App& cmd) {
       nlohmann::ordered_json pts = nlohmann::ordered_json::array();
       for (const auto& v : verify) {
         nlohmann::ordered_json s = nlohmann::ordered_json::object(), t = s;
-        for (const std::string& key : shown_keys(req.particles_ref)) {
+        for (const std::string& key : shown_keys(req.output_keys, req.particles_ref)) {
           s[key] = sg::quantity(key, v.surrogate, req.particles_ref).mean;
           t[key] = sg::quantity(key, v.tracker, req.particles_ref).mean;
         }
@@ -350,7 +352,7 @@ void run(const OptimizeArgs& a, const CLI::App& cmd) {
           res.best_sweep.setting.phase_deg, res.best_sweep.setting.solenoid, res.best_sweep.objective);
       std::printf("%-13s %14s%s%s\n", "param", on_tracker ? "tracker" : "surrogate", ensemble ? "         spread" : "",
                   calibrated ? "    uncertainty" : "");
-      for (const std::string& key : shown_keys(req.particles_ref)) {
+      for (const std::string& key : shown_keys(req.output_keys, req.particles_ref)) {
         const sg::QuantityValue q = sg::quantity(key, o.beam, req.particles_ref);
         std::printf("%-13s %14.6g", key.c_str(), q.mean);
         if (ensemble) std::printf(" %14.3g", q.spread);

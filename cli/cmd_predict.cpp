@@ -49,8 +49,7 @@ void run(const PredictArgs& a, const CLI::App& cmd) {
   const Model model = Model::load(a.model);
   std::vector<float> image;
   double phase = a.phase, solenoid = a.solenoid;
-  std::array<double, kOutputs> truth;
-  truth.fill(std::nan(""));
+  std::vector<double> truth(model.n_outputs(), std::nan(""));
   std::string source;
   if (by_setting) {
     // The rendering a scan does, at the model's image size and field of view (shared with `optimize`).
@@ -63,7 +62,7 @@ void run(const PredictArgs& a, const CLI::App& cmd) {
         if (s == model.record.screen) return true;
       return false;
     }();
-    const Dataset d = Dataset::read(a.data, has_screen ? model.record.screen : "");
+    const Dataset d = Dataset::read(a.data, has_screen ? model.record.screen : "", model.output_keys());
     if (a.point < 0 || static_cast<std::size_t>(a.point) >= d.n_points())
       throw InputError("--point " + std::to_string(a.point) + ": " + a.data + " has points 0.." +
                        std::to_string(static_cast<long long>(d.n_points()) - 1));
@@ -87,7 +86,7 @@ void run(const PredictArgs& a, const CLI::App& cmd) {
   const std::vector<OutOfDomain> outside =
       outside_domain(model.record.domain, image.data(), model.image_height(), model.image_width(), phase, solenoid);
   const Prediction pred = model.predict_with_spread({image.data()}, {phase}, {solenoid})[0];
-  const auto impossible = impossible_outputs(pred.mean, model.record.particles_ref);
+  const auto impossible = impossible_outputs(model.output_keys(), pred.mean, model.record.particles_ref);
   if (!model.record.domain.known())
     std::fprintf(stderr,
                  "predict: note: %s records no training ranges (saved before photoinj recorded them); the "
@@ -107,7 +106,7 @@ void run(const PredictArgs& a, const CLI::App& cmd) {
   const bool ensemble = model.n_members() > 1;
   if (a.json) {
     nlohmann::ordered_json j = nlohmann::ordered_json::object();
-    for (std::size_t k = 0; k < kOutputs; ++k) j[output_keys()[k]] = p[k];
+    for (std::size_t k = 0; k < model.n_outputs(); ++k) j[model.output_keys()[k]] = p[k];
     // The guardrails: every input outside the training ranges, and every impossible output with the reason.
     nlohmann::ordered_json out = nlohmann::ordered_json::array();
     for (const auto& o : outside)
@@ -118,12 +117,12 @@ void run(const PredictArgs& a, const CLI::App& cmd) {
     j["impossible"] = imp;
     if (ensemble) {  // the members' standard deviation, same units as the values
       nlohmann::ordered_json spread = nlohmann::ordered_json::object();
-      for (std::size_t k = 0; k < kOutputs; ++k) spread[output_keys()[k]] = pred.spread[k];
+      for (std::size_t k = 0; k < model.n_outputs(); ++k) spread[model.output_keys()[k]] = pred.spread[k];
       j["spread"] = spread;
       j["ensemble_members"] = model.n_members();
       if (model.calibrated()) {  // calibrated 1-sigma-equivalent uncertainty: mean +- 2u is the ~95% interval
         nlohmann::ordered_json u = nlohmann::ordered_json::object();
-        for (std::size_t k = 0; k < kOutputs; ++k) u[output_keys()[k]] = pred.uncertainty[k];
+        for (std::size_t k = 0; k < model.n_outputs(); ++k) u[model.output_keys()[k]] = pred.uncertainty[k];
         j["uncertainty"] = u;
       }
     }
@@ -140,13 +139,13 @@ void run(const PredictArgs& a, const CLI::App& cmd) {
   const bool with_truth = std::isfinite(truth[0]);
   std::printf("%-12s %14s%s%s%s\n", "param", "surrogate", ensemble ? "         spread" : "",
               calibrated ? "    uncertainty" : "", with_truth ? "        dataset" : "");
-  for (std::size_t k = 0; k < kOutputs; ++k) {
-    std::printf("%-12s %14.6g", output_keys()[k].c_str(), p[k]);
+  for (std::size_t k = 0; k < model.n_outputs(); ++k) {
+    std::printf("%-12s %14.6g", model.output_keys()[k].c_str(), p[k]);
     if (ensemble) std::printf(" %14.3g", pred.spread[k]);
     if (calibrated) std::printf(" %14.3g", pred.uncertainty[k]);
     if (with_truth) std::printf(" %14.6g", truth[k]);
     for (const auto& [key, why] : impossible)
-      if (key == output_keys()[k]) std::printf("   IMPOSSIBLE: %s", why.c_str());
+      if (key == model.output_keys()[k]) std::printf("   IMPOSSIBLE: %s", why.c_str());
     std::printf("\n");
   }
   if (!outside.empty())

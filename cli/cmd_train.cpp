@@ -47,7 +47,7 @@ void run(const TrainArgs& a, const CLI::App& cmd) {
   if (cmd.count("--epochs")) in.config.epochs = a.epochs;
   if (cmd.count("--seed")) in.config.seed = static_cast<std::uint64_t>(a.seed);
   if (cmd.count("--ensemble")) in.config.ensemble = a.ensemble;
-  const Dataset data = Dataset::read(a.data, a.screen);
+  const Dataset data = Dataset::read(a.data, a.screen, in.config.targets.outputs);
   in.data = &data;
   in.data_sha256 = sha256_file(a.data);
   std::optional<Model> init;

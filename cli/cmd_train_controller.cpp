@@ -56,6 +56,7 @@ void run(const TrainControllerArgs& a, const CLI::App& cmd) {
 
   // The search that labels each image: the request of `optimize`, over the model's training domain.
   sg::OptimizeRequest req;
+  req.output_keys = model.output_keys();
   req.particles_ref = model.record.particles_ref;
   req.objective = sg::Objective::parse(a.objective, "--objective");
   check_screen(req.objective.screen, screen, "--objective '" + a.objective + "'");

@@ -21,10 +21,14 @@ import numpy as np
 from . import _photoinj
 from ._photoinj import InputError, Error, __version__
 
-__all__ = ["track", "field", "render", "scan", "Model", "evaluator", "output_keys", "InputError", "Error", "__version__"]
+__all__ = ["track", "field", "render", "scan", "Model", "evaluator", "output_keys", "trainable_output_keys",
+           "InputError", "Error", "__version__"]
 
-#: The eight surrogate outputs, in the order of Model.predict's columns.
+#: The paper's eight beam parameters: a model's outputs (Model.output_keys) unless its training named others.
 output_keys = tuple(_photoinj.output_keys())
+#: Every per-screen beam parameter a model can be trained to predict (``[targets] outputs`` of a training config),
+#: the centroid (``mean_x_m``, ``mean_y_m``, ``mean_xp_rad``, ``mean_yp_rad``) among them.
+trainable_output_keys = tuple(_photoinj.trainable_output_keys())
 
 
 def track(phase=0.0, solenoid=1.0, laser="tophat:r=1.2mm", particles=5000, charge=1e-9, space_charge=True,
@@ -161,6 +165,11 @@ class Model:
         return self._m.screen
 
     @property
+    def output_keys(self):
+        """The beam parameters the model predicts, in the order of ``predict``'s columns."""
+        return tuple(self._m.output_keys)
+
+    @property
     def training_ranges(self):
         """``{key: (min, max)}`` of the inputs the model was trained on: ``phase_deg``, ``solenoid`` and the
         images' ``image_centroid_x_px``, ``image_centroid_y_px``, ``image_rms_x_px``, ``image_rms_y_px`` (px from
@@ -171,9 +180,9 @@ class Model:
         """Predictions for a batch: images [B, H, W] (or one image [H, W]), phase [B] deg from crest, solenoid [B].
 
         Returns a dict: ``mean``, ``spread`` (the members' standard deviation) and ``uncertainty`` (the calibrated
-        one; NaN when the model is not calibrated), each [B, 8] in the order of ``output_keys``, and
+        one; NaN when the model is not calibrated), each [B, K] in the order of the model's ``output_keys``, and
         ``keys``; and the guardrails: ``outside_training`` [B] (an input of the row lies outside the ranges the
-        model was trained on, ``training_ranges``: the network extrapolates there) and ``impossible`` [B, 8] (a
+        model was trained on, ``training_ranges``: the network extrapolates there) and ``impossible`` [B, K] (a
         value no beam can have: more particles than launched, an emittance, beta or energy <= 0, not finite).
         """
         images = np.asarray(images, dtype=np.float32)
@@ -188,7 +197,7 @@ class Model:
             solenoid = np.full(images.shape[0], solenoid[0])
         out = self._m.predict(np.ascontiguousarray(images), phase, solenoid)
         out = {k: np.asarray(v) for k, v in out.items()}
-        out["keys"] = output_keys
+        out["keys"] = self.output_keys
         return out
 
     def optimize(self, laser, objective="min:emit_n_m", constraints=(), grid=101, phase_range=None,
@@ -198,7 +207,7 @@ class Model:
         ``phase_range`` / ``solenoid_range`` = (min, max) are given), then a bounded Nelder-Mead refinement.
 
         ``objective`` is ``"min:KEY"`` or ``"max:KEY"`` and each constraint ``"KEY>=V"`` or ``"KEY<=V"``, KEY one of
-        the eight outputs, ``emit_n_m`` (the mean of the two planes) or ``transmission``. Returns a dict:
+        the model's outputs, ``emit_n_m`` (the mean of the two planes) or ``transmission``. Returns a dict:
         ``status`` (``"optimal"`` or ``"infeasible"``), ``evaluations``, ``wall_s`` and, when optimal,
         ``phase_deg``, ``solenoid``, ``objective`` and ``beam`` = ``{key: (mean, calibrated uncertainty)}``.
         """
@@ -209,7 +218,7 @@ class Model:
 
 def evaluator(model, laser, size=None, fov=None):
     """A function of the shape optimizers such as Xopt expect: ``f({"phase": deg, "solenoid": s}) -> dict`` of the
-    surrogate's eight outputs (and ``<key>_uncertainty``) for the virtual-cathode image of ``laser``.
+    surrogate's outputs (and ``<key>_uncertainty``) for the virtual-cathode image of ``laser``.
 
     ``model`` is a Model or a path; the image is rendered once at the model's size and field of view (``size``,
     ``fov`` override them).
@@ -222,8 +231,8 @@ def evaluator(model, laser, size=None, fov=None):
 
     def f(variables):
         p = m.predict(image, float(variables["phase"]), float(variables["solenoid"]))
-        out = {k: float(p["mean"][0, j]) for j, k in enumerate(output_keys)}
-        out.update({k + "_uncertainty": float(p["uncertainty"][0, j]) for j, k in enumerate(output_keys)})
+        out = {k: float(p["mean"][0, j]) for j, k in enumerate(m.output_keys)}
+        out.update({k + "_uncertainty": float(p["uncertainty"][0, j]) for j, k in enumerate(m.output_keys)})
         return out
 
     return f

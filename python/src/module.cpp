@@ -205,7 +205,7 @@ class PyModel {
       py::gil_scoped_release release;
       pr = model_.predict_with_spread(ptr, ph, so);
     }
-    const auto k = static_cast<py::ssize_t>(surrogate::kOutputs);
+    const auto k = static_cast<py::ssize_t>(model_.n_outputs());
     py::array_t<double> mean({nb, k}), spread({nb, k}), unc({nb, k});
     auto m = mean.mutable_unchecked<2>(), s = spread.mutable_unchecked<2>(), u = unc.mutable_unchecked<2>();
     for (py::ssize_t i = 0; i < nb; ++i)
@@ -225,9 +225,9 @@ class PyModel {
                                         so[si])
                   .empty();
       for (py::ssize_t j = 0; j < k; ++j) im(i, j) = false;
-      for (const auto& [key, why] : surrogate::impossible_outputs(pr[si].mean, model_.record.particles_ref))
-        for (py::ssize_t j = 0; j < k; ++j)
-          if (surrogate::output_keys()[static_cast<std::size_t>(j)] == key) im(i, j) = true;
+      for (const auto& [key, why] :
+           surrogate::impossible_outputs(model_.output_keys(), pr[si].mean, model_.record.particles_ref))
+        im(i, static_cast<py::ssize_t>(model_.output_index(key))) = true;
     }
     py::dict d;
     d["mean"] = mean;
@@ -244,6 +244,7 @@ class PyModel {
                     int grid, std::optional<std::array<double, 2>> phase_range,
                     std::optional<std::array<double, 2>> solenoid_range) const {
     surrogate::OptimizeRequest req;
+    req.output_keys = model_.output_keys();
     req.objective = surrogate::Objective::parse(objective, "objective", /*allow_bare=*/true);
     for (const auto& c : constraints) req.constraints.push_back(surrogate::Constraint::parse(c, "constraints"));
     req.grid = grid;
@@ -270,7 +271,8 @@ class PyModel {
     out["solenoid"] = r.optimum.setting.solenoid;
     out["objective"] = r.optimum.objective;
     py::dict beam;
-    for (const std::string& key : surrogate::optimize_keys()) {
+    for (const std::string& key : surrogate::available_keys(model_.output_keys())) {
+      if (key == "transmission" && !(req.particles_ref > 0)) continue;
       const auto q = surrogate::quantity(key, r.optimum.beam, req.particles_ref);
       beam[key.c_str()] = py::make_tuple(q.mean, q.uncertainty);
     }
@@ -286,6 +288,7 @@ class PyModel {
           py::make_tuple(model_.record.domain.range[k].min, model_.record.domain.range[k].max);
     return d;
   }
+  std::vector<std::string> output_keys() const { return model_.output_keys(); }
   int image_height() const { return model_.image_height(); }
   int image_width() const { return model_.image_width(); }
   std::size_t members() const { return model_.n_members(); }
@@ -349,10 +352,8 @@ PYBIND11_MODULE(_photoinj, m) {
   m.def("scan", &scan, py::arg("path"), py::arg("text"), py::arg("base_dir"), py::arg("out"), py::arg("resume"),
         py::arg("jobs"), py::arg("progress"), py::arg("callback"));
   m.def("render", &render, py::arg("laser"), py::arg("size_px"), py::arg("fov_m"));
-  m.def("output_keys", [] {
-    const auto& k = surrogate::output_keys();
-    return std::vector<std::string>(k.begin(), k.end());
-  });
+  m.def("output_keys", [] { return surrogate::default_output_keys(); });
+  m.def("trainable_output_keys", [] { return surrogate::trainable_output_keys(); });
 
   py::class_<PyModel>(m, "Model")
       .def(py::init<const std::string&>(), py::arg("path"))
@@ -361,6 +362,7 @@ PYBIND11_MODULE(_photoinj, m) {
            py::arg("constraints") = std::vector<std::string>{}, py::arg("grid") = 101,
            py::arg("phase_range") = py::none(), py::arg("solenoid_range") = py::none())
       .def_property_readonly("training_ranges", &PyModel::training_ranges)
+      .def_property_readonly("output_keys", &PyModel::output_keys)
       .def_property_readonly("image_height", &PyModel::image_height)
       .def_property_readonly("image_width", &PyModel::image_width)
       .def_property_readonly("members", &PyModel::members)

@@ -59,6 +59,7 @@ SpreadCalibration fit_spread_calibration(const Model& model, const Dataset& data
   if (model.n_members() < 2)
     throw InputError(data.path + ": a single network has no spread to calibrate (train an ensemble: ensemble = K)");
   model.check_image_size(data);
+  model.check_outputs(data);
   std::vector<const float*> images;
   std::vector<double> phase, solenoid;
   for (std::size_t i : points) {
@@ -74,14 +75,15 @@ SpreadCalibration fit_spread_calibration(const Model& model, const Dataset& data
   SpreadCalibration c;
   c.coverage = coverage;
   c.split = split;
-  for (std::size_t k = 0; k < kOutputs; ++k) {
+  c.scale.assign(model.n_outputs(), 0.0);
+  for (std::size_t k = 0; k < model.n_outputs(); ++k) {
     std::vector<double> err(points.size()), spread(points.size());
     for (std::size_t j = 0; j < points.size(); ++j) {
       err[j] = std::abs(pred[j].mean[k] - data.outputs[points[j]][k]);
       spread[j] = pred[j].spread[k];
     }
-    c.scale[k] =
-        conformal_spread_scale(err, spread, coverage, data.path + " (" + split + " split, " + output_keys()[k] + ")");
+    c.scale[k] = conformal_spread_scale(err, spread, coverage,
+                                        data.path + " (" + split + " split, " + model.output_keys()[k] + ")");
   }
   c.points = points.size();
   return c;

@@ -276,6 +276,7 @@ const char* to_string(UnsureReason r) {
 
 OptimizeRequest controller_request(const Controller& c, const Model& model, int grid) {
   OptimizeRequest r;
+  r.output_keys = model.output_keys();
   r.objective = Objective::parse(c.record.objective, "the controller's objective");
   for (const std::string& k : c.record.constraints)
     r.constraints.push_back(Constraint::parse(k, "the controller's constraint"));

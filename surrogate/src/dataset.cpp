@@ -20,10 +20,35 @@ namespace {
 constexpr hsize_t kMaxImageSide = 4096;
 }  // namespace
 
-const std::array<std::string, kOutputs>& output_keys() {
-  static const std::array<std::string, kOutputs> keys{"n_particles", "emit_nx_m", "emit_ny_m", "alpha_x",
-                                                      "alpha_y",     "beta_x_m",  "beta_y_m",  "energy_MeV"};
+const std::vector<std::string>& default_output_keys() {
+  static const std::vector<std::string> keys{"n_particles", "emit_nx_m", "emit_ny_m", "alpha_x",
+                                             "alpha_y",     "beta_x_m",  "beta_y_m",  "energy_MeV"};
+  static_assert(kDefaultOutputs == 8);
   return keys;
+}
+
+const std::vector<std::string>& trainable_output_keys() {
+  static const std::vector<std::string> keys{
+      "n_particles", "emit_nx_m", "emit_ny_m", "alpha_x",  "alpha_y",  "beta_x_m", "beta_y_m",    "energy_MeV",
+      "sigma_x_m",   "sigma_y_m", "sigma_t_s", "charge_C", "mean_x_m", "mean_y_m", "mean_xp_rad", "mean_yp_rad"};
+  return keys;
+}
+
+std::size_t key_index(const std::vector<std::string>& keys, const std::string& key) {
+  return static_cast<std::size_t>(std::find(keys.begin(), keys.end(), key) - keys.begin());
+}
+
+void check_output_keys(const std::vector<std::string>& keys, const std::string& what) {
+  if (keys.empty()) throw InputError(what + ": no beam parameter");
+  const auto& all = trainable_output_keys();
+  for (std::size_t k = 0; k < keys.size(); ++k) {
+    if (key_index(all, keys[k]) == all.size()) {
+      std::string list;
+      for (const auto& a : all) list += (list.empty() ? "" : ", ") + a;
+      throw InputError(what + ": '" + keys[k] + "' is not a beam parameter (" + list + ")");
+    }
+    if (key_index(keys, keys[k]) != k) throw InputError(what + ": '" + keys[k] + "' twice");
+  }
 }
 
 const std::array<std::string, 2>& scalar_keys() {
@@ -57,10 +82,12 @@ std::string join(const std::vector<std::string>& v) {
 
 }  // namespace
 
-Dataset Dataset::read(const std::string& path, const std::string& screen) {
+Dataset Dataset::read(const std::string& path, const std::string& screen, const std::vector<std::string>& keys) {
+  check_output_keys(keys, path + ": the outputs to read");
   Dataset d;
   d.path = path;
   d.screen = screen;
+  d.output_keys = keys;
   h5::Handle f = h5::open_file(path);
   auto need = [&](const std::string& obj) {
     if (!h5::exists(f, obj)) throw InputError(path + ": missing '" + obj + "' (not a photoinj scan dataset?)");
@@ -85,7 +112,7 @@ Dataset Dataset::read(const std::string& path, const std::string& screen) {
   {
     const std::vector<hsize_t> nd = h5::shape(f, L::kPointStatus);
     const double n = static_cast<double>(h5::elements(nd));
-    const double bytes = n * (8.0 * kOutputs + 40.0) + static_cast<double>(h5::elements(dims)) * 4.0;
+    const double bytes = n * (8.0 * double(keys.size() + 1) + 64.0) + static_cast<double>(h5::elements(dims)) * 4.0;
     const double memory = static_cast<double>(physical_memory_bytes());
     if (memory > 0 && bytes > 0.5 * memory)
       throw InputError(path + ": its " + std::to_string(static_cast<long long>(n)) + " points need about " +
@@ -123,15 +150,21 @@ Dataset Dataset::read(const std::string& path, const std::string& screen) {
       throw InputError(path + ": /points/laser_index[" + std::to_string(i) + "] = " + std::to_string(d.laser_index[i]) +
                        " is not a laser index (0.." + std::to_string(d.lasers.size()) + ")");
 
-  d.outputs.assign(n, {});
-  for (auto& o : d.outputs) o.fill(std::nan(""));
-  const auto& keys = output_keys();
-  for (std::size_t k = 0; k < kOutputs && !screen.empty(); ++k) {
-    const std::string obj = L::output(screen, keys[k]);
+  d.outputs.assign(n, std::vector<double>(keys.size(), std::nan("")));
+  d.n_particles.assign(n, std::nan(""));
+  auto read_output = [&](const std::string& key) {
+    const std::string obj = L::output(screen, key);
     need(obj);
     std::vector<double> v = h5::read<double>(f, obj);
     same_length(v.size(), obj);
-    for (std::size_t i = 0; i < n; ++i) d.outputs[i][k] = v[i];
+    return v;
+  };
+  if (!screen.empty()) {
+    d.n_particles = read_output("n_particles");
+    for (std::size_t k = 0; k < keys.size(); ++k) {
+      const std::vector<double> v = keys[k] == "n_particles" ? d.n_particles : read_output(keys[k]);
+      for (std::size_t i = 0; i < n; ++i) d.outputs[i][k] = v[i];
+    }
   }
 
   if (h5::has_attr(f, "photoinj_version")) d.photoinj_version = h5::get_attr_string(f, "photoinj_version");
@@ -178,8 +211,8 @@ FilterResult filter_points(const Dataset& data, double transmission_min, std::in
   } else {
     // No count recorded: the largest transmitted count of any done point is the best lower bound of the emitted one.
     for (std::size_t i = 0; i < data.n_points(); ++i)
-      if (data.status[i] == 1 && std::isfinite(data.outputs[i][0]))
-        r.particles_ref = std::max(r.particles_ref, data.outputs[i][0]);
+      if (data.status[i] == 1 && std::isfinite(data.n_particles[i]))
+        r.particles_ref = std::max(r.particles_ref, data.n_particles[i]);
     r.particles_source = "max n_particles of the done points";
   }
   r.min_particles = transmission_min * r.particles_ref;
@@ -194,7 +227,7 @@ FilterResult filter_points(const Dataset& data, double transmission_min, std::in
     }
     // The transmission test comes first: a setting that transmits no particle has n_particles = 0 and, by design,
     // NaN moments (physics/diagnostics.hpp); it is dropped for its transmission, not for its NaNs.
-    if (std::isfinite(data.outputs[i][0]) && data.outputs[i][0] < r.min_particles) {
+    if (std::isfinite(data.n_particles[i]) && data.n_particles[i] < r.min_particles) {
       ++r.below;
       continue;
     }
@@ -269,9 +302,32 @@ std::vector<float> quarter_turn(const float* image, int height, int width) {
   return out;
 }
 
-const std::array<std::size_t, kOutputs>& quarter_turn_outputs() {
-  // n_particles, emit_nx_m <-> emit_ny_m, alpha_x <-> alpha_y, beta_x_m <-> beta_y_m, energy_MeV (output_keys()).
-  static const std::array<std::size_t, kOutputs> map{0, 2, 1, 4, 3, 6, 5, 7};
+std::vector<TurnedOutput> quarter_turn_outputs(const std::vector<std::string>& keys) {
+  // (x, y) -> (-y, x): a key of one plane takes its partner's value in the other, with the sign of the turn for the
+  // centroid (first moments) and + for second moments; the rest are invariant.
+  struct Partner {
+    const char* key;
+    const char* from;
+    double sign;
+  };
+  static const Partner table[] = {
+      {"emit_nx_m", "emit_ny_m", 1}, {"emit_ny_m", "emit_nx_m", 1},      {"alpha_x", "alpha_y", 1},
+      {"alpha_y", "alpha_x", 1},     {"beta_x_m", "beta_y_m", 1},        {"beta_y_m", "beta_x_m", 1},
+      {"sigma_x_m", "sigma_y_m", 1}, {"sigma_y_m", "sigma_x_m", 1},      {"mean_x_m", "mean_y_m", -1},
+      {"mean_y_m", "mean_x_m", 1},   {"mean_xp_rad", "mean_yp_rad", -1}, {"mean_yp_rad", "mean_xp_rad", 1},
+  };
+  std::vector<TurnedOutput> map;
+  for (std::size_t k = 0; k < keys.size(); ++k) {
+    TurnedOutput t{k, 1.0};
+    for (const Partner& p : table)
+      if (keys[k] == p.key) {
+        t = {key_index(keys, p.from), p.sign};
+        if (t.from == keys.size())
+          throw InputError("a quarter turn maps " + keys[k] + " from " + p.from +
+                           ", which is not among the model's outputs (add it, or turn quarter turns off)");
+      }
+    map.push_back(t);
+  }
   return map;
 }
 

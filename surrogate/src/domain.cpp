@@ -4,6 +4,8 @@
 #include <algorithm>
 #include <cstdio>
 
+#include "photoinj/common/error.hpp"
+
 namespace photoinj::surrogate {
 
 const std::array<std::string, kDomainInputs>& domain_keys() {
@@ -71,12 +73,15 @@ std::vector<OutOfDomain> outside_domain(const TrainingDomain& d, const float* im
   return out;
 }
 
-std::vector<std::pair<std::string, std::string>> impossible_outputs(const std::array<double, kOutputs>& p,
+std::vector<std::pair<std::string, std::string>> impossible_outputs(const std::vector<std::string>& keys,
+                                                                    const std::vector<double>& values,
                                                                     double particles_launched) {
+  if (keys.size() != values.size())
+    throw Error("impossible_outputs: " + std::to_string(values.size()) + " values for " + std::to_string(keys.size()) +
+                " keys");
   std::vector<std::pair<std::string, std::string>> out;
-  const auto& keys = output_keys();
-  for (std::size_t k = 0; k < kOutputs; ++k) {
-    const double v = p[k];
+  for (std::size_t k = 0; k < keys.size(); ++k) {
+    const double v = values[k];
     const std::string& key = keys[k];
     if (!std::isfinite(v)) {
       out.emplace_back(key, "not a finite number");
@@ -85,8 +90,10 @@ std::vector<std::pair<std::string, std::string>> impossible_outputs(const std::a
       if (particles_launched > 0 && v > particles_launched * (1 + 1e-9))
         out.emplace_back(key, fmt(v) + " transmitted of " + fmt(particles_launched) + " launched");
     } else if (key == "emit_nx_m" || key == "emit_ny_m" || key == "beta_x_m" || key == "beta_y_m" ||
-               key == "energy_MeV") {
+               key == "energy_MeV" || key == "sigma_x_m" || key == "sigma_y_m" || key == "sigma_t_s") {
       if (v <= 0) out.emplace_back(key, fmt(v) + " <= 0 (a positive quantity)");
+    } else if (key == "charge_C") {
+      if (v < 0) out.emplace_back(key, fmt(v) + " < 0 (charge of the transmitted electrons, as a magnitude)");
     }
   }
   return out;

@@ -53,7 +53,9 @@ Evaluation evaluate(const Model& model, const Dataset& data, const std::string& 
   Evaluation e;
   e.screen = data.screen;
   e.data_path = data.path;
+  e.output_keys = model.output_keys();
   model.check_image_size(data);
+  model.check_outputs(data);
   if (range_of.data && range_of.data->screen != data.screen)
     throw InputError(range_of.data->path + ": holds screen '" + range_of.data->screen + "', the evaluated " +
                      data.path + " holds '" + data.screen + "': ranges must be of the same parameters");
@@ -90,11 +92,11 @@ Evaluation evaluate(const Model& model, const Dataset& data, const std::string& 
   const FilterResult range_filtered = range_of.data ? model_filter(model, range_data, range_of.sha256) : filtered;
   e.range_path = range_of.data ? range_data.path : "";
   e.range_points = range_filtered.kept.size();
-  std::array<double, kOutputs> lo, hi;
-  lo.fill(std::numeric_limits<double>::infinity());
-  hi.fill(-std::numeric_limits<double>::infinity());
+  if (range_of.data) model.check_outputs(*range_of.data);
+  const std::size_t K = model.n_outputs();
+  std::vector<double> lo(K, std::numeric_limits<double>::infinity()), hi(K, -std::numeric_limits<double>::infinity());
   for (std::size_t i : range_filtered.kept)
-    for (std::size_t k = 0; k < kOutputs; ++k) {
+    for (std::size_t k = 0; k < K; ++k) {
       lo[k] = std::min(lo[k], range_data.outputs[i][k]);
       hi[k] = std::max(hi[k], range_data.outputs[i][k]);
     }
@@ -109,7 +111,8 @@ Evaluation evaluate(const Model& model, const Dataset& data, const std::string& 
     }
     s.predictions = s.points.empty() ? std::vector<Prediction>{} : model.predict_with_spread(images, ph, so);
     const std::vector<Prediction>& pred = s.predictions;
-    for (std::size_t k = 0; k < kOutputs; ++k) {
+    s.params.assign(K, ParamStats{});
+    for (std::size_t k = 0; k < K; ++k) {
       ParamStats& p = s.params[k];
       p.range = hi[k] - lo[k];
       const double n = double(s.points.size());
@@ -158,19 +161,19 @@ nlohmann::ordered_json to_json(const Evaluation& e) {
     nlohmann::ordered_json j;
     j["count"] = s.points.size();
     if (!s.points.empty())
-      for (std::size_t k = 0; k < kOutputs; ++k) {
+      for (std::size_t k = 0; k < e.output_keys.size(); ++k) {
         const ParamStats& p = s.params[k];
-        j[output_keys()[k]] = {{"mae", num(p.mae)},
+        j[e.output_keys[k]] = {{"mae", num(p.mae)},
                                {"std", num(p.std)},
                                {"range", num(p.range)},
                                {"mae_pct_of_range", num(p.mae_pct_of_range)}};
         if (e.members > 1) {
-          j[output_keys()[k]]["spread_mean"] = num(p.spread_mean);
-          j[output_keys()[k]]["within_2_spread"] = num(p.within_2_spread);
+          j[e.output_keys[k]]["spread_mean"] = num(p.spread_mean);
+          j[e.output_keys[k]]["within_2_spread"] = num(p.within_2_spread);
         }
         if (e.calibration.fitted()) {
-          j[output_keys()[k]]["uncertainty_mean"] = num(p.uncertainty_mean);
-          j[output_keys()[k]]["within_2_uncertainty"] = num(p.within_2_uncertainty);
+          j[e.output_keys[k]]["uncertainty_mean"] = num(p.uncertainty_mean);
+          j[e.output_keys[k]]["within_2_uncertainty"] = num(p.within_2_uncertainty);
         }
       }
     splits[s.name] = j;
@@ -184,7 +187,7 @@ nlohmann::ordered_json to_json(const Evaluation& e) {
   }
   if (e.calibration.fitted()) {
     nlohmann::ordered_json scale = nlohmann::ordered_json::object();
-    for (std::size_t k = 0; k < kOutputs; ++k) scale[output_keys()[k]] = e.calibration.scale[k];
+    for (std::size_t k = 0; k < e.output_keys.size(); ++k) scale[e.output_keys[k]] = e.calibration.scale[k];
     out["calibration"] = {{"split", e.calibration.split},
                           {"points", e.calibration.points},
                           {"coverage", e.calibration.coverage},
@@ -223,8 +226,8 @@ std::string format_tables(const Evaluation& e) {
   os << " |\nparam       ";
   for (std::size_t i = 0; i < e.splits.size(); ++i) os << " |      MAE      STD";
   os << " |    range\n";
-  for (std::size_t k = 0; k < kOutputs; ++k) {
-    std::snprintf(buf, sizeof buf, "%-12s", output_keys()[k].c_str());
+  for (std::size_t k = 0; k < e.output_keys.size(); ++k) {
+    std::snprintf(buf, sizeof buf, "%-12s", e.output_keys[k].c_str());
     os << buf;
     for (const SplitStats& s : e.splits) os << " | " << cell(s.params[k].mae) << " " << cell(s.params[k].std);
     os << " | " << cell(e.splits.front().params[k].range) << "\n";
@@ -236,8 +239,8 @@ std::string format_tables(const Evaluation& e) {
     os << "\n" << std::string(13, ' ');
     for (std::size_t i = 0; i < e.splits.size(); ++i) os << columns;
     os << "\n";
-    for (std::size_t k = 0; k < kOutputs; ++k) {
-      std::snprintf(buf, sizeof buf, "%-13s", output_keys()[k].c_str());
+    for (std::size_t k = 0; k < e.output_keys.size(); ++k) {
+      std::snprintf(buf, sizeof buf, "%-13s", e.output_keys[k].c_str());
       os << buf;
       for (const SplitStats& s : e.splits) os << " | " << cells(s, k);
       os << "\n";
@@ -275,8 +278,8 @@ std::string format_tables(const Evaluation& e) {
       return pct(of_range(s.params[k].uncertainty_mean, s.params[k].range)) + " " + pct(100.0 * w, 0);
     });
     os << "c:";
-    for (std::size_t k = 0; k < kOutputs; ++k) {
-      std::snprintf(buf, sizeof buf, " %s %.3g", output_keys()[k].c_str(), e.calibration.scale[k]);
+    for (std::size_t k = 0; k < e.output_keys.size(); ++k) {
+      std::snprintf(buf, sizeof buf, " %s %.3g", e.output_keys[k].c_str(), e.calibration.scale[k]);
       os << buf;
     }
     os << "\n";
@@ -296,7 +299,7 @@ std::string format_points_csv(const Evaluation& e, const Dataset& data) {
   std::ostringstream os;
   // Laser specs hold commas (gaussian:sx=..,sy=..): every text field is quoted (RFC 4180; no quotes inside specs).
   os << "split,point,laser,phase_deg,solenoid,transmission";
-  for (const std::string& k : output_keys())
+  for (const std::string& k : e.output_keys)
     os << "," << k << "," << k << "_pred," << k << "_spread," << k << "_uncertainty";
   os << "\n";
   char buf[64];
@@ -305,15 +308,14 @@ std::string format_points_csv(const Evaluation& e, const Dataset& data) {
     std::snprintf(buf, sizeof buf, "%.17g", v);
     return std::string(buf);
   };
-  const std::size_t n_particles_key = 0;  // output_keys()[0] is n_particles
   for (const SplitStats& s : e.splits)
     for (std::size_t j = 0; j < s.points.size(); ++j) {
       const std::size_t i = s.points[j];
       const auto& y = data.outputs[i];
       os << s.name << "," << i << ",\"" << data.lasers[static_cast<std::size_t>(data.laser_index[i])] << "\","
          << num(data.phase_deg[i]) << "," << num(data.solenoid[i]) << ","
-         << num(e.particles_ref > 0 ? y[n_particles_key] / e.particles_ref : std::nan(""));
-      for (std::size_t k = 0; k < kOutputs; ++k)
+         << num(e.particles_ref > 0 ? data.n_particles[i] / e.particles_ref : std::nan(""));
+      for (std::size_t k = 0; k < e.output_keys.size(); ++k)
         os << "," << num(y[k]) << "," << num(s.predictions[j].mean[k]) << ","
            << (e.members > 1 ? num(s.predictions[j].spread[k]) : std::string()) << ","
            << num(s.predictions[j].uncertainty[k]);

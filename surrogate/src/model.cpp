@@ -17,9 +17,10 @@ namespace photoinj::surrogate {
 namespace {
 constexpr const char* kFormat = "photoinj-surrogate-model";
 // Version 2 adds ensembles (ensemble_members, /ensemble), ln-learned outputs (/normalization/log_outputs) and
-// image-moment inputs (n_scalars = 4, /normalization/moment_*); a model that uses none of them is still written
-// as version 1, which older readers load with the same meaning.
-constexpr std::int64_t kFormatVersion = 2;
+// image-moment inputs (n_scalars = 4, /normalization/moment_*); version 3 outputs other than the paper's eight
+// (/normalization/output_keys names them). A model that uses none of them is still written as version 1 (and one
+// of the eight as version 2 at most), which older readers load with the same meaning.
+constexpr std::int64_t kFormatVersion = 3;
 
 /// Where member k's weights live: /weights for member 0 (the single-network layout), /ensemble/memberNN/weights
 /// for the others.
@@ -68,7 +69,19 @@ std::vector<EpochRecord> read_log(hid_t f, const std::string& g) {
 }
 }  // namespace
 
+const std::shared_ptr<const std::vector<std::string>>& Prediction::default_keys() {
+  static const auto keys = std::make_shared<const std::vector<std::string>>(default_output_keys());
+  return keys;
+}
+
 Model::Model(Architecture arch, Normalization norm) : norm_(norm) {
+  const std::size_t K = norm_.n_outputs();
+  if (arch.n_outputs() != static_cast<Index>(K) || norm_.output_mean.size() != K || norm_.output_std.size() != K ||
+      norm_.log_output.size() != K)
+    throw Error("Model: the architecture has " + std::to_string(arch.n_outputs()) + " outputs but the normalization " +
+                std::to_string(K) + " keys, " + std::to_string(norm_.output_mean.size()) + " means, " +
+                std::to_string(norm_.output_std.size()) + " scales and " + std::to_string(norm_.log_output.size()) +
+                " log flags");
   if (arch.n_scalars != norm_.n_scalar_inputs())
     throw Error("Model: the architecture has " + std::to_string(arch.n_scalars) + " scalar inputs but the " +
                 "normalization " + std::to_string(norm_.n_scalar_inputs()) +
@@ -112,6 +125,17 @@ void Model::check_image_size(const Dataset& data) const {
   if (data.height != image_height() || data.width != image_width())
     throw InputError(data.path + ": images are " + std::to_string(data.height) + "x" + std::to_string(data.width) +
                      ", the model takes " + std::to_string(image_height()) + "x" + std::to_string(image_width()));
+}
+
+void Model::check_outputs(const Dataset& data) const {
+  if (data.output_keys == output_keys()) return;
+  auto join = [](const std::vector<std::string>& v) {
+    std::string s;
+    for (const auto& x : v) s += (s.empty() ? "" : ", ") + x;
+    return s;
+  };
+  throw Error(data.path + ": read for the outputs " + join(data.output_keys) + ", but the model predicts " +
+              join(output_keys()) + " (read it with Dataset::read(path, screen, model.output_keys()))");
 }
 
 void Model::check_energy_window(double data_window, const std::string& model_path, const std::string& data_what) const {
@@ -171,14 +195,17 @@ std::vector<Prediction> Model::combine_members(const std::vector<Mat<float>>& y)
   // mean and sample standard deviation (ddof 1, two passes). One member: its values, bit for bit.
   const std::size_t K = y.size();
   const Index B = y.front().cols();
-  std::vector<Eigen::MatrixXd> phys(K, Eigen::MatrixXd(Index(kOutputs), B));
+  const std::size_t J = n_outputs();
+  std::vector<Eigen::MatrixXd> phys(K, Eigen::MatrixXd(Index(J), B));
   for (std::size_t k = 0; k < K; ++k)
     for (Index b = 0; b < B; ++b)
-      for (std::size_t j = 0; j < kOutputs; ++j)
-        phys[k](Index(j), b) = norm_.physical_output(j, double(y[k](Index(j), b)));
-  std::vector<Prediction> out(static_cast<std::size_t>(B));
+      for (std::size_t j = 0; j < J; ++j) phys[k](Index(j), b) = norm_.physical_output(j, double(y[k](Index(j), b)));
+  const auto keys = norm_.output_keys == default_output_keys()
+                        ? Prediction::default_keys()
+                        : std::make_shared<const std::vector<std::string>>(norm_.output_keys);
+  std::vector<Prediction> out(static_cast<std::size_t>(B), Prediction(keys));
   for (Index b = 0; b < B; ++b)
-    for (std::size_t j = 0; j < kOutputs; ++j) {
+    for (std::size_t j = 0; j < J; ++j) {
       Prediction& p = out[static_cast<std::size_t>(b)];
       if (K == 1) {
         p.mean[j] = phys[0](Index(j), b);
@@ -193,7 +220,7 @@ std::vector<Prediction> Model::combine_members(const std::vector<Mat<float>>& y)
       p.spread[j] = std::sqrt(ss / double(K - 1));
     }
   for (Prediction& p : out)
-    for (std::size_t j = 0; j < kOutputs; ++j)
+    for (std::size_t j = 0; j < J; ++j)
       p.uncertainty[j] = calibrated() ? calibration.scale[j] * p.spread[j] : std::numeric_limits<double>::quiet_NaN();
   return out;
 }
@@ -222,16 +249,16 @@ std::vector<Prediction> Model::ImageSweep::predict_with_spread(const std::vector
   return m.combine_members(y);
 }
 
-std::vector<std::array<double, kOutputs>> Model::predict(const std::vector<const float*>& images,
-                                                         const std::vector<double>& phase_deg,
-                                                         const std::vector<double>& solenoid) const {
+std::vector<std::vector<double>> Model::predict(const std::vector<const float*>& images,
+                                                const std::vector<double>& phase_deg,
+                                                const std::vector<double>& solenoid) const {
   const std::vector<Prediction> p = predict_with_spread(images, phase_deg, solenoid);
-  std::vector<std::array<double, kOutputs>> out(p.size());
+  std::vector<std::vector<double>> out(p.size());
   for (std::size_t b = 0; b < p.size(); ++b) out[b] = p[b].mean;
   return out;
 }
 
-std::array<double, kOutputs> Model::predict(const float* image, double phase_deg, double solenoid) const {
+std::vector<double> Model::predict(const float* image, double phase_deg, double solenoid) const {
   return predict(std::vector<const float*>{image}, {phase_deg}, {solenoid})[0];
 }
 
@@ -243,7 +270,9 @@ void Model::save(const std::string& path) const {
     throw Error("Model::save: " + std::to_string(nets_.size()) + " members but " +
                 std::to_string(record.members.size() + 1) + " training records");
   const bool any_log = std::find(norm_.log_output.begin(), norm_.log_output.end(), true) != norm_.log_output.end();
-  const std::int64_t format_version = nets_.size() > 1 || any_log || norm_.image_moments ? kFormatVersion : 1;
+  const std::int64_t format_version = norm_.output_keys != default_output_keys()           ? 3
+                                      : nets_.size() > 1 || any_log || norm_.image_moments ? 2
+                                                                                           : 1;
   // Written beside and renamed (photoinj/common/output.hpp): a failed or killed save leaves the previous model.
   write_atomically(path, [&](const std::string& tmp) { save_to(tmp, format_version); });
 }
@@ -290,7 +319,7 @@ void Model::save_to(const std::string& path, std::int64_t format_version) const 
   h5::write_strings(f, "/normalization/scalar_keys", {scalar_keys().begin(), scalar_keys().end()});
   h5::write(f, "/normalization/scalar_mean", std::vector<double>(norm_.scalar_mean.begin(), norm_.scalar_mean.end()));
   h5::write(f, "/normalization/scalar_std", std::vector<double>(norm_.scalar_std.begin(), norm_.scalar_std.end()));
-  h5::write_strings(f, "/normalization/output_keys", {output_keys().begin(), output_keys().end()});
+  h5::write_strings(f, "/normalization/output_keys", norm_.output_keys);
   h5::write(f, "/normalization/output_mean", std::vector<double>(norm_.output_mean.begin(), norm_.output_mean.end()));
   h5::write(f, "/normalization/output_std", std::vector<double>(norm_.output_std.begin(), norm_.output_std.end()));
   h5::write(f, "/normalization/log_outputs",
@@ -396,23 +425,38 @@ Model load_model(const std::string& path) {
       a.layers.push_back({layer_kind_from_string(kinds[i]), units[i], kernel[i], stride[i], pad[i]});
   }
   a.shapes();  // validates
-  if ((a.n_scalars != 2 && a.n_scalars != 4) || a.n_outputs() != static_cast<Index>(kOutputs))
+  // The outputs: the paper's eight in versions 1 and 2, any trainable keys in version 3.
+  const auto keys = h5::read_strings(f, "/normalization/output_keys");
+  check_output_keys(keys, "/normalization/output_keys");
+  if (fv < 3 && keys != default_output_keys())
+    throw InputError("/normalization/output_keys are not the eight beam parameters in order (format_version " +
+                     std::to_string(fv) + "; other outputs are version 3)");
+  const std::size_t K = keys.size();
+  if ((a.n_scalars != 2 && a.n_scalars != 4) || a.n_outputs() != static_cast<Index>(K))
     throw InputError("architecture has " + std::to_string(a.n_scalars) + " scalar inputs and " +
-                     std::to_string(a.n_outputs()) + " outputs; a surrogate has 2 (or 4 with image moments) and 8");
+                     std::to_string(a.n_outputs()) + " outputs; a surrogate has 2 (or 4 with image moments) and " +
+                     std::to_string(K) + " (/normalization/output_keys)");
 
+  auto read_vector = [&](const std::string& obj) {
+    std::vector<double> v = h5::read<double>(f, obj);
+    if (v.size() != K)
+      throw InputError(obj + " has " + std::to_string(v.size()) + " values for " + std::to_string(K) + " outputs");
+    return v;
+  };
   Normalization n;
+  n.set_outputs(keys);
   n.image_mean = read_one(f, "/normalization/image_mean");
   n.image_std = read_one(f, "/normalization/image_std");
   n.scalar_mean = read_array<2>(f, "/normalization/scalar_mean");
   n.scalar_std = read_array<2>(f, "/normalization/scalar_std");
-  n.output_mean = read_array<kOutputs>(f, "/normalization/output_mean");
-  n.output_std = read_array<kOutputs>(f, "/normalization/output_std");
+  n.output_mean = read_vector("/normalization/output_mean");
+  n.output_std = read_vector("/normalization/output_std");
   if (h5::exists(f, "/normalization/log_outputs")) {  // absent in files written before ln-learned outputs
     const auto flags = h5::read<std::int32_t>(f, "/normalization/log_outputs");
-    if (flags.size() != kOutputs)
+    if (flags.size() != K)
       throw InputError("/normalization/log_outputs has " + std::to_string(flags.size()) + " entries, not " +
-                       std::to_string(kOutputs));
-    for (std::size_t k = 0; k < kOutputs; ++k) {
+                       std::to_string(K));
+    for (std::size_t k = 0; k < K; ++k) {
       if (flags[k] != 0 && flags[k] != 1) throw InputError("/normalization/log_outputs: entries must be 0 or 1");
       n.log_output[k] = flags[k] == 1;
     }
@@ -424,14 +468,11 @@ Model load_model(const std::string& path) {
     n.moment_mean = read_array<2>(f, "/normalization/moment_mean");
     n.moment_std = read_array<2>(f, "/normalization/moment_std");
   }
-  const auto keys = h5::read_strings(f, "/normalization/output_keys");
-  if (keys.size() != kOutputs || !std::equal(keys.begin(), keys.end(), output_keys().begin()))
-    throw InputError("/normalization/output_keys are not the eight beam parameters in order");
   auto positive = [](double v) { return std::isfinite(v) && v > 0; };
   bool ok = positive(n.image_std) && positive(n.scalar_std[0]) && positive(n.scalar_std[1]) &&
             std::isfinite(n.image_mean) && positive(n.moment_std[0]) && positive(n.moment_std[1]) &&
             std::isfinite(n.moment_mean[0]) && std::isfinite(n.moment_mean[1]);
-  for (std::size_t k = 0; k < kOutputs; ++k) ok = ok && positive(n.output_std[k]) && std::isfinite(n.output_mean[k]);
+  for (std::size_t k = 0; k < K; ++k) ok = ok && positive(n.output_std[k]) && std::isfinite(n.output_mean[k]);
   if (!ok) throw InputError("/normalization holds a non-finite or non-positive scale");
 
   Model m(a, n);
@@ -511,7 +552,7 @@ Model load_model(const std::string& path) {
     throw InputError("/calibration holds no spread_scale (a damaged or edited file)");
   if (h5::exists(f, "/calibration/spread_scale")) {  // absent in uncalibrated models and files before calibration
     SpreadCalibration& c = m.calibration;
-    c.scale = read_array<kOutputs>(f, "/calibration/spread_scale");
+    c.scale = read_vector("/calibration/spread_scale");
     for (double v : c.scale)
       if (!(std::isfinite(v) && v >= 0.0))
         throw InputError("/calibration/spread_scale: a factor is negative or not finite");

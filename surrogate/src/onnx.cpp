@@ -137,15 +137,17 @@ void write_onnx(const Model& model, const std::string& path) {
   m.set_model_version(1);
   m.set_doc_string("photoinj CNN surrogate of screen '" + model.record.screen + "' (" + a.str() +
                    "): inputs image [batch,1,H,W] as in the dataset's /images and scalars [batch,2] = phase_deg, "
-                   "solenoid (raw); output params [batch,8] in physical units, row b from the inputs' row b" +
+                   "solenoid (raw); output params [batch," +
+                   std::to_string(model.n_outputs()) + "] in physical units, row b from the inputs' row b" +
                    (model.n_members() > 1 ? ", the mean of an ensemble of " + std::to_string(model.n_members()) +
-                                                " networks, and params_std [batch,8], their standard deviation"
+                                                " networks, and params_std [batch," +
+                                                std::to_string(model.n_outputs()) + "], their standard deviation"
                                           : std::string()));
   onnx::OperatorSetIdProto* op = m.add_opset_import();
   op->set_domain("");
   op->set_version(kOpset);
   std::string keys;
-  for (const auto& k : output_keys()) keys += (keys.empty() ? "" : ",") + k;
+  for (const auto& k : model.output_keys()) keys += (keys.empty() ? "" : ",") + k;
   metadata(m, "output_keys", keys);
   metadata(m, "scalar_keys", "phase_deg,solenoid");
   metadata(m, "screen", model.record.screen);
@@ -160,8 +162,8 @@ void write_onnx(const Model& model, const std::string& path) {
   metadata(m, "data_sha256", model.record.data_sha256);
   metadata(m, "ensemble_members", std::to_string(model.n_members()));
   std::string logs;  // the outputs learned as ln(value) (exponentiated inside the graph)
-  for (std::size_t k = 0; k < kOutputs; ++k)
-    if (nm.log_output[k]) logs += (logs.empty() ? "" : ",") + output_keys()[k];
+  for (std::size_t k = 0; k < nm.n_outputs(); ++k)
+    if (nm.log_output[k]) logs += (logs.empty() ? "" : ",") + nm.output_keys[k];
   metadata(m, "log_outputs", logs);
   metadata(m, "image_moments", nm.image_moments ? "image_rms_x_px,image_rms_y_px" : "");
 
@@ -182,7 +184,7 @@ void write_onnx(const Model& model, const std::string& path) {
   //   takes any batch. Mul and Div take [N] the same way.
   batched_value_info(g->add_input(), "scalars", {2}, "phase_deg, solenoid (raw)");
   batched_value_info(g->add_input(), "image", {1, a.input.h, a.input.w}, "virtual-cathode image as in /images");
-  batched_value_info(g->add_output(), "params", {static_cast<std::int64_t>(kOutputs)}, keys);
+  batched_value_info(g->add_output(), "params", {static_cast<std::int64_t>(nm.n_outputs())}, keys);
 
   // Input normalization, as Model::normalize_image / normalize_scalars.
   add_initializer(g, "image_mean", {1}, std::vector<double>{nm.image_mean});
@@ -244,13 +246,14 @@ void write_onnx(const Model& model, const std::string& path) {
   // Each member's output in physical units, as Normalization::physical_output: z = y * std + mean, and for the
   // ln-learned outputs exp(z), selected by a 0/1 mask as mask * exp(mask * z) + (1 - mask) * z (the linear columns
   // see exp(0), so no overflow; both terms are exact for a mask of 0 or 1).
-  const std::vector<std::int64_t> row{static_cast<std::int64_t>(kOutputs)};  // per output, over the batch
+  const std::size_t J = nm.n_outputs();
+  const std::vector<std::int64_t> row{static_cast<std::int64_t>(J)};  // per output, over the batch
   add_initializer(g, "output_std", row, std::vector<double>(nm.output_std.begin(), nm.output_std.end()));
   add_initializer(g, "output_mean", row, std::vector<double>(nm.output_mean.begin(), nm.output_mean.end()));
   const bool any_log = std::find(nm.log_output.begin(), nm.log_output.end(), true) != nm.log_output.end();
   if (any_log) {
-    std::vector<double> mask(kOutputs), linear(kOutputs);
-    for (std::size_t j = 0; j < kOutputs; ++j) {
+    std::vector<double> mask(J), linear(J);
+    for (std::size_t j = 0; j < J; ++j) {
       mask[j] = nm.log_output[j] ? 1.0 : 0.0;
       linear[j] = 1.0 - mask[j];
     }

@@ -20,11 +20,12 @@ namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
-std::string known_keys_text() {
+std::string join(const std::vector<std::string>& keys) {
   std::string s;
-  for (const std::string& k : optimize_keys()) s += (s.empty() ? "" : ", ") + k;
+  for (const std::string& k : keys) s += (s.empty() ? "" : ", ") + k;
   return s;
 }
+std::string known_keys_text() { return join(optimize_keys()); }
 
 /// KEY[@SCREEN] -> (key, screen); InputError naming `where` for an unknown key.
 std::pair<std::string, std::string> split_key(const std::string& text, const std::string& where) {
@@ -172,7 +173,7 @@ Vertex nelder_mead(Cost&& cost, const Vertex& start, double h0, double xtol, std
 
 const std::vector<std::string>& optimize_keys() {
   static const std::vector<std::string> k = [] {
-    std::vector<std::string> v(output_keys().begin(), output_keys().end());
+    std::vector<std::string> v = trainable_output_keys();
     v.push_back("emit_n_m");
     v.push_back("transmission");
     return v;
@@ -185,16 +186,32 @@ bool is_optimize_key(const std::string& key) {
   return std::find(k.begin(), k.end(), key) != k.end();
 }
 
+std::vector<std::string> available_keys(const std::vector<std::string>& outputs) {
+  auto has = [&](const std::string& k) { return key_index(outputs, k) < outputs.size(); };
+  std::vector<std::string> v;
+  for (const std::string& k : optimize_keys())
+    if (has(k) || (k == "emit_n_m" && has("emit_nx_m") && has("emit_ny_m")) ||
+        (k == "transmission" && has("n_particles")))
+      v.push_back(k);
+  return v;
+}
+
 QuantityValue quantity(const std::string& key, const Prediction& p, double particles_ref) {
-  for (std::size_t j = 0; j < kOutputs; ++j)
-    if (output_keys()[j] == key) return {p.mean[j], p.spread[j], p.uncertainty[j]};
-  if (key == "emit_n_m")  // output_keys(): 1 emit_nx_m, 2 emit_ny_m
-    return {(p.mean[1] + p.mean[2]) / 2, (p.spread[1] + p.spread[2]) / 2, (p.uncertainty[1] + p.uncertainty[2]) / 2};
-  if (key == "transmission") {
-    check_key_usable(key, particles_ref, "transmission");
-    return {p.mean[0] / particles_ref, p.spread[0] / particles_ref, p.uncertainty[0] / particles_ref};
+  const std::size_t n = p.keys->size();
+  if (const std::size_t j = p.index(key); j < n) return {p.mean[j], p.spread[j], p.uncertainty[j]};
+  if (key == "emit_n_m") {
+    const std::size_t x = p.index("emit_nx_m"), y = p.index("emit_ny_m");
+    if (x < n && y < n)
+      return {(p.mean[x] + p.mean[y]) / 2, (p.spread[x] + p.spread[y]) / 2, (p.uncertainty[x] + p.uncertainty[y]) / 2};
   }
-  throw InputError("unknown beam parameter '" + key + "' (known: " + known_keys_text() + ")");
+  if (const std::size_t j = p.index("n_particles"); key == "transmission" && j < n) {
+    check_key_usable(key, particles_ref, "transmission");
+    return {p.mean[j] / particles_ref, p.spread[j] / particles_ref, p.uncertainty[j] / particles_ref};
+  }
+  if (!is_optimize_key(key))
+    throw InputError("unknown beam parameter '" + key + "' (known: " + known_keys_text() + ")");
+  throw InputError("beam parameter '" + key + "' is not predicted (the prediction holds " +
+                   join(available_keys(*p.keys)) + ")");
 }
 
 Sense natural_sense(const std::string& key) {
@@ -313,20 +330,19 @@ OptimizeResult optimize(const OptimizeRequest& r, const Evaluator& evaluate) {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
   };
   // The request, checked before anything is evaluated.
-  if (!is_optimize_key(r.objective.key))
-    throw InputError("objective: unknown key '" + r.objective.key + "' (known: " + known_keys_text() + ")");
-  check_key_usable(r.objective.key, r.particles_ref, "objective " + r.objective.text());
-  for (const Constraint& c : r.constraints) {
-    if (!is_optimize_key(c.key))
-      throw InputError("constraint: unknown key '" + c.key + "' (known: " + known_keys_text() + ")");
-    check_key_usable(c.key, r.particles_ref, "constraint " + c.text());
-  }
+  const std::vector<std::string> available = available_keys(r.output_keys);
+  auto check_key = [&](const std::string& key, const std::string& what) {
+    if (!is_optimize_key(key))
+      throw InputError(what + ": unknown key '" + key + "' (known: " + known_keys_text() + ")");
+    if (key_index(available, key) == available.size())
+      throw InputError(what + ": '" + key + "' is not predicted by the model (it predicts " + join(r.output_keys) +
+                       "; the search can use " + join(available) + ")");
+    check_key_usable(key, r.particles_ref, what);
+  };
+  check_key(r.objective.key, "objective " + r.objective.text());
+  for (const Constraint& c : r.constraints) check_key(c.key, "constraint " + c.text());
   const bool with_front = !r.front.key.empty();
-  if (with_front) {
-    if (!is_optimize_key(r.front.key))
-      throw InputError("front: unknown key '" + r.front.key + "' (known: " + known_keys_text() + ")");
-    check_key_usable(r.front.key, r.particles_ref, "front " + r.front.text());
-  }
+  if (with_front) check_key(r.front.key, "front " + r.front.text());
   check_range(r.phase_range_deg, "phase range");
   check_range(r.solenoid_range, "solenoid range");
   if (r.grid < 2) throw InputError("grid: needs at least 2 points per axis, got " + std::to_string(r.grid));

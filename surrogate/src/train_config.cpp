@@ -133,13 +133,22 @@ TrainConfig parse(const toml::table& root, const std::string& file) {
     m->finish();
   }
   if (auto g = t.table("targets")) {
+    if (g->contains("outputs")) {
+      c.targets.outputs = g->array<std::string>("outputs");
+      try {
+        check_output_keys(c.targets.outputs, "the list");
+      } catch (const InputError& e) {
+        g->fail("outputs", e.what());
+      }
+    }
     if (g->contains("log")) {
       c.targets.log = g->array<std::string>("log");
       for (const std::string& key : c.targets.log) {
-        if (std::find(output_keys().begin(), output_keys().end(), key) == output_keys().end())
-          g->fail("log", "'" + key +
-                             "' is not a beam parameter (n_particles, emit_nx_m, emit_ny_m, alpha_x, "
-                             "alpha_y, beta_x_m, beta_y_m, energy_MeV)");
+        if (key_index(c.targets.outputs, key) == c.targets.outputs.size()) {
+          std::string list;
+          for (const auto& k : c.targets.outputs) list += (list.empty() ? "" : ", ") + k;
+          g->fail("log", "'" + key + "' is not one of the outputs (" + list + ")");
+        }
         if (std::count(c.targets.log.begin(), c.targets.log.end(), key) > 1) g->fail("log", "'" + key + "' twice");
       }
     }
@@ -253,7 +262,10 @@ std::string TrainConfig::to_toml() const {
          : n.pool == LayerKind::AvgPool ? "avg"
                                         : "none")
      << "\"\ndense = " << ints(n.dense) << "\nimage_moments = " << (model.image_moments ? "true" : "false")
-     << "\n\n[targets]\nlog = [";
+     << "\n\n[targets]\noutputs = [";
+  for (std::size_t i = 0; i < targets.outputs.size(); ++i)
+    os << (i ? ", " : "") << toml::value<std::string>(targets.outputs[i]);
+  os << "]\nlog = [";
   for (std::size_t i = 0; i < targets.log.size(); ++i)
     os << (i ? ", " : "") << toml::value<std::string>(targets.log[i]);
   os << "]\n\n[loss]\nkind = \"" << (loss.kind == Loss::Kind::Huber ? "huber" : "mse") << "\"\n"
@@ -270,10 +282,10 @@ std::string TrainConfig::to_toml() const {
   return os.str();
 }
 
-std::array<bool, kOutputs> TrainConfig::Targets::log_flags() const {
-  std::array<bool, kOutputs> f{};
+std::vector<bool> TrainConfig::Targets::log_flags() const {
+  std::vector<bool> f(outputs.size(), false);
   for (const std::string& key : log)
-    for (std::size_t k = 0; k < kOutputs; ++k) f[k] = f[k] || output_keys()[k] == key;
+    for (std::size_t k = 0; k < outputs.size(); ++k) f[k] = f[k] || outputs[k] == key;
   return f;
 }
 

@@ -100,9 +100,15 @@ Splits make_splits(const Dataset& data, const FilterResult& filtered, const Trai
 }
 
 Normalization fit_normalization(const Dataset& data, const std::vector<std::size_t>& points,
-                                const std::array<bool, kOutputs>& log_output, bool image_moments) {
+                                const std::vector<bool>& log_output, bool image_moments) {
   Normalization n;
-  n.log_output = log_output;
+  n.set_outputs(data.output_keys);
+  if (!log_output.empty()) {
+    if (log_output.size() != n.n_outputs())
+      throw Error("fit_normalization: " + std::to_string(log_output.size()) + " log flags for " +
+                  std::to_string(n.n_outputs()) + " outputs");
+    n.log_output = log_output;
+  }
   n.image_moments = image_moments;
   if (points.empty()) throw Error("fit_normalization: no points");
   // Standard deviation from the centred sum of squares; a constant input or output carries no information and
@@ -152,8 +158,8 @@ Normalization fit_normalization(const Dataset& data, const std::vector<std::size
       fit([&](std::size_t i) { return rms[static_cast<std::size_t>(data.laser_index[i])][k]; }, n.moment_mean[k],
           n.moment_std[k]);
   }
-  for (std::size_t k = 0; k < kOutputs; ++k)
-    fit([&](std::size_t i) { return log_output[k] ? std::log(data.outputs[i][k]) : data.outputs[i][k]; },
+  for (std::size_t k = 0; k < n.n_outputs(); ++k)
+    fit([&](std::size_t i) { return n.log_output[k] ? std::log(data.outputs[i][k]) : data.outputs[i][k]; },
         n.output_mean[k], n.output_std[k]);
   return n;
 }
@@ -181,10 +187,12 @@ class Gatherer {
  public:
   /// `quarter_turns`: also prepare every laser's image turned a quarter turn (TrainConfig::Augment).
   Gatherer(const Dataset& d, const Model& m, bool quarter_turns) : d_(d), m_(m) {
+    m.check_outputs(d);
     const Index hw = static_cast<Index>(d.image_size());
     laser_images_.resize(hw, static_cast<Index>(d.n_lasers()));
     for (std::size_t l = 0; l < d.n_lasers(); ++l) m.normalize_image(d.image(l), laser_images_.col(Index(l)).data());
     if (quarter_turns) {
+      turned_outputs_ = quarter_turn_outputs(d.output_keys);
       turned_raw_.resize(d.n_lasers());
       turned_images_.resize(hw, static_cast<Index>(d.n_lasers()));
       for (std::size_t l = 0; l < d.n_lasers(); ++l) {
@@ -216,7 +224,7 @@ class Gatherer {
     const Index B = static_cast<Index>(n);
     b.images.resize(laser_images_.rows(), B);
     b.scalars.resize(m_.normalization().n_scalar_inputs(), B);
-    b.targets.resize(Index(kOutputs), B);
+    b.targets.resize(Index(m_.n_outputs()), B);
   }
   /// Column j: point i, or point i with its beam turned a quarter turn about the axis (image turned, x and y
   /// targets exchanged, image-moment inputs from the turned image).
@@ -226,15 +234,17 @@ class Gatherer {
     b.images.col(j) = turned ? turned_images_.col(Index(l)) : laser_images_.col(Index(l));
     m_.normalize_scalars(turned ? turned_raw_[l].data() : d_.image(l), d_.phase_deg[i], d_.solenoid[i],
                          b.scalars.col(j).data());
-    const auto& from = quarter_turn_outputs();
-    for (std::size_t k = 0; k < kOutputs; ++k)
-      b.targets(Index(k), j) = static_cast<float>(nm.standardized_output(k, d_.outputs[i][turned ? from[k] : k]));
+    for (std::size_t k = 0; k < m_.n_outputs(); ++k) {
+      const double v = turned ? turned_outputs_[k].sign * d_.outputs[i][turned_outputs_[k].from] : d_.outputs[i][k];
+      b.targets(Index(k), j) = static_cast<float>(nm.standardized_output(k, v));
+    }
   }
 
   const Dataset& d_;
   const Model& m_;
   Mat<float> laser_images_, turned_images_;
   std::vector<std::vector<float>> turned_raw_;
+  std::vector<TurnedOutput> turned_outputs_;  ///< the targets of a turned beam (quarter_turn_outputs)
 };
 
 struct Stage {
@@ -386,6 +396,10 @@ Model train(const TrainInputs& in) {
   Architecture arch;
   if (in.init) {
     arch = in.init->architecture();
+    if (in.init->output_keys() != cfg.targets.outputs)
+      throw InputError(in.init_path +
+                       ": the model it starts from predicts other outputs than [targets] outputs (transfer keeps "
+                       "the starting model's output layer)");
     if (cfg.model.image_moments && arch.n_scalars != 4)
       throw InputError(in.init_path +
                        ": [model] image_moments = true, but the model it starts from has no "
@@ -398,18 +412,21 @@ Model train(const TrainInputs& in) {
     PaperNetOptions o = cfg.model.net;
     o.input_pool = resolve_input_pool(cfg.model.input_pool, d.height, d.width);
     o.n_scalars = cfg.model.image_moments ? 4 : 2;
+    o.n_outputs = static_cast<int>(cfg.targets.outputs.size());
     arch = paper_architecture(d.height, d.width, o);
   }
 
   // ln-learned outputs must be positive wherever a loss is taken (training and validation points).
-  const std::array<bool, kOutputs> log_output = cfg.targets.log_flags();
-  for (std::size_t k = 0; k < kOutputs; ++k) {
+  if (d.output_keys != cfg.targets.outputs)
+    throw Error("train: " + d.path + " was read for other outputs than [targets] outputs");
+  const std::vector<bool> log_output = cfg.targets.log_flags();
+  for (std::size_t k = 0; k < log_output.size(); ++k) {
     if (!log_output[k]) continue;
     for (const auto* split : {&splits.train, &splits.validation})
       for (std::size_t i : *split)
         if (!(d.outputs[i][k] > 0))
-          throw InputError(d.path + ": [targets] log asks for ln(" + output_keys()[k] + ") but point " +
-                           std::to_string(i) + " has " + output_keys()[k] + " = " + std::to_string(d.outputs[i][k]) +
+          throw InputError(d.path + ": [targets] log asks for ln(" + d.output_keys[k] + ") but point " +
+                           std::to_string(i) + " has " + d.output_keys[k] + " = " + std::to_string(d.outputs[i][k]) +
                            " at screen '" + d.screen + "' (only positive quantities can be learned as logs)");
   }
   // Image-moment inputs as the architecture has them (with --init-from, the starting model's choice).
@@ -534,8 +551,8 @@ Model train(const TrainInputs& in) {
           std::ostringstream os;
           os << "calibration: u = c * spread with mean +- 2u covering 95.45% (split conformal on the "
              << splits.validation.size() << " validation points), c:";
-          for (std::size_t j = 0; j < kOutputs; ++j)
-            os << " " << output_keys()[j] << " " << std::setprecision(3) << model.calibration.scale[j];
+          for (std::size_t j = 0; j < model.n_outputs(); ++j)
+            os << " " << model.output_keys()[j] << " " << std::setprecision(3) << model.calibration.scale[j];
           in.on_info(os.str());
         }
       } catch (const InputError& e) {

@@ -16,6 +16,8 @@ photoinj_add_test(NAME test_surrogate_quarter_turn SOURCES test_quarter_turn.cpp
 photoinj_add_test(NAME test_surrogate_calibration SOURCES test_calibration.cpp LIBS photoinj::surrogate
                   LABELS surrogate)
 photoinj_add_test(NAME test_surrogate_model_io SOURCES test_model_io.cpp LIBS photoinj::surrogate LABELS surrogate)
+photoinj_add_test(NAME test_surrogate_output_keys SOURCES test_output_keys.cpp LIBS photoinj::surrogate
+                  LABELS surrogate)
 photoinj_add_test(NAME test_surrogate_accuracy SOURCES test_accuracy.cpp LIBS photoinj::surrogate
                   LABELS surrogate slow)
 photoinj_add_test(NAME test_surrogate_cli SOURCES test_cli.cpp LIBS photoinj::surrogate photoinj::physics

@@ -25,13 +25,19 @@ struct SyntheticLaser {
   bool gaussian = false;
   double r_m = 0.6e-3;        ///< tophat radius
   double sx_m = 0, sy_m = 0;  ///< gaussian rms widths (cut at 3 sigma)
+  double cx_m = 0, cy_m = 0;  ///< the spot's centre on the cathode (offset from the axis)
   std::string spec() const {
-    char buf[128];
+    char buf[160];
     if (gaussian)
       std::snprintf(buf, sizeof buf, "gaussian:sx=%gmm,sy=%gmm", sx_m * 1e3, sy_m * 1e3);
     else
       std::snprintf(buf, sizeof buf, "tophat:r=%gmm", r_m * 1e3);
-    return buf;
+    std::string s = buf;
+    if (cx_m != 0 || cy_m != 0) {
+      std::snprintf(buf, sizeof buf, ",cx=%gmm,cy=%gmm", cx_m * 1e3, cy_m * 1e3);
+      s += buf;
+    }
+    return s;
   }
 };
 
@@ -45,6 +51,7 @@ struct SyntheticSpec {
   bool write_config = true;          ///< the root `config` attribute (TOML)
   bool write_particles_attr = true;  ///< the root `particles` attribute of docs/dataset.md
   int failed_every = 0;              ///< mark every n-th point failed (status 2, NaN outputs); 0: none
+  bool write_centroid = false;       ///< also the centroid keys (synthetic_centroid)
 };
 
 /// The rendered image of a laser: size x size floats, row-major, row 0 at +y.
@@ -58,8 +65,8 @@ inline std::vector<float> render_synthetic(const SyntheticLaser& l, int size, do
       double acc = 0;
       for (int a = 0; a < sub; ++a)
         for (int b = 0; b < sub; ++b) {
-          const double x = -fov_m / 2 + (col + (b + 0.5) / sub) * px;
-          const double y = fov_m / 2 - (row + (a + 0.5) / sub) * px;
+          const double x = -fov_m / 2 + (col + (b + 0.5) / sub) * px - l.cx_m;
+          const double y = fov_m / 2 - (row + (a + 0.5) / sub) * px - l.cy_m;
           if (l.gaussian) {
             const double u = x / l.sx_m, v = y / l.sy_m;
             if (u * u + v * v <= 9.0) acc += std::exp(-0.5 * (u * u + v * v));
@@ -112,6 +119,15 @@ inline std::array<double, 8> synthetic_outputs(double sx_m, double sy_m, double 
   return o;
 }
 
+/// The synthetic centroid at the screen (mean_x_m, mean_y_m, mean_xp_rad, mean_yp_rad) of a spot centred at
+/// (cx, cy) on the cathode: a linear transfer that scales with the solenoid (focusing) and turns the offset by
+/// the solenoid's Larmor angle, as a solenoid's single-particle map does; zero for a centred spot.
+inline std::array<double, 4> synthetic_centroid(double cx_m, double cy_m, double phase_deg, double solenoid) {
+  const double theta = 0.8 * solenoid, m = 1.6 - 0.9 * solenoid + 0.002 * phase_deg, mp = -2.0 * solenoid;
+  const double u = cx_m * std::cos(theta) - cy_m * std::sin(theta), v = cx_m * std::sin(theta) + cy_m * std::cos(theta);
+  return {m * u, m * v, mp * u, mp * v};
+}
+
 /// Writes the dataset file.
 inline void write_synthetic(const std::string& path, const SyntheticSpec& s) {
   namespace h5 = photoinj::h5;
@@ -129,7 +145,9 @@ inline void write_synthetic(const std::string& path, const SyntheticSpec& s) {
   std::vector<std::string> specs;
   std::vector<float> images;
   std::vector<std::array<double, 2>> rms;
+  std::vector<std::array<double, 2>> centre;
   for (const auto& l : s.lasers) {
+    centre.push_back({l.cx_m, l.cy_m});
     specs.push_back(l.spec());
     auto img = render_synthetic(l, s.size_px, s.fov_m);
     rms.push_back(image_rms_m(img, s.size_px, s.fov_m));
@@ -160,6 +178,14 @@ inline void write_synthetic(const std::string& path, const SyntheticSpec& s) {
       for (int k = 0; k < 8; ++k) cols[k][i] = st[i] == 1 ? o[k] : std::nan("");
     }
     for (int k = 0; k < 8; ++k) h5::write(f, "/outputs/" + s.screens[sc] + "/" + keys[k], cols[k]);
+    if (!s.write_centroid) continue;
+    const char* centroid_keys[4] = {"mean_x_m", "mean_y_m", "mean_xp_rad", "mean_yp_rad"};
+    std::vector<std::vector<double>> c(4, std::vector<double>(N));
+    for (std::size_t i = 0; i < N; ++i) {
+      const auto o = synthetic_centroid(centre[li[i]][0], centre[li[i]][1], ph[i], so[i]);
+      for (int k = 0; k < 4; ++k) c[k][i] = st[i] == 1 ? o[k] : std::nan("");
+    }
+    for (int k = 0; k < 4; ++k) h5::write(f, "/outputs/" + s.screens[sc] + "/" + centroid_keys[k], c[k]);
   }
 }
 

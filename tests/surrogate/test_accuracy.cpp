@@ -41,8 +41,8 @@ TEST(Accuracy, SyntheticDatasetDefaultRecipe) {
   ASSERT_EQ(e.splits.size(), 3u);
   ASSERT_EQ(e.splits[2].name, "test");
   EXPECT_EQ(m.record.test_lasers.size(), 2u);
-  for (std::size_t k = 0; k < kOutputs; ++k) {
-    EXPECT_LE(e.splits[1].params[k].mae_pct_of_range, 1.2) << "validation " << output_keys()[k];
-    EXPECT_LE(e.splits[2].params[k].mae_pct_of_range, 4.0) << "test " << output_keys()[k];
+  for (std::size_t k = 0; k < kDefaultOutputs; ++k) {
+    EXPECT_LE(e.splits[1].params[k].mae_pct_of_range, 1.2) << "validation " << default_output_keys()[k];
+    EXPECT_LE(e.splits[2].params[k].mae_pct_of_range, 4.0) << "test " << default_output_keys()[k];
   }
 }

@@ -138,23 +138,24 @@ TEST(Calibration, TrainedEnsembleIsCalibratedOnItsValidationSplit) {
     so.push_back(f.data.solenoid[i]);
   }
   const auto pred = m.predict_with_spread(images, ph, so);
-  for (std::size_t k = 0; k < kOutputs; ++k) {
+  for (std::size_t k = 0; k < kDefaultOutputs; ++k) {
     std::vector<double> e, s;
     for (std::size_t j = 0; j < pred.size(); ++j) {
       e.push_back(std::abs(pred[j].mean[k] - f.data.outputs[m.record.validation[j]][k]));
       s.push_back(pred[j].spread[k]);
       EXPECT_EQ(pred[j].uncertainty[k], m.calibration.scale[k] * pred[j].spread[k]);
     }
-    EXPECT_EQ(m.calibration.scale[k], conformal_spread_scale(e, s, kTwoSigmaCoverage, "ref")) << output_keys()[k];
-    EXPECT_GT(m.calibration.scale[k], 0.0) << output_keys()[k];
+    EXPECT_EQ(m.calibration.scale[k], conformal_spread_scale(e, s, kTwoSigmaCoverage, "ref"))
+        << default_output_keys()[k];
+    EXPECT_GT(m.calibration.scale[k], 0.0) << default_output_keys()[k];
   }
   // evaluate: on validation at least rank(n)/n = ceil(41 * 0.9545) / 40 = 40/40 within 2u.
   const Evaluation ev = evaluate(m, f.data, "sha-of-data");
   const SplitStats& val = ev.splits[1];
   ASSERT_EQ(val.name, "validation");
   EXPECT_EQ(m.calibration.data_sha256, "sha-of-data");
-  for (std::size_t k = 0; k < kOutputs; ++k) {
-    EXPECT_EQ(val.params[k].within_2_uncertainty, 1.0) << output_keys()[k];
+  for (std::size_t k = 0; k < kDefaultOutputs; ++k) {
+    EXPECT_EQ(val.params[k].within_2_uncertainty, 1.0) << default_output_keys()[k];
     EXPECT_NEAR(val.params[k].uncertainty_mean, m.calibration.scale[k] * val.params[k].spread_mean,
                 1e-12 * val.params[k].uncertainty_mean);
   }
@@ -217,7 +218,7 @@ TEST(Calibration, TrainedEnsembleIsCalibratedOnItsValidationSplit) {
   single.save(p);
   {
     h5::Handle h = h5::open_file(p, true);
-    h5::write(h, "/calibration/spread_scale", std::vector<double>(kOutputs, 1.0));
+    h5::write(h, "/calibration/spread_scale", std::vector<double>(kDefaultOutputs, 1.0));
     h5::Handle g = h5::group(h, "/calibration", false);
     h5::set_attr(g, "coverage", kTwoSigmaCoverage);
     h5::set_attr(g, "split", std::string("validation"));

@@ -84,7 +84,7 @@ TEST(Cli, EvaluateJsonHasTheInterfaceKeys) {
     ASSERT_TRUE(j["splits"].contains(split)) << split;
     const auto& s = j["splits"][split];
     EXPECT_GT(s["count"].get<int>(), 0) << split;
-    for (const auto& key : output_keys()) {
+    for (const auto& key : default_output_keys()) {
       ASSERT_TRUE(s.contains(key)) << split << " " << key;
       for (const char* field : {"mae", "std", "range", "mae_pct_of_range"})
         EXPECT_TRUE(s[key][field].is_number()) << split << " " << key << " " << field;
@@ -126,7 +126,7 @@ TEST(Cli, EvaluatePointsOutHoldsEveryPointAndReproducesTheTable) {
   EXPECT_EQ(line.rfind("split,point,laser,phase_deg,solenoid,transmission,n_particles,n_particles_pred,", 0), 0u)
       << line;
   std::map<std::string, std::size_t> rows;
-  std::map<std::string, std::array<double, kOutputs>> abs_err_sum;
+  std::map<std::string, std::array<double, kDefaultOutputs>> abs_err_sum;
   while (std::getline(in, line)) {
     // The laser field is quoted and holds commas: split it off first.
     const auto q0 = line.find('"'), q1 = line.find('"', q0 + 1);
@@ -138,12 +138,12 @@ TEST(Cli, EvaluatePointsOutHoldsEveryPointAndReproducesTheTable) {
     for (std::string c; std::getline(b, c, ',');) tail.push_back(c);
     if (!line.empty() && line.back() == ',') tail.push_back("");  // an empty last column (no calibrated uncertainty)
     ASSERT_EQ(head.size(), 2u) << line;
-    ASSERT_EQ(tail.size(), 3u + 4 * kOutputs) << line;
+    ASSERT_EQ(tail.size(), 3u + 4 * kDefaultOutputs) << line;
     const std::size_t i = std::stoul(head[1]);
     EXPECT_EQ(laser, d.lasers[static_cast<std::size_t>(d.laser_index[i])]);
     EXPECT_EQ(std::stod(tail[0]), d.phase_deg[i]);
     const auto want = m.predict(d.image(d.laser_index[i]), d.phase_deg[i], d.solenoid[i]);
-    for (std::size_t k = 0; k < kOutputs; ++k) {
+    for (std::size_t k = 0; k < kDefaultOutputs; ++k) {
       EXPECT_EQ(std::stod(tail[3 + 4 * k]), d.outputs[i][k]) << line;
       EXPECT_EQ(std::stod(tail[4 + 4 * k]), want[k]) << line;
       EXPECT_TRUE(tail[5 + 4 * k].empty()) << "one network has no spread: " << line;
@@ -154,8 +154,8 @@ TEST(Cli, EvaluatePointsOutHoldsEveryPointAndReproducesTheTable) {
   }
   for (const char* split : {"train", "validation", "test"}) {
     ASSERT_EQ(rows[split], j["splits"][split]["count"].get<std::size_t>()) << split;
-    for (std::size_t k = 0; k < kOutputs; ++k) {
-      const double mae = j["splits"][split][output_keys()[k]]["mae"].get<double>();
+    for (std::size_t k = 0; k < kDefaultOutputs; ++k) {
+      const double mae = j["splits"][split][default_output_keys()[k]]["mae"].get<double>();
       EXPECT_NEAR(abs_err_sum[split][k] / double(rows[split]), mae, 1e-12 * std::abs(mae) + 1e-300) << split;
     }
   }
@@ -201,8 +201,9 @@ TEST(Cli, PredictDataPointEqualsTheLibrary) {
   const Model m = Model::load(f.model);
   const Dataset d = Dataset::read(f.data, "gun_exit");
   const auto want = m.predict(d.image(d.laser_index[12]), d.phase_deg[12], d.solenoid[12]);
-  ASSERT_EQ(j.size(), kOutputs + 2);  // the eight values and the guardrails
-  for (std::size_t k = 0; k < kOutputs; ++k) EXPECT_EQ(j[output_keys()[k]].get<double>(), want[k]) << output_keys()[k];
+  ASSERT_EQ(j.size(), kDefaultOutputs + 2);  // the eight values and the guardrails
+  for (std::size_t k = 0; k < kDefaultOutputs; ++k)
+    EXPECT_EQ(j[default_output_keys()[k]].get<double>(), want[k]) << default_output_keys()[k];
   EXPECT_TRUE(j["outside_training_range"].empty()) << j.dump();  // a dataset point the model was trained beside
   const auto t = pt::run(pt::exe() + " predict --model " + f.model + " --data " + f.data + " --point 12");
   EXPECT_EQ(t.status, 0);
@@ -219,7 +220,8 @@ TEST(Cli, PredictLaserRendersAsTheScan) {
   const auto img = photoinj::physics::LaserDensity::from_spec(photoinj::physics::LaserSpec::parse(spec))
                        .render(m.image_height(), m.fov_m);
   const auto want = m.predict(img.data(), 5.0, 1.1);
-  for (std::size_t k = 0; k < kOutputs; ++k) EXPECT_EQ(j[output_keys()[k]].get<double>(), want[k]) << output_keys()[k];
+  for (std::size_t k = 0; k < kDefaultOutputs; ++k)
+    EXPECT_EQ(j[default_output_keys()[k]].get<double>(), want[k]) << default_output_keys()[k];
 }
 
 // Guardrails: a query outside the training ranges (the fixture's phases are -30..50 deg) is answered with a warning
@@ -279,10 +281,10 @@ TEST(Cli, EnsembleTrainsPredictsWithSpreadAndEvaluatesCoverage) {
   const Dataset d = Dataset::read(f.data, "gun_exit");
   const Prediction p = m.predict_with_spread({d.image(static_cast<std::size_t>(d.laser_index[7]))}, {d.phase_deg[7]},
                                              {d.solenoid[7]})[0];
-  for (std::size_t k = 0; k < kOutputs; ++k) {
-    EXPECT_EQ(j[output_keys()[k]].get<double>(), p.mean[k]) << output_keys()[k];
-    EXPECT_EQ(j["spread"][output_keys()[k]].get<double>(), p.spread[k]) << output_keys()[k];
-    EXPECT_GT(p.spread[k], 0.0) << output_keys()[k];
+  for (std::size_t k = 0; k < kDefaultOutputs; ++k) {
+    EXPECT_EQ(j[default_output_keys()[k]].get<double>(), p.mean[k]) << default_output_keys()[k];
+    EXPECT_EQ(j["spread"][default_output_keys()[k]].get<double>(), p.spread[k]) << default_output_keys()[k];
+    EXPECT_GT(p.spread[k], 0.0) << default_output_keys()[k];
   }
   EXPECT_EQ(j["ensemble_members"], 2);
   const auto e = run_json(pt::exe() + " evaluate --model " + model + " --data " + f.data + " --json");
@@ -326,9 +328,9 @@ TEST(Cli, EnsembleTrainsPredictsWithSpreadAndEvaluatesCoverage) {
   EXPECT_FALSE(std::filesystem::exists(cal + ".calibrating.h5"));
   EXPECT_EQ(Model::load(cal).calibration, mc.calibration);
   const auto jc = run_json(pt::exe() + " predict --model " + cal + " --data " + f.data + " --point 7 --json");
-  for (std::size_t k = 0; k < kOutputs; ++k)
-    EXPECT_DOUBLE_EQ(jc["uncertainty"][output_keys()[k]].get<double>(), mc.calibration.scale[k] * p.spread[k])
-        << output_keys()[k];
+  for (std::size_t k = 0; k < kDefaultOutputs; ++k)
+    EXPECT_DOUBLE_EQ(jc["uncertainty"][default_output_keys()[k]].get<double>(), mc.calibration.scale[k] * p.spread[k])
+        << default_output_keys()[k];
   EXPECT_FALSE(j.contains("uncertainty"));
   // The reliability diagram (tools/plots/figures.py reliability) from evaluate --points-out: its share within 2
   // sigma, computed in Python from the CSV, is evaluate's within_2_spread and within_2_uncertainty (an independent

@@ -76,7 +76,7 @@ EvaluatorFactory stand_in(double nan_above_px = 1e9) {
         const double dp = (s[i].phase_deg - o.phase_deg) / 20.0, ds = (s[i].solenoid - o.solenoid) / 0.2;
         const double e = broken ? std::nan("") : 1e-6 * (1.0 + dp * dp + ds * ds);
         out[i].mean = {1000.0, e, 1.1 * e, -1.0, -1.0, 5.0, 5.0, 4.0};
-        out[i].uncertainty.fill(std::nan(""));
+        out[i].uncertainty.assign(out[i].mean.size(), std::nan(""));
       }
       return out;
     };

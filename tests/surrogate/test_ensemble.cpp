@@ -109,19 +109,19 @@ TEST_P(EnsembleStats, MeanAndSpreadAreTheMembersStatistics) {
   }
   const auto pred = m.predict_with_spread(images, ph, so);
   const auto mean_only = m.predict(images, ph, so);
-  std::vector<std::vector<std::array<double, kOutputs>>> per(3);
+  std::vector<std::vector<std::vector<double>>> per(3);
   for (std::size_t k = 0; k < 3; ++k) per[k] = m.member_model(k).predict(images, ph, so);
   for (std::size_t b = 0; b < images.size(); ++b) {
     EXPECT_EQ(pred[b].mean, mean_only[b]);
-    for (std::size_t j = 0; j < kOutputs; ++j) {
+    for (std::size_t j = 0; j < kDefaultOutputs; ++j) {
       // The reference de-standardizes each member, then averages: the same algebra in another order, so they
       // agree to double rounding of values of size output_mean + output_std (1e-12 of that).
       const double scale = std::abs(m.normalization().output_mean[j]) + m.normalization().output_std[j];
       const double mu = (per[0][b][j] + per[1][b][j] + per[2][b][j]) / 3.0;
       double ss = 0;
       for (std::size_t k = 0; k < 3; ++k) ss += (per[k][b][j] - mu) * (per[k][b][j] - mu);
-      EXPECT_NEAR(pred[b].mean[j], mu, 1e-12 * scale) << output_keys()[j];
-      EXPECT_NEAR(pred[b].spread[j], std::sqrt(ss / 2.0), 1e-10 * scale) << output_keys()[j];
+      EXPECT_NEAR(pred[b].mean[j], mu, 1e-12 * scale) << default_output_keys()[j];
+      EXPECT_NEAR(pred[b].spread[j], std::sqrt(ss / 2.0), 1e-10 * scale) << default_output_keys()[j];
       EXPECT_GT(pred[b].spread[j], 0.0);
     }
   }
@@ -285,15 +285,15 @@ TEST(Ensemble, SaveLoadRoundTripIsBitwiseAndDamageIsNamed) {
     h5::set_attr(h, "ensemble_members", static_cast<std::int64_t>(2));
   }
   expect_error("/ensemble/member02");
-  // Ensembles are format version 2 (older readers refuse them rather than read member 0 alone); a version this
-  // reader does not know is refused.
+  // Ensembles of the paper's eight outputs are format version 2 (older readers refuse them rather than read member
+  // 0 alone); a version this reader does not know is refused.
   m.save(p);
   {
     h5::Handle h = h5::open_file(p, true);
     EXPECT_EQ(h5::get_attr_int(h, "format_version"), 2);
-    h5::set_attr(h, "format_version", static_cast<std::int64_t>(3));
+    h5::set_attr(h, "format_version", static_cast<std::int64_t>(4));
   }
-  expect_error("format_version 3");
+  expect_error("format_version 4");
   // A model whose records do not match its members is not saved, and no file is left behind.
   Model bad = m;
   bad.record.members.pop_back();
@@ -350,7 +350,7 @@ TEST(Ensemble, EvaluateReportsTheSpreadAndItsCoverage) {
     so.push_back(f.data.solenoid[i]);
   }
   const auto pred = m.predict_with_spread(images, ph, so);
-  for (std::size_t k = 0; k < kOutputs; ++k) {
+  for (std::size_t k = 0; k < kDefaultOutputs; ++k) {
     double spread = 0, within = 0;
     for (std::size_t j = 0; j < v.points.size(); ++j) {
       spread += pred[j].spread[k];

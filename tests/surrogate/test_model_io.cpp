@@ -379,14 +379,15 @@ TEST(ModelFile, RecordsTheTrainingDomain) {
 // Impossible predictions (domain.hpp), on the values a surrogate far outside its range gave: 2119 of 2000
 // particles transmitted and beta = -2.57 m; a possible beam (alpha may have either sign) is not flagged.
 TEST(Guardrails, ImpossiblePredictionsAreNamed) {
-  const std::array<double, kOutputs> bad{2119, 3e-6, 3e-6, -1.0, 2.0, -2.57, 4.0, 4.5};
-  const auto f = impossible_outputs(bad, 2000);
+  const std::vector<double> bad{2119, 3e-6, 3e-6, -1.0, 2.0, -2.57, 4.0, 4.5};
+  const auto f = impossible_outputs(default_output_keys(), bad, 2000);
   ASSERT_EQ(f.size(), 2u);
   EXPECT_EQ(f[0].first, "n_particles");
   EXPECT_NE(f[0].second.find("2000 launched"), std::string::npos) << f[0].second;
   EXPECT_EQ(f[1].first, "beta_x_m");
-  const std::array<double, kOutputs> good{1990, 3e-6, 3e-6, -1.0, 2.0, 2.57, 4.0, 4.5};
-  EXPECT_TRUE(impossible_outputs(good, 2000).empty());
-  const std::array<double, kOutputs> nan{1990, std::nan(""), 3e-6, -1.0, 2.0, 2.57, 4.0, -0.1};
-  EXPECT_EQ(impossible_outputs(nan, 0).size(), 2u);  // the NaN and a negative energy; no launched count: no N check
+  const std::vector<double> good{1990, 3e-6, 3e-6, -1.0, 2.0, 2.57, 4.0, 4.5};
+  EXPECT_TRUE(impossible_outputs(default_output_keys(), good, 2000).empty());
+  const std::vector<double> nan{1990, std::nan(""), 3e-6, -1.0, 2.0, 2.57, 4.0, -0.1};
+  EXPECT_EQ(impossible_outputs(default_output_keys(), nan, 0).size(),
+            2u);  // the NaN and a negative energy; no launched count: no N check
 }

@@ -78,16 +78,16 @@ double compare_with_opencv(const Model& m, const std::string& onnx_path, int n_p
     const double phase = rng.uniform(-60, 60), sol = rng.uniform(0.5, 1.5);
     const auto want = m.predict(img.data(), phase, sol);
     const cv::Mat out = opencv_forward(cvnet, img, H, W, phase, sol, {"params"}).at(0);
-    EXPECT_EQ(out.total(), kOutputs);
+    EXPECT_EQ(out.total(), m.n_outputs());
     const float* got = out.ptr<float>();
-    for (std::size_t k = 0; k < kOutputs; ++k) {
+    for (std::size_t k = 0; k < m.n_outputs(); ++k) {
       // A ln-learned output is compared relative to its value (its output_std is in ln units).
       const double scale = m.normalization().log_output[k]
                                ? std::abs(want[k])
                                : std::max(std::abs(want[k]), m.normalization().output_std[k]);
       const double err = std::abs(double(got[k]) - want[k]) / scale;
       worst = std::max(worst, err);
-      EXPECT_LE(err, 1e-5) << output_keys()[k] << ": OpenCV " << got[k] << ", predict " << want[k];
+      EXPECT_LE(err, 1e-5) << m.output_keys()[k] << ": OpenCV " << got[k] << ", predict " << want[k];
     }
   }
   return worst;
@@ -232,13 +232,13 @@ TEST(Onnx, OpenCvMatchesAnEnsemblesMeanAndSpread) {
     const Prediction want = m.predict_with_spread({img.data()}, {phase}, {sol})[0];
     const std::vector<cv::Mat> outs = opencv_forward(cvnet, img, 32, 32, phase, sol, {"params", "params_std"});
     ASSERT_EQ(outs.size(), 2u);
-    ASSERT_EQ(outs[1].total(), kOutputs);
-    for (std::size_t k = 0; k < kOutputs; ++k) {
+    ASSERT_EQ(outs[1].total(), kDefaultOutputs);
+    for (std::size_t k = 0; k < kDefaultOutputs; ++k) {
       const double sd = m.normalization().output_std[k];
-      EXPECT_GT(want.spread[k], 0.01 * sd) << output_keys()[k];
+      EXPECT_GT(want.spread[k], 0.01 * sd) << default_output_keys()[k];
       const double err = std::abs(double(outs[1].ptr<float>()[k]) - want.spread[k]) / sd;
       worst = std::max(worst, err);
-      EXPECT_LE(err, 1e-5) << output_keys()[k] << ": OpenCV " << outs[1].ptr<float>()[k] << ", predict "
+      EXPECT_LE(err, 1e-5) << m.output_keys()[k] << ": OpenCV " << outs[1].ptr<float>()[k] << ", predict "
                            << want.spread[k];
     }
   }
@@ -267,11 +267,11 @@ TEST(Onnx, CalibratedEnsembleHasTheUncertaintyOutput) {
   const std::vector<cv::Mat> outs =
       opencv_forward(cvnet, img, 32, 32, phase, sol, {"params", "params_std", "params_uncertainty"});
   ASSERT_EQ(outs.size(), 3u);
-  ASSERT_EQ(outs[2].total(), kOutputs);
-  for (std::size_t k = 0; k < kOutputs; ++k) {
-    EXPECT_DOUBLE_EQ(want.uncertainty[k], m.calibration.scale[k] * want.spread[k]) << output_keys()[k];
+  ASSERT_EQ(outs[2].total(), kDefaultOutputs);
+  for (std::size_t k = 0; k < kDefaultOutputs; ++k) {
+    EXPECT_DOUBLE_EQ(want.uncertainty[k], m.calibration.scale[k] * want.spread[k]) << default_output_keys()[k];
     const double tol = 1e-5 * m.calibration.scale[k] * m.normalization().output_std[k];
-    EXPECT_NEAR(double(outs[2].ptr<float>()[k]), want.uncertainty[k], tol) << output_keys()[k];
+    EXPECT_NEAR(double(outs[2].ptr<float>()[k]), want.uncertainty[k], tol) << default_output_keys()[k];
   }
   // Uncalibrated: the graph ends at params_std.
   m.calibration = {};
@@ -305,9 +305,9 @@ TEST(Onnx, OpenCvMatchesLnLearnedOutputs) {
   std::vector<float> img = pt::render_synthetic(l, 32, 4e-3);
   const Prediction want = m.predict_with_spread({img.data()}, {5.0}, {0.9})[0];
   const std::vector<cv::Mat> outs = opencv_forward(cvnet, img, 32, 32, 5.0, 0.9, {"params", "params_std"});
-  for (std::size_t k = 0; k < kOutputs; ++k) {
+  for (std::size_t k = 0; k < kDefaultOutputs; ++k) {
     const double scale = n.log_output[k] ? std::abs(want.mean[k]) : n.output_std[k];
-    EXPECT_LE(std::abs(double(outs[1].ptr<float>()[k]) - want.spread[k]) / scale, 1e-5) << output_keys()[k];
+    EXPECT_LE(std::abs(double(outs[1].ptr<float>()[k]) - want.spread[k]) / scale, 1e-5) << default_output_keys()[k];
   }
   std::printf("  ln-learned outputs: largest difference %.2e (one network), %.2e (two)\n", single, pair);
 }
@@ -393,14 +393,14 @@ TEST(Onnx, BatchAxisIsDynamicOpenCvRunsBatchesOf1And16) {
     double least_apart = HUGE_VAL;  // the smallest difference between point 0's prediction and another's
     for (int b = 1; b < kBatch; ++b) {
       double apart = 0;
-      for (std::size_t k = 0; k < kOutputs; ++k)
+      for (std::size_t k = 0; k < kDefaultOutputs; ++k)
         apart = std::max(apart, std::abs(want[b].mean[k] - want[0].mean[k]) / scale(k, want[0].mean[k]));
       least_apart = std::min(least_apart, apart);
     }
     EXPECT_GT(least_apart, 1e-3) << c.what << ": the points must predict differently for the test to see rows";
     // OpenCV's values at each batch size, [point][output][k], to show how far batch 16 moves them from batch 1.
     std::map<int, std::vector<double>> seen;
-    const auto at = [&](int b, std::size_t o, std::size_t k) { return (b * names.size() + o) * kOutputs + k; };
+    const auto at = [&](int b, std::size_t o, std::size_t k) { return (b * names.size() + o) * kDefaultOutputs + k; };
     for (const int n : {1, kBatch}) {
       Worst worst;
       seen[n].resize(at(kBatch, 0, 0));
@@ -410,12 +410,12 @@ TEST(Onnx, BatchAxisIsDynamicOpenCvRunsBatchesOf1And16) {
         for (std::size_t o = 0; o < outs.size(); ++o) {
           ASSERT_EQ(outs[o].dims, 2) << c.what << " " << names[o];
           ASSERT_EQ(outs[o].size[0], n) << c.what << " " << names[o];
-          ASSERT_EQ(outs[o].size[1], int(kOutputs)) << c.what << " " << names[o];
+          ASSERT_EQ(outs[o].size[1], int(kDefaultOutputs)) << c.what << " " << names[o];
         }
         for (int i = 0; i < n; ++i) {
           const Prediction& w = want[b0 + i];
           for (std::size_t o = 0; o < outs.size(); ++o)
-            for (std::size_t k = 0; k < kOutputs; ++k) {
+            for (std::size_t k = 0; k < kDefaultOutputs; ++k) {
               const double expect = o == 0 ? w.mean[k] : o == 1 ? w.spread[k] : w.uncertainty[k];
               const double factor = o == 2 ? m.calibration.scale[k] : 1.0;
               const double got = outs[o].ptr<float>(i)[k];
@@ -426,7 +426,7 @@ TEST(Onnx, BatchAxisIsDynamicOpenCvRunsBatchesOf1And16) {
               worst.of_scale = std::max(worst.of_scale, err);
               if (expect != 0) worst.of_value = std::max(worst.of_value, d / std::abs(expect));
               EXPECT_LE(err, 1e-5) << c.what << ", batch " << n << ", point " << b0 + i << ", " << names[o] << " "
-                                   << output_keys()[k] << ": OpenCV " << got << ", predict " << expect;
+                                   << default_output_keys()[k] << ": OpenCV " << got << ", predict " << expect;
             }
         }
       }

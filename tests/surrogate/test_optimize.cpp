@@ -39,8 +39,8 @@ Prediction bowl(const Setting& s, double p0 = kP0, double s0 = kS0) {
   const double e = 1e-6 * (1.0 + dp * dp + ds * ds);
   const double tp = (s.phase_deg - kPA) / 60.0, ts = (s.solenoid - kSA) / 1.0;
   p.mean = {kParticles * (1.0 - tp * tp - ts * ts), e, 1.1 * e, -1.0, -1.0, 5.0, 5.0, 4.0 + 0.01 * s.phase_deg};
-  p.spread.fill(0.0);
-  p.uncertainty.fill(std::nan(""));
+  p.spread.assign(p.mean.size(), 0.0);
+  p.uncertainty.assign(p.mean.size(), std::nan(""));
   return p;
 }
 

@@ -62,8 +62,13 @@ TEST(QuarterTurn, TheImageTurnIsARotation) {
 TEST(QuarterTurn, OutputsExchangeXAndYByName) {
   // Independent of the index table: the key output k takes under the turn is output k's key with its plane letter
   // exchanged (emit_nx_m <-> emit_ny_m, alpha_x <-> alpha_y, beta_x_m <-> beta_y_m); N_p and E stay.
-  const auto& keys = output_keys();
-  const auto& from = quarter_turn_outputs();
+  const auto& keys = default_output_keys();
+  const auto turned = quarter_turn_outputs(keys);
+  std::vector<std::size_t> from;
+  for (const TurnedOutput& t : turned) {
+    EXPECT_EQ(t.sign, 1.0) << "second moments and scalars keep their sign";
+    from.push_back(t.from);
+  }
   auto exchanged = [](std::string key) {
     for (const char* plane : {"_nx", "_ny", "_x", "_y"}) {
       const auto at = key.find(plane);
@@ -74,7 +79,7 @@ TEST(QuarterTurn, OutputsExchangeXAndYByName) {
     }
     return key;
   };
-  for (std::size_t k = 0; k < kOutputs; ++k) {
+  for (std::size_t k = 0; k < kDefaultOutputs; ++k) {
     EXPECT_EQ(keys[from[k]], exchanged(keys[k])) << keys[k];
     EXPECT_EQ(from[from[k]], k) << "two turns of the labels (a half turn) leave them as they are";
   }

@@ -71,11 +71,11 @@ TEST(ShippedModels, GunExitMeetsItsValidationFigures) {
     if (s.name == "validation") val = &s;
   ASSERT_NE(val, nullptr);
   ASSERT_EQ(val->points.size(), 400u);
-  const double paper[kOutputs] = {1.77, 0.97, 1.01, 1.38, 1.33, 1.56, 1.59, 0.39};
-  for (std::size_t k = 0; k < kOutputs; ++k) {
-    EXPECT_LE(val->params[k].mae_pct_of_range, 1.25 * paper[k]) << output_keys()[k];
-    EXPECT_GE(val->params[k].within_2_uncertainty, 0.90) << output_keys()[k];
-    EXPECT_LE(val->params[k].within_2_uncertainty, 0.98) << output_keys()[k];
+  const double paper[kDefaultOutputs] = {1.77, 0.97, 1.01, 1.38, 1.33, 1.56, 1.59, 0.39};
+  for (std::size_t k = 0; k < kDefaultOutputs; ++k) {
+    EXPECT_LE(val->params[k].mae_pct_of_range, 1.25 * paper[k]) << default_output_keys()[k];
+    EXPECT_GE(val->params[k].within_2_uncertainty, 0.90) << default_output_keys()[k];
+    EXPECT_LE(val->params[k].within_2_uncertainty, 0.98) << default_output_keys()[k];
   }
 }
 
@@ -100,10 +100,10 @@ TEST(ShippedModels, GunExitOnnxComputesWhatTheModelComputes) {
     net.setInput(image, "image");
     net.setInput(scalars, "scalars");
     const cv::Mat out = net.forward("params").clone();
-    ASSERT_EQ(out.total(), kOutputs);
-    for (std::size_t k = 0; k < kOutputs; ++k) {
+    ASSERT_EQ(out.total(), m.n_outputs());
+    for (std::size_t k = 0; k < m.n_outputs(); ++k) {
       const double scale = std::max(std::abs(want[k]), m.normalization().output_std[k]);
-      EXPECT_LE(std::abs(double(out.ptr<float>()[k]) - want[k]) / scale, 1e-5) << output_keys()[k] << " point " << i;
+      EXPECT_LE(std::abs(double(out.ptr<float>()[k]) - want[k]) / scale, 1e-5) << m.output_keys()[k] << " point " << i;
     }
   }
 }

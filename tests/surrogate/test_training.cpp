@@ -59,7 +59,8 @@ TEST(Dataset, ReadsTheInterfaceLayout) {
   const auto img = pt::render_synthetic(spec.lasers[1], 16, 4e-3);
   const auto rms = pt::image_rms_m(img, 16, 4e-3);
   const auto o = pt::synthetic_outputs(rms[0], rms[1], d.phase_deg[10], d.solenoid[10], 5000, 1);
-  for (std::size_t k = 0; k < kOutputs; ++k) EXPECT_DOUBLE_EQ(d.outputs[10][k], o[k]) << output_keys()[k];
+  for (std::size_t k = 0; k < kDefaultOutputs; ++k)
+    EXPECT_DOUBLE_EQ(d.outputs[10][k], o[k]) << default_output_keys()[k];
 }
 
 TEST(Dataset, MissingScreenIsAClearError) {
@@ -108,6 +109,7 @@ TEST(Dataset, TransmissionFilter) {
     const std::size_t empty = f.kept[0], broken = f.kept[1];
     for (auto& v : e.outputs[empty]) v = std::nan("");
     e.outputs[empty][0] = 0.0;
+    e.n_particles[empty] = 0.0;
     e.outputs[broken][3] = std::nan("");
     const FilterResult g = filter_points(e, -1.0);
     EXPECT_EQ(g.below, f.below + 1);
@@ -268,7 +270,7 @@ TEST(Normalization, FitAndRoundTrip) {
   // The library's standardized targets of the fitted points have mean 0 and standard deviation 1 (the population
   // sd, as fit_normalization takes it; 1e-9: sums of ~27 doubles), and de-standardizing them gives the value back
   // within rounding (a few ulp of |v| + |mean|).
-  for (std::size_t k = 0; k < kOutputs; ++k) {
+  for (std::size_t k = 0; k < kDefaultOutputs; ++k) {
     double zs = 0, zq = 0;
     for (std::size_t i : pts) {
       const double v = d.outputs[i][k];
@@ -277,8 +279,8 @@ TEST(Normalization, FitAndRoundTrip) {
       zq += z * z;
       EXPECT_NEAR(n.physical_output(k, z), v, 4e-16 * (std::abs(v) + std::abs(n.output_mean[k]))) << k;
     }
-    EXPECT_NEAR(zs / N, 0.0, 1e-9) << output_keys()[k];
-    EXPECT_NEAR(zq / N, 1.0, 1e-9) << output_keys()[k];
+    EXPECT_NEAR(zs / N, 0.0, 1e-9) << default_output_keys()[k];
+    EXPECT_NEAR(zq / N, 1.0, 1e-9) << default_output_keys()[k];
   }
   // Images: the pixels of the fitted points have mean 0, standard deviation 1 after normalization.
   std::vector<float> out(d.image_size());
@@ -318,7 +320,7 @@ TEST(Evaluate, MaeStdAndRangeAsThePaperTables) {
   EXPECT_TRUE(e.same_data);
   // Recompute the validation MAE and STD of |error| and the range over the filtered points by hand.
   const FilterResult f = filter_points(d, -1.0);
-  for (std::size_t k = 0; k < kOutputs; ++k) {
+  for (std::size_t k = 0; k < kDefaultOutputs; ++k) {
     double lo = 1e300, hi = -1e300;
     for (std::size_t i : f.kept) {
       lo = std::min(lo, d.outputs[i][k]);
@@ -334,10 +336,10 @@ TEST(Evaluate, MaeStdAndRangeAsThePaperTables) {
     for (double x : err) var += (x - mae) * (x - mae) / double(err.size());
     const ParamStats& s = e.splits[1].params[k];
     // Batched (evaluate) and one-at-a-time (here) predictions are the same bits; only the sums' order differs.
-    EXPECT_NEAR(s.mae, mae, 1e-12 * std::abs(mae)) << output_keys()[k];
-    EXPECT_NEAR(s.std, std::sqrt(var), 1e-9 * std::sqrt(var)) << output_keys()[k];
-    EXPECT_DOUBLE_EQ(s.range, hi - lo) << output_keys()[k];
-    EXPECT_DOUBLE_EQ(s.mae_pct_of_range, 100 * s.mae / s.range) << output_keys()[k];
+    EXPECT_NEAR(s.mae, mae, 1e-12 * std::abs(mae)) << default_output_keys()[k];
+    EXPECT_NEAR(s.std, std::sqrt(var), 1e-9 * std::sqrt(var)) << default_output_keys()[k];
+    EXPECT_DOUBLE_EQ(s.range, hi - lo) << default_output_keys()[k];
+    EXPECT_DOUBLE_EQ(s.mae_pct_of_range, 100 * s.mae / s.range) << default_output_keys()[k];
   }
   // On another dataset every filtered point is "test" and train/validation are empty.
   const std::string other = write_small(
@@ -365,12 +367,12 @@ TEST(Evaluate, MaeStdAndRangeAsThePaperTables) {
   EXPECT_EQ(er.range_points, e.filtered);
   ASSERT_EQ(er.splits.size(), 3u);
   EXPECT_EQ(er.splits[2].points, eo.splits[2].points);
-  for (std::size_t k = 0; k < kOutputs; ++k) {
+  for (std::size_t k = 0; k < kDefaultOutputs; ++k) {
     const ParamStats& a = er.splits[2].params[k];
     const ParamStats& b = eo.splits[2].params[k];
-    EXPECT_EQ(a.mae, b.mae) << output_keys()[k];
-    EXPECT_EQ(a.range, e.splits[1].params[k].range) << output_keys()[k];
-    EXPECT_DOUBLE_EQ(a.mae_pct_of_range, 100 * a.mae / a.range) << output_keys()[k];
+    EXPECT_EQ(a.mae, b.mae) << default_output_keys()[k];
+    EXPECT_EQ(a.range, e.splits[1].params[k].range) << default_output_keys()[k];
+    EXPECT_DOUBLE_EQ(a.mae_pct_of_range, 100 * a.mae / a.range) << default_output_keys()[k];
   }
   EXPECT_EQ(to_json(er)["range_of"]["points"], e.filtered);
   EXPECT_NE(format_tables(er).find("ranges: over the"), std::string::npos);

@@ -68,7 +68,9 @@ bool compare(const CompareRequest& a, scans::Communicator& comm, CompareReport& 
   if (comm.rank() != 0) return false;
 
   // 2. The surrogate, one point at a time (the control-room use), on the points that pass the training filter.
-  const sg::Dataset data = sg::Dataset::read(data_path.string(), screen);
+  const std::vector<std::string>& keys = model.output_keys();
+  const std::size_t K = keys.size();
+  const sg::Dataset data = sg::Dataset::read(data_path.string(), screen, keys);
   const sg::FilterResult kept = sg::filter_points(data, model.record.transmission_min);
   if (kept.kept.empty())
     throw InputError(a.scan + ": no point of the scan passes the training filter (" + kept.summary() + ")");
@@ -78,7 +80,7 @@ bool compare(const CompareRequest& a, scans::Communicator& comm, CompareReport& 
     if (l >= 0 && static_cast<std::size_t>(l) < model.record.lasers.size()) held_out.insert(model.record.lasers[l]);
 
   const std::size_t n = kept.kept.size();
-  std::vector<std::array<double, sg::kOutputs>> predicted(n), spread(n), uncertainty(n);
+  std::vector<std::vector<double>> predicted(n), spread(n), uncertainty(n);
   const auto t0 = std::chrono::steady_clock::now();
   for (std::size_t k = 0; k < n; ++k) {
     const std::size_t p = kept.kept[k];
@@ -109,28 +111,26 @@ bool compare(const CompareRequest& a, scans::Communicator& comm, CompareReport& 
 
   // "% of range" uses the parameter's range over the model's training dataset (as `evaluate` and the paper's
   // Tables 2 and 3 do), so that the figures compare; the compared points' own range when that file is gone.
-  std::array<double, sg::kOutputs> lo, hi;
-  lo.fill(INFINITY);
-  hi.fill(-INFINITY);
+  std::vector<double> lo(K, INFINITY), hi(K, -INFINITY);
   std::string range_source = "compared points";
   if (!model.record.data_file.empty() && fs::exists(model.record.data_file)) {
-    const sg::Dataset train_data = sg::Dataset::read(model.record.data_file, screen);
+    const sg::Dataset train_data = sg::Dataset::read(model.record.data_file, screen, keys);
     for (std::size_t p : sg::filter_points(train_data, model.record.transmission_min).kept)
-      for (std::size_t j = 0; j < sg::kOutputs; ++j) {
+      for (std::size_t j = 0; j < K; ++j) {
         lo[j] = std::min(lo[j], train_data.outputs[p][j]);
         hi[j] = std::max(hi[j], train_data.outputs[p][j]);
       }
     range_source = "training dataset " + model.record.data_file;
   } else {
     for (std::size_t p : kept.kept)
-      for (std::size_t j = 0; j < sg::kOutputs; ++j) {
+      for (std::size_t j = 0; j < K; ++j) {
         lo[j] = std::min(lo[j], data.outputs[p][j]);
         hi[j] = std::max(hi[j], data.outputs[p][j]);
       }
   }
-  std::array<ParameterError, sg::kOutputs> err{};
+  std::vector<ParameterError> err(K);
   std::size_t unseen_distribution = 0;
-  for (std::size_t j = 0; j < sg::kOutputs; ++j) {
+  for (std::size_t j = 0; j < K; ++j) {
     for (std::size_t k = 0; k < n; ++k) {
       const double e = std::abs(predicted[k][j] - data.outputs[kept.kept[k]][j]);
       err[j].mae += e / static_cast<double>(n);
@@ -182,21 +182,21 @@ bool compare(const CompareRequest& a, scans::Communicator& comm, CompareReport& 
           photoinj::h5::write(f, L::kPointLaserIndex, li);
           photoinj::h5::write(f, L::kPointPhase, ph);
           photoinj::h5::write(f, L::kPointSolenoid, so);
-          for (std::size_t j = 0; j < sg::kOutputs; ++j) {
+          for (std::size_t j = 0; j < K; ++j) {
             std::vector<double> t(n), s(n);
             for (std::size_t k = 0; k < n; ++k) {
               t[k] = data.outputs[kept.kept[k]][j];
               s[k] = predicted[k][j];
             }
-            photoinj::h5::write(f, "/tracker/" + sg::output_keys()[j], t);
-            photoinj::h5::write(f, "/surrogate/" + sg::output_keys()[j], s);
+            photoinj::h5::write(f, "/tracker/" + keys[j], t);
+            photoinj::h5::write(f, "/surrogate/" + keys[j], s);
             if (ensemble) {
               for (std::size_t k = 0; k < n; ++k) s[k] = spread[k][j];
-              photoinj::h5::write(f, "/spread/" + sg::output_keys()[j], s);
+              photoinj::h5::write(f, "/spread/" + keys[j], s);
             }
             if (calibrated) {
               for (std::size_t k = 0; k < n; ++k) s[k] = uncertainty[k][j];
-              photoinj::h5::write(f, "/uncertainty/" + sg::output_keys()[j], s);
+              photoinj::h5::write(f, "/uncertainty/" + keys[j], s);
             }
           }
           f.close(tmp);  // checked
@@ -211,6 +211,7 @@ bool compare(const CompareRequest& a, scans::Communicator& comm, CompareReport& 
   report.points_in_scan = summary.points;
   report.points_unseen_distribution = unseen_distribution;
   report.range_source = range_source;
+  report.output_keys = keys;
   report.errors = err;
   report.ensemble_members = model.n_members();
   report.calibrated = calibrated;
@@ -231,20 +232,20 @@ nlohmann::json to_json(const CompareReport& r) {
   j["points_in_scan"] = r.points_in_scan;
   j["points_unseen_distribution"] = r.points_unseen_distribution;
   j["range_source"] = r.range_source;
-  for (std::size_t k = 0; k < sg::kOutputs; ++k)
-    j[sg::output_keys()[k]] = {{"mae", r.errors[k].mae},
-                               {"max_abs", r.errors[k].max_abs},
-                               {"range", r.errors[k].range},
-                               {"mae_pct_of_range", r.errors[k].mae_pct_of_range}};
+  for (std::size_t k = 0; k < r.output_keys.size(); ++k)
+    j[r.output_keys[k]] = {{"mae", r.errors[k].mae},
+                           {"max_abs", r.errors[k].max_abs},
+                           {"range", r.errors[k].range},
+                           {"mae_pct_of_range", r.errors[k].mae_pct_of_range}};
   if (ensemble) {
     j["ensemble_members"] = r.ensemble_members;
     j["within_2_spread_calibrated"] = sg::calibrated_within_2_spread(r.ensemble_members);
-    for (std::size_t k = 0; k < sg::kOutputs; ++k) {
-      j[sg::output_keys()[k]]["spread_mean"] = r.errors[k].spread_mean;
-      j[sg::output_keys()[k]]["within_2_spread"] = r.errors[k].within_2_spread;
+    for (std::size_t k = 0; k < r.output_keys.size(); ++k) {
+      j[r.output_keys[k]]["spread_mean"] = r.errors[k].spread_mean;
+      j[r.output_keys[k]]["within_2_spread"] = r.errors[k].within_2_spread;
       if (r.calibrated) {
-        j[sg::output_keys()[k]]["uncertainty_mean"] = r.errors[k].uncertainty_mean;
-        j[sg::output_keys()[k]]["within_2_uncertainty"] = r.errors[k].within_2_uncertainty;
+        j[r.output_keys[k]]["uncertainty_mean"] = r.errors[k].uncertainty_mean;
+        j[r.output_keys[k]]["within_2_uncertainty"] = r.errors[k].within_2_uncertainty;
       }
     }
     if (r.calibrated) j["calibration_coverage"] = r.calibration_coverage;
@@ -271,9 +272,9 @@ std::string format_report(const CompareReport& r) {
   add(std::snprintf(line, sizeof line, "%-12s %14s %14s %14s %10s%s%s\n", "parameter", "MAE", "max |err|", "range",
                     "MAE % rng", ensemble ? "  spread % rng  |err|<=2spread" : "",
                     r.calibrated ? "   u % rng  |err|<=2u" : ""));
-  for (std::size_t k = 0; k < sg::kOutputs; ++k) {
+  for (std::size_t k = 0; k < r.output_keys.size(); ++k) {
     const ParameterError& e = r.errors[k];
-    add(std::snprintf(line, sizeof line, "%-12s %14.4g %14.4g %14.4g %10.2f", sg::output_keys()[k].c_str(), e.mae,
+    add(std::snprintf(line, sizeof line, "%-12s %14.4g %14.4g %14.4g %10.2f", r.output_keys[k].c_str(), e.mae,
                       e.max_abs, e.range, e.mae_pct_of_range));
     if (ensemble)
       add(std::snprintf(line, sizeof line, " %13.2f %14.0f%%",

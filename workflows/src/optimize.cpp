@@ -64,7 +64,10 @@ TrackerSetup tracker_setup(const sg::Model& model) {
   return t;
 }
 
-sg::Evaluator tracker_evaluator(const TrackerSetup& setup, const std::string& spec) {
+sg::Evaluator tracker_evaluator(const TrackerSetup& setup, const std::string& spec,
+                                const std::vector<std::string>& keys) {
+  sg::check_output_keys(keys, "tracker_evaluator");
+  const auto shared_keys = std::make_shared<const std::vector<std::string>>(keys);
   const scans::PointRunner run = scans::tracker_runner(setup.config);  // loads the beamline once, checks the screen
   physics::TrackSettings base;
   base.laser = spec;
@@ -76,17 +79,16 @@ sg::Evaluator tracker_evaluator(const TrackerSetup& setup, const std::string& sp
   base.screens = setup.config.screens;
   base.energy_window = setup.config.energy_window;
   const std::string screen = setup.config.screen_name(0);
-  return [run, base, screen](const std::vector<sg::Setting>& settings) {
-    std::vector<sg::Prediction> out(settings.size());
+  return [run, base, screen, shared_keys](const std::vector<sg::Setting>& settings) {
+    std::vector<sg::Prediction> out(settings.size(), sg::Prediction(shared_keys));
     // Settings of a batch in parallel, one per thread; a run's own particle loops then run on that thread alone
     // (nested parallel regions are inactive by default). The tracker is deterministic for a seed whatever the
     // thread count, so the values do not depend on the batching.
 #pragma omp parallel for schedule(dynamic, 1) if (settings.size() > 1)
     for (std::size_t i = 0; i < settings.size(); ++i) {
       sg::Prediction& p = out[i];
-      p.mean.fill(std::numeric_limits<double>::quiet_NaN());
-      p.spread.fill(0.0);
-      p.uncertainty.fill(std::numeric_limits<double>::quiet_NaN());
+      std::fill(p.mean.begin(), p.mean.end(), std::numeric_limits<double>::quiet_NaN());
+      std::fill(p.uncertainty.begin(), p.uncertainty.end(), std::numeric_limits<double>::quiet_NaN());
       physics::TrackSettings s = base;
       s.phase_deg = settings[i].phase_deg;
       s.solenoid = settings[i].solenoid;
@@ -94,8 +96,7 @@ sg::Evaluator tracker_evaluator(const TrackerSetup& setup, const std::string& sp
         const physics::TrackResult r = run(s);
         for (const physics::BeamParameters& b : r.screens)
           if (b.name == screen)
-            p.mean = {b.n_particles, b.emit_nx_m, b.emit_ny_m, b.alpha_x,
-                      b.alpha_y,     b.beta_x_m,  b.beta_y_m,  b.energy_MeV};
+            for (std::size_t k = 0; k < p.mean.size(); ++k) p.mean[k] = physics::parameter(b, (*p.keys)[k]);
       } catch (const std::exception&) {
         // A setting the tracker cannot run (e.g. no particle reaches the screen) is not feasible: NaN stays.
       }

@@ -47,11 +47,11 @@ inline constexpr double kTwoSigmaCoverage = 0.9544997361036416;
 
 /// Per-parameter factors from the ensemble spread to a calibrated uncertainty (see the file comment).
 struct SpreadCalibration {
-  std::array<double, kOutputs> scale{};  ///< c_k (dimensionless): u_k = c_k * spread_k
-  double coverage = kTwoSigmaCoverage;   ///< target share of |error| <= 2u on the calibration points
-  std::string split;                     ///< the points it was fitted on: "validation", or a dataset's path
-  std::string data_sha256;               ///< SHA-256 of the dataset file those points are from ("" if not known)
-  std::size_t points = 0;                ///< how many; 0 = not calibrated
+  std::vector<double> scale;            ///< c_k (dimensionless) per model output: u_k = c_k * spread_k
+  double coverage = kTwoSigmaCoverage;  ///< target share of |error| <= 2u on the calibration points
+  std::string split;                    ///< the points it was fitted on: "validation", or a dataset's path
+  std::string data_sha256;              ///< SHA-256 of the dataset file those points are from ("" if not known)
+  std::size_t points = 0;               ///< how many; 0 = not calibrated
   bool fitted() const { return points > 0; }
   bool operator==(const SpreadCalibration&) const = default;
 };

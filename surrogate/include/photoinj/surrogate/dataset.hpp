@@ -13,9 +13,20 @@
 
 namespace photoinj::surrogate {
 
-/// The eight beam parameters the CNN predicts, in the order of its outputs and of the ONNX `params` output.
-inline constexpr std::size_t kOutputs = 8;
-const std::array<std::string, kOutputs>& output_keys();
+/// The paper's eight beam parameters (N_p, both emittances, alphas and betas, the energy): a model's outputs, in
+/// the order of the network's outputs and of the ONNX `params` output, unless its training config names others
+/// ([targets] outputs, TrainConfig::Targets::outputs).
+const std::vector<std::string>& default_output_keys();
+/// How many they are: default_output_keys().size().
+inline constexpr std::size_t kDefaultOutputs = 8;
+/// Every per-screen beam parameter of a dataset that a model can be trained to predict: the eight, the rms sizes and
+/// duration, the charge, and the centroid (mean x, y, x', y'; the beam's alignment). Their units and meaning are
+/// dataset_layout::describe_output's.
+const std::vector<std::string>& trainable_output_keys();
+/// The position of `key` in `keys`, or keys.size() when it is not there.
+std::size_t key_index(const std::vector<std::string>& keys, const std::string& key);
+/// Throws InputError naming `what` unless `keys` is a non-empty list of distinct trainable_output_keys().
+void check_output_keys(const std::vector<std::string>& keys, const std::string& what);
 /// The two scalar inputs, in the order of the ONNX `scalars` input.
 const std::array<std::string, 2>& scalar_keys();
 
@@ -28,8 +39,11 @@ struct Dataset {
   std::vector<float> images;         ///< L * height * width, row-major (row 0 at +y, as rendered)
   std::vector<std::int32_t> laser_index;
   std::vector<double> phase_deg, solenoid;
-  std::vector<std::int8_t> status;                    ///< 0 not run, 1 done, 2 failed
-  std::vector<std::array<double, kOutputs>> outputs;  ///< /outputs/<screen>/<key>, per point
+  std::vector<std::int8_t> status;           ///< 0 not run, 1 done, 2 failed
+  std::vector<std::string> output_keys;      ///< the beam parameters read into `outputs`, in order
+  std::vector<std::vector<double>> outputs;  ///< /outputs/<screen>/<output_keys[k]>, per point (NaN without a screen)
+  /// /outputs/<screen>/n_particles per point, whether or not it is one of output_keys: the transmission filter's.
+  std::vector<double> n_particles;
   std::string config_text;       ///< root attribute `config` (the resolved scan TOML), "" if absent
   std::string photoinj_version;  ///< root attribute, "" if absent
   /// Macroparticles launched per point: root attribute `particles`, else `particles` of the config; 0 if neither.
@@ -42,9 +56,11 @@ struct Dataset {
   /// beam, also when the config does not have the key). Labels made with another window are other quantities.
   double energy_window = 0.0;
 
-  /// Reads the file for `screen` ("" reads no outputs: they are NaN). Throws InputError naming the file and
-  /// dataset for a missing or inconsistent dataset, and listing the screens present when `screen` is not one.
-  static Dataset read(const std::string& path, const std::string& screen);
+  /// Reads the file for `screen` and the beam parameters `keys` ("" reads no outputs: they are NaN). Throws
+  /// InputError naming the file and dataset for a missing or inconsistent dataset, listing the screens present
+  /// when `screen` is not one, and naming a key the file lacks.
+  static Dataset read(const std::string& path, const std::string& screen,
+                      const std::vector<std::string>& keys = default_output_keys());
 
   std::size_t n_points() const { return status.size(); }
   std::size_t n_lasers() const { return lasers.size(); }
@@ -52,7 +68,7 @@ struct Dataset {
   const float* image(std::size_t laser) const { return images.data() + laser * image_size(); }
 };
 
-/// The points that pass the paper's filter: status 1 (done), all eight outputs finite, and
+/// The points that pass the paper's filter: status 1 (done), all outputs read finite, and
 /// n_particles >= transmission_min * particles, where particles is the scan's macroparticle count.
 struct FilterResult {
   std::vector<std::size_t> kept;  ///< point indices, ascending
@@ -82,10 +98,18 @@ std::array<double, 2> image_centroid_px(const float* image, int height, int widt
 /// output pixel (row r, column c) is input pixel (row c, column width - 1 - r). The image must be square (the
 /// turn maps the pixel grid onto itself only then); throws InputError otherwise. Four turns are the identity.
 std::vector<float> quarter_turn(const float* image, int height, int width);
-/// The beam parameters under that turn of the whole beam about the axis, (x, y) -> (-y, x): entry k is the index
-/// of the output whose value output k takes, i.e. the x and y emittances, alphas and betas exchange and N_p and E
-/// stay. Second moments of x and y (and of x' and y') exchange, <x x'> -> <y y'>, so Twiss alpha keeps its sign.
-const std::array<std::size_t, kOutputs>& quarter_turn_outputs();
+/// Output k of a turned beam: `sign` times output `from` of the beam before the turn.
+struct TurnedOutput {
+  std::size_t from = 0;
+  double sign = 1.0;
+  bool operator==(const TurnedOutput&) const = default;
+};
+/// The beam parameters `keys` under that turn of the whole beam about the axis, (x, y) -> (-y, x): the x and y
+/// emittances, alphas, betas and rms sizes exchange, N_p, E, the duration and the charge stay. Second moments of x
+/// and y (and of x' and y') exchange, <x x'> -> <y y'>, so Twiss alpha keeps its sign; the centroid turns as a
+/// vector, <x> -> -<y> and <y> -> <x> (and so do <x'>, <y'>). Throws InputError when a key's partner in the other
+/// plane is not among `keys` (the turned value would be unknown).
+std::vector<TurnedOutput> quarter_turn_outputs(const std::vector<std::string>& keys);
 /// "tophat", "gaussian", "image": the part of a laser spec before ':'.
 std::string laser_kind(const std::string& spec);
 

@@ -51,10 +51,11 @@ struct OutOfDomain {
 std::vector<OutOfDomain> outside_domain(const TrainingDomain& d, const float* image, int height, int width,
                                         double phase_deg, double solenoid, double slack = 1e-9);
 
-/// The outputs of a prediction that no beam can have, by output_keys() name with the reason: a non-finite value,
-/// n_particles < 0 or above the particles launched (`particles_launched`, skipped when <= 0), an emittance, beta
-/// or energy <= 0.
-std::vector<std::pair<std::string, std::string>> impossible_outputs(const std::array<double, kOutputs>& p,
+/// The outputs of a prediction (`values` of the beam parameters `keys`, in order) that no beam can have, by name
+/// with the reason: a non-finite value, n_particles < 0 or above the particles launched (`particles_launched`,
+/// skipped when <= 0), an emittance, beta, rms size, duration or energy <= 0, a charge < 0.
+std::vector<std::pair<std::string, std::string>> impossible_outputs(const std::vector<std::string>& keys,
+                                                                    const std::vector<double>& values,
                                                                     double particles_launched);
 
 }  // namespace photoinj::surrogate

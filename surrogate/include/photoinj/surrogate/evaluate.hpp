@@ -35,17 +35,18 @@ struct ParamStats {
 struct SplitStats {
   std::string name;  ///< "train", "validation", "test"
   std::vector<std::size_t> points;
-  std::array<ParamStats, kOutputs> params{};
+  std::vector<ParamStats> params;       ///< per model output (Evaluation::output_keys)
   std::vector<Prediction> predictions;  ///< one per entry of `points`: the model's mean (and ensemble spread)
 };
 
 struct Evaluation {
   std::string screen, model_path, data_path;
-  bool same_data = true;          ///< the dataset is the one the model was trained on (same SHA-256)
-  std::size_t filtered = 0;       ///< points that pass the filter
-  double particles_ref = 0;       ///< the particle count the filter's transmission is a fraction of
-  std::size_t members = 1;        ///< networks in the model (ensemble)
-  SpreadCalibration calibration;  ///< the model's (fitted() only for a calibrated ensemble)
+  std::vector<std::string> output_keys;  ///< the model's outputs, the order of SplitStats::params
+  bool same_data = true;                 ///< the dataset is the one the model was trained on (same SHA-256)
+  std::size_t filtered = 0;              ///< points that pass the filter
+  double particles_ref = 0;              ///< the particle count the filter's transmission is a fraction of
+  std::size_t members = 1;               ///< networks in the model (ensemble)
+  SpreadCalibration calibration;         ///< the model's (fitted() only for a calibrated ensemble)
   std::vector<SplitStats> splits;
   std::string note;              ///< e.g. why every point is in "test"
   std::string range_path;        ///< dataset whose filtered points give the ranges; "" = the evaluated one
@@ -80,7 +81,7 @@ double calibrated_within_2_spread(std::size_t members);
 Evaluation evaluate(const Model& model, const Dataset& data, const std::string& data_sha256,
                     const RangeSource& range_of = {});
 
-/// The JSON of `photoinj evaluate --json` (docs/formats.md), keys in the order of output_keys().
+/// The JSON of `photoinj evaluate --json` (docs/formats.md), keys in the order of the model's outputs.
 nlohmann::ordered_json to_json(const Evaluation& e);
 /// The text tables of `photoinj evaluate`.
 std::string format_tables(const Evaluation& e);

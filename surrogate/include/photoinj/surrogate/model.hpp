@@ -9,6 +9,7 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -30,10 +31,22 @@ struct Normalization {
   std::array<double, 2> moment_mean{0, 0}, moment_std{1, 1};
   /// Scalar inputs of the network: 2, or 4 with the image moments.
   int n_scalar_inputs() const { return image_moments ? 4 : 2; }
-  std::array<double, kOutputs> output_mean{}, output_std{};  ///< per beam parameter over the training points
+  /// The beam parameters the network predicts, in the order of its outputs (TrainConfig::Targets::outputs).
+  std::vector<std::string> output_keys = default_output_keys();
+  std::size_t n_outputs() const { return output_keys.size(); }
+  /// Per output, over the training points.
+  std::vector<double> output_mean = std::vector<double>(default_output_keys().size(), 0.0);
+  std::vector<double> output_std = std::vector<double>(default_output_keys().size(), 1.0);
   /// Outputs learned as ln(value) (TrainConfig::Targets::log): output_mean / output_std are then those of
   /// ln(value), and the prediction exp(mean + std * y) is positive whatever the network says.
-  std::array<bool, kOutputs> log_output{};
+  std::vector<bool> log_output = std::vector<bool>(default_output_keys().size(), false);
+  /// Sets the outputs to `keys` with zero means, unit scales and linear learning.
+  void set_outputs(const std::vector<std::string>& keys) {
+    output_keys = keys;
+    output_mean.assign(keys.size(), 0.0);
+    output_std.assign(keys.size(), 1.0);
+    log_output.assign(keys.size(), false);
+  }
   /// The network's target for output k: (value or ln(value) - mean) / std.
   double standardized_output(std::size_t k, double value) const {
     return ((log_output[k] ? std::log(value) : value) - output_mean[k]) / output_std[k];
@@ -96,15 +109,25 @@ struct TrainingRecord {
   }
 };
 
-/// One prediction of the eight beam parameters in physical units: the ensemble mean and the spread (sample
-/// standard deviation over the members, ddof 1; 0 for a single network), a measure of the model's uncertainty
-/// where the members disagree (they agree where the training data pins them down).
-/// `uncertainty` is the calibrated one (SpreadCalibration: calibration.scale * spread, same units), NaN when the
-/// model is not calibrated (a single network, or an ensemble trained before calibration or without enough
-/// validation points).
+/// One prediction of the model's beam parameters (Model::output_keys, in that order) in physical units: the ensemble
+/// mean and the spread (sample standard deviation over the members, ddof 1; 0 for a single network), a measure of the
+/// model's uncertainty where the members disagree (they agree where the training data pins them down). `uncertainty` is
+/// the calibrated one (SpreadCalibration: calibration.scale * spread, same units), NaN when the model is not calibrated
+/// (a single network, or an ensemble trained before calibration or without enough validation points).
 struct Prediction {
-  std::array<double, kOutputs> mean{}, spread{};
-  std::array<double, kOutputs> uncertainty{};
+  /// The beam parameters of mean, spread and uncertainty, in order (the model's output keys); shared by every
+  /// prediction of one batch. A default Prediction is of the paper's eight, all zero.
+  std::shared_ptr<const std::vector<std::string>> keys = default_keys();
+  std::vector<double> mean = std::vector<double>(keys->size(), 0.0), spread = mean, uncertainty = mean;
+
+  Prediction() = default;
+  /// Zeros for the beam parameters `k`.
+  explicit Prediction(std::shared_ptr<const std::vector<std::string>> k)
+      : keys(std::move(k)), mean(keys->size(), 0.0), spread(mean), uncertainty(mean) {}
+  /// The position of `key` in keys, or keys->size() when the prediction does not hold it.
+  std::size_t index(const std::string& key) const { return key_index(*keys, key); }
+  /// default_output_keys(), shared.
+  static const std::shared_ptr<const std::vector<std::string>>& default_keys();
 };
 
 /// A trained surrogate: one network, or a deep ensemble of K networks of one architecture sharing one
@@ -132,6 +155,15 @@ class Model {
   /// What `evaluate --member K` reports, to compare one network with the ensemble's mean.
   /// Throws Error if k is out of range.
   Model member_model(std::size_t k) const;
+
+  /// The beam parameters it predicts, in order (Normalization::output_keys).
+  const std::vector<std::string>& output_keys() const { return norm_.output_keys; }
+  std::size_t n_outputs() const { return norm_.output_keys.size(); }
+  /// The position of `key` among output_keys(), or n_outputs() when the model does not predict it.
+  std::size_t output_index(const std::string& key) const { return key_index(norm_.output_keys, key); }
+  /// Throws InputError naming the dataset's path when it was not read with the model's output keys
+  /// (Dataset::read(path, screen, model.output_keys())): its labels would not line up with the predictions.
+  void check_outputs(const Dataset& data) const;
 
   int image_height() const { return architecture().input.h; }
   int image_width() const { return architecture().input.w; }
@@ -163,12 +195,12 @@ class Model {
   void normalize_image(const float* image, float* out) const;
   void normalize_scalars(const float* image, double phase_deg, double solenoid, float* out) const;
 
-  /// The eight beam parameters in physical units (the ensemble mean) for one image and setting.
-  std::array<double, kOutputs> predict(const float* image, double phase_deg, double solenoid) const;
-  /// B points: images[b] points at an image (image_height*image_width floats); out is B rows of 8.
-  std::vector<std::array<double, kOutputs>> predict(const std::vector<const float*>& images,
-                                                    const std::vector<double>& phase_deg,
-                                                    const std::vector<double>& solenoid) const;
+  /// The beam parameters (output_keys()) in physical units (the ensemble mean) for one image and setting.
+  std::vector<double> predict(const float* image, double phase_deg, double solenoid) const;
+  /// B points: images[b] points at an image (image_height*image_width floats); out is B rows of n_outputs().
+  std::vector<std::vector<double>> predict(const std::vector<const float*>& images,
+                                           const std::vector<double>& phase_deg,
+                                           const std::vector<double>& solenoid) const;
   /// The same with the members' spread. The mean is bitwise what predict() returns.
   std::vector<Prediction> predict_with_spread(const std::vector<const float*>& images,
                                               const std::vector<double>& phase_deg,
@@ -198,16 +230,16 @@ class Model {
 
  private:
   void save_to(const std::string& path, std::int64_t format_version) const;  ///< the file's contents, checked
-  /// The ensemble's mean, spread and calibrated uncertainty from each member's standardized outputs [8 x B].
+  /// The ensemble's mean, spread and calibrated uncertainty from each member's standardized outputs [n_outputs x B].
   std::vector<Prediction> combine_members(const std::vector<Mat<float>>& member_outputs) const;
   std::vector<Network<float>> nets_;  ///< the members; never empty
   Normalization norm_;
 };
 
 /// Fits the calibration of an ensemble's spread (calibration.hpp) on the given points of `data` (point indices;
-/// the model's predictions against the dataset's labels), one factor per beam parameter, and returns it with
-/// `split` as its record of which points they were. Throws InputError for a single network, a dataset whose images
-/// are not the model's size, or too few points (min_calibration_points).
+/// the model's predictions against the dataset's labels, read with the model's output keys), one factor per output, and
+/// returns it with `split` as its record of which points they were. Throws InputError for a single network, a dataset
+/// whose images are not the model's size, or too few points (min_calibration_points).
 SpreadCalibration fit_spread_calibration(const Model& model, const Dataset& data,
                                          const std::vector<std::size_t>& points, const std::string& split,
                                          double coverage = kTwoSigmaCoverage);

@@ -3,7 +3,8 @@
 // ONNX export of a surrogate (docs/formats.md, "ONNX"): opset 13, a dynamic batch axis (dim_param "batch"),
 // inputs `scalars` [batch, 2] (raw phase_deg and solenoid) and `image` [batch, 1, H, W] (as stored in a dataset's
 // /images), the input normalization and the output de-standardization inside the graph, output `params`
-// [batch, 8] in physical units in the order of output_keys(); an ensemble adds `params_std`. A model with
+// [batch, K] in physical units in the order of the model's output keys (metadata output_keys; the paper's eight by
+// default); an ensemble adds `params_std`. A model with
 // image-moment inputs computes the image's rms widths inside the graph from `image`, so the inputs are the same.
 // Only operators that OpenCV 4.6's ONNX importer supports are used: Sub, Div, Conv, Tanh, MaxPool, AveragePool,
 // Flatten, Concat, Gemm, Mul, Add, Exp, Sqrt, Relu. Written through the ONNX project's own protobuf messages

@@ -27,7 +27,7 @@ struct Setting {
   double solenoid = 1.0;
 };
 
-/// Predictions (physical units, output_keys() order) for a batch of settings, one per setting, in order. A
+/// Predictions (physical units, each naming its keys) for a batch of settings, one per setting, in order. A
 /// prediction may be non-finite (a failed tracker run): such a setting is never feasible.
 using Evaluator = std::function<std::vector<Prediction>(const std::vector<Setting>&)>;
 
@@ -35,12 +35,15 @@ using Evaluator = std::function<std::vector<Prediction>(const std::vector<Settin
 /// batch is one call of Model::predict_with_spread with the same image. `model` must outlive the evaluator.
 Evaluator model_evaluator(const Model& model, std::vector<float> image);
 
-/// The quantities the search can name: output_keys() and the derived
+/// The quantities the search can name: trainable_output_keys() and the derived
 ///   emit_n_m     = (emit_nx_m + emit_ny_m) / 2 (m rad), the mean normalized emittance of the two planes;
 ///   transmission = n_particles / particles_ref (dimensionless), the share of the launched macroparticles.
 const std::vector<std::string>& optimize_keys();
 /// Whether `key` is one of optimize_keys().
 bool is_optimize_key(const std::string& key);
+/// The quantities a prediction of the beam parameters `outputs` holds: those parameters, emit_n_m when it has both
+/// emittances and transmission when it has n_particles (in the order of optimize_keys()).
+std::vector<std::string> available_keys(const std::vector<std::string>& outputs);
 
 /// The value of a quantity in a prediction: its mean, and a 1-sigma-like measure of its uncertainty.
 /// For emit_n_m the spread and uncertainty are (s_x + s_y) / 2, the value for fully correlated planes and an upper
@@ -49,7 +52,8 @@ bool is_optimize_key(const std::string& key);
 struct QuantityValue {
   double mean = 0.0, spread = 0.0, uncertainty = 0.0;
 };
-/// Throws InputError for an unknown key, or for transmission when particles_ref <= 0.
+/// Throws InputError for an unknown key, one the prediction does not hold (available_keys of its keys), or for
+/// transmission when particles_ref <= 0.
 QuantityValue quantity(const std::string& key, const Prediction& p, double particles_ref);
 
 enum class Sense { Minimize, Maximize };
@@ -93,6 +97,9 @@ const char* to_string(OptimizeStatus s);
 
 /// What to search and how densely.
 struct OptimizeRequest {
+  /// The beam parameters the evaluator predicts (Model::output_keys): the objective, constraints and front must
+  /// be among their available_keys.
+  std::vector<std::string> output_keys = default_output_keys();
   Objective objective;
   std::vector<Constraint> constraints;
   /// Search bounds [min, max] of phase (deg) and solenoid; the caller resolves them (the model's training domain

@@ -69,11 +69,16 @@ struct TrainConfig {
   Loss loss;
 
   struct Targets {
-    /// Beam parameters (output_keys names) learned as ln(value): positive quantities spanning decades (the
+    /// The beam parameters the network predicts, in order (trainable_output_keys names): the paper's eight by
+    /// default (default_output_keys); e.g. the centroid mean_x_m, mean_y_m, mean_xp_rad, mean_yp_rad for beam
+    /// alignment. A model of other outputs than the eight is written as model format version 3.
+    std::vector<std::string> outputs = default_output_keys();
+    /// Beam parameters (among `outputs`) learned as ln(value): positive quantities spanning decades (the
     /// emittances and beta functions at CC2: 3-120 um, 1-260 m), whose linear prediction can go negative near a
     /// minimum. The loss then weighs relative errors. Empty (the default, the paper's): all linear.
     std::vector<std::string> log;
-    std::array<bool, kOutputs> log_flags() const;
+    /// Per output (in the order of `outputs`): whether it is learned as ln(value).
+    std::vector<bool> log_flags() const;
   } targets;
 
   /// Mixup (Zhang, Cisse, Dauphin and Lopez-Paz, ICLR 2018) across laser distributions at one setting: each

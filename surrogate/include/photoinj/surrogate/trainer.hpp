@@ -27,12 +27,14 @@ struct Splits {
 Splits make_splits(const Dataset& data, const FilterResult& filtered, const TrainConfig::Split& split,
                    std::uint64_t seed);
 
-/// Normalization fitted on the given (training) points: means and standard deviations (population, ddof 0);
+/// Normalization of the dataset's outputs (Dataset::output_keys) fitted on the given (training) points: means and
+/// standard deviations (population, ddof 0);
 /// a standard deviation that is zero (a constant input or output) is replaced by 1.
-/// Outputs flagged in `log_output` are fitted as ln(value) (all must be positive). With `image_moments`, also
+/// Outputs flagged in `log_output` (one flag per output, or empty: none) are fitted as ln(value) (all must be
+/// positive). With `image_moments`, also
 /// the rms widths of the points' images (image_rms_widths_px), the network's scalar inputs 3 and 4.
 Normalization fit_normalization(const Dataset& data, const std::vector<std::size_t>& points,
-                                const std::array<bool, kOutputs>& log_output = {}, bool image_moments = false);
+                                const std::vector<bool>& log_output = {}, bool image_moments = false);
 
 /// Mixup partners (TrainConfig::Augment): for each point index of `train`, the other training points at the same
 /// phase and solenoid (to 1e-6 deg and 1e-9) from another laser distribution; empty for every other index. Indexed

@@ -9,6 +9,7 @@
 #include <array>
 #include <cstddef>
 #include <string>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
@@ -45,7 +46,8 @@ struct CompareReport {
   std::size_t points_in_scan = 0;              ///< in the whole scan
   std::size_t points_unseen_distribution = 0;  ///< from distributions the model was not trained on
   std::string range_source;                    ///< "training dataset FILE" or "compared points"
-  std::array<ParameterError, surrogate::kOutputs> errors{};
+  std::vector<std::string> output_keys;        ///< the model's outputs, the order of `errors`
+  std::vector<ParameterError> errors;
   std::size_t ensemble_members = 1;
   bool calibrated = false;
   std::size_t calibration_points = 0;

@@ -32,9 +32,10 @@ TrackerSetup tracker_setup(const surrogate::Model& model);
 
 /// The tracker as an Evaluator for laser `spec`: every setting is physics::simulate with setup.config's settings
 /// and seed (the same emission sample for every setting, so that the beam varies only with the knobs), the beam
-/// at the model's screen as the prediction (spread 0, uncertainty NaN). A run that fails gives a NaN prediction
-/// (never feasible). The settings of one batch run in parallel, one per OpenMP thread (as a scan runs its points).
-/// Loads the beamline once; throws InputError for a beamline or screen that does not load.
-surrogate::Evaluator tracker_evaluator(const TrackerSetup& setup, const std::string& spec);
+/// at the model's screen as the prediction of the beam parameters `keys` (spread 0, uncertainty NaN). A run that fails
+/// gives a NaN prediction (never feasible). The settings of one batch run in parallel, one per OpenMP thread (as a scan
+/// runs its points). Loads the beamline once; throws InputError for a beamline or screen that does not load.
+surrogate::Evaluator tracker_evaluator(const TrackerSetup& setup, const std::string& spec,
+                                       const std::vector<std::string>& keys = surrogate::default_output_keys());
 
 }  // namespace photoinj::workflows
