@@ -297,6 +297,11 @@ Evaluator model_evaluator(const Model& model, std::vector<float> image) {
 
 bool feasible(const OptimizeRequest& r, const Prediction& p) {
   if (!std::isfinite(r.objective.cost(p, r.particles_ref))) return false;
+  // A beam no beam can be (an emittance, beta, size or energy <= 0, a negative count: a network's linear output
+  // extrapolating) is never an optimum, however good its objective looks. The count's upper bound is left out
+  // (particles 0): near full transmission a prediction a few particles above the launched count is a regression
+  // error of the best settings, not an impossible beam.
+  if (!impossible_outputs(*p.keys, p.mean, 0.0).empty()) return false;
   for (const Constraint& c : r.constraints)
     if (!holds(c, tested_value(c, p, r.particles_ref, r.constraint_sigmas))) return false;
   return true;

@@ -145,6 +145,35 @@ TEST(Optimize, AnOptimumOutsideTheBoundsSitsOnTheBound) {
   EXPECT_FALSE(res.at_bound[1]);
 }
 
+TEST(Optimize, AnImpossibleBeamIsNeverTheOptimum) {
+  // The bowl lowered by 1.25e-6 m (its minimum 1e-6): inside the ellipse dp^2 + ds^2 < 0.25 around (kP0, kS0) the "emittance" is
+  // negative, as a network's linear output can be where it extrapolates. Minimizing it must not pick such a beam:
+  // the optimum lies where the emittance is still positive, on the ellipse's edge (to the refinement's tolerance,
+  // so within 1e-8 m of zero, 1% of the bowl's depth).
+  const Evaluator lowered = [](const std::vector<Setting>& s) {
+    std::vector<Prediction> out;
+    for (const Setting& x : s) {
+      Prediction p = bowl(x);
+      p.mean[1] -= 1.25e-6;
+      p.mean[2] -= 1.25e-6 * 1.1;
+      out.push_back(p);
+    }
+    return out;
+  };
+  const OptimizeResult res = optimize(bowl_request("min:emit_n_m"), lowered);
+  ASSERT_EQ(res.status, OptimizeStatus::Optimal);
+  EXPECT_GT(res.optimum.beam.mean[1], 0.0);
+  EXPECT_GT(res.optimum.beam.mean[2], 0.0);
+  EXPECT_LT(res.optimum.objective, 1e-8);
+  EXPECT_LT(res.feasible_sweep_points, res.sweep_points);  // the ellipse's grid points were refused
+  Prediction negative = bowl({kP0, kS0});
+  negative.mean[1] = -1e-7;
+  EXPECT_FALSE(feasible(bowl_request("min:emit_n_m"), negative));
+  Prediction above = bowl({kPA, kSA});
+  above.mean[0] = 1.002 * kParticles;  // a few particles above the launched count: still a candidate
+  EXPECT_TRUE(feasible(bowl_request("min:emit_n_m"), above));
+}
+
 TEST(Optimize, AnInfeasibleConstraintIsAResultNotAnException) {
   // energy_MeV = 4 + 0.01 p <= 4.3 over the box: energy_MeV >= 5 holds nowhere. The result says so, with the
   // sweep's largest energy (4.3 at p = 30, exact) and no refinement.

@@ -173,7 +173,9 @@ struct OptimizeResult {
 OptimizeResult optimize(const OptimizeRequest& request, const Evaluator& evaluate);
 
 /// Whether a prediction satisfies every constraint of the request (the one feasibility test of the sweep, the
-/// refinement and the front): every constraint's tested value on its side of the bound, and the objective finite.
+/// refinement and the front): every constraint's tested value on its side of the bound, the objective finite, and
+/// no output impossible for a beam (impossible_outputs without the launched count: a non-finite value, a negative
+/// count, an emittance, beta, size, duration or energy <= 0).
 bool feasible(const OptimizeRequest& request, const Prediction& p);
 
 /// The non-dominated subset of `points` for minimizing both costs a[i] and b[i] (indices, ordered by a ascending,
