@@ -11,6 +11,7 @@
 #include <limits>
 #include <numeric>
 
+#include "architecture_io.hpp"
 #include "photoinj/common/error.hpp"
 #include "photoinj/common/h5.hpp"
 #include "photoinj/common/output.hpp"
@@ -383,27 +384,7 @@ void Controller::save(const std::string& path) const {
     h5::set_attr(f, "image_width", static_cast<std::int64_t>(image_width()));
     h5::set_attr(f, "fov_m", fov_m);
     h5::set_attr(f, "architecture", a.str());
-    {
-      h5::Handle g = h5::group(f, "/architecture");
-      h5::set_attr(g, "input_c", static_cast<std::int64_t>(a.input.c));
-      h5::set_attr(g, "input_h", static_cast<std::int64_t>(a.input.h));
-      h5::set_attr(g, "input_w", static_cast<std::int64_t>(a.input.w));
-      h5::set_attr(g, "n_scalars", static_cast<std::int64_t>(a.n_scalars));
-      std::vector<std::string> kinds;
-      std::vector<std::int32_t> units, kernel, stride, pad;
-      for (const auto& l : a.layers) {
-        kinds.push_back(to_string(l.kind));
-        units.push_back(l.units);
-        kernel.push_back(l.kernel);
-        stride.push_back(l.stride);
-        pad.push_back(l.pad);
-      }
-      h5::write_strings(f, "/architecture/kind", kinds);
-      h5::write(f, "/architecture/units", units);
-      h5::write(f, "/architecture/kernel", kernel);
-      h5::write(f, "/architecture/stride", stride);
-      h5::write(f, "/architecture/pad", pad);
-    }
+    write_architecture(f, a);
     // Weights as float (the network's own precision: the round trip is bit for bit), one dataset per block.
     const Vec<float>& p = net_.params();
     for (const ParamBlock& b : net_.blocks()) {
@@ -498,24 +479,7 @@ Controller load_controller(const std::string& path) {
   if (fv != kFormatVersion)
     throw InputError("format_version " + std::to_string(fv) + " (this photoinj reads " +
                      std::to_string(kFormatVersion) + ")");
-  Architecture a;
-  {
-    h5::Handle g = h5::group(f, "/architecture", false);
-    a.input = {static_cast<int>(h5::get_attr_int(g, "input_c")), static_cast<int>(h5::get_attr_int(g, "input_h")),
-               static_cast<int>(h5::get_attr_int(g, "input_w"))};
-    a.n_scalars = static_cast<int>(h5::get_attr_int(g, "n_scalars"));
-    const auto kinds = h5::read_strings(f, "/architecture/kind");
-    const auto units = h5::read<std::int32_t>(f, "/architecture/units");
-    const auto kernel = h5::read<std::int32_t>(f, "/architecture/kernel");
-    const auto stride = h5::read<std::int32_t>(f, "/architecture/stride");
-    const auto pad = h5::read<std::int32_t>(f, "/architecture/pad");
-    if (units.size() != kinds.size() || kernel.size() != kinds.size() || stride.size() != kinds.size() ||
-        pad.size() != kinds.size())
-      throw InputError("/architecture: kind, units, kernel, stride and pad differ in length");
-    for (std::size_t i = 0; i < kinds.size(); ++i)
-      a.layers.push_back({layer_kind_from_string(kinds[i]), units[i], kernel[i], stride[i], pad[i]});
-  }
-  a.shapes();  // validates
+  const Architecture a = read_architecture(f);
   if (a.n_scalars != 0 || a.n_outputs() != 2)
     throw InputError("the architecture has " + std::to_string(a.n_scalars) + " scalar inputs and " +
                      std::to_string(a.n_outputs()) + " outputs; a controller has 0 and 2");

@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <limits>
 
+#include "architecture_io.hpp"
 #include "photoinj/common/error.hpp"
 #include "photoinj/common/h5.hpp"
 #include "photoinj/common/output.hpp"
@@ -290,20 +291,7 @@ void Model::save_to(const std::string& path, std::int64_t format_version) const 
   h5::set_attr(f, "energy_window", energy_window);
   h5::set_attr(f, "architecture", a.str());
 
-  {
-    h5::Handle g = h5::group(f, "/architecture");
-    h5::set_attr(g, "input_c", static_cast<std::int64_t>(a.input.c));
-    h5::set_attr(g, "input_h", static_cast<std::int64_t>(a.input.h));
-    h5::set_attr(g, "input_w", static_cast<std::int64_t>(a.input.w));
-    h5::set_attr(g, "n_scalars", static_cast<std::int64_t>(a.n_scalars));
-    std::vector<std::string> kinds;
-    for (const auto& l : a.layers) kinds.push_back(to_string(l.kind));
-    h5::write_strings(f, "/architecture/kind", kinds);
-    h5::write(f, "/architecture/units", column<std::int32_t>(a.layers, &LayerSpec::units));
-    h5::write(f, "/architecture/kernel", column<std::int32_t>(a.layers, &LayerSpec::kernel));
-    h5::write(f, "/architecture/stride", column<std::int32_t>(a.layers, &LayerSpec::stride));
-    h5::write(f, "/architecture/pad", column<std::int32_t>(a.layers, &LayerSpec::pad));
-  }
+  write_architecture(f, a);
 
   h5::set_attr(f, "ensemble_members", static_cast<std::int64_t>(nets_.size()));
   for (std::size_t k = 0; k < nets_.size(); ++k) {
@@ -407,24 +395,7 @@ Model load_model(const std::string& path) {
     throw InputError("format_version " + std::to_string(fv) + " (this photoinj reads 1.." +
                      std::to_string(kFormatVersion) + ")");
 
-  Architecture a;
-  {
-    h5::Handle g = h5::group(f, "/architecture", false);
-    a.input = {static_cast<int>(h5::get_attr_int(g, "input_c")), static_cast<int>(h5::get_attr_int(g, "input_h")),
-               static_cast<int>(h5::get_attr_int(g, "input_w"))};
-    a.n_scalars = static_cast<int>(h5::get_attr_int(g, "n_scalars"));
-    const auto kinds = h5::read_strings(f, "/architecture/kind");
-    const auto units = h5::read<std::int32_t>(f, "/architecture/units");
-    const auto kernel = h5::read<std::int32_t>(f, "/architecture/kernel");
-    const auto stride = h5::read<std::int32_t>(f, "/architecture/stride");
-    const auto pad = h5::read<std::int32_t>(f, "/architecture/pad");
-    if (units.size() != kinds.size() || kernel.size() != kinds.size() || stride.size() != kinds.size() ||
-        pad.size() != kinds.size())
-      throw InputError("/architecture: kind, units, kernel, stride and pad differ in length");
-    for (std::size_t i = 0; i < kinds.size(); ++i)
-      a.layers.push_back({layer_kind_from_string(kinds[i]), units[i], kernel[i], stride[i], pad[i]});
-  }
-  a.shapes();  // validates
+  const Architecture a = read_architecture(f);
   // The outputs: the paper's eight in versions 1 and 2, any trainable keys in version 3.
   const auto keys = h5::read_strings(f, "/normalization/output_keys");
   check_output_keys(keys, "/normalization/output_keys");
