@@ -63,11 +63,6 @@ std::array<double, 2> parse_range(const std::string& text, const std::string& op
   return r;
 }
 
-void check_screen(const std::string& screen, const std::string& model_screen, const std::string& what) {
-  if (!screen.empty() && screen != model_screen)
-    throw InputError(what + ": the model predicts at screen '" + model_screen + "', not '" + screen + "'");
-}
-
 /// The quantities shown for a beam of the outputs `outputs`: those, then the derived ones the model can give.
 std::vector<std::string> shown_keys(const std::vector<std::string>& outputs, double particles_ref) {
   std::vector<std::string> k;
@@ -116,27 +111,11 @@ void run(const OptimizeArgs& a, const CLI::App& cmd) {
   const std::string& screen = model.record.screen;
   const bool on_tracker = a.on == "tracker";
 
-  sg::OptimizeRequest req;
-  req.output_keys = model.output_keys();
-  req.particles_ref = model.record.particles_ref;
-  req.objective = sg::Objective::parse(a.objective, "--objective");
-  check_screen(req.objective.screen, screen, "--objective '" + a.objective + "'");
-  for (const std::string& c : a.constraints) {
-    req.constraints.push_back(sg::Constraint::parse(c, "--constraint"));
-    check_screen(req.constraints.back().screen, screen, "--constraint '" + c + "'");
-  }
-  if (!a.front.empty()) {
-    req.front = sg::Objective::parse(a.front, "--front", /*allow_bare=*/true);
-    check_screen(req.front.screen, screen, "--front '" + a.front + "'");
-  }
-  auto needs_particles = [&](const std::string& key, const std::string& option) {
-    if (key == "transmission" && !(req.particles_ref > 0))
-      throw InputError(option + ": transmission needs the count of launched particles, and " + a.model +
-                       " records none (particles_ref)");
-  };
-  needs_particles(req.objective.key, "--objective");
-  for (const auto& c : req.constraints) needs_particles(c.key, "--constraint");
-  if (!req.front.key.empty()) needs_particles(req.front.key, "--front");
+  sg::RequestText text;
+  text.objective = a.objective;
+  text.constraints = a.constraints;
+  text.front = a.front;
+  sg::OptimizeRequest req = sg::model_request(model, a.model, text);
 
   // Bounds: the model's training domain unless overridden (outside it the surrogate extrapolates).
   const sg::TrainingDomain& dom = model.record.domain;

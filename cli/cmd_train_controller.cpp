@@ -37,11 +37,6 @@ struct TrainControllerArgs {
   bool quiet = false;
 };
 
-void check_screen(const std::string& screen, const std::string& model_screen, const std::string& what) {
-  if (!screen.empty() && screen != model_screen)
-    throw InputError(what + ": the model predicts at screen '" + model_screen + "', not '" + screen + "'");
-}
-
 void run(const TrainControllerArgs& a, const CLI::App& cmd) {
   using namespace photoinj;
   std::vector<NamedPath> inputs{{"--model", a.model}, {"--family", a.family}};
@@ -52,25 +47,12 @@ void run(const TrainControllerArgs& a, const CLI::App& cmd) {
   }
   const auto t0 = std::chrono::steady_clock::now();
   const sg::Model model = sg::Model::load(a.model);
-  const std::string& screen = model.record.screen;
 
   // The search that labels each image: the request of `optimize`, over the model's training domain.
-  sg::OptimizeRequest req;
-  req.output_keys = model.output_keys();
-  req.particles_ref = model.record.particles_ref;
-  req.objective = sg::Objective::parse(a.objective, "--objective");
-  check_screen(req.objective.screen, screen, "--objective '" + a.objective + "'");
-  for (const std::string& c : a.constraints) {
-    req.constraints.push_back(sg::Constraint::parse(c, "--constraint"));
-    check_screen(req.constraints.back().screen, screen, "--constraint '" + c + "'");
-  }
-  auto needs_particles = [&](const std::string& key, const std::string& option) {
-    if (key == "transmission" && !(req.particles_ref > 0))
-      throw InputError(option + ": transmission needs the count of launched particles, and " + a.model +
-                       " records none (particles_ref)");
-  };
-  needs_particles(req.objective.key, "--objective");
-  for (const auto& c : req.constraints) needs_particles(c.key, "--constraint");
+  sg::RequestText text;
+  text.objective = a.objective;
+  text.constraints = a.constraints;
+  sg::OptimizeRequest req = sg::model_request(model, a.model, text);
   const sg::TrainingDomain& dom = model.record.domain;
   if (!dom.known())
     throw InputError("--model " + a.model + ": records no training ranges, so the controller has no bounds");

@@ -243,12 +243,14 @@ class PyModel {
   py::dict optimize(const std::string& laser, const std::string& objective, const std::vector<std::string>& constraints,
                     int grid, std::optional<std::array<double, 2>> phase_range,
                     std::optional<std::array<double, 2>> solenoid_range) const {
-    surrogate::OptimizeRequest req;
-    req.output_keys = model_.output_keys();
-    req.objective = surrogate::Objective::parse(objective, "objective", /*allow_bare=*/true);
-    for (const auto& c : constraints) req.constraints.push_back(surrogate::Constraint::parse(c, "constraints"));
+    surrogate::RequestText text;
+    text.objective = objective;
+    text.constraints = constraints;
+    text.bare_objective = true;
+    text.objective_option = "objective";
+    text.constraint_option = "constraints";
+    surrogate::OptimizeRequest req = surrogate::model_request(model_, path_, text);
     req.grid = grid;
-    req.particles_ref = model_.record.particles_ref;
     const auto& d = model_.record.domain;
     req.phase_range_deg = phase_range ? *phase_range
                           : d.known() ? std::array<double, 2>{d.range[0].min, d.range[0].max}

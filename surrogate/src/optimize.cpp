@@ -329,6 +329,31 @@ std::vector<std::size_t> pareto_front(const std::vector<double>& a, const std::v
   return front;
 }
 
+OptimizeRequest model_request(const Model& model, const std::string& model_path, const RequestText& text) {
+  OptimizeRequest r;
+  r.output_keys = model.output_keys();
+  r.particles_ref = model.record.particles_ref;
+  const std::string& screen = model.record.screen;
+  auto check = [&](const std::string& key, const std::string& at, const std::string& what) {
+    if (!at.empty() && at != screen)
+      throw InputError(what + ": the model predicts at screen '" + screen + "', not '" + at + "'");
+    if (key == "transmission" && !(r.particles_ref > 0))
+      throw InputError(what + ": transmission needs the count of launched particles, and " + model_path +
+                       " records none (particles_ref)");
+  };
+  r.objective = Objective::parse(text.objective, text.objective_option, text.bare_objective);
+  check(r.objective.key, r.objective.screen, text.objective_option + " '" + text.objective + "'");
+  for (const std::string& c : text.constraints) {
+    r.constraints.push_back(Constraint::parse(c, text.constraint_option));
+    check(r.constraints.back().key, r.constraints.back().screen, text.constraint_option + " '" + c + "'");
+  }
+  if (!text.front.empty()) {
+    r.front = Objective::parse(text.front, text.front_option, /*allow_bare=*/true);
+    check(r.front.key, r.front.screen, text.front_option + " '" + text.front + "'");
+  }
+  return r;
+}
+
 OptimizeResult optimize(const OptimizeRequest& r, const Evaluator& evaluate) {
   const auto t0 = std::chrono::steady_clock::now();
   auto seconds_since = [](auto t) {

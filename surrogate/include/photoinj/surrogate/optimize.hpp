@@ -168,6 +168,20 @@ struct OptimizeResult {
   std::vector<bool> sweep_feasible;
 };
 
+/// What a user asks of the search on a model, as text: the objective "min:KEY[@SCREEN]" (a bare KEY too with
+/// bare_objective), the constraints "KEY>=V", the Pareto front's objective ("" for none); and the option names
+/// that errors cite.
+struct RequestText {
+  std::string objective, front;
+  std::vector<std::string> constraints;
+  bool bare_objective = false;
+  std::string objective_option = "--objective", constraint_option = "--constraint", front_option = "--front";
+};
+/// The request on `model` (named `model_path` in errors): the text parsed, every @SCREEN checked against the model's
+/// screen, transmission refused where the model records no launched count; output_keys and particles_ref are the
+/// model's. Bounds, grid and constraint_sigmas stay the defaults: the caller sets them.
+OptimizeRequest model_request(const Model& model, const std::string& model_path, const RequestText& text);
+
 /// Runs the search. Throws InputError for a bad request (an unknown key, transmission without particles_ref,
 /// bounds that are not min < max, grid < 2); an infeasible problem is a result, not an exception.
 OptimizeResult optimize(const OptimizeRequest& request, const Evaluator& evaluate);
