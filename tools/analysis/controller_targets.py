@@ -5,16 +5,18 @@ controller's setting, each verified by the tracker, against the tracker's own be
 
     /usr/bin/python3 tools/analysis/controller_targets.py --model MODEL.h5 [--controller C.h5] \\
         --family SCAN.toml [--images 20] [--objective min:emit_n_m] [--constraint transmission>=0.95 ...] \\
-        [--tracker-search K] [--jobs 2] --out-dir DIR [--photoinj EXE]
+        [--constraint-sigmas S] [--tracker-search K] [--jobs 2] --out-dir DIR [--photoinj EXE]
 
 For each of the first N members of the family of SCAN.toml (`photoinj render --family SCAN.toml --member K`: a
 family seed the model was not trained on):
-1. `photoinj optimize` on the surrogate (the sweep and refinement of docs/optimize.md), with its `--landscape`.
+1. `photoinj optimize` on the surrogate (the sweep and refinement of docs/optimize.md), with its `--landscape`
+   (and `--constraint-sigmas S`: each constraint held at the mean less S calibrated uncertainties).
 2. The tracker at that optimum, then the tracker's own best near it: a sweep on a 2.5 deg x 0.025 lattice through
    the optimum, first its 3 x 3 block, then while the best tracked point lies on the edge of what was tracked,
    the 3 x 3 block around that best (a pattern search on the lattice, inside the search bounds). The tracker's
    best is the best feasible objective of every point tracked for that image (the lattice, the surrogate's optimum,
-   the controller's setting and, with --tracker-search, the tracker-only search's optimum).
+   the controller's setting, with --tracker-search the tracker-only search's optimum, and every track of that image
+   already in DIR's tracks.jsonl, e.g. from a run with other search settings).
 3. With --controller: `photoinj control` (its setting and its wall time per image), tracked.
 4. For the first K images (--tracker-search K): `photoinj optimize --on tracker`, the search a user without a
    surrogate has, for its wall time against the surrogate's.
@@ -106,6 +108,10 @@ class Tracker:
         v = beam_values(j, self.screen, self.t["particles"])
         return {"laser": laser, "phase_deg": round(p, 6), "solenoid": round(s, 6), "beam": v, "wall_s": j["wall_s"]}
 
+    def of_laser(self, laser):
+        """Every cached track of one laser."""
+        return [r for (l, _, _), r in self.cache.items() if l == laser]
+
     def many(self, laser, settings):
         todo = [(p, s) for p, s in settings if self.key(laser, p, s) not in self.cache]
         with concurrent.futures.ThreadPoolExecutor(self.jobs) as ex:
@@ -174,6 +180,7 @@ def main():
     ap.add_argument("--images", type=int, default=20)
     ap.add_argument("--objective", default="min:emit_n_m")
     ap.add_argument("--constraint", action="append", default=None)
+    ap.add_argument("--constraint-sigmas", type=float, default=0.0, metavar="S")
     ap.add_argument("--tracker-search", type=int, default=1, metavar="K")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--out-dir", required=True)
@@ -197,7 +204,8 @@ def main():
         laser = run([a.photoinj, "render", "--family", a.family, "--member", str(k), "--out", png]).strip()
         base = os.path.join(a.out_dir, f"member{k:03d}")
         # --verify (five tracks) once, for the tracker settings of the model's training scan.
-        opt = run_json([a.photoinj, "optimize", "--model", a.model, "--laser", laser, *req, "--json",
+        sigmas = ["--constraint-sigmas", str(a.constraint_sigmas)] if a.constraint_sigmas else []
+        opt = run_json([a.photoinj, "optimize", "--model", a.model, "--laser", laser, *req, *sigmas, "--json",
                         "--landscape", base + "_landscape.csv"] + (["--verify"] if tracker is None else []))
         with open(base + "_optimize.json", "w") as f:
             json.dump(opt, f, indent=1)
@@ -239,6 +247,8 @@ def main():
                 tp, ts = t["optimum"]["phase_deg"], t["optimum"]["solenoid"]
                 tracked.append(tracker.many(laser, [(tp, ts)])[0])
                 row["tracker_search"].update(phase_deg=tp, solenoid=ts)
+        seen = {(r["phase_deg"], r["solenoid"]) for r in tracked}
+        tracked += [r for r in tracker.of_laser(laser) if (r["phase_deg"], r["solenoid"]) not in seen]
         feas = feasible_costs(enumerate(tracked), objective, constraints)
         sv, sfeas = objective_of(surrogate_at_opt["beam"], objective, constraints)
         row["surrogate"].update(tracked=sv if sense == "min" else -sv, tracked_feasible=sfeas)
@@ -276,7 +286,7 @@ def main():
 
     ok = [r for r in rows if "tracker_best" in r]
     summary = {"model": a.model, "controller": a.controller, "family": a.family, "objective": a.objective,
-               "constraints": constraints_text, "lattice_steps": [PHASE_STEP_DEG, SOLENOID_STEP],
+               "constraints": constraints_text, "constraint_sigmas": a.constraint_sigmas, "lattice_steps": [PHASE_STEP_DEG, SOLENOID_STEP],
                "tracker_settings": tracker.t if tracker else None, "images": rows}
     if ok:
         sr = sorted(r["surrogate"]["ratio"] for r in ok)
