@@ -302,17 +302,8 @@ Index n_slices_of(Index total, Index slice) { return (total + slice - 1) / slice
 }  // namespace
 
 template <class T>
-void Network<T>::predict(const Mat<T>& images, const Mat<T>& scalars, Mat<T>& out) const {
-  const Index B = images.cols();
-  if (images.rows() != input_size() || (n_scalars() > 0 && (scalars.rows() != n_scalars() || scalars.cols() != B)))
-    throw Error("Network::predict: input shapes do not match the architecture");
-  out.resize(n_outputs(), B);
-  const Index S = kPredictSlice, n_slices = n_slices_of(B, S);
-  auto run = [&](Index s, Workspace& ws) {
-    const Index i0 = s * S, n = std::min(S, B - i0);
-    const T* sc = n_scalars() > 0 ? scalars.data() + i0 * n_scalars() : nullptr;
-    out.middleCols(i0, n) = forward(images.data() + i0 * input_size(), sc, n, ws);
-  };
+template <class Run>
+void Network<T>::for_each_slice(Index n_slices, const Run& run) const {
   if (n_slices <= 1 || omp_get_max_threads() == 1 || omp_in_parallel()) {
     auto ws = acquire();
     for (Index s = 0; s < n_slices; ++s) run(s, *ws);
@@ -326,6 +317,21 @@ void Network<T>::predict(const Mat<T>& images, const Mat<T>& scalars, Mat<T>& ou
     for (Index s = 0; s < n_slices; ++s) run(s, *ws);
     release(std::move(ws));
   }
+}
+
+template <class T>
+void Network<T>::predict(const Mat<T>& images, const Mat<T>& scalars, Mat<T>& out) const {
+  const Index B = images.cols();
+  if (images.rows() != input_size() || (n_scalars() > 0 && (scalars.rows() != n_scalars() || scalars.cols() != B)))
+    throw Error("Network::predict: input shapes do not match the architecture");
+  out.resize(n_outputs(), B);
+  const Index S = kPredictSlice, n_slices = n_slices_of(B, S);
+  auto run = [&](Index s, Workspace& ws) {
+    const Index i0 = s * S, n = std::min(S, B - i0);
+    const T* sc = n_scalars() > 0 ? scalars.data() + i0 * n_scalars() : nullptr;
+    out.middleCols(i0, n) = forward(images.data() + i0 * input_size(), sc, n, ws);
+  };
+  for_each_slice(n_slices, run);
 }
 
 template <class T>
@@ -389,19 +395,7 @@ void Network<T>::predict_from_features(const Mat<T>& features, const Mat<T>& sca
     const Mat<T> x = features.replicate(1, n);
     out.middleCols(i0, n) = run_layers(head, layers_.size(), x, ws);
   };
-  if (n_slices <= 1 || omp_get_max_threads() == 1 || omp_in_parallel()) {
-    auto ws = acquire();
-    for (Index s = 0; s < n_slices; ++s) run(s, *ws);
-    release(std::move(ws));
-    return;
-  }
-#pragma omp parallel
-  {
-    auto ws = acquire();
-#pragma omp for schedule(dynamic, 1)
-    for (Index s = 0; s < n_slices; ++s) run(s, *ws);
-    release(std::move(ws));
-  }
+  for_each_slice(n_slices, run);
 }
 
 template <class T>
@@ -471,19 +465,7 @@ T Network<T>::loss_gradient(const Mat<T>& images, const Mat<T>& scalars, const M
     backward(diff.data(), ws, G.col(s).data());
   };
   const bool parallel = n_slices > 1 && omp_get_max_threads() > 1 && !omp_in_parallel();
-  if (!parallel) {
-    auto ws = acquire();
-    for (Index s = 0; s < n_slices; ++s) run(s, *ws);
-    release(std::move(ws));
-  } else {
-#pragma omp parallel
-    {
-      auto ws = acquire();
-#pragma omp for schedule(dynamic, 1)
-      for (Index s = 0; s < n_slices; ++s) run(s, *ws);
-      release(std::move(ws));
-    }
-  }
+  for_each_slice(n_slices, run);
   grad.resize(P);
   // Fixed-order reduction over slices; parallel over parameter blocks, which does not change any element's sum.
   const Index chunk = 4096, n_chunks = n_slices_of(P, chunk);

@@ -198,6 +198,11 @@ class Network {
   /// Layers [first, last) on x in ws; the last one's output, owned by ws.
   const Mat<T>& run_layers(std::size_t first, std::size_t last, const Eigen::Ref<const Mat<T>>& x, Workspace& ws) const;
   void release(std::unique_ptr<Workspace> ws) const;
+  /// run(s, workspace) for the slices s = 0..n_slices-1 of a batch: in parallel over the slices, one pooled
+  /// workspace per thread, or serially (one workspace) for a single slice, one thread or inside a parallel region.
+  /// Each slice's result depends on that slice alone, so the output does not depend on the thread count.
+  template <class Run>
+  void for_each_slice(Index n_slices, const Run& run) const;
   Architecture arch_;
   std::vector<Shape> shapes_;
   std::vector<ParamBlock> blocks_;
