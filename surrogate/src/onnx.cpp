@@ -88,6 +88,30 @@ std::string numbered(const char* stem, std::size_t k, const char* suffix = "") {
 
 /// One network on "image_normalized" and "scalars_normalized"; names (nodes, weights) start with `prefix`.
 /// Returns the name of its standardized output.
+/// A model proto with photoinj's header: IR version, producer, `domain` ("photoinj.surrogate", ...), the doc
+/// string and the one operator set (opset 13, the default domain).
+onnx::ModelProto model_proto(const std::string& domain, const std::string& doc) {
+  onnx::ModelProto m;
+  m.set_ir_version(kIrVersion);
+  m.set_producer_name("photoinj");
+  m.set_producer_version(photoinj::version());
+  m.set_domain(domain);
+  m.set_model_version(1);
+  m.set_doc_string(doc);
+  onnx::OperatorSetIdProto* op = m.add_opset_import();
+  op->set_domain("");
+  op->set_version(kOpset);
+  return m;
+}
+
+/// Serializes `m` to `path`, written beside and renamed, every write and the close checked
+/// (photoinj/common/output.hpp).
+void save_proto(const onnx::ModelProto& m, const std::string& path) {
+  std::string bytes;
+  if (!m.SerializeToString(&bytes)) throw Error(path + ": cannot serialize the ONNX model");
+  write_atomically(path, [&](const std::string& tmp) { write_text_file(tmp, bytes); });
+}
+
 std::string add_network(onnx::GraphProto* g, const Network<float>& net, const std::string& prefix) {
   const Architecture& a = net.architecture();
   const Vec<float>& p = net.params();
@@ -129,23 +153,16 @@ void write_onnx(const Model& model, const std::string& path) {
   const Architecture& a = model.architecture();
   const Normalization& nm = model.normalization();
 
-  onnx::ModelProto m;
-  m.set_ir_version(kIrVersion);
-  m.set_producer_name("photoinj");
-  m.set_producer_version(photoinj::version());
-  m.set_domain("photoinj.surrogate");
-  m.set_model_version(1);
-  m.set_doc_string("photoinj CNN surrogate of screen '" + model.record.screen + "' (" + a.str() +
-                   "): inputs image [batch,1,H,W] as in the dataset's /images and scalars [batch,2] = phase_deg, "
-                   "solenoid (raw); output params [batch," +
-                   std::to_string(model.n_outputs()) + "] in physical units, row b from the inputs' row b" +
-                   (model.n_members() > 1 ? ", the mean of an ensemble of " + std::to_string(model.n_members()) +
-                                                " networks, and params_std [batch," +
-                                                std::to_string(model.n_outputs()) + "], their standard deviation"
-                                          : std::string()));
-  onnx::OperatorSetIdProto* op = m.add_opset_import();
-  op->set_domain("");
-  op->set_version(kOpset);
+  onnx::ModelProto m =
+      model_proto("photoinj.surrogate",
+                  "photoinj CNN surrogate of screen '" + model.record.screen + "' (" + a.str() +
+                      "): inputs image [batch,1,H,W] as in the dataset's /images and scalars [batch,2] = phase_deg, "
+                      "solenoid (raw); output params [batch," +
+                      std::to_string(model.n_outputs()) + "] in physical units, row b from the inputs' row b" +
+                      (model.n_members() > 1 ? ", the mean of an ensemble of " + std::to_string(model.n_members()) +
+                                                   " networks, and params_std [batch," +
+                                                   std::to_string(model.n_outputs()) + "], their standard deviation"
+                                             : std::string()));
   std::string keys;
   for (const auto& k : model.output_keys()) keys += (keys.empty() ? "" : ",") + k;
   metadata(m, "output_keys", keys);
@@ -321,27 +338,16 @@ void write_onnx(const Model& model, const std::string& path) {
     }
   }
 
-  std::string bytes;
-  if (!m.SerializeToString(&bytes)) throw Error(path + ": cannot serialize the ONNX model");
-  // Written beside and renamed, every write and the close checked (photoinj/common/output.hpp).
-  write_atomically(path, [&](const std::string& tmp) { write_text_file(tmp, bytes); });
+  save_proto(m, path);
 }
 
 void write_controller_onnx(const Controller& c, const std::string& path) {
   const Architecture& a = c.architecture();
   const ControllerNormalization& nm = c.normalization();
-  onnx::ModelProto m;
-  m.set_ir_version(kIrVersion);
-  m.set_producer_name("photoinj");
-  m.set_producer_version(photoinj::version());
-  m.set_domain("photoinj.controller");
-  m.set_model_version(1);
-  m.set_doc_string("photoinj neural controller (" + a.str() + ") for " + c.record.objective +
-                   ": input image [batch,1,H,W] as in a dataset's /images; output settings [batch,2] = phase_deg, "
-                   "solenoid in physical units, row b from the image's row b");
-  onnx::OperatorSetIdProto* op = m.add_opset_import();
-  op->set_domain("");
-  op->set_version(kOpset);
+  onnx::ModelProto m = model_proto(
+      "photoinj.controller", "photoinj neural controller (" + a.str() + ") for " + c.record.objective +
+                                 ": input image [batch,1,H,W] as in a dataset's /images; output settings "
+                                 "[batch,2] = phase_deg, solenoid in physical units, row b from the image's row b");
   metadata(m, "setting_keys", "phase_deg,solenoid");
   metadata(m, "objective", c.record.objective);
   std::string cons;
@@ -371,10 +377,7 @@ void write_controller_onnx(const Controller& c, const std::string& path) {
   add_initializer(g, "setting_mean", {2}, std::vector<double>(nm.setting_mean.begin(), nm.setting_mean.end()));
   add_node(g, "Mul", {y, "setting_std"}, "settings_scaled");
   add_node(g, "Add", {"settings_scaled", "setting_mean"}, "settings");
-
-  std::string bytes;
-  if (!m.SerializeToString(&bytes)) throw Error(path + ": cannot serialize the ONNX model");
-  write_atomically(path, [&](const std::string& tmp) { write_text_file(tmp, bytes); });
+  save_proto(m, path);
 }
 
 }  // namespace photoinj::surrogate

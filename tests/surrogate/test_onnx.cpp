@@ -13,6 +13,7 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <iterator>
 #include <map>
 #include <vector>
 
@@ -179,6 +180,35 @@ TEST(Onnx, OpenCvMatchesPredictOfATrainedModel) {
   write_onnx(m, path);
   const double worst = compare_with_opencv(m, path, 6);
   std::printf("  trained network: largest difference OpenCV - predict %.2e (of the parameter's scale)\n", worst);
+}
+
+TEST(Onnx, OpenCvMatchesAModelOfOtherOutputs) {
+  // A model of the centroid and the emittances ([targets] outputs): `params` is [batch, 6] in the model's order,
+  // the metadata names the keys, and OpenCV's values are predict's (compare_with_opencv checks the width too).
+  const auto dir = pt::temp_dir("surrogate_onnx_keys");
+  const std::string data = (dir / "d.h5").string();
+  pt::SyntheticSpec spec = pt::small_spec(2, 0, pt::range_inclusive(-30, 50, 20), pt::range_inclusive(0.6, 1.4, 0.4));
+  spec.lasers.push_back({false, 0.6e-3, 0, 0, 0.4e-3, -0.2e-3});
+  spec.write_centroid = true;
+  pt::write_synthetic(data, spec);
+  const std::vector<std::string> keys{"mean_x_m", "mean_y_m", "mean_xp_rad", "mean_yp_rad", "emit_nx_m", "emit_ny_m"};
+  const Dataset d = Dataset::read(data, "gun_exit", keys);
+  TrainInputs in;
+  in.data = &d;
+  in.config.epochs = 3;
+  in.config.log_every = 0;
+  in.config.split.test = "none";
+  in.config.targets.outputs = keys;
+  in.config.model.net.conv_filters = {4, 4, 3};
+  in.config.model.net.dense = {16, 12};
+  const Model m = train(in);
+  const std::string path = (dir / "m.onnx").string();
+  write_onnx(m, path);
+  compare_with_opencv(m, path, 4);
+  // Protobuf stores a string's bytes as they are: the metadata value appears verbatim in the file.
+  std::ifstream f(path, std::ios::binary);
+  const std::string bytes((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+  EXPECT_NE(bytes.find("mean_x_m,mean_y_m,mean_xp_rad,mean_yp_rad,emit_nx_m,emit_ny_m"), std::string::npos);
 }
 
 TEST(Onnx, OpenCvMatchesPredictOtherLayerOptions) {
