@@ -156,6 +156,28 @@ def test_model_predict_equals_the_command_line(tiny_model):
         m.predict(np.zeros((1, 16, 16), dtype=np.float32), [0.0], [1.0])
 
 
+def test_a_model_of_the_centroid_names_its_columns(tiny_model):
+    # A model trained on other outputs ([targets] outputs) predicts those, in that order, as the command line does.
+    d = tiny_model.parent
+    (d / "centroid.toml").write_text('epochs = 3\nlog_every = 0\n[split]\ntest = "none"\n'
+                                     '[targets]\noutputs = ["mean_x_m", "mean_y_m", "emit_nx_m"]\n')
+    r = subprocess.run([EXE, "train", "--data", str(d / "data.h5"), "--screen", "gun_exit", "--out",
+                        str(d / "centroid.h5"), "--config", str(d / "centroid.toml")], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    m = photoinj.Model(d / "centroid.h5")
+    assert m.output_keys == ("mean_x_m", "mean_y_m", "emit_nx_m")
+    assert set(m.output_keys) <= set(photoinj.trainable_output_keys)
+    p = m.predict(photoinj.render("tophat:r=1.1mm", size=32, fov=m.fov_m), 5.0, 1.05)
+    assert p["mean"].shape == (1, 3) and p["impossible"].shape == (1, 3) and p["keys"] == m.output_keys
+    cli = cli_json("predict", "--model", str(d / "centroid.h5"), "--laser", "tophat:r=1.1mm", "--phase", "5",
+                   "--solenoid", "1.05", "--json")
+    for j, key in enumerate(m.output_keys):
+        assert math.isclose(p["mean"][0, j], cli[key], rel_tol=1e-12, abs_tol=1e-300), key
+    assert "n_particles" not in cli
+    with pytest.raises(photoinj.InputError, match="not predicted"):
+        m.optimize("tophat:r=1.1mm", "min:beta_x_m", grid=5)
+
+
 def test_evaluator_is_a_function_of_the_settings(tiny_model):
     # The optimizer's view: a dict of variables in, a dict of outputs out, equal to Model.predict on the image.
     f = photoinj.evaluator(tiny_model, "tophat:r=1.1mm")
