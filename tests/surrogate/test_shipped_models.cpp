@@ -41,7 +41,8 @@ const fs::path kData = photoinj::testing::source_dir() / "data";
 
 TEST(ShippedModels, FilesAreTheRecordedOnesAndTheModelNamesItsDataset) {
   const auto sums = checksums(kModels / "SHA256SUMS");
-  for (const char* f : {"gun_exit.h5", "gun_exit.onnx", "gun_exit_controller.h5", "gun_exit_controller.onnx"}) {
+  for (const char* f : {"gun_exit.h5", "gun_exit.onnx", "gun_exit_controller.h5", "gun_exit_controller.onnx",
+                        "gun_exit_centroid.h5", "gun_exit_centroid.onnx"}) {
     ASSERT_TRUE(fs::exists(kModels / f)) << f;
     ASSERT_TRUE(sums.count(f)) << f << " is not in models/SHA256SUMS";
     EXPECT_EQ(sha256_file((kModels / f).string()), sums.at(f)) << f;
@@ -79,13 +80,13 @@ TEST(ShippedModels, GunExitMeetsItsValidationFigures) {
   }
 }
 
-// The ONNX graph (normalization, five networks, their mean) read by OpenCV's dnn gives predict's mean for the first
-// validation points to float precision: 1e-5 of the value (or of the output's training std where the value is
-// near zero), the float network's rounding.
-TEST(ShippedModels, GunExitOnnxComputesWhatTheModelComputes) {
-  const Model m = Model::load((kModels / "gun_exit.h5").string());
-  const Dataset data = Dataset::read((kData / "gun_sampled.h5").string(), "gun_exit");
-  cv::dnn::Net net = cv::dnn::readNetFromONNX((kModels / "gun_exit.onnx").string());
+/// The ONNX file of a shipped model read by OpenCV's dnn gives predict's mean for the first validation points to
+/// float precision: 1e-5 of the value (or of the output's training std where the value is near zero), the float
+/// network's rounding.
+void expect_onnx_computes_the_model(const std::string& model_file, const std::string& onnx_file) {
+  const Model m = Model::load((kModels / model_file).string());
+  const Dataset data = Dataset::read((kData / "gun_sampled.h5").string(), "gun_exit", m.output_keys());
+  cv::dnn::Net net = cv::dnn::readNetFromONNX((kModels / onnx_file).string());
   ASSERT_FALSE(net.empty());
   const int H = m.image_height(), W = m.image_width();
   for (std::size_t n = 0; n < 8; ++n) {
@@ -103,8 +104,38 @@ TEST(ShippedModels, GunExitOnnxComputesWhatTheModelComputes) {
     ASSERT_EQ(out.total(), m.n_outputs());
     for (std::size_t k = 0; k < m.n_outputs(); ++k) {
       const double scale = std::max(std::abs(want[k]), m.normalization().output_std[k]);
-      EXPECT_LE(std::abs(double(out.ptr<float>()[k]) - want[k]) / scale, 1e-5) << m.output_keys()[k] << " point " << i;
+      EXPECT_LE(std::abs(double(out.ptr<float>()[k]) - want[k]) / scale, 1e-5)
+          << model_file << " " << m.output_keys()[k] << " point " << i;
     }
+  }
+}
+
+// The ONNX graphs (normalization, the members, their mean) compute what the models compute.
+TEST(ShippedModels, OnnxFilesComputeWhatTheModelsCompute) {
+  expect_onnx_computes_the_model("gun_exit.h5", "gun_exit.onnx");
+  expect_onnx_computes_the_model("gun_exit_centroid.h5", "gun_exit_centroid.onnx");
+}
+
+// The centroid model (beam alignment): its validation MAE measured 0.40-0.46% of each centroid key's range (2.4-2.5
+// um, 11-13 urad; docs/results.md), 5-6% of a position-blind predictor's. The bound, 0.55%, is that plus the
+// 400-point split's sampling spread (~8% of the MAE) and a margin; coverage within 2u in [0.90, 0.98].
+TEST(ShippedModels, GunExitCentroidMeetsItsValidationFigures) {
+  const Model m = Model::load((kModels / "gun_exit_centroid.h5").string());
+  const std::vector<std::string> keys{"mean_x_m", "mean_y_m", "mean_xp_rad", "mean_yp_rad"};
+  ASSERT_EQ(m.output_keys(), keys);
+  EXPECT_EQ(m.n_members(), 3u);
+  EXPECT_TRUE(m.calibrated());
+  const std::string data_path = (kData / "gun_sampled.h5").string();
+  EXPECT_EQ(m.record.data_sha256, checksums(kData / "SHA256SUMS").at("gun_sampled.h5"));
+  const Dataset data = Dataset::read(data_path, "gun_exit", keys);
+  const Evaluation e = evaluate(m, data, sha256_file(data_path));
+  const SplitStats& val = e.splits.at(1);
+  ASSERT_EQ(val.name, "validation");
+  ASSERT_EQ(val.points.size(), 400u);
+  for (std::size_t k = 0; k < keys.size(); ++k) {
+    EXPECT_LE(val.params[k].mae_pct_of_range, 0.55) << keys[k];
+    EXPECT_GE(val.params[k].within_2_uncertainty, 0.90) << keys[k];
+    EXPECT_LE(val.params[k].within_2_uncertainty, 0.98) << keys[k];
   }
 }
 
