@@ -502,7 +502,8 @@ Model train(const TrainInputs& in) {
   }
   if (cfg.augment.quarter_turn > 0 && in.on_info)
     in.on_info("quarter turns: probability " + std::to_string(cfg.augment.quarter_turn) +
-               " per training sample and epoch, image turned by 90 degrees and x, y targets exchanged");
+               " per training sample and epoch, image turned by 90 degrees and the targets with it "
+               "(x and y exchanged, the centroid turned as a vector)");
   const MemberContext ctx{in, cfg, splits, gather, val, partners, t0};
 
   const int K = cfg.ensemble;
