@@ -9,6 +9,7 @@
 #include <limits>
 #include <set>
 #include <sstream>
+#include <type_traits>
 
 #include "photoinj/common/config.hpp"
 #include "photoinj/common/error.hpp"
@@ -37,6 +38,22 @@ FieldEB Beamline::field(double x, double y, double z, double t) const {
           if (z >= el.z_min() && z <= el.z_max()) sum += el.field(x, y, z, t);
         },
         e);
+  }
+  return sum;
+}
+
+FieldEB Beamline::field(double x, double y, double z, double t, const double* rf_cos_sin) const {
+  FieldEB sum;
+  for (std::size_t k = 0; k < elements.size(); ++k) {
+    std::visit(
+        [&](const auto& el) {
+          if (!(z >= el.z_min() && z <= el.z_max())) return;
+          if constexpr (std::is_same_v<std::decay_t<decltype(el)>, RFCavity>)
+            sum += el.field_phased(x, y, z, rf_cos_sin[2 * k], rf_cos_sin[2 * k + 1]);
+          else
+            sum += el.field(x, y, z, t);
+        },
+        elements[k]);
   }
   return sum;
 }

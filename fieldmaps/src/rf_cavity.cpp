@@ -9,7 +9,16 @@
 
 namespace photoinj::fieldmaps {
 
+double RFCavity::omega_rad_per_s() const { return 2.0 * constants::pi * frequency_Hz; }
+
 FieldEB RFCavity::field(double x, double y, double z, double t) const {
+  const double zl = z - z_origin_m;
+  if (zl < profile.z_min() || zl > profile.z_max()) return {};
+  const double ph = omega_rad_per_s() * t + phase_rad;
+  return field_phased(x, y, z, std::cos(ph), std::sin(ph));
+}
+
+FieldEB RFCavity::field_phased(double x, double y, double z, double c, double s) const {
   const double zl = z - z_origin_m;
   if (zl < profile.z_min() || zl > profile.z_max()) return {};
   // On axis Ez = E0 e(z) cos(w t + phi). Solving the wave equation for the m = 0 mode in powers of r (the expansion
@@ -20,10 +29,8 @@ FieldEB RFCavity::field(double x, double y, double z, double t) const {
   // div E = 0 and the radial Ampere-Maxwell equation hold exactly; Faraday and the axial Ampere-Maxwell equation
   // hold up to the O(r^3) / O(r^4) terms not kept.
   const AxisDerivs d = profile.eval(zl);
-  const double w = 2.0 * constants::pi * frequency_Hz;
+  const double w = omega_rad_per_s();
   const double k2 = w * w / (constants::c_m_per_s * constants::c_m_per_s);
-  const double ph = w * t + phase_rad;
-  const double c = std::cos(ph), s = std::sin(ph);
   const double r2 = x * x + y * y;
   const double E0 = peak_field_V_per_m;
   const double lap = d.d2 + k2 * d.f;  // e'' + k^2 e

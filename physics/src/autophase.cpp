@@ -135,6 +135,24 @@ AutophaseResult autophase(fieldmaps::Beamline& beamline, double gun_phase_deg, c
         phi = phi0;
         e_brent = e_grid;
       }
+      // Polish. Near its flat top the energy is its maximum less E (dphi)^2 / 2, and the integration's error
+      // (~1e-9 of E at the default tolerances, changing in steps as the step sequence does) makes every phase within
+      // sqrt(2e-9) rad (~3e-3 deg) of the crest look alike: Brent's tolerance is below that floor, and what it
+      // returns moves by ~3e-3 deg with the tolerances or the rounding of the fields. The vertex of the parabola
+      // through the energies at phi and phi +- d (d = 0.1 deg) is far less sensitive: an error e in the energies
+      // moves it by ~e / (E d) (~2e-5 deg), and the curve's asymmetry biases it by ~d^2 / 2 (~1e-4 deg).
+      {
+        const double d = deg_to_rad(0.1);
+        const double em = energy(phi - d), ep = energy(phi + d);
+        const double curvature = 2.0 * e_brent - em - ep;
+        if (em > 0.0 && ep > 0.0 && curvature > 0.0) {
+          const double shift = 0.5 * d * (ep - em) / curvature;
+          if (std::abs(shift) < d) {
+            phi += shift;
+            e_brent = energy(phi);
+          }
+        }
+      }
       cp.crest_rad = wrap(phi);
       cp.crest_energy_MeV = e_brent * 1e-6;
       cp.autophased = true;

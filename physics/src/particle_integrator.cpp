@@ -121,6 +121,11 @@ class ErkStepper final : public Stepper {
     ERKStepGetLastStep(mem_.get(), &h);
     return h;
   }
+  double next_step() override {
+    double h = 0;
+    ERKStepGetCurrentStep(mem_.get(), &h);
+    return h;
+  }
   void add_stats(SolverStats& s) override {
     long nst = 0, natt = 0, nfe = 0, netf = 0;
     ERKStepGetNumSteps(mem_.get(), &nst);
@@ -202,6 +207,11 @@ class CvodeAdamsStepper final : public Stepper {
     CVodeGetLastStep(mem_.get(), &h);
     return h;
   }
+  double next_step() override {
+    double h = 0;
+    CVodeGetCurrentStep(mem_.get(), &h);
+    return h;
+  }
   void add_stats(SolverStats& s) override {
     long nst = 0, nfe = 0, netf = 0;
     CVodeGetNumSteps(mem_.get(), &nst);
@@ -261,8 +271,35 @@ void lose(Member& m, Status why, const double* ys, double tau_m) {
 
 }  // namespace
 
+void GroupRhs::init_rf(const fieldmaps::Beamline& bl, std::size_t capacity) {
+  const std::size_t ne = bl.elements.size();
+  rf_omega.assign(ne, 0.0);
+  for (std::size_t k = 0; k < ne; ++k)
+    if (const auto* cav = std::get_if<fieldmaps::RFCavity>(&bl.elements[k])) rf_omega[k] = cav->omega_rad_per_s();
+  rf_member_cs.assign(2 * ne * capacity, 0.0);
+  rf_now.assign(2 * ne, 0.0);
+  rf_phased.assign(2 * ne, 0.0);
+}
+
+void GroupRhs::set_rf_member(std::size_t i, double offset) {
+  const std::size_t ne = rf_omega.size();
+  double* m = &rf_member_cs[2 * ne * i];
+  for (std::size_t k = 0; k < ne; ++k) {
+    if (rf_omega[k] == 0.0) continue;
+    const double ph = rf_omega[k] * offset + std::get<fieldmaps::RFCavity>(beamline->elements[k]).phase_rad;
+    m[2 * k] = std::cos(ph);
+    m[2 * k + 1] = std::sin(ph);
+  }
+}
+
 int GroupRhs::eval(double tau, const double* y, double* ydot) {
   const double sigma = tau / c;
+  const std::size_t ne = rf_omega.size();
+  for (std::size_t k = 0; k < ne; ++k)
+    if (rf_omega[k] != 0.0) {
+      rf_now[2 * k] = std::cos(rf_omega[k] * sigma);
+      rf_now[2 * k + 1] = std::sin(rf_omega[k] * sigma);
+    }
   for (std::size_t i = 0; i < frozen.size(); ++i) {
     const double* s = y + S * i;
     double* d = ydot + S * i;
@@ -275,7 +312,14 @@ int GroupRhs::eval(double tau, const double* y, double* ydot) {
     if (!std::isfinite(gamma) || !std::isfinite(s[0]) || !std::isfinite(s[1]) || !std::isfinite(s[2]))
       return 1;  // recoverable: the integrator retries with a smaller step
     const double bx = ux / gamma, by = uy / gamma, bz = uz / gamma;
-    fieldmaps::FieldEB f = beamline->field(s[0], s[1], s[2], sigma + offset_s[i]);
+    const double* m = &rf_member_cs[2 * ne * i];
+    for (std::size_t k = 0; k < ne; ++k)
+      if (rf_omega[k] != 0.0) {
+        const double cn = rf_now[2 * k], sn = rf_now[2 * k + 1], cm = m[2 * k], sm = m[2 * k + 1];
+        rf_phased[2 * k] = cn * cm - sn * sm;
+        rf_phased[2 * k + 1] = sn * cm + cn * sm;
+      }
+    fieldmaps::FieldEB f = beamline->field(s[0], s[1], s[2], sigma + offset_s[i], rf_phased.data());
     if (any_held) {
       const double* h = &held_eb[6 * i];
       f.E[0] += h[0];
@@ -284,6 +328,16 @@ int GroupRhs::eval(double tau, const double* y, double* ydot) {
       f.B[0] += h[3];
       f.B[1] += h[4];
       f.B[2] += h[5];
+      if (any_slope) {
+        const double* g = &held_slope[6 * i];
+        const double dt = sigma + offset_s[i] - held_t0_s[i];
+        f.E[0] += dt * g[0];
+        f.E[1] += dt * g[1];
+        f.E[2] += dt * g[2];
+        f.B[0] += dt * g[3];
+        f.B[1] += dt * g[4];
+        f.B[2] += dt * g[5];
+      }
     }
     d[0] = bx;
     d[1] = by;
@@ -309,6 +363,9 @@ GroupIntegrator::GroupIntegrator(const fieldmaps::Beamline& beamline, const Trac
   rhs_.offset_s.assign(capacity_, 0.0);
   rhs_.frozen.assign(capacity_, 1);
   rhs_.held_eb.assign(6 * capacity_, 0.0);
+  rhs_.init_rf(beamline_, capacity_);
+  rhs_.held_slope.assign(6 * capacity_, 0.0);
+  rhs_.held_t0_s.assign(capacity_, 0.0);
   stepper_ = make_stepper(config_, rhs_, capacity_);
   y_.assign(S * capacity_, 0.0);
   yprev_ = ywork_ = y_;
@@ -402,11 +459,18 @@ std::size_t GroupIntegrator::load(std::vector<Member>& members, const AdvanceReq
   std::fill(y_.begin(), y_.end(), 0.0);
   std::size_t moving = 0;
   rhs_.any_held = false;
+  rhs_.any_slope = false;
   for (std::size_t i = 0; i < n; ++i) {
     Member& m = members[i];
     rhs_.offset_s[i] = m.offset_s;
     rhs_.any_held = rhs_.any_held || m.held_eb != nullptr;
-    for (std::size_t j = 0; j < 6; ++j) rhs_.held_eb[6 * i + j] = m.held_eb ? m.held_eb[j] : 0.0;
+    rhs_.any_slope = rhs_.any_slope || (m.held_eb != nullptr && m.held_slope != nullptr);
+    for (std::size_t j = 0; j < 6; ++j) {
+      rhs_.held_eb[6 * i + j] = m.held_eb ? m.held_eb[j] : 0.0;
+      rhs_.held_slope[6 * i + j] = (m.held_eb && m.held_slope) ? m.held_slope[j] : 0.0;
+    }
+    rhs_.held_t0_s[i] = m.held_t0_s;
+    rhs_.set_rf_member(i, m.offset_s);
     to_block(*m.p, &y_[S * i]);
     if (!m.p->alive()) continue;
     if (aperture_excess(&y_[S * i]) > 0.0) {  // already outside the aperture where it starts
@@ -577,6 +641,12 @@ void GroupIntegrator::advance(std::vector<Member>& members, const AdvanceRequest
   ++stats_.groups;
   double tau = tau0;
   std::size_t watched = moving;  // members advanced by the next step
+  // The step carried to the next advance: the controller's last proposal that the stop time did not cut; when there
+  // is none (the interval ends before the step the fields allow, as in a drift) twice the
+  // largest step taken, so that the next advance probes a longer step (a too long one fails the error test once and
+  // the controller shortens it). Carrying the last, cut, step instead would start every following interval with a
+  // sliver and one step more; carrying the first step would never let it grow.
+  double h_proposed = 0.0, h_largest = 0.0;
   while (true) {
     yprev_ = y_;
     const double tau_prev = tau;
@@ -590,6 +660,11 @@ void GroupIntegrator::advance(std::vector<Member>& members, const AdvanceRequest
     }
     ++state.steps;
     stats_.particle_steps += static_cast<std::int64_t>(watched);
+    h_largest = std::max(h_largest, std::abs(stepper_->last_step()));
+    if (tau < tau_stop) {
+      const double p = std::abs(stepper_->next_step());
+      if (p < 0.999 * (tau_stop - tau)) h_proposed = p;  // (else it is the remainder: cut to the stop time)
+    }
     bool froze = false;
     std::size_t still = 0;
     for (std::size_t i = 0; i < n; ++i) {
@@ -606,7 +681,7 @@ void GroupIntegrator::advance(std::vector<Member>& members, const AdvanceRequest
     if (froze) stepper_->reset(tau, y_.data());
   }
   store_moving(members, request, tau);
-  state.h_m = std::abs(stepper_->last_step());
+  state.h_m = h_proposed > 0.0 ? h_proposed : 2.0 * h_largest;
   stepper_->add_stats(stats_);
 }
 

@@ -36,7 +36,24 @@ struct GroupRhs {
   /// Per member, an extra lab-frame field held constant over the advance (the space-charge field of the last solve):
   /// E_x, E_y, E_z in V/m then B_x, B_y, B_z in T. Zero without space charge.
   std::vector<double> held_eb;
-  bool any_held = false;  ///< some member has a held field (else held_eb is all zero and skipped)
+  /// Per member, the held field's rate of change (the same 6 components per s) and the time it refers to (s): the
+  /// member sees held_eb + (t - held_t0_s) held_slope at its lab time t. Zero for a field held constant.
+  std::vector<double> held_slope;
+  std::vector<double> held_t0_s;
+  bool any_held = false;   ///< some member has a held field (else held_eb is all zero and skipped)
+  bool any_slope = false;  ///< some member's held field varies (else held_slope is all zero and skipped)
+  /// The RF cavities' time factors by angle addition: cos(omega (sigma + offset) + phase) = cos(omega sigma)
+  /// cos(omega offset + phase) - sin(omega sigma) sin(omega offset + phase), and the like for the sine. The member
+  /// factors are set per advance (set_rf_member), the time factors once per evaluation: one cosine and sine per
+  /// cavity and evaluation instead of one per cavity, evaluation and particle.
+  std::vector<double> rf_omega;      ///< per beamline element: omega, rad/s (0: not an RF cavity)
+  std::vector<double> rf_member_cs;  ///< per member and element: cos, sin of (omega offset + phase)
+  std::vector<double> rf_now;        ///< per element: cos, sin of omega sigma (scratch of eval)
+  std::vector<double> rf_phased;     ///< per element: cos, sin of omega t + phase of one member (scratch of eval)
+  /// Sizes the RF tables for the beamline's elements and `capacity` members.
+  void init_rf(const fieldmaps::Beamline& beamline, std::size_t capacity);
+  /// Member i's factors for its time offset (s).
+  void set_rf_member(std::size_t i, double offset);
   std::exception_ptr error;
   int eval(double tau, const double* y, double* ydot);
   void fail(std::exception_ptr e) { error = std::move(e); }
@@ -55,6 +72,8 @@ class Stepper {
   /// Dense output: the whole state at tau inside the last step.
   virtual int dky(double tau, double* y) = 0;
   virtual double last_step() = 0;
+  /// The step the controller proposes next (cut to the stop time when it would pass it).
+  virtual double next_step() = 0;
   /// Adds the counters since the last reinit().
   virtual void add_stats(SolverStats& s) = 0;
   virtual std::string flag_name(int flag) = 0;
@@ -71,6 +90,10 @@ struct Member {
   std::size_t index = 0;               ///< particle index (for callbacks)
   /// Extra field held over the advance: E (V/m) then B (T), 6 values; null = none.
   const double* held_eb = nullptr;
+  /// Its rate of change, the same 6 components per s (null: constant), about the time held_t0_s (s): at lab time t
+  /// the member sees held_eb + (t - held_t0_s) held_slope.
+  const double* held_slope = nullptr;
+  double held_t0_s = 0.0;
 };
 
 /// What a member does once it has crossed the last screen.

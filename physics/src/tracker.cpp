@@ -266,11 +266,23 @@ namespace {
 
 /// The particles' state of the collective tracking that lasts from one solve interval to the next.
 struct CollectiveState {
-  explicit CollectiveState(std::size_t n) : step(n), finished(n, 0), role(n, SpaceChargeRole::None), held(6 * n, 0.0) {}
-  std::vector<detail::StepState> step;  ///< each particle's step size and step count, carried over
-  std::vector<unsigned char> finished;  ///< it has crossed the last screen (it goes on as a source)
-  std::vector<SpaceChargeRole> role;    ///< its part in the solve at the interval's start
-  std::vector<double> held;             ///< per particle: E (V/m), B (T) of the last solve
+  explicit CollectiveState(std::size_t n)
+      : step(n),
+        finished(n, 0),
+        role(n, SpaceChargeRole::None),
+        held(6 * n, 0.0),
+        previous(6 * n, 0.0),
+        slope(6 * n, 0.0),
+        had_field(n, 0) {}
+  std::vector<detail::StepState> step;   ///< each particle's step size and step count, carried over
+  std::vector<unsigned char> finished;   ///< it has crossed the last screen (it goes on as a source)
+  std::vector<SpaceChargeRole> role;     ///< its part in the solve at the interval's start
+  std::vector<double> held;              ///< per particle: E (V/m), B (T) of the last solve
+  std::vector<double> previous;          ///< per particle: the same of the solve before (linear coupling)
+  std::vector<double> slope;             ///< per particle: the field's rate of change, V/(m s) and T/s
+  std::vector<unsigned char> had_field;  ///< it was a source or probe of the last solve
+  double t_solve_s = -std::numeric_limits<double>::infinity();  ///< time of the last solve, s
+  double dt_last_s = 0.0;                                       ///< the last interval, s (0 before the first)
 };
 
 /// The sources at time t, and what the schedule needs of them.
@@ -302,9 +314,14 @@ Sources assign_sources(const Bunch& bunch, double t, std::vector<SpaceChargeRole
 /// at most sc_interval_max_s. While the laser is on, at most sc_emission_interval_s: a particle emitted inside the
 /// interval feels the field solved at its start, and the field at the cathode changes fastest then
 /// (docs/spacecharge.md, "The space-charge limit at the cathode"). The solver's own fixed interval, when set, wins.
-double solve_interval(const TrackingConfig& config, const SpaceChargeConfig& sc, const Sources& sources) {
+/// With the linear coupling an interval is at most twice the one before: the extrapolation reaches as far ahead as the
+/// interval is long, so a sudden long interval (the end of emission) would stretch the last difference of two solves
+/// (the step-ratio limit of variable-step multistep methods, Hairer, Norsett & Wanner I, sec. III.5).
+double solve_interval(const TrackingConfig& config, const SpaceChargeConfig& sc, const Sources& sources,
+                      double dt_last_s) {
   double dt = std::min(config.sc_interval_max_s, config.sc_interval_s * sources.gamma_mean * sources.gamma_mean);
   if (sources.emitting) dt = std::min(dt, config.sc_emission_interval_s);
+  if (config.sc_coupling == ScCoupling::Linear && dt_last_s > 0) dt = std::min(dt, 2.0 * dt_last_s);
   if (sc.interval_s > 0) dt = sc.interval_s;
   return dt;
 }
@@ -354,6 +371,27 @@ void solve_field(const Bunch& bunch, const std::vector<SpaceChargeRole>& role, S
   }
 }
 
+/// The linear coupling's rates of change after the solve at t (its fields in st.held, the solve before's in
+/// st.previous): the difference quotient along each particle's path, for the particles with a field in both solves;
+/// zero for the others (a particle's first solve: its field is held constant over that interval).
+void update_slopes(CollectiveState& st, double t) {
+  const std::size_t n = st.role.size();
+  const double span = t - st.t_solve_s;
+  const bool have_previous = std::isfinite(span) && span > 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const bool has = st.role[i] != SpaceChargeRole::None;
+    double* g = &st.slope[6 * i];
+    if (has && have_previous && st.had_field[i]) {
+      const double* now = &st.held[6 * i];
+      const double* before = &st.previous[6 * i];
+      for (std::size_t j = 0; j < 6; ++j) g[j] = (now[j] - before[j]) / span;
+    } else {
+      for (std::size_t j = 0; j < 6; ++j) g[j] = 0.0;
+    }
+    st.had_field[i] = has ? 1 : 0;
+  }
+}
+
 /// Particles integrated together over part of a solve interval, from sigma0 (lab time, s).
 struct Job {
   std::vector<std::size_t> idx;
@@ -391,7 +429,7 @@ struct ThreadIntegrators {
 /// and the largest step count they carry, and all carry the group's out.
 void run_job(const Job& job, double t_next, detail::GroupIntegrator& integrator, TrackOutput& out,
              std::vector<std::size_t>& next, CollectiveState& st, const std::vector<double>& screen_z,
-             std::vector<Failure>& failures) {
+             std::vector<Failure>& failures, bool linear) {
   std::vector<detail::Member> members;
   detail::StepState state{std::numeric_limits<double>::infinity(), 0};
   for (std::size_t i : job.idx) {
@@ -402,6 +440,10 @@ void run_job(const Job& job, double t_next, detail::GroupIntegrator& integrator,
     m.finished = st.finished[i] != 0;
     m.index = i;
     m.held_eb = &st.held[6 * i];
+    if (linear) {
+      m.held_slope = &st.slope[6 * i];
+      m.held_t0_s = st.t_solve_s;
+    }
     members.push_back(m);
     state.h_m = std::min(state.h_m, st.step[i].h_m > 0 ? st.step[i].h_m : 0.0);
     state.steps = std::max(state.steps, st.step[i].steps);
@@ -435,6 +477,7 @@ TrackOutput Tracker::track_collective(const Bunch& initial, const std::vector<Pl
     t = std::min(t, cur[i].t);
   }
   Snapshot snapshot(n);
+  const bool linear = config_.sc_coupling == ScCoupling::Linear;
 
   const std::size_t G = static_cast<std::size_t>(config_.group_size);
   const std::size_t nthreads = static_cast<std::size_t>(omp_get_max_threads());
@@ -461,23 +504,30 @@ TrackOutput Tracker::track_collective(const Bunch& initial, const std::vector<Pl
     }
     // Roles and the interval: the sources at t, then the probes emitted inside [t, t + dt].
     const Sources sources = assign_sources(cur, t, st.role);
-    const double dt = solve_interval(config_, sc.config(), sources);
+    const double dt = solve_interval(config_, sc.config(), sources, st.dt_last_s);
     const double t_next = t + dt;
+    st.dt_last_s = dt;
     mark_probes(cur, t_next, st.role);
-    // The field of the solve at t, held over [t, t_next] in every particle's equations of motion.
+    // The field of the solve at t, held over [t, t_next] in every particle's equations of motion (with the linear
+    // coupling, plus its rate of change from the solve before).
     if (sources.count > 0) {
+      if (linear) st.previous.swap(st.held);
       solve_field(cur, st.role, sc, snapshot, st.held);
       ++out.stats.sc_solves;
+      if (linear) update_slopes(st, t);
     } else {
       std::fill(st.held.begin(), st.held.end(), 0.0);
+      std::fill(st.slope.begin(), st.slope.end(), 0.0);
+      std::fill(st.had_field.begin(), st.had_field.end(), 0);
     }
+    st.t_solve_s = t;
     const std::vector<Job> work = interval_jobs(cur, t, t_next, G);
 #pragma omp parallel for schedule(dynamic, 1)
     for (std::size_t w = 0; w < work.size(); ++w) {
       try {
         const std::size_t tid = static_cast<std::size_t>(omp_get_thread_num());
         auto& integrator = work[w].idx.size() == 1 ? *integ[tid].single : *integ[tid].group;
-        run_job(work[w], t_next, integrator, out, next, st, screen_z, threads.failures[tid]);
+        run_job(work[w], t_next, integrator, out, next, st, screen_z, threads.failures[tid], linear);
       } catch (...) {
         error.capture();
       }

@@ -35,6 +35,8 @@ Sampling parse_sampling(const std::string& text, const std::string& where) {
   throw InputError(where + ": must be \"quiet\" or \"random\", got \"" + text + "\"");
 }
 
+const char* sc_coupling_name(ScCoupling c) { return c == ScCoupling::Linear ? "linear" : "constant"; }
+
 std::string TrackingConfig::erk_table_name() const {
   auto it = erk_aliases().find(erk_table);
   return it != erk_aliases().end() ? it->second : erk_table;
@@ -107,6 +109,15 @@ TrackingConfig TrackingConfig::parse(ConfigTable& t) {
   c.sc_interval_s = t.get<double>("sc_interval_s", c.sc_interval_s);
   c.sc_interval_max_s = t.get<double>("sc_interval_max_s", c.sc_interval_max_s);
   c.sc_emission_interval_s = t.get<double>("sc_emission_interval_s", c.sc_emission_interval_s);
+  {
+    const std::string coupling = t.get<std::string>("sc_coupling", sc_coupling_name(c.sc_coupling));
+    if (coupling == "constant")
+      c.sc_coupling = ScCoupling::Constant;
+    else if (coupling == "linear")
+      c.sc_coupling = ScCoupling::Linear;
+    else
+      t.fail("sc_coupling", "must be \"constant\" or \"linear\", got \"" + coupling + "\"");
+  }
   c.phase_scan_points = static_cast<int>(t.get<std::int64_t>("phase_scan_points", c.phase_scan_points));
   c.phase_tolerance_deg = t.get<double>("phase_tolerance_deg", c.phase_tolerance_deg);
   t.finish();

@@ -206,7 +206,9 @@ TEST(Fast, SolenoidFocalLength) {
 // Physics/numerics: the results are converged in the integration tolerances. Reference: the same run with rtol and
 // both atol halved. Measured, 800 particles, largest relative change over every beam parameter at every screen:
 // 6.60e-5, 6.80e-5, 6.33e-5 with seeds 1, 2, 3 (always beta at gun_exit, near its waist; the other parameters
-// ~1e-5, docs/perf/tracker.md). Tolerance 2e-4: 3x the largest, well inside the 0.1% asked. The centroid keys, whose
+// ~1e-5, docs/perf/tracker.md); 4.1e-5 (seed 1) since auto-phasing polishes the crest with a parabola (without it the
+// crest moves by up to 3e-3 deg with the tolerances, and beta at gun_exit by 3.6e-4: autophase.cpp). Tolerance
+// 2e-4: 3x the largest, well inside the 0.1% asked. The centroid keys, whose
 // value is near zero here, are compared on the beam's size and divergence.
 TEST(Fast, ConvergedInTheTolerances) {
   fieldmaps::Beamline b = fieldmaps::make_fast_beamline();

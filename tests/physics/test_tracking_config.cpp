@@ -30,7 +30,8 @@ TEST(TrackingConfig, ReadsEveryKey) {
       "[tracking]\nmethod = \"cvode-adams\"\nerk_table = \"verner-8-5-6\"\nadams_max_order = 5\ngroup_size = 4\n"
       "rtol = 1e-9\natol_position_m = 1e-10\natol_momentum = 1e-9\nmax_step_m = 0.05\ninitial_step_m = 1e-6\n"
       "max_steps = 1000\nmax_time_s = 5e-8\nemission_sigma_t_s = 2e-12\nemission_cut_sigmas = 2.5\n"
-      "emission_energy_eV = 0.3\nsc_interval_s = 2e-12\nsc_interval_max_s = 1e-11\nphase_scan_points = 36\n"
+      "emission_energy_eV = 0.3\nsc_interval_s = 2e-12\nsc_interval_max_s = 1e-11\nsc_coupling = \"constant\"\n"
+      "phase_scan_points = 36\n"
       "phase_tolerance_deg = 1e-3\n");
   EXPECT_EQ(c.method, TrackingConfig::Method::CVODEAdams);
   EXPECT_EQ(c.erk_table_name(), "ARKODE_VERNER_8_5_6");
@@ -48,6 +49,7 @@ TEST(TrackingConfig, ReadsEveryKey) {
   EXPECT_DOUBLE_EQ(c.emission.kinetic_energy_eV, 0.3);
   EXPECT_DOUBLE_EQ(c.sc_interval_s, 2e-12);
   EXPECT_DOUBLE_EQ(c.sc_interval_max_s, 1e-11);
+  EXPECT_EQ(c.sc_coupling, physics::ScCoupling::Constant);
   EXPECT_EQ(c.phase_scan_points, 36);
   EXPECT_DOUBLE_EQ(c.phase_tolerance_deg, 1e-3);
 }
@@ -61,6 +63,7 @@ TEST(TrackingConfig, DefaultsWhenTheBeamlineHasNoTable) {
   EXPECT_DOUBLE_EQ(c.rtol, d.rtol);
   EXPECT_DOUBLE_EQ(c.emission.sigma_t_s, 3e-12);
   EXPECT_DOUBLE_EQ(c.emission.kinetic_energy_eV, 0.55);
+  EXPECT_EQ(c.sc_coupling, physics::ScCoupling::Linear);
 }
 
 TEST(TrackingConfig, RejectsUnknownKeysAndBadValues) {
@@ -79,6 +82,9 @@ TEST(TrackingConfig, RejectsUnknownKeysAndBadValues) {
   EXPECT_NE(e.find("must be a number"), std::string::npos) << e;
   e = error_of("[tracking]\nsc_interval_s = 1e-11\nsc_interval_max_s = 1e-12\n");
   EXPECT_NE(e.find("sc_interval_max_s"), std::string::npos) << e;
+  e = error_of("[tracking]\nsc_coupling = \"quadratic\"\n");
+  EXPECT_NE(e.find("tracking.sc_coupling"), std::string::npos) << e;
+  EXPECT_NE(e.find("\"constant\" or \"linear\""), std::string::npos) << e;
 }
 
 TEST(TrackingConfig, ErrorsThroughABeamlineKeepTheLine) {

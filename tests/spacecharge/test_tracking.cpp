@@ -185,16 +185,16 @@ TEST(SpaceChargeTracking, FastEmittanceGrowsWithCharge) {
   EXPECT_GT(emit[2], 1.3 * emit[0]);
 }
 
-// Convergence of the coupling: the field of each solve is held in the equations of motion over an interval of
+// Convergence of the coupling: the field of each solve enters the equations of motion over an interval of
 // sc_interval_s * <gamma>^2, capped at sc_interval_max_s (docs/tracker.md, "Space-charge coupling"). Halving both
-// (the schedule's only parameters: 1 -> 0.5 ps, 40 -> 20 ps) must change the nominal emittance at gun_exit and
-// cc2_exit by less than 1% (the accuracy asked). Reference: the run at the default schedule, same seed and
-// particles, so sampling noise cancels and the difference is the scheme's error. Measured (2000 particles,
-// tophat r = 0.6 mm): see docs/spacecharge.md, "Coupling". The former impulse-kick scheme failed this (-10%).
+// (the schedule's only parameters after emission: 1 -> 0.5 ps, 160 -> 80 ps) must change the nominal emittance at
+// gun_exit and cc2_exit by less than 1% (the accuracy asked). Reference: the run at the default schedule, same seed
+// and particles, so sampling noise cancels and the difference is the scheme's error. Measured (2000 particles):
+// see docs/spacecharge.md, "Coupling". The former impulse-kick scheme failed this (-10%).
 TEST(SpaceChargeTracking, HalvingTheSolveIntervalChangesEmittanceByLessThanOnePercent) {
   const auto base = fieldmaps::make_fast_beamline();
   std::string text(fieldmaps::builtin_fast_toml());
-  text += "\n[tracking]\nsc_interval_s = 0.5e-12\nsc_interval_max_s = 20e-12\n";
+  text += "\n[tracking]\nsc_interval_s = 0.5e-12\nsc_interval_max_s = 80e-12\n";
   const auto halved = fieldmaps::parse_beamline_toml(text, "fast+halved");
   // FAST's nominal spot (round_1nC.in: radially uniform, rms 0.6 mm, hard edge 1.2 mm). A 0.6 mm hard-edge spot at
   // 1 nC is beyond the space-charge limit of emission (a virtual cathode turns a fifth of the charge back), a regime
@@ -253,19 +253,53 @@ TEST(SpaceChargeTracking, QuietStartConvergesFasterThanRandom) {
   }
 }
 
+// The linear coupling against the held field (tracking_config.hpp, ScCoupling): extrapolating each
+// particle's field from the last two solves makes the coupling second order in the interval, holding it first order.
+// Reference: the same case, seed and particles with the linear coupling at a quarter of the default cap and half the
+// interval at gamma = 1 (40 ps, 0.5 ps), so that sampling noise cancels and a difference is the schedule's error. At
+// the default cap (160 ps) the linear coupling must be within 1% of it in eps_n and beta at gun_exit and cc2_exit (the
+// accuracy asked of the schedule), and nearer to it than the held field at the same cap. Measured (2000 particles): the
+// linear coupling's largest difference 0.42% (beta at gun_exit), the held field's 5.2% (beta at cc2_exit).
+TEST(SpaceChargeTracking, TheLinearCouplingIsNearerTheShortIntervalLimit) {
+  auto with = [](const char* tracking) {
+    std::string text(fieldmaps::builtin_fast_toml());
+    text += std::string("\n[tracking]\n") + tracking;
+    return fieldmaps::parse_beamline_toml(text, "fast+tracking");
+  };
+  auto settings = fast_settings(1.0, 1e-9, 2000);
+  settings.laser = "tophat:r=1.2mm";
+  const auto ref = physics::simulate(with("sc_interval_s = 0.5e-12\nsc_interval_max_s = 40e-12\n"), settings);
+  const auto linear = physics::simulate(fieldmaps::make_fast_beamline(), settings);
+  const auto held = physics::simulate(with("sc_coupling = \"constant\"\n"), settings);
+  auto worst = [&](const physics::TrackResult& r, const char* what) {
+    double w = 0.0;
+    for (const char* name : {"gun_exit", "cc2_exit"}) {
+      const auto& a = screen(ref, name);
+      const auto& b = screen(r, name);
+      const double de = b.emit_nx_m / a.emit_nx_m - 1, db = b.beta_x_m / a.beta_x_m - 1;
+      std::printf("%s %s: eps_nx %+.3f%%, beta_x %+.3f%% from the reference\n", what, name, 100 * de, 100 * db);
+      w = std::max({w, std::abs(de), std::abs(db)});
+    }
+    return w;
+  };
+  const double w_linear = worst(linear, "linear"), w_held = worst(held, "held");
+  EXPECT_LT(w_linear, 0.01);
+  EXPECT_LT(w_linear, w_held);
+}
+
 // ---------------------------------------------------------------------------------------------------------------
 // The FAST nominal case, pinned: the defaults of `photoinj track` (built-in beamline, on crest, solenoid 1.0,
 // tophat r = 1.2 mm, 3 ps, 0.55 eV, 1 nC, 5000 quiet-start macroparticles, 32^3 grid, image charge on), seed 1.
 // Reference: the mean over seeds 1-5 of the same case (`photoinj track --screens gun_exit,cc2_exit --seed S
-// --json`, S = 1..5), x and y averaged, with the macroparticles' own image kept near the cathode (docs/spacecharge.md,
-// "The cathode's face"; with it subtracted, code 5de9d3a and docs/convergence.md, the gun_exit pin was 8.3406 um and
-// 5.2019 m, cc2_exit 1.9116 um and 21.019 m). Tolerances: about 3x the measured seed-to-seed rms spread (another
-// compiler or CPU rounds differently, and the chaotic many-body motion turns that into what amounts to another
-// sample, so the pin must admit the seed scatter): gun_exit emittance and beta 0.2% (spread 0.056% and 0.050%),
-// cc2_exit 2.5% (spread 0.88% and 0.86%): a change of a few per cent in the emittance after CC2, or of a few tenths
-// of a per cent at the gun, fails. The energy is the same for every seed to 1e-5; 0.05% is 2 keV at the gun and
-// 23 keV after CC2. These are the 5000-particle values, not the converged beam (50000 particles: 8.20 um at the gun,
-// 1.74 um and 22.2 m after CC2; the bias is shown in docs/convergence.md).
+// --json`, S = 1..5), x and y averaged, with the linear space-charge coupling at the 160 ps cap (docs/spacecharge.md,
+// "Coupling"; with the held field at the 40 ps cap, commit a362ab2, the gun_exit pin was 8.2719 um and 5.2001 m,
+// cc2_exit 1.9235 um and 20.849 m: the held field's interval error at the gun). Tolerances: about 3x the measured
+// seed-to-seed rms spread (another compiler or CPU rounds differently, and the chaotic many-body motion turns that
+// into what amounts to another sample, so the pin must admit the seed scatter): gun_exit emittance and beta 0.2%
+// (spread 0.054% and 0.046%), cc2_exit 2.5% (spread 0.84% and 0.81%): a change of a few per cent in the emittance after
+// CC2, or of a few tenths of a per cent at the gun, fails. The energy is the same for every seed to 1e-5; 0.05% is 2
+// keV at the gun and 23 keV after CC2. These are the 5000-particle values, not the converged beam (50000
+// particles: 8.20 um at the gun, 1.74 um and 22.2 m after CC2; the bias is shown in docs/convergence.md).
 TEST(SpaceChargeTracking, FastNominalIsPinnedAtTheGunAndAfterCc2) {
   TrackSettings ts;
   ts.seed = 1;
@@ -275,7 +309,7 @@ TEST(SpaceChargeTracking, FastNominalIsPinnedAtTheGunAndAfterCc2) {
     const char* screen;
     double energy_MeV, emit_n_um, beta_m, emit_beta_tolerance;
   };
-  const Pin pins[] = {{"gun_exit", 4.2553, 8.2719, 5.2001, 0.002}, {"cc2_exit", 45.873, 1.9235, 20.849, 0.025}};
+  const Pin pins[] = {{"gun_exit", 4.2559, 8.4153, 5.0614, 0.002}, {"cc2_exit", 45.878, 1.9238, 20.841, 0.025}};
   for (const auto& pin : pins) {
     const auto& s = screen(r, pin.screen);
     const double emit_um = 0.5e6 * (s.emit_nx_m + s.emit_ny_m), beta_m = 0.5 * (s.beta_x_m + s.beta_y_m);

@@ -60,6 +60,9 @@ struct Beamline {
 
   /// Sum of every element's field at (x, y, z) in m and t in s.
   FieldEB field(double x, double y, double z, double t) const;
+  /// The same with the RF time factors given per element: rf_cos_sin[2 k], rf_cos_sin[2 k + 1] = cos, sin of
+  /// (omega t + phase) of elements[k] when it is an RFCavity (other entries are not read).
+  FieldEB field(double x, double y, double z, double t, const double* rf_cos_sin) const;
 
   /// Relative solenoid strength (1 = the beamline's nominal) applied to every solenoid; bucking coils follow.
   void set_solenoid_scale(double scale);

@@ -24,6 +24,11 @@ struct RFCavity {
   double z_min() const { return z_origin_m + profile.z_min(); }
   double z_max() const { return z_origin_m + profile.z_max(); }
   FieldEB field(double x, double y, double z, double t) const;
+  /// The same field with the time factors given: cos_phase, sin_phase = cos, sin of (omega t + phase_rad). A tracker
+  /// that integrates many particles at related times computes them once per time (angle addition) instead of once
+  /// per particle.
+  FieldEB field_phased(double x, double y, double z, double cos_phase, double sin_phase) const;
+  double omega_rad_per_s() const;  ///< 2 pi frequency_Hz, rad/s
 };
 
 }  // namespace photoinj::fieldmaps

@@ -25,6 +25,14 @@ const char* sampling_name(Sampling s);
 /// Parses "quiet" or "random"; anything else throws InputError naming `where`.
 Sampling parse_sampling(const std::string& text, const std::string& where);
 
+/// How a particle's space-charge field varies over a solve interval (docs/tracker.md, "Space-charge coupling").
+/// Constant: the field of the solve at the interval's start, held (first order in the interval). Linear: that field
+/// plus its rate of change along the particle's path, from this solve and the one before (the Adams-Bashforth
+/// two-step extrapolation, Hairer, Norsett & Wanner, Solving ODEs I, sec. III.1: second order in the interval).
+enum class ScCoupling { Constant, Linear };
+/// "constant" or "linear".
+const char* sc_coupling_name(ScCoupling c);
+
 /// Cathode emission (docs/tracker.md, "Emission").
 struct EmissionConfig {
   Sampling sampling = Sampling::Quiet;  ///< quiet (scrambled Sobol') or pseudo-random sample
@@ -60,13 +68,16 @@ struct TrackingConfig {
   EmissionConfig emission;
   /// Space-charge schedule (used when SpaceChargeConfig::interval_s is 0): the field of one solve is held over an
   /// interval of sc_interval_s * <gamma>^2 of the active particles, capped at sc_interval_max_s (space-charge
-  /// forces fall as 1/gamma^2 in the lab). Halving both changes the FAST emittances by < 1% (docs/spacecharge.md).
+  /// forces fall as 1/gamma^2 in the lab). With the linear coupling the 160 ps cap is closer to the limit of short
+  /// intervals than the held field at 40 ps (docs/spacecharge.md, "Coupling").
   double sc_interval_s = 1e-12;
-  double sc_interval_max_s = 40e-12;
+  double sc_interval_max_s = 160e-12;
   /// The interval's cap while particles are still being emitted, s: space-charge-limited emission converges to
   /// within a few tenths of a per cent of the charge at 0.25 ps (docs/spacecharge.md, "The space-charge limit at
   /// the cathode").
   double sc_emission_interval_s = 0.25e-12;
+  /// The field's variation over an interval: held constant, or extrapolated linearly from the last two solves.
+  ScCoupling sc_coupling = ScCoupling::Linear;
   /// Auto-phasing: coarse scan over 360 deg with this many points, then Brent to phase_tolerance_deg.
   int phase_scan_points = 72;
   double phase_tolerance_deg = 1e-4;
