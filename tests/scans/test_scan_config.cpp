@@ -251,6 +251,17 @@ TEST(ScanConfig, ShippedScanFilesParseAndThePaperScansHaveThePaperSizes) {
       EXPECT_EQ(c.image.fov_m, train.image.fov_m);
     } else if (e.path().filename() == "gun_idealized_test.toml") {  // the paper's nine x 40 settings
       EXPECT_EQ(c.n_points(), 9u * 40u);
+    } else if (e.path().filename() == "cc2_sampled_test.toml") {  // each point its own new member, whole beam
+      EXPECT_EQ(c.n_points(), 200u);
+      EXPECT_EQ(c.family_count, 200u);
+      const ScanConfig train = parse_scan_file((dir / "cc2_sampled.toml").string());
+      for (const auto& spec : c.lasers)  // no test image is a training image
+        EXPECT_EQ(std::count(train.lasers.begin(), train.lasers.end(), spec), 0) << spec;
+      EXPECT_EQ(c.image.fov_m, train.image.fov_m);
+      EXPECT_EQ(c.energy_window, 0.0);
+    } else if (e.path().filename() == "cc2_idealized_test.toml") {  // the paper's nine x 20 settings, whole beam
+      EXPECT_EQ(c.n_points(), 9u * 20u);
+      EXPECT_EQ(c.energy_window, 0.0);
     } else if (e.path().filename() == "gun_small.toml") {  // gun_fine's top-hats and beam line, 2000 particles
       EXPECT_EQ(c.n_points(), 4u * 13u * 21u);
     } else if (e.path().filename() == "gun_small_calibration_wide.toml") {  // six more new top-hats, same settings
