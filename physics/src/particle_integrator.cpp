@@ -642,10 +642,10 @@ void GroupIntegrator::advance(std::vector<Member>& members, const AdvanceRequest
   double tau = tau0;
   std::size_t watched = moving;  // members advanced by the next step
   // The step carried to the next advance: the controller's last proposal that the stop time did not cut; when there
-  // is none (the interval ends before the step the fields allow, as in a drift) twice the
-  // largest step taken, so that the next advance probes a longer step (a too long one fails the error test once and
-  // the controller shortens it). Carrying the last, cut, step instead would start every following interval with a
-  // sliver and one step more; carrying the first step would never let it grow.
+  // is none (the interval ends before the step the fields allow, as in a drift), twice the largest step taken, so
+  // that the next advance probes a longer step (a too long one fails the error test once and the controller
+  // shortens it). Carrying the last, cut, step instead would start every following interval with a sliver and one
+  // step more; carrying the first step would never let it grow.
   double h_proposed = 0.0, h_largest = 0.0;
   while (true) {
     yprev_ = y_;
