@@ -251,6 +251,16 @@ TEST(ScanConfig, ShippedScanFilesParseAndThePaperScansHaveThePaperSizes) {
       EXPECT_EQ(c.image.fov_m, train.image.fov_m);
     } else if (e.path().filename() == "gun_idealized_test.toml") {  // the paper's nine x 40 settings
       EXPECT_EQ(c.n_points(), 9u * 40u);
+    } else if (e.path().filename() == "gun_wide.toml") {  // 4000 points over 1000 members of the wide family
+      EXPECT_EQ(c.n_points(), 4000u);
+      EXPECT_EQ(c.family_count, 1000u);
+    } else if (e.path().filename() == "gun_wide_test.toml") {  // each point its own new member of the wide family
+      EXPECT_EQ(c.n_points(), 400u);
+      EXPECT_EQ(c.family_count, 400u);
+      const ScanConfig train = parse_scan_file((dir / "gun_wide.toml").string());
+      for (const auto& spec : c.lasers)  // no test image is a training image
+        EXPECT_EQ(std::count(train.lasers.begin(), train.lasers.end(), spec), 0) << spec;
+      EXPECT_EQ(c.image.fov_m, train.image.fov_m);
     } else if (e.path().filename() == "cc2_sampled_test.toml") {  // each point its own new member, whole beam
       EXPECT_EQ(c.n_points(), 200u);
       EXPECT_EQ(c.family_count, 200u);
