@@ -285,7 +285,8 @@ TEST(TrainConfigFile, ShippedRecipesParseWithThePaperSplits) {
                                                       {"cc2_ensemble_mixup", "none"},
                                                       {"cc2_ensemble_huber", "none"},
                                                       {"cc2_ensemble_capped", "none"},
-                                                      {"cc2", "none"}};
+                                                      {"cc2", "none"},
+                                                      {"cc2_sampled", "none"}};
   const auto dir = pt::source_dir() / "examples" / "training";
   ASSERT_TRUE(std::filesystem::is_directory(dir)) << dir;
   std::size_t parsed = 0;
@@ -304,6 +305,11 @@ TEST(TrainConfigFile, ShippedRecipesParseWithThePaperSplits) {
       // validation points, the paper's share of a dataset 2.5 times its size.
       EXPECT_EQ(c.split.validation.kind, SplitSize::Kind::Count);
       EXPECT_EQ(c.split.validation.value, 400);
+    } else if (name == "cc2_sampled") {
+      // The recipe for data/cc2_sampled.h5 (3000 points of a spot family, tested on scans apart): 300 random
+      // validation points, the share of gun_sampled's.
+      EXPECT_EQ(c.split.validation.kind, SplitSize::Kind::Count);
+      EXPECT_EQ(c.split.validation.value, 300);
     } else if (name.rfind("gun", 0) == 0) {
       EXPECT_EQ(c.split.validation.kind, SplitSize::Kind::Count);
       EXPECT_EQ(c.split.validation.value, 200);
