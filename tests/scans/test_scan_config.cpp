@@ -216,6 +216,15 @@ TEST(ScanConfig, ShippedScanFilesParseAndThePaperScansHaveThePaperSizes) {
   const auto dir = photoinj::testing::source_dir() / "examples" / "scans";
   ASSERT_TRUE(std::filesystem::is_directory(dir)) << dir;
   int parsed = 0;
+  // A test set of a sampled family scan: `count` points, each its own new member, none of them a training image,
+  // seen through the same field of view.
+  auto expect_test_set_of = [&](const ScanConfig& c, const char* training_file, std::size_t count) {
+    EXPECT_EQ(c.n_points(), count);
+    EXPECT_EQ(c.family_count, count);
+    const ScanConfig train = parse_scan_file((dir / training_file).string());
+    for (const auto& spec : c.lasers) EXPECT_EQ(std::count(train.lasers.begin(), train.lasers.end(), spec), 0) << spec;
+    EXPECT_EQ(c.image.fov_m, train.image.fov_m);
+  };
   for (const auto& e : std::filesystem::directory_iterator(dir)) {
     if (e.path().extension() != ".toml") continue;
     SCOPED_TRACE(e.path().string());
@@ -243,31 +252,16 @@ TEST(ScanConfig, ShippedScanFilesParseAndThePaperScansHaveThePaperSizes) {
       EXPECT_EQ(c.family_count, 1000u);
       EXPECT_EQ(c.energy_window, 0.0);
     } else if (e.path().filename() == "gun_sampled_test.toml") {  // each point its own new member
-      EXPECT_EQ(c.n_points(), 400u);
-      EXPECT_EQ(c.family_count, 400u);
-      const ScanConfig train = parse_scan_file((dir / "gun_sampled.toml").string());
-      for (const auto& spec : c.lasers)  // no test image is a training image
-        EXPECT_EQ(std::count(train.lasers.begin(), train.lasers.end(), spec), 0) << spec;
-      EXPECT_EQ(c.image.fov_m, train.image.fov_m);
+      expect_test_set_of(c, "gun_sampled.toml", 400);
     } else if (e.path().filename() == "gun_idealized_test.toml") {  // the paper's nine x 40 settings
       EXPECT_EQ(c.n_points(), 9u * 40u);
     } else if (e.path().filename() == "gun_wide.toml") {  // 4000 points over 1000 members of the wide family
       EXPECT_EQ(c.n_points(), 4000u);
       EXPECT_EQ(c.family_count, 1000u);
     } else if (e.path().filename() == "gun_wide_test.toml") {  // each point its own new member of the wide family
-      EXPECT_EQ(c.n_points(), 400u);
-      EXPECT_EQ(c.family_count, 400u);
-      const ScanConfig train = parse_scan_file((dir / "gun_wide.toml").string());
-      for (const auto& spec : c.lasers)  // no test image is a training image
-        EXPECT_EQ(std::count(train.lasers.begin(), train.lasers.end(), spec), 0) << spec;
-      EXPECT_EQ(c.image.fov_m, train.image.fov_m);
+      expect_test_set_of(c, "gun_wide.toml", 400);
     } else if (e.path().filename() == "cc2_sampled_test.toml") {  // each point its own new member, whole beam
-      EXPECT_EQ(c.n_points(), 200u);
-      EXPECT_EQ(c.family_count, 200u);
-      const ScanConfig train = parse_scan_file((dir / "cc2_sampled.toml").string());
-      for (const auto& spec : c.lasers)  // no test image is a training image
-        EXPECT_EQ(std::count(train.lasers.begin(), train.lasers.end(), spec), 0) << spec;
-      EXPECT_EQ(c.image.fov_m, train.image.fov_m);
+      expect_test_set_of(c, "cc2_sampled.toml", 200);
       EXPECT_EQ(c.energy_window, 0.0);
     } else if (e.path().filename() == "cc2_idealized_test.toml") {  // the paper's nine x 20 settings, whole beam
       EXPECT_EQ(c.n_points(), 9u * 20u);
