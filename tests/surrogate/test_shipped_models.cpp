@@ -42,7 +42,7 @@ const fs::path kData = photoinj::testing::source_dir() / "data";
 TEST(ShippedModels, FilesAreTheRecordedOnesAndTheModelNamesItsDataset) {
   const auto sums = checksums(kModels / "SHA256SUMS");
   for (const char* f : {"gun_exit.h5", "gun_exit.onnx", "gun_exit_controller.h5", "gun_exit_controller.onnx",
-                        "gun_exit_centroid.h5", "gun_exit_centroid.onnx"}) {
+                        "gun_exit_centroid.h5", "gun_exit_centroid.onnx", "cc2_exit.h5", "cc2_exit.onnx"}) {
     ASSERT_TRUE(fs::exists(kModels / f)) << f;
     ASSERT_TRUE(sums.count(f)) << f << " is not in models/SHA256SUMS";
     EXPECT_EQ(sha256_file((kModels / f).string()), sums.at(f)) << f;
@@ -53,6 +53,12 @@ TEST(ShippedModels, FilesAreTheRecordedOnesAndTheModelNamesItsDataset) {
   EXPECT_TRUE(m.calibrated());
   EXPECT_EQ(m.record.data_file, "data/gun_sampled.h5");
   EXPECT_EQ(m.record.data_sha256, checksums(kData / "SHA256SUMS").at("gun_sampled.h5"));
+  const Model cc2 = Model::load((kModels / "cc2_exit.h5").string());
+  EXPECT_EQ(cc2.record.screen, "cc2_exit");
+  EXPECT_EQ(cc2.n_members(), 5u);
+  EXPECT_TRUE(cc2.calibrated());
+  EXPECT_EQ(cc2.record.data_file, "data/cc2_sampled.h5");
+  EXPECT_EQ(cc2.record.data_sha256, checksums(kData / "SHA256SUMS").at("cc2_sampled.h5"));
 }
 
 // The validation split's MAE as % of the range, recomputed here from the data and the weights, against the paper's
@@ -85,7 +91,8 @@ TEST(ShippedModels, GunExitMeetsItsValidationFigures) {
 /// network's rounding.
 void expect_onnx_computes_the_model(const std::string& model_file, const std::string& onnx_file) {
   const Model m = Model::load((kModels / model_file).string());
-  const Dataset data = Dataset::read((kData / "gun_sampled.h5").string(), "gun_exit", m.output_keys());
+  const Dataset data =
+      Dataset::read((photoinj::testing::source_dir() / m.record.data_file).string(), m.record.screen, m.output_keys());
   cv::dnn::Net net = cv::dnn::readNetFromONNX((kModels / onnx_file).string());
   ASSERT_FALSE(net.empty());
   const int H = m.image_height(), W = m.image_width();
@@ -114,6 +121,30 @@ void expect_onnx_computes_the_model(const std::string& model_file, const std::st
 TEST(ShippedModels, OnnxFilesComputeWhatTheModelsCompute) {
   expect_onnx_computes_the_model("gun_exit.h5", "gun_exit.onnx");
   expect_onnx_computes_the_model("gun_exit_centroid.h5", "gun_exit_centroid.onnx");
+  expect_onnx_computes_the_model("cc2_exit.h5", "cc2_exit.onnx");
+}
+
+// The CC2 model's validation split: MAE as % of the range measured 1.38, 1.95, 2.09, 1.63, 1.40, 1.53, 1.39, 1.18
+// (docs/results.md; 7 of 8 at or below the paper's Table 3, energy 1.18 against 1.05). The bound is each figure x
+// 1.25: the 300-point split's sampling spread (~9% of the MAE: the errors' std over the MAE is ~1.5, over
+// sqrt(300)) plus a margin, so that a damaged file, a changed inference path or a model trained on other data
+// fails. Coverage within 2u in [0.90, 0.98] (split conformal: 95.45% on the points it was fitted on).
+TEST(ShippedModels, Cc2ExitMeetsItsValidationFigures) {
+  const Model m = Model::load((kModels / "cc2_exit.h5").string());
+  const std::string data_path = (kData / "cc2_sampled.h5").string();
+  const Dataset data = Dataset::read(data_path, "cc2_exit");
+  const Evaluation e = evaluate(m, data, sha256_file(data_path));
+  const SplitStats* val = nullptr;
+  for (const SplitStats& s : e.splits)
+    if (s.name == "validation") val = &s;
+  ASSERT_NE(val, nullptr);
+  ASSERT_EQ(val->points.size(), 300u);
+  const double measured[kDefaultOutputs] = {1.38, 1.95, 2.09, 1.63, 1.40, 1.53, 1.39, 1.18};
+  for (std::size_t k = 0; k < kDefaultOutputs; ++k) {
+    EXPECT_LE(val->params[k].mae_pct_of_range, 1.25 * measured[k]) << default_output_keys()[k];
+    EXPECT_GE(val->params[k].within_2_uncertainty, 0.90) << default_output_keys()[k];
+    EXPECT_LE(val->params[k].within_2_uncertainty, 0.98) << default_output_keys()[k];
+  }
 }
 
 // The centroid model (beam alignment): its validation MAE measured 0.40-0.46% of each centroid key's range (2.4-2.5
