@@ -61,6 +61,26 @@ TEST(ShippedModels, FilesAreTheRecordedOnesAndTheModelNamesItsDataset) {
   EXPECT_EQ(cc2.record.data_sha256, checksums(kData / "SHA256SUMS").at("cc2_sampled.h5"));
 }
 
+/// The validation split of a shipped model of the eight default outputs, evaluated from its data file and weights:
+/// `points` points, each parameter's MAE (% of range) at most 1.25 x `reference`, and 90-98% of the errors within 2u.
+void expect_validation_figures(const char* model_file, const char* data_file, const char* screen, std::size_t points,
+                               const double (&reference)[kDefaultOutputs]) {
+  const Model m = Model::load((kModels / model_file).string());
+  const std::string data_path = (kData / data_file).string();
+  const Dataset data = Dataset::read(data_path, screen);
+  const Evaluation e = evaluate(m, data, sha256_file(data_path));
+  const SplitStats* val = nullptr;
+  for (const SplitStats& s : e.splits)
+    if (s.name == "validation") val = &s;
+  ASSERT_NE(val, nullptr);
+  ASSERT_EQ(val->points.size(), points);
+  for (std::size_t k = 0; k < kDefaultOutputs; ++k) {
+    EXPECT_LE(val->params[k].mae_pct_of_range, 1.25 * reference[k]) << default_output_keys()[k];
+    EXPECT_GE(val->params[k].within_2_uncertainty, 0.90) << default_output_keys()[k];
+    EXPECT_LE(val->params[k].within_2_uncertainty, 0.98) << default_output_keys()[k];
+  }
+}
+
 // The validation split's MAE as % of the range, recomputed here from the data and the weights, against the paper's
 // Table 2 (docs/results.md): the shipped model measured 0.44-0.80% for the eight parameters (7 of 8 below the
 // paper; energy 0.44 against 0.39). The bound is the paper's figure x 1.25 for each parameter: it holds the model to
@@ -69,21 +89,8 @@ TEST(ShippedModels, FilesAreTheRecordedOnesAndTheModelNamesItsDataset) {
 // data fails. The calibrated uncertainty must cover 90-98% of those errors within 2u (split conformal: 95.45% on the
 // points it was fitted on, which these are).
 TEST(ShippedModels, GunExitMeetsItsValidationFigures) {
-  const Model m = Model::load((kModels / "gun_exit.h5").string());
-  const std::string data_path = (kData / "gun_sampled.h5").string();
-  const Dataset data = Dataset::read(data_path, "gun_exit");
-  const Evaluation e = evaluate(m, data, sha256_file(data_path));
-  const SplitStats* val = nullptr;
-  for (const SplitStats& s : e.splits)
-    if (s.name == "validation") val = &s;
-  ASSERT_NE(val, nullptr);
-  ASSERT_EQ(val->points.size(), 400u);
   const double paper[kDefaultOutputs] = {1.77, 0.97, 1.01, 1.38, 1.33, 1.56, 1.59, 0.39};
-  for (std::size_t k = 0; k < kDefaultOutputs; ++k) {
-    EXPECT_LE(val->params[k].mae_pct_of_range, 1.25 * paper[k]) << default_output_keys()[k];
-    EXPECT_GE(val->params[k].within_2_uncertainty, 0.90) << default_output_keys()[k];
-    EXPECT_LE(val->params[k].within_2_uncertainty, 0.98) << default_output_keys()[k];
-  }
+  expect_validation_figures("gun_exit.h5", "gun_sampled.h5", "gun_exit", 400, paper);
 }
 
 /// The ONNX file of a shipped model read by OpenCV's dnn gives predict's mean for the first validation points to
@@ -130,21 +137,8 @@ TEST(ShippedModels, OnnxFilesComputeWhatTheModelsCompute) {
 // sqrt(300)) plus a margin, so that a damaged file, a changed inference path or a model trained on other data
 // fails. Coverage within 2u in [0.90, 0.98] (split conformal: 95.45% on the points it was fitted on).
 TEST(ShippedModels, Cc2ExitMeetsItsValidationFigures) {
-  const Model m = Model::load((kModels / "cc2_exit.h5").string());
-  const std::string data_path = (kData / "cc2_sampled.h5").string();
-  const Dataset data = Dataset::read(data_path, "cc2_exit");
-  const Evaluation e = evaluate(m, data, sha256_file(data_path));
-  const SplitStats* val = nullptr;
-  for (const SplitStats& s : e.splits)
-    if (s.name == "validation") val = &s;
-  ASSERT_NE(val, nullptr);
-  ASSERT_EQ(val->points.size(), 300u);
   const double measured[kDefaultOutputs] = {1.38, 1.95, 2.09, 1.63, 1.40, 1.53, 1.39, 1.18};
-  for (std::size_t k = 0; k < kDefaultOutputs; ++k) {
-    EXPECT_LE(val->params[k].mae_pct_of_range, 1.25 * measured[k]) << default_output_keys()[k];
-    EXPECT_GE(val->params[k].within_2_uncertainty, 0.90) << default_output_keys()[k];
-    EXPECT_LE(val->params[k].within_2_uncertainty, 0.98) << default_output_keys()[k];
-  }
+  expect_validation_figures("cc2_exit.h5", "cc2_sampled.h5", "cc2_exit", 300, measured);
 }
 
 // The centroid model (beam alignment): its validation MAE measured 0.40-0.46% of each centroid key's range (2.4-2.5
