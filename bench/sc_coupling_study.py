@@ -8,7 +8,8 @@ Usage: bench/sc_coupling_study.py --photoinj build/release/bin/photoinj [--phase
 One thread per run (OMP_NUM_THREADS=1); the runs go one after another. The same seed gives every variant the same
 cathode sample, so a difference between variants is the schedule's, not sampling noise. Prints a markdown table:
 per variant the seed-mean of eps_nx and beta_x at each screen, the transmitted count at the first screen, the mean
-user CPU time, and the largest relative difference from the reference over those parameters.
+user CPU time, the seed-to-seed rms spread of eps_nx at the first screen (relative), and the largest relative
+difference from the reference over those parameters.
 """
 
 import argparse
@@ -32,10 +33,31 @@ VARIANTS = {
     "linear-160": {"sc_coupling": "linear", "sc_interval_max_s": 160e-12, "sc_emission_interval_s": 0.25e-12},
     "linear-160-e0.5": {"sc_coupling": "linear", "sc_interval_max_s": 160e-12, "sc_emission_interval_s": 0.5e-12},
     "linear-320": {"sc_coupling": "linear", "sc_interval_max_s": 320e-12, "sc_emission_interval_s": 0.25e-12},
+    # The emission cap alone, at the default's other intervals (the space-charge limit's study, --phase -20).
+    "linear-160-e0.125": {"sc_coupling": "linear", "sc_interval_max_s": 160e-12, "sc_emission_interval_s": 0.125e-12},
+    "linear-160-e0.0625": {"sc_coupling": "linear", "sc_interval_max_s": 160e-12,
+                           "sc_emission_interval_s": 0.0625e-12},
+    "linear-160-e0.03125": {"sc_coupling": "linear", "sc_interval_max_s": 160e-12,
+                            "sc_emission_interval_s": 0.03125e-12},
+    "linear-160-e0.015625": {"sc_coupling": "linear", "sc_interval_max_s": 160e-12,
+                             "sc_emission_interval_s": 0.015625e-12},
+    # The finer cap near the space-charge limit: off (equal caps), and switched on at other ratios of net to applied
+    # field at the cathode.
+    "default": {},
+    "limit-off": {"sc_emission_limit_interval_s": 0.25e-12},
+    "limit-0.5": {"sc_emission_limit_ratio": 0.5},
+    "limit-0.25": {"sc_emission_limit_ratio": 0.25},
+    "limit-0.05": {"sc_emission_limit_ratio": 0.05},
+    "limit-0.25-e0.0625": {"sc_emission_limit_ratio": 0.25, "sc_emission_limit_interval_s": 0.0625e-12},
 }
 
 
 def beamline_with(base_text, keys):
+    # A variant that names an emission cap uses it throughout the emission (the finer cap near the space-charge
+    # limit set equal to it), so that each row is one uniform schedule; the "limit-" variants keep the default rule.
+    keys = dict(keys)
+    if "sc_emission_interval_s" in keys:
+        keys.setdefault("sc_emission_limit_interval_s", keys["sc_emission_interval_s"])
     lines = ["[tracking]"] + [f"{k} = {json.dumps(v) if isinstance(v, str) else repr(v)}" for k, v in keys.items()]
     if any(line.strip().startswith("[tracking]") for line in base_text.splitlines()):
         sys.exit("the base beamline already has a [tracking] table; give one without it")
@@ -81,23 +103,28 @@ def main():
                 d, user = run(args.photoinj, bl, args, seed)
                 rows.append({s["name"]: s for s in d["screens"]})
                 users.append(user)
-            mean = {}
+            mean, spread = {}, {}
             for sc in screens:
                 for key in ("emit_nx_m", "beta_x_m", "n_particles"):
-                    mean[(sc, key)] = sum(r[sc][key] for r in rows) / len(rows)
-            results[name] = (mean, sum(users) / len(users))
+                    v = [r[sc][key] for r in rows]
+                    mean[(sc, key)] = sum(v) / len(v)
+                    # The seed-to-seed rms spread, relative: the sampling noise one seed carries.
+                    var = sum((x - mean[(sc, key)]) ** 2 for x in v) / max(1, len(v) - 1)
+                    spread[(sc, key)] = var ** 0.5 / abs(mean[(sc, key)]) if mean[(sc, key)] else 0.0
+            results[name] = (mean, sum(users) / len(users), spread)
             print(f"{name}: done", file=sys.stderr)
     ref = results[args.reference][0]
     head = ["variant"] + [f"{sc} eps_nx [um]" for sc in screens] + [f"{sc} beta_x [m]" for sc in screens] + [
-        f"{screens[0]} n", "CPU [s]", "largest diff. from ref."]
+        f"{screens[0]} n", f"{screens[0]} eps_nx seed spread", "CPU [s]", "largest diff. from ref."]
     print("| " + " | ".join(head) + " |")
     print("|" + " --- |" * len(head))
     for name in names:
-        mean, user = results[name]
+        mean, user, spread = results[name]
         worst = max(abs(mean[(sc, k)] / ref[(sc, k)] - 1.0) for sc in screens for k in ("emit_nx_m", "beta_x_m"))
         cells = [name] + [f"{mean[(sc, 'emit_nx_m')] * 1e6:.4f}" for sc in screens] + [
-            f"{mean[(sc, 'beta_x_m')]:.3f}" for sc in screens] + [f"{mean[(screens[0], 'n_particles')]:.1f}",
-                                                                f"{user:.2f}", f"{100 * worst:.2f}%"]
+            f"{mean[(sc, 'beta_x_m')]:.3f}" for sc in screens] + [
+            f"{mean[(screens[0], 'n_particles')]:.1f}", f"{100 * spread[(screens[0], 'emit_nx_m')]:.2f}%",
+            f"{user:.2f}", f"{100 * worst:.2f}%"]
         print("| " + " | ".join(cells) + " |")
 
 

@@ -283,6 +283,9 @@ struct CollectiveState {
   std::vector<unsigned char> had_field;  ///< it was a source or probe of the last solve
   double t_solve_s = -std::numeric_limits<double>::infinity();  ///< time of the last solve, s
   double dt_last_s = 0.0;                                       ///< the last interval, s (0 before the first)
+  /// Net over applied accelerating field at the cathode at the last solve (1 before any): how near the emission is
+  /// to the space-charge limit.
+  double cathode_field_ratio = 1.0;
 };
 
 /// The sources at time t, and what the schedule needs of them.
@@ -317,10 +320,15 @@ Sources assign_sources(const Bunch& bunch, double t, std::vector<SpaceChargeRole
 /// With the linear coupling an interval is at most twice the one before: the extrapolation reaches as far ahead as the
 /// interval is long, so a sudden long interval (the end of emission) would stretch the last difference of two solves
 /// (the step-ratio limit of variable-step multistep methods, Hairer, Norsett & Wanner I, sec. III.5).
+/// Near the limit (the net field at the cathode below sc_emission_limit_ratio of the applied one) the cap is
+/// sc_emission_limit_interval_s: there each interval's new charge moves the cathode field by a large part of what
+/// is left of it, and the returned charge and the emittance converge only at the finer cap.
 double solve_interval(const TrackingConfig& config, const SpaceChargeConfig& sc, const Sources& sources,
-                      double dt_last_s) {
+                      double dt_last_s, double cathode_field_ratio) {
   double dt = std::min(config.sc_interval_max_s, config.sc_interval_s * sources.gamma_mean * sources.gamma_mean);
-  if (sources.emitting) dt = std::min(dt, config.sc_emission_interval_s);
+  if (sources.emitting)
+    dt = std::min(dt, cathode_field_ratio < config.sc_emission_limit_ratio ? config.sc_emission_limit_interval_s
+                                                                           : config.sc_emission_interval_s);
   if (config.sc_coupling == ScCoupling::Linear && dt_last_s > 0) dt = std::min(dt, 2.0 * dt_last_s);
   if (sc.interval_s > 0) dt = sc.interval_s;
   return dt;
@@ -390,6 +398,24 @@ void update_slopes(CollectiveState& st, double t) {
     }
     st.had_field[i] = has ? 1 : 0;
   }
+}
+
+/// Net over applied accelerating field at the cathode: the longitudinal field of the solve at the emission points of
+/// the particles still to be emitted in this interval (the probes at the cathode, whose field is the face field of
+/// the charge in front and its image: Gauss's law, sigma / eps0 in the 1-D limit) added to the applied field there
+/// at their emission times, over the applied field, each summed over those points. 1 without such particles or
+/// without an applied field.
+double cathode_field_ratio(const fieldmaps::Beamline& beamline, const Bunch& bunch,
+                           const std::vector<SpaceChargeRole>& role, const std::vector<double>& held, double t) {
+  double applied = 0.0, net = 0.0;
+  for (std::size_t i = 0; i < bunch.size(); ++i) {
+    const Particle& p = bunch[i];
+    if (role[i] != SpaceChargeRole::Probe || !(p.t > t)) continue;
+    const double ez = beamline.field(p.x, p.y, p.z, p.t).E.z();
+    applied += ez;
+    net += ez + held[6 * i + 2];
+  }
+  return applied != 0.0 ? net / applied : 1.0;
 }
 
 /// Particles integrated together over part of a solve interval, from sigma0 (lab time, s).
@@ -504,7 +530,7 @@ TrackOutput Tracker::track_collective(const Bunch& initial, const std::vector<Pl
     }
     // Roles and the interval: the sources at t, then the probes emitted inside [t, t + dt].
     const Sources sources = assign_sources(cur, t, st.role);
-    const double dt = solve_interval(config_, sc.config(), sources, st.dt_last_s);
+    const double dt = solve_interval(config_, sc.config(), sources, st.dt_last_s, st.cathode_field_ratio);
     const double t_next = t + dt;
     st.dt_last_s = dt;
     mark_probes(cur, t_next, st.role);
@@ -514,6 +540,7 @@ TrackOutput Tracker::track_collective(const Bunch& initial, const std::vector<Pl
       if (linear) st.previous.swap(st.held);
       solve_field(cur, st.role, sc, snapshot, st.held);
       ++out.stats.sc_solves;
+      st.cathode_field_ratio = cathode_field_ratio(*beamline_, cur, st.role, st.held, t);
       if (linear) update_slopes(st, t);
     } else {
       std::fill(st.held.begin(), st.held.end(), 0.0);

@@ -67,6 +67,10 @@ std::pair<std::string, std::string> first_problem(const TrackingConfig& c) {
   if (bad_positive(c.sc_interval_max_s) || c.sc_interval_max_s < c.sc_interval_s)
     return {"sc_interval_max_s", "must be positive and >= sc_interval_s"};
   if (bad_positive(c.sc_emission_interval_s)) return {"sc_emission_interval_s", "must be positive"};
+  if (!std::isfinite(c.sc_emission_limit_ratio) || c.sc_emission_limit_ratio < 0.0 || c.sc_emission_limit_ratio > 1.0)
+    return {"sc_emission_limit_ratio", "must be in [0, 1]"};
+  if (bad_positive(c.sc_emission_limit_interval_s) || c.sc_emission_limit_interval_s > c.sc_emission_interval_s)
+    return {"sc_emission_limit_interval_s", "must be positive and <= sc_emission_interval_s"};
   if (c.phase_scan_points < 8) return {"phase_scan_points", "must be >= 8"};
   if (bad_positive(c.phase_tolerance_deg)) return {"phase_tolerance_deg", "must be positive"};
   return {};
@@ -109,6 +113,8 @@ TrackingConfig TrackingConfig::parse(ConfigTable& t) {
   c.sc_interval_s = t.get<double>("sc_interval_s", c.sc_interval_s);
   c.sc_interval_max_s = t.get<double>("sc_interval_max_s", c.sc_interval_max_s);
   c.sc_emission_interval_s = t.get<double>("sc_emission_interval_s", c.sc_emission_interval_s);
+  c.sc_emission_limit_ratio = t.get<double>("sc_emission_limit_ratio", c.sc_emission_limit_ratio);
+  c.sc_emission_limit_interval_s = t.get<double>("sc_emission_limit_interval_s", c.sc_emission_limit_interval_s);
   {
     const std::string coupling = t.get<std::string>("sc_coupling", sc_coupling_name(c.sc_coupling));
     if (coupling == "constant")

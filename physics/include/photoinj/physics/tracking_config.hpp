@@ -76,6 +76,12 @@ struct TrackingConfig {
   /// within a few tenths of a per cent of the charge at 0.25 ps (docs/spacecharge.md, "The space-charge limit at
   /// the cathode").
   double sc_emission_interval_s = 0.25e-12;
+  /// Near the space-charge limit the emission needs finer intervals: while particles are still being emitted and the
+  /// net accelerating field at the cathode (applied plus space charge, over the emission points of the last solve's
+  /// new particles) is below sc_emission_limit_ratio of the applied field, the cap is sc_emission_limit_interval_s
+  /// (docs/spacecharge.md, "The emission interval in the space-charge limit"). Equal caps switch it off.
+  double sc_emission_limit_ratio = 0.1;
+  double sc_emission_limit_interval_s = 0.03125e-12;
   /// The field's variation over an interval: held constant, or extrapolated linearly from the last two solves.
   ScCoupling sc_coupling = ScCoupling::Linear;
   /// Auto-phasing: coarse scan over 360 deg with this many points, then Brent to phase_tolerance_deg.
