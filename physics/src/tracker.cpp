@@ -334,11 +334,15 @@ double solve_interval(const TrackingConfig& config, const SpaceChargeConfig& sc,
   return dt;
 }
 
-/// Probes: the particles emitted before t_next that are not sources yet. They carry no charge but feel, from their
-/// emission on, the field at their emission point (docs/tracker.md, "Space-charge coupling").
-void mark_probes(const Bunch& bunch, double t_next, std::vector<SpaceChargeRole>& role) {
+/// Probes: every particle still to be emitted. They carry no charge; those emitted inside the interval feel, from
+/// their emission on, the field at their emission point (docs/tracker.md, "Space-charge coupling"). The others are
+/// probes too so that the grid, which spans its sources and probes, covers the whole laser spot from the first
+/// solve: fitted to the first source alone (or a few), it shrank to a nanometre floor, and a macroparticle on such
+/// a cell felt its own image as a point charge's, a kick of ~1e11 V/m that sent it millimetres ahead of the bunch
+/// and stretched every later grid over it (docs/spacecharge.md, "A runaway macroparticle").
+void mark_probes(const Bunch& bunch, std::vector<SpaceChargeRole>& role) {
   for (std::size_t i = 0; i < bunch.size(); ++i)
-    if (role[i] == SpaceChargeRole::None && bunch[i].alive() && bunch[i].t < t_next) role[i] = SpaceChargeRole::Probe;
+    if (role[i] == SpaceChargeRole::None && bunch[i].alive()) role[i] = SpaceChargeRole::Probe;
 }
 
 /// The snapshot of the ensemble the solver reads and the fields it writes (structure of arrays).
@@ -406,11 +410,12 @@ void update_slopes(CollectiveState& st, double t) {
 /// at their emission times, over the applied field, each summed over those points. 1 without such particles or
 /// without an applied field.
 double cathode_field_ratio(const fieldmaps::Beamline& beamline, const Bunch& bunch,
-                           const std::vector<SpaceChargeRole>& role, const std::vector<double>& held, double t) {
+                           const std::vector<SpaceChargeRole>& role, const std::vector<double>& held, double t,
+                           double t_next) {
   double applied = 0.0, net = 0.0;
   for (std::size_t i = 0; i < bunch.size(); ++i) {
     const Particle& p = bunch[i];
-    if (role[i] != SpaceChargeRole::Probe || !(p.t > t)) continue;
+    if (role[i] != SpaceChargeRole::Probe || !(p.t > t) || !(p.t < t_next)) continue;
     const double ez = beamline.field(p.x, p.y, p.z, p.t).E.z();
     applied += ez;
     net += ez + held[6 * i + 2];
@@ -533,14 +538,14 @@ TrackOutput Tracker::track_collective(const Bunch& initial, const std::vector<Pl
     const double dt = solve_interval(config_, sc.config(), sources, st.dt_last_s, st.cathode_field_ratio);
     const double t_next = t + dt;
     st.dt_last_s = dt;
-    mark_probes(cur, t_next, st.role);
+    mark_probes(cur, st.role);
     // The field of the solve at t, held over [t, t_next] in every particle's equations of motion (with the linear
     // coupling, plus its rate of change from the solve before).
     if (sources.count > 0) {
       if (linear) st.previous.swap(st.held);
       solve_field(cur, st.role, sc, snapshot, st.held);
       ++out.stats.sc_solves;
-      st.cathode_field_ratio = cathode_field_ratio(*beamline_, cur, st.role, st.held, t);
+      st.cathode_field_ratio = cathode_field_ratio(*beamline_, cur, st.role, st.held, t, t_next);
       if (linear) update_slopes(st, t);
     } else {
       std::fill(st.held.begin(), st.held.end(), 0.0);

@@ -10,7 +10,7 @@ namespace photoinj::physics {
 enum class SpaceChargeRole : unsigned char {
   None = 0,    ///< lost, or emitted after the interval: neither a source nor subject to the field
   Source = 1,  ///< emitted and not lost: carries its charge and feels the field
-  Probe = 2,   ///< emitted inside the interval: feels the field at its emission point, carries no charge yet
+  Probe = 2,   ///< still to be emitted: feels the field at its emission point once emitted, carries no charge yet
 };
 
 static_assert(sizeof(SpaceChargeRole) == sizeof(unsigned char) &&
