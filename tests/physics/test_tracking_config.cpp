@@ -31,6 +31,7 @@ TEST(TrackingConfig, ReadsEveryKey) {
       "rtol = 1e-9\natol_position_m = 1e-10\natol_momentum = 1e-9\nmax_step_m = 0.05\ninitial_step_m = 1e-6\n"
       "max_steps = 1000\nmax_time_s = 5e-8\nemission_sigma_t_s = 2e-12\nemission_cut_sigmas = 2.5\n"
       "emission_energy_eV = 0.3\nsc_interval_s = 2e-12\nsc_interval_max_s = 1e-11\nsc_coupling = \"constant\"\n"
+      "sc_emission_interval_s = 0.5e-12\nsc_emission_limit_ratio = 0.2\nsc_emission_limit_interval_s = 0.1e-12\n"
       "phase_scan_points = 36\n"
       "phase_tolerance_deg = 1e-3\n");
   EXPECT_EQ(c.method, TrackingConfig::Method::CVODEAdams);
@@ -50,6 +51,9 @@ TEST(TrackingConfig, ReadsEveryKey) {
   EXPECT_DOUBLE_EQ(c.sc_interval_s, 2e-12);
   EXPECT_DOUBLE_EQ(c.sc_interval_max_s, 1e-11);
   EXPECT_EQ(c.sc_coupling, physics::ScCoupling::Constant);
+  EXPECT_DOUBLE_EQ(c.sc_emission_interval_s, 0.5e-12);
+  EXPECT_DOUBLE_EQ(c.sc_emission_limit_ratio, 0.2);
+  EXPECT_DOUBLE_EQ(c.sc_emission_limit_interval_s, 0.1e-12);
   EXPECT_EQ(c.phase_scan_points, 36);
   EXPECT_DOUBLE_EQ(c.phase_tolerance_deg, 1e-3);
 }
@@ -85,6 +89,11 @@ TEST(TrackingConfig, RejectsUnknownKeysAndBadValues) {
   e = error_of("[tracking]\nsc_coupling = \"quadratic\"\n");
   EXPECT_NE(e.find("tracking.sc_coupling"), std::string::npos) << e;
   EXPECT_NE(e.find("\"constant\" or \"linear\""), std::string::npos) << e;
+  e = error_of("[tracking]\nsc_emission_limit_ratio = 1.5\n");
+  EXPECT_NE(e.find("tracking.sc_emission_limit_ratio"), std::string::npos) << e;
+  // The cap near the space-charge limit is a refinement of the emission's cap, never coarser.
+  e = error_of("[tracking]\nsc_emission_interval_s = 0.25e-12\nsc_emission_limit_interval_s = 0.5e-12\n");
+  EXPECT_NE(e.find("tracking.sc_emission_limit_interval_s"), std::string::npos) << e;
 }
 
 TEST(TrackingConfig, ErrorsThroughABeamlineKeepTheLine) {

@@ -287,6 +287,42 @@ TEST(SpaceChargeTracking, TheLinearCouplingIsNearerTheShortIntervalLimit) {
   EXPECT_LT(w_linear, w_held);
 }
 
+// The emission in the space-charge limit (tracking_config.hpp, sc_emission_limit_ratio): at -20 deg a third of the
+// charge returns to the cathode, where the net field hovers about zero and each interval's new charge moves it by a
+// large part of what is left; the returned charge and the emittance then converge only at intervals of a few
+// hundredths of a picosecond. Reference: the same case, seed and particles with that fine cap over the whole
+// emission (0.03125 ps; halving it again changes eps_n at gun_exit by 0.1% at 20000 particles), so that sampling
+// noise cancels. The default (the fine cap only while the net field at the cathode is below a tenth of the applied)
+// must be within 2% of it in eps_n and beta at gun_exit (the schedule's share of the 5% asked of a label), and nearer
+// to it than the coarse cap alone. Measured at 5000 particles, seeds 1-4 (docs/spacecharge.md, "The emission
+// interval in the space-charge limit"): the default 0.99% from the reference, the coarse cap alone 11%.
+TEST(SpaceChargeTracking, TheFineEmissionCapNearTheLimitConvergesTheEmission) {
+  auto with = [](const char* tracking) {
+    std::string text(fieldmaps::builtin_fast_toml());
+    text += std::string("\n[tracking]\n") + tracking;
+    return fieldmaps::parse_beamline_toml(text, "fast+tracking");
+  };
+  auto settings = fast_settings(1.0, 1e-9, 2000);
+  settings.laser = "tophat:r=1.2mm";
+  settings.phase_deg = -20.0;
+  settings.screens = {"gun_exit"};
+  const auto ref = physics::simulate(
+      with("sc_emission_interval_s = 0.03125e-12\nsc_emission_limit_interval_s = 0.03125e-12\n"), settings);
+  const auto rule = physics::simulate(fieldmaps::make_fast_beamline(), settings);
+  const auto coarse = physics::simulate(with("sc_emission_limit_interval_s = 0.25e-12\n"), settings);
+  auto worst = [&](const physics::TrackResult& r, const char* what) {
+    const auto& a = screen(ref, "gun_exit");
+    const auto& b = screen(r, "gun_exit");
+    const double de = b.emit_nx_m / a.emit_nx_m - 1, db = b.beta_x_m / a.beta_x_m - 1;
+    std::printf("%s: eps_nx %+.3f%%, beta_x %+.3f%% from the reference; %.0f (reference %.0f) transmitted\n", what,
+                100 * de, 100 * db, b.n_particles, a.n_particles);
+    return std::max(std::abs(de), std::abs(db));
+  };
+  const double w_rule = worst(rule, "default"), w_coarse = worst(coarse, "coarse cap alone");
+  EXPECT_LT(w_rule, 0.02);
+  EXPECT_LT(w_rule, w_coarse);
+}
+
 // ---------------------------------------------------------------------------------------------------------------
 // The FAST nominal case, pinned: the defaults of `photoinj track` (built-in beamline, on crest, solenoid 1.0,
 // tophat r = 1.2 mm, 3 ps, 0.55 eV, 1 nC, 5000 quiet-start macroparticles, 32^3 grid, image charge on), seed 1.
