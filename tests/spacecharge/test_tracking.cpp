@@ -106,6 +106,13 @@ TEST(SpaceChargeTracking, FreeExpansionFollowsTheEnvelopeEquation) {
   std::filesystem::remove(beam_file);
 }
 
+/// The built-in FAST beamline with these [tracking] keys (TOML lines).
+fieldmaps::Beamline fast_with_tracking(const char* tracking) {
+  std::string text(fieldmaps::builtin_fast_toml());
+  text += std::string("\n[tracking]\n") + tracking;
+  return fieldmaps::parse_beamline_toml(text, "fast+tracking");
+}
+
 // ---------------------------------------------------------------------------------------------------------------
 // FAST cases (built-in beamline, on crest, 3 ps, 0.55 eV, image charge on, quiet start, seed 1). The charge test
 // runs on the 0.6 mm hard edge, where space charge dominates at every charge tested, so the emittance orders with
@@ -261,16 +268,12 @@ TEST(SpaceChargeTracking, QuietStartConvergesFasterThanRandom) {
 // accuracy asked of the schedule), and nearer to it than the held field at the same cap. Measured (2000 particles): the
 // linear coupling's largest difference 0.42% (beta at gun_exit), the held field's 5.2% (beta at cc2_exit).
 TEST(SpaceChargeTracking, TheLinearCouplingIsNearerTheShortIntervalLimit) {
-  auto with = [](const char* tracking) {
-    std::string text(fieldmaps::builtin_fast_toml());
-    text += std::string("\n[tracking]\n") + tracking;
-    return fieldmaps::parse_beamline_toml(text, "fast+tracking");
-  };
   auto settings = fast_settings(1.0, 1e-9, 2000);
   settings.laser = "tophat:r=1.2mm";
-  const auto ref = physics::simulate(with("sc_interval_s = 0.5e-12\nsc_interval_max_s = 40e-12\n"), settings);
+  const auto ref =
+      physics::simulate(fast_with_tracking("sc_interval_s = 0.5e-12\nsc_interval_max_s = 40e-12\n"), settings);
   const auto linear = physics::simulate(fieldmaps::make_fast_beamline(), settings);
-  const auto held = physics::simulate(with("sc_coupling = \"constant\"\n"), settings);
+  const auto held = physics::simulate(fast_with_tracking("sc_coupling = \"constant\"\n"), settings);
   auto worst = [&](const physics::TrackResult& r, const char* what) {
     double w = 0.0;
     for (const char* name : {"gun_exit", "cc2_exit"}) {
@@ -298,19 +301,15 @@ TEST(SpaceChargeTracking, TheLinearCouplingIsNearerTheShortIntervalLimit) {
 // eps_n, the coarse cap alone -12.0% in beta; at 5000 particles, seeds 1-4, 0.32% and 10.5% (docs/spacecharge.md,
 // "The emission interval in the space-charge limit").
 TEST(SpaceChargeTracking, TheFineEmissionCapNearTheLimitConvergesTheEmission) {
-  auto with = [](const char* tracking) {
-    std::string text(fieldmaps::builtin_fast_toml());
-    text += std::string("\n[tracking]\n") + tracking;
-    return fieldmaps::parse_beamline_toml(text, "fast+tracking");
-  };
   auto settings = fast_settings(1.0, 1e-9, 2000);
   settings.laser = "tophat:r=1.2mm";
   settings.phase_deg = -20.0;
   settings.screens = {"gun_exit"};
   const auto ref = physics::simulate(
-      with("sc_emission_interval_s = 0.03125e-12\nsc_emission_limit_interval_s = 0.03125e-12\n"), settings);
+      fast_with_tracking("sc_emission_interval_s = 0.03125e-12\nsc_emission_limit_interval_s = 0.03125e-12\n"),
+      settings);
   const auto rule = physics::simulate(fieldmaps::make_fast_beamline(), settings);
-  const auto coarse = physics::simulate(with("sc_emission_limit_interval_s = 0.25e-12\n"), settings);
+  const auto coarse = physics::simulate(fast_with_tracking("sc_emission_limit_interval_s = 0.25e-12\n"), settings);
   auto worst = [&](const physics::TrackResult& r, const char* what) {
     const auto& a = screen(ref, "gun_exit");
     const auto& b = screen(r, "gun_exit");
