@@ -283,9 +283,6 @@ struct CollectiveState {
   std::vector<unsigned char> had_field;  ///< it was a source or probe of the last solve
   double t_solve_s = -std::numeric_limits<double>::infinity();  ///< time of the last solve, s
   double dt_last_s = 0.0;                                       ///< the last interval, s (0 before the first)
-  /// Net over applied accelerating field at the cathode at the last solve (1 before any): how near the emission is
-  /// to the space-charge limit.
-  double cathode_field_ratio = 1.0;
 };
 
 /// The sources at time t, and what the schedule needs of them.
@@ -320,9 +317,10 @@ Sources assign_sources(const Bunch& bunch, double t, std::vector<SpaceChargeRole
 /// With the linear coupling an interval is at most twice the one before: the extrapolation reaches as far ahead as the
 /// interval is long, so a sudden long interval (the end of emission) would stretch the last difference of two solves
 /// (the step-ratio limit of variable-step multistep methods, Hairer, Norsett & Wanner I, sec. III.5).
-/// Near the limit (the net field at the cathode below sc_emission_limit_ratio of the applied one) the cap is
-/// sc_emission_limit_interval_s: there each interval's new charge moves the cathode field by a large part of what
-/// is left of it, and the returned charge and the emittance converge only at the finer cap.
+/// Near the limit (the net field at the cathode after the solve at t, over the particles to leave within the
+/// emission cap, below sc_emission_limit_ratio of the applied one) the cap is sc_emission_limit_interval_s: there
+/// each interval's new charge moves the cathode field by a large part of what is left of it, and the returned charge
+/// and the emittance converge only at the finer cap.
 double solve_interval(const TrackingConfig& config, const SpaceChargeConfig& sc, const Sources& sources,
                       double dt_last_s, double cathode_field_ratio) {
   double dt = std::min(config.sc_interval_max_s, config.sc_interval_s * sources.gamma_mean * sources.gamma_mean);
@@ -385,7 +383,9 @@ void solve_field(const Bunch& bunch, const std::vector<SpaceChargeRole>& role, S
 
 /// The linear coupling's rates of change after the solve at t (its fields in st.held, the solve before's in
 /// st.previous): the difference quotient along each particle's path, for the particles with a field in both solves;
-/// zero for the others (a particle's first solve: its field is held constant over that interval).
+/// zero for the others (the first solve: fields held constant over that interval). A particle still to be emitted
+/// is a probe of every solve, so one emitted inside an interval has the rate of change of the field at its emission
+/// point from the two solves before its emission.
 void update_slopes(CollectiveState& st, double t) {
   const std::size_t n = st.role.size();
   const double span = t - st.t_solve_s;
@@ -404,23 +404,25 @@ void update_slopes(CollectiveState& st, double t) {
   }
 }
 
-/// Net over applied accelerating field at the cathode: the longitudinal field of the solve at the emission points of
-/// the particles still to be emitted in this interval (the probes at the cathode, whose field is the face field of
-/// the charge in front and its image: Gauss's law, sigma / eps0 in the 1-D limit) added to the applied field there
-/// at their emission times, over the applied field, each summed over those points. 1 without such particles or
-/// without an applied field.
+/// Net over applied accelerating field at the cathode after the solve at t: over the emission points (z = 0) of the
+/// particles to be emitted in (t, t_until) where the applied field accelerates them (E_z < 0 for electrons), the
+/// applied E_z at their emission times summed, and the same plus the solve's E_z there (the probes' face field of
+/// the charge in front and its image: Gauss's law, sigma / eps0 in the 1-D limit), the second over the first. 1
+/// without such particles (nothing about to leave: the emission is not at the limit) or for a beam file's particles
+/// off the cathode.
 double cathode_field_ratio(const fieldmaps::Beamline& beamline, const Bunch& bunch,
                            const std::vector<SpaceChargeRole>& role, const std::vector<double>& held, double t,
-                           double t_next) {
+                           double t_until) {
   double applied = 0.0, net = 0.0;
   for (std::size_t i = 0; i < bunch.size(); ++i) {
     const Particle& p = bunch[i];
-    if (role[i] != SpaceChargeRole::Probe || !(p.t > t) || !(p.t < t_next)) continue;
+    if (role[i] != SpaceChargeRole::Probe || !(p.t > t) || !(p.t < t_until) || p.z != 0.0) continue;
     const double ez = beamline.field(p.x, p.y, p.z, p.t).E.z();
+    if (!(ez < 0.0)) continue;
     applied += ez;
     net += ez + held[6 * i + 2];
   }
-  return applied != 0.0 ? net / applied : 1.0;
+  return applied < 0.0 ? net / applied : 1.0;
 }
 
 /// Particles integrated together over part of a solve interval, from sigma0 (lab time, s).
@@ -533,25 +535,26 @@ TrackOutput Tracker::track_collective(const Bunch& initial, const std::vector<Pl
         if (pending(i)) mark_time_limit(cur[i]);
       break;
     }
-    // Roles and the interval: the sources at t, then the probes emitted inside [t, t + dt].
+    // Roles: the sources at t, and every particle still to be emitted a probe. The field of the solve at t is held
+    // over [t, t_next] in every particle's equations of motion (with the linear coupling, plus its rate of change
+    // from the solve before); the interval follows from the solve (how near the cathode is to the limit).
     const Sources sources = assign_sources(cur, t, st.role);
-    const double dt = solve_interval(config_, sc.config(), sources, st.dt_last_s, st.cathode_field_ratio);
-    const double t_next = t + dt;
-    st.dt_last_s = dt;
     mark_probes(cur, st.role);
-    // The field of the solve at t, held over [t, t_next] in every particle's equations of motion (with the linear
-    // coupling, plus its rate of change from the solve before).
+    double field_ratio = 1.0;
     if (sources.count > 0) {
       if (linear) st.previous.swap(st.held);
       solve_field(cur, st.role, sc, snapshot, st.held);
       ++out.stats.sc_solves;
-      st.cathode_field_ratio = cathode_field_ratio(*beamline_, cur, st.role, st.held, t, t_next);
+      field_ratio = cathode_field_ratio(*beamline_, cur, st.role, st.held, t, t + config_.sc_emission_interval_s);
       if (linear) update_slopes(st, t);
     } else {
       std::fill(st.held.begin(), st.held.end(), 0.0);
       std::fill(st.slope.begin(), st.slope.end(), 0.0);
       std::fill(st.had_field.begin(), st.had_field.end(), 0);
     }
+    const double dt = solve_interval(config_, sc.config(), sources, st.dt_last_s, field_ratio);
+    const double t_next = t + dt;
+    st.dt_last_s = dt;
     st.t_solve_s = t;
     const std::vector<Job> work = interval_jobs(cur, t, t_next, G);
 #pragma omp parallel for schedule(dynamic, 1)

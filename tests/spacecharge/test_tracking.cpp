@@ -296,8 +296,9 @@ TEST(SpaceChargeTracking, TheLinearCouplingIsNearerTheShortIntervalLimit) {
 // hundredths of a picosecond. Reference: the same case, seed and particles with that fine cap over the whole
 // emission (0.03125 ps; halving it again changes eps_n at gun_exit by 0.1% at 20000 particles), so that sampling
 // noise cancels. The default (the fine cap only while the net field at the cathode is below a tenth of the applied)
-// must be within 3% of it in eps_n and beta at gun_exit (about twice the measured; the coarse cap alone is four times
-// that off), and nearer to it than the coarse cap alone. Measured (2000 particles, seed 1): the default +1.55% in
+// must be within 5% of it in eps_n and beta at gun_exit (about three times the measured, most of which is one seed's
+// chaotic scatter: at 5000 particles over four seeds it is 0.3%; the coarse cap alone is 12% off), and nearer to it
+// than the coarse cap alone. Measured (2000 particles, seed 1): the default +1.55% in
 // eps_n, the coarse cap alone -12.0% in beta; at 5000 particles, seeds 1-4, 0.32% and 10.5% (docs/spacecharge.md,
 // "The emission interval in the space-charge limit").
 TEST(SpaceChargeTracking, TheFineEmissionCapNearTheLimitConvergesTheEmission) {
@@ -319,7 +320,7 @@ TEST(SpaceChargeTracking, TheFineEmissionCapNearTheLimitConvergesTheEmission) {
     return std::max(std::abs(de), std::abs(db));
   };
   const double w_rule = worst(rule, "default"), w_coarse = worst(coarse, "coarse cap alone");
-  EXPECT_LT(w_rule, 0.03);
+  EXPECT_LT(w_rule, 0.05);
   EXPECT_LT(w_rule, w_coarse);
 }
 

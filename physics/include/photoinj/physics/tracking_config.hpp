@@ -72,14 +72,13 @@ struct TrackingConfig {
   /// intervals than the held field at 40 ps (docs/spacecharge.md, "Coupling").
   double sc_interval_s = 1e-12;
   double sc_interval_max_s = 160e-12;
-  /// The interval's cap while particles are still being emitted, s: space-charge-limited emission converges to
-  /// within a few tenths of a per cent of the charge at 0.25 ps (docs/spacecharge.md, "The space-charge limit at
-  /// the cathode").
+  /// The interval's cap while particles are still being emitted, s (away from the space-charge limit: below).
   double sc_emission_interval_s = 0.25e-12;
   /// Near the space-charge limit the emission needs finer intervals: while particles are still being emitted and the
-  /// net accelerating field at the cathode (applied plus space charge, over the emission points of the last solve's
-  /// new particles) is below sc_emission_limit_ratio of the applied field, the cap is sc_emission_limit_interval_s
-  /// (docs/spacecharge.md, "The emission interval in the space-charge limit"). Equal caps switch it off.
+  /// net accelerating field at the cathode after a solve (applied plus space charge, over the emission points of the
+  /// particles to leave within sc_emission_interval_s) is below sc_emission_limit_ratio of the applied field, the
+  /// cap is sc_emission_limit_interval_s (docs/spacecharge.md, "The emission interval in the space-charge limit").
+  /// Equal caps switch it off.
   double sc_emission_limit_ratio = 0.1;
   double sc_emission_limit_interval_s = 0.03125e-12;
   /// The field's variation over an interval: held constant, or extrapolated linearly from the last two solves.
