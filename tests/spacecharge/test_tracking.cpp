@@ -296,11 +296,11 @@ TEST(SpaceChargeTracking, TheLinearCouplingIsNearerTheShortIntervalLimit) {
 // hundredths of a picosecond. Reference: the same case, seed and particles with that fine cap over the whole
 // emission (0.03125 ps; halving it again changes eps_n at gun_exit by 0.1% at 20000 particles), so that sampling
 // noise cancels. The default (the fine cap only while the net field at the cathode is below a tenth of the applied)
-// must be within 5% of it in eps_n and beta at gun_exit (about three times the measured, most of which is one seed's
-// chaotic scatter: at 5000 particles over four seeds it is 0.3%; the coarse cap alone is 12% off), and nearer to it
-// than the coarse cap alone. Measured (2000 particles, seed 1): the default +1.55% in
-// eps_n, the coarse cap alone -12.0% in beta; at 5000 particles, seeds 1-4, 0.32% and 10.5% (docs/spacecharge.md,
-// "The emission interval in the space-charge limit").
+// must be within 2% of it in eps_n and beta at gun_exit (the schedule's share of the 5% asked of a label: another
+// compiler's rounding makes another chaotic realization, and the seeds' own scatter at the limit is 1-4%), and nearer
+// to it than the coarse cap alone. Measured (2000 particles, seed 1): the default +0.08% in eps_n, the coarse cap
+// alone -12.0% in beta; at 5000 particles, seeds 1-4, 0.30% and 10.5% (docs/spacecharge.md, "The emission interval
+// in the space-charge limit").
 TEST(SpaceChargeTracking, TheFineEmissionCapNearTheLimitConvergesTheEmission) {
   auto settings = fast_settings(1.0, 1e-9, 2000);
   settings.laser = "tophat:r=1.2mm";
@@ -320,7 +320,7 @@ TEST(SpaceChargeTracking, TheFineEmissionCapNearTheLimitConvergesTheEmission) {
     return std::max(std::abs(de), std::abs(db));
   };
   const double w_rule = worst(rule, "default"), w_coarse = worst(coarse, "coarse cap alone");
-  EXPECT_LT(w_rule, 0.05);
+  EXPECT_LT(w_rule, 0.02);
   EXPECT_LT(w_rule, w_coarse);
 }
 
