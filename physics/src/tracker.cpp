@@ -335,9 +335,10 @@ double solve_interval(const TrackingConfig& config, const SpaceChargeConfig& sc,
 /// Probes: every particle still to be emitted. They carry no charge; those emitted inside the interval feel, from
 /// their emission on, the field at their emission point (docs/tracker.md, "Space-charge coupling"). The others are
 /// probes too so that the grid, which spans its sources and probes, covers the whole laser spot from the first
-/// solve: fitted to the first source alone (or a few), it shrank to a nanometre floor, and a macroparticle on such
-/// a cell felt its own image as a point charge's, a kick of ~1e11 V/m that sent it millimetres ahead of the bunch
-/// and stretched every later grid over it (docs/spacecharge.md, "A runaway macroparticle").
+/// solve: fitted to the first source alone (or a few), it shrank to a nanometre floor, where the own-field terms of
+/// a charge next to the face are ~1e18 V/m and what their subtraction left kicked the macroparticle by ~1e11 V/m,
+/// millimetres ahead of the bunch, stretching every later grid over it (docs/spacecharge.md, "A runaway
+/// macroparticle").
 void mark_probes(const Bunch& bunch, std::vector<SpaceChargeRole>& role) {
   for (std::size_t i = 0; i < bunch.size(); ++i)
     if (role[i] == SpaceChargeRole::None && bunch[i].alive()) role[i] = SpaceChargeRole::Probe;
