@@ -12,6 +12,7 @@
 #include <map>
 #include <sstream>
 #include <string>
+#include <tuple>
 #include <vector>
 
 #include "photoinj/surrogate/evaluate.hpp"
@@ -47,18 +48,19 @@ TEST(ShippedModels, FilesAreTheRecordedOnesAndTheModelNamesItsDataset) {
     ASSERT_TRUE(sums.count(f)) << f << " is not in models/SHA256SUMS";
     EXPECT_EQ(sha256_file((kModels / f).string()), sums.at(f)) << f;
   }
-  const Model m = Model::load((kModels / "gun_exit.h5").string());
-  EXPECT_EQ(m.record.screen, "gun_exit");
-  EXPECT_EQ(m.n_members(), 5u);
-  EXPECT_TRUE(m.calibrated());
-  EXPECT_EQ(m.record.data_file, "data/gun_sampled.h5");
-  EXPECT_EQ(m.record.data_sha256, checksums(kData / "SHA256SUMS").at("gun_sampled.h5"));
-  const Model cc2 = Model::load((kModels / "cc2_exit.h5").string());
-  EXPECT_EQ(cc2.record.screen, "cc2_exit");
-  EXPECT_EQ(cc2.n_members(), 5u);
-  EXPECT_TRUE(cc2.calibrated());
-  EXPECT_EQ(cc2.record.data_file, "data/cc2_sampled.h5");
-  EXPECT_EQ(cc2.record.data_sha256, checksums(kData / "SHA256SUMS").at("cc2_sampled.h5"));
+  // A five-member calibrated ensemble of its screen, recording the data file it was trained on and that file's
+  // checksum in data/SHA256SUMS.
+  const auto data_sums = checksums(kData / "SHA256SUMS");
+  for (const auto& [file, screen, data] : {std::tuple{"gun_exit.h5", "gun_exit", "gun_sampled.h5"},
+                                           std::tuple{"cc2_exit.h5", "cc2_exit", "cc2_sampled.h5"}}) {
+    SCOPED_TRACE(file);
+    const Model m = Model::load((kModels / file).string());
+    EXPECT_EQ(m.record.screen, screen);
+    EXPECT_EQ(m.n_members(), 5u);
+    EXPECT_TRUE(m.calibrated());
+    EXPECT_EQ(m.record.data_file, std::string("data/") + data);
+    EXPECT_EQ(m.record.data_sha256, data_sums.at(data));
+  }
 }
 
 /// The validation split of a shipped model of the eight default outputs, evaluated from its data file and weights:
