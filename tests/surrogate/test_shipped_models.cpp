@@ -42,8 +42,9 @@ const fs::path kData = photoinj::testing::source_dir() / "data";
 
 TEST(ShippedModels, FilesAreTheRecordedOnesAndTheModelNamesItsDataset) {
   const auto sums = checksums(kModels / "SHA256SUMS");
-  for (const char* f : {"gun_exit.h5", "gun_exit.onnx", "gun_exit_controller.h5", "gun_exit_controller.onnx",
-                        "gun_exit_centroid.h5", "gun_exit_centroid.onnx", "cc2_exit.h5", "cc2_exit.onnx"}) {
+  for (const char* f :
+       {"gun_exit.h5", "gun_exit.onnx", "gun_exit_controller.h5", "gun_exit_controller.onnx", "gun_exit_centroid.h5",
+        "gun_exit_centroid.onnx", "cc2_exit.h5", "cc2_exit.onnx", "gun_exit_wide.h5", "gun_exit_wide.onnx"}) {
     ASSERT_TRUE(fs::exists(kModels / f)) << f;
     ASSERT_TRUE(sums.count(f)) << f << " is not in models/SHA256SUMS";
     EXPECT_EQ(sha256_file((kModels / f).string()), sums.at(f)) << f;
@@ -52,7 +53,8 @@ TEST(ShippedModels, FilesAreTheRecordedOnesAndTheModelNamesItsDataset) {
   // checksum in data/SHA256SUMS.
   const auto data_sums = checksums(kData / "SHA256SUMS");
   for (const auto& [file, screen, data] : {std::tuple{"gun_exit.h5", "gun_exit", "gun_sampled.h5"},
-                                           std::tuple{"cc2_exit.h5", "cc2_exit", "cc2_sampled.h5"}}) {
+                                           std::tuple{"cc2_exit.h5", "cc2_exit", "cc2_sampled.h5"},
+                                           std::tuple{"gun_exit_wide.h5", "gun_exit", "gun_wide.h5"}}) {
     SCOPED_TRACE(file);
     const Model m = Model::load((kModels / file).string());
     EXPECT_EQ(m.record.screen, screen);
@@ -131,6 +133,7 @@ TEST(ShippedModels, OnnxFilesComputeWhatTheModelsCompute) {
   expect_onnx_computes_the_model("gun_exit.h5", "gun_exit.onnx");
   expect_onnx_computes_the_model("gun_exit_centroid.h5", "gun_exit_centroid.onnx");
   expect_onnx_computes_the_model("cc2_exit.h5", "cc2_exit.onnx");
+  expect_onnx_computes_the_model("gun_exit_wide.h5", "gun_exit_wide.onnx");
 }
 
 // The CC2 model's validation split: MAE as % of the range measured 1.38, 1.95, 2.09, 1.63, 1.40, 1.53, 1.39, 1.18
@@ -141,6 +144,15 @@ TEST(ShippedModels, OnnxFilesComputeWhatTheModelsCompute) {
 TEST(ShippedModels, Cc2ExitMeetsItsValidationFigures) {
   const double measured[kDefaultOutputs] = {1.38, 1.95, 2.09, 1.63, 1.40, 1.53, 1.39, 1.18};
   expect_validation_figures("cc2_exit.h5", "cc2_sampled.h5", "cc2_exit", 300, measured);
+}
+
+// The wide-family gun model's validation split: MAE as % of the range measured 0.76, 0.67, 0.70, 0.59, 0.55, 0.53,
+// 0.46, 0.44 (docs/results.md; 7 of 8 below the paper's Table 2, energy 0.44 against 0.39). The bound is each figure
+// x 1.25, the 400-point split's sampling spread (~8% of the MAE) plus a margin, as for the CC2 model; coverage
+// within 2u in [0.90, 0.98].
+TEST(ShippedModels, GunExitWideMeetsItsValidationFigures) {
+  const double measured[kDefaultOutputs] = {0.76, 0.67, 0.70, 0.59, 0.55, 0.53, 0.46, 0.44};
+  expect_validation_figures("gun_exit_wide.h5", "gun_wide.h5", "gun_exit", 400, measured);
 }
 
 // The centroid model (beam alignment): its validation MAE measured 0.40-0.46% of each centroid key's range (2.4-2.5
