@@ -28,6 +28,7 @@
 #include <cmath>
 #include <complex>
 #include <limits>
+#include <memory>
 #include <optional>
 #include <vector>
 
@@ -138,12 +139,12 @@ std::array<double, 6> extents(const SpaceChargeInput& in, const std::vector<std:
 
 /// Grid for given extents and spacings: bunch centred, so one empty cell of margin on each side; or, anchored at the
 /// cathode, with the plane s = 0 on the face midway between nodes 0 and 1 (see solve(), "cathode-anchored grid").
-SpaceChargeGrid make_grid(const SpaceChargeConfig& cfg, const std::array<double, 6>& e, const double h[3],
+SpaceChargeGrid make_grid(const SpaceChargeConfig& cfg, int nz, const std::array<double, 6>& e, const double h[3],
                           const Frame& f, bool anchored = false) {
   SpaceChargeGrid g;
   g.nx = cfg.nx;
   g.ny = cfg.ny;
-  g.nz = cfg.nz;
+  g.nz = nz;
   g.hx_m = h[0];
   g.hy_m = h[1];
   g.hs_m = h[2];
@@ -421,6 +422,7 @@ SpaceChargeConfig SpaceChargeConfig::parse(ConfigTable& table) {
   c.nx = cells("nx", c.nx);
   c.ny = cells("ny", c.ny);
   c.nz = cells("nz", c.nz);
+  if (table.contains("nz_cathode")) c.nz_cathode = cells("nz_cathode", c.anchored_nz());
   c.image_charge = table.get<bool>("image_charge", c.image_charge);
   c.image_charge_until_z_m = table.get<double>("image_charge_until_z_m", c.image_charge_until_z_m);
   if (c.image_charge_until_z_m < 0)
@@ -462,30 +464,48 @@ SpaceChargeConfig SpaceChargeConfig::parse(ConfigTable& table) {
   return c;
 }
 
-struct SpaceChargeSolver::Impl {
-  explicit Impl(const SpaceChargeConfig& c) : cfg(c), fft(c.nx, c.ny, c.nz) {
-    make_filter();
+/// The FFT plan of one grid size with its work spectra and Green's-function caches: one for the free grid
+/// (nx, ny, nz) and one for the cathode-anchored grid (nx, ny, SpaceChargeConfig::anchored_nz()) where the two
+/// differ.
+struct GridPlan {
+  explicit GridPlan(int nx, int ny, int nz) : fft(nx, ny, nz) {
     spec = fft.alloc_spectrum();
     spec_img = fft.alloc_spectrum();
     ghat_img = fft.alloc_spectrum();
   }
-  ~Impl() {
+  ~GridPlan() {
     sc_detail::DoubledFft::free_spectrum(spec);
     sc_detail::DoubledFft::free_spectrum(spec_img);
     sc_detail::DoubledFft::free_spectrum(ghat_img);
   }
+  GridPlan(const GridPlan&) = delete;
+  GridPlan& operator=(const GridPlan&) = delete;
 
-  const std::vector<double>& green(const SpaceChargeGrid& g, bool filtered);
-  void make_filter();
-  void solve(const SpaceChargeInput& in, const SpaceChargeOutput& out);
-
-  SpaceChargeConfig cfg;
-  SpaceChargeStats stats;
   sc_detail::DoubledFft fft;
   std::complex<double>* spec = nullptr;
   std::complex<double>* spec_img = nullptr;
   std::complex<double>* ghat_img = nullptr;
   std::vector<GreenEntry> cache;
+  // The last image Green's spectrum and what it was made for: on an anchored grid the bunch-to-image shift is a
+  // fixed multiple of hs, so while the spacing is kept (slack rule) the spectrum is reused, bit for bit.
+  double img_hx = 0, img_hy = 0, img_hs = 0, img_shift = 0;
+  bool img_filtered = false, img_valid = false;
+};
+
+struct SpaceChargeSolver::Impl {
+  explicit Impl(const SpaceChargeConfig& c) : cfg(c), plan(c.nx, c.ny, c.nz) {
+    if (c.anchored_nz() != c.nz) cathode_plan = std::make_unique<GridPlan>(c.nx, c.ny, c.anchored_nz());
+    make_filter();
+  }
+
+  const std::vector<double>& green(GridPlan& P, const SpaceChargeGrid& g, bool filtered);
+  void make_filter();
+  void solve(const SpaceChargeInput& in, const SpaceChargeOutput& out);
+
+  SpaceChargeConfig cfg;
+  SpaceChargeStats stats;
+  GridPlan plan;                           // the free grid's (and the anchored grid's where its nz is the same)
+  std::unique_ptr<GridPlan> cathode_plan;  // the anchored grid's, where its nz is another
   std::size_t use_counter = 0;
   std::vector<std::array<double, 3>> last_h;  // spacing per bin, for the slack rule
   std::vector<std::vector<std::int64_t>> thread_grids;
@@ -497,12 +517,9 @@ struct SpaceChargeSolver::Impl {
   std::vector<std::vector<std::size_t>> bins;
   std::optional<sc_detail::CathodeFace> cathode_face;  // kernels of the anchored grid's spacing
   std::optional<SelfFieldTable> self_field;            // the self-field forms of that spacing
-  // The last image Green's spectrum and what it was made for: on an anchored grid the bunch-to-image shift is a
-  // fixed multiple of hs, so while the spacing is kept (slack rule) the spectrum is reused, bit for bit.
-  double img_hx = 0, img_hy = 0, img_hs = 0, img_shift = 0;
-  bool img_filtered = false, img_valid = false;
-  std::vector<double> face_corr;  // per column: the face E_z correction, V/m
-  std::vector<double> filter;     // transfer function, reduced layout (empty: no filter)
+  std::vector<char> last_anchored;                     // per bin: the spacing in last_h is of an anchored grid
+  std::vector<double> face_corr;                       // per column: the face E_z correction, V/m
+  std::vector<double> filter;                          // transfer function, reduced layout (empty: no filter)
 };
 
 void SpaceChargeSolver::Impl::make_filter() {
@@ -526,8 +543,8 @@ void SpaceChargeSolver::Impl::make_filter() {
   const auto fx = cfg.filter_transverse ? axis(cfg.nx) : one(cfg.nx);
   const auto fy = cfg.filter_transverse ? axis(cfg.ny) : one(cfg.ny);
   const auto fz = cfg.filter_longitudinal ? axis(cfg.nz) : one(cfg.nz);
-  const int ty = cfg.ny + 1, kzp = fft.kzp();
-  filter.assign(fft.reduced_size(), 0.0);
+  const int ty = cfg.ny + 1, kzp = plan.fft.kzp();
+  filter.assign(plan.fft.reduced_size(), 0.0);
   for (int p = 0; p <= cfg.nx; ++p)
     for (int q = 0; q <= cfg.ny; ++q)
       for (int r = 0; r <= cfg.nz; ++r)
@@ -535,8 +552,11 @@ void SpaceChargeSolver::Impl::make_filter() {
             fx[static_cast<std::size_t>(p)] * fy[static_cast<std::size_t>(q)] * fz[static_cast<std::size_t>(r)];
 }
 
-const std::vector<double>& SpaceChargeSolver::Impl::green(const SpaceChargeGrid& g, bool filtered) {
+const std::vector<double>& SpaceChargeSolver::Impl::green(GridPlan& P, const SpaceChargeGrid& g, bool filtered) {
   ++use_counter;
+  auto& cache = P.cache;
+  auto& fft = P.fft;
+  auto* spec = P.spec;
   for (auto& e : cache)
     if (e.hx == g.hx_m && e.hy == g.hy_m && e.hs == g.hs_m && e.filtered == filtered) {
       e.last_use = use_counter;
@@ -613,10 +633,10 @@ void SpaceChargeSolver::Impl::solve(const SpaceChargeInput& in, const SpaceCharg
     bins[static_cast<std::size_t>(b)].push_back(p);
   }
   if (last_h.size() < bins.size()) last_h.resize(bins.size(), {0.0, 0.0, 0.0});
+  if (last_anchored.size() < bins.size()) last_anchored.resize(bins.size(), 0);
   const bool image = cfg.image_charge && zmean <= cfg.image_charge_until_z_m;
   if (image) ++stats.image_solves;
 
-  const int kz = fft.kz(), mx = fft.mx(), my = fft.my(), mz = fft.mz();
   for (std::size_t b = 0; b < bins.size(); ++b) {
     const auto& members = bins[b];
     if (members.empty()) continue;
@@ -642,8 +662,11 @@ void SpaceChargeSolver::Impl::solve(const SpaceChargeInput& in, const SpaceCharg
     // lowest particle or probe is within two free-grid cells of the cathode.
     const double s_lo = e[4] - 0.5 * e[5], s_hi = e[4] + 0.5 * e[5];
     const bool anchored = image && s_lo < 2.0 * h[2];
-    if (anchored) h[2] = std::max(s_hi, e[5]) / (cfg.nz - 2.5);  // s in [0, s_hi] within nodes 1 .. nz-2
-    bool keep = last_h[b][0] > 0;
+    GridPlan& P = anchored && cathode_plan ? *cathode_plan : plan;
+    const int nz = anchored ? cfg.anchored_nz() : cfg.nz;
+    if (anchored) h[2] = std::max(s_hi, e[5]) / (nz - 2.5);  // s in [0, s_hi] within nodes 1 .. nz-2
+    // A spacing is kept only on a grid of the same kind (the two may have other cell counts along s).
+    bool keep = last_h[b][0] > 0 && (!cathode_plan || (last_anchored[b] != 0) == anchored);
     for (int a = 0; a < 3 && keep; ++a)
       keep = h[a] <= last_h[b][static_cast<std::size_t>(a)] &&
              h[a] * (1.0 + 2.0 * cfg.grid_slack) >= last_h[b][static_cast<std::size_t>(a)];
@@ -652,8 +675,10 @@ void SpaceChargeSolver::Impl::solve(const SpaceChargeInput& in, const SpaceCharg
     } else {
       for (int a = 0; a < 3; ++a) h[a] *= 1.0 + cfg.grid_slack;
       last_h[b] = {h[0], h[1], h[2]};
+      last_anchored[b] = anchored ? 1 : 0;
     }
-    const SpaceChargeGrid g = make_grid(cfg, e, h, f, anchored);
+    const SpaceChargeGrid g = make_grid(cfg, nz, e, h, f, anchored);
+    const int kz = P.fft.kz(), mx = P.fft.mx(), my = P.fft.my(), mz = P.fft.mz();
     const std::size_t nodes = static_cast<std::size_t>(g.nx) * g.ny * g.nz;
 
     // Deposit.
@@ -665,7 +690,7 @@ void SpaceChargeSolver::Impl::solve(const SpaceChargeInput& in, const SpaceCharg
 
     // The charge filter (a convolution, so folded into the Green's functions) off on the anchored grid.
     const bool filtered = !filter.empty() && !anchored;
-    const std::vector<double>& ghat = green(g, filtered);
+    const std::vector<double>& ghat = green(P, g, filtered);
 
     // Bunch and image potentials.
     t0 = Clock::now();
@@ -676,19 +701,19 @@ void SpaceChargeSolver::Impl::solve(const SpaceChargeInput& in, const SpaceCharg
       // si0 = -(s0 + (nz - 1) hs): z_shift = s0 - si0.
       const auto tg = Clock::now();
       const double z_shift = 2.0 * g.s0_m + (g.nz - 1) * g.hs_m;
-      if (!(img_valid && img_hx == g.hx_m && img_hy == g.hy_m && img_hs == g.hs_m && img_shift == z_shift &&
-            img_filtered == filtered)) {
+      if (!(P.img_valid && P.img_hx == g.hx_m && P.img_hy == g.hy_m && P.img_hs == g.hs_m && P.img_shift == z_shift &&
+            P.img_filtered == filtered)) {
         gtmp.resize(static_cast<std::size_t>(g.nx + 1) * (g.ny + 1) * mz);
         sc_detail::integrated_green(g.nx, g.ny, g.nz, g.hx_m, g.hy_m, g.hs_m, z_shift, gtmp.data());
-        fft.forward_even_xy(gtmp.data(), ghat_img);
+        P.fft.forward_even_xy(gtmp.data(), P.ghat_img);
         if (filtered)
-          for (std::size_t i = 0; i < fft.reduced_size(); ++i) ghat_img[i] *= filter[i];
-        img_hx = g.hx_m;
-        img_hy = g.hy_m;
-        img_hs = g.hs_m;
-        img_shift = z_shift;
-        img_filtered = filtered;
-        img_valid = true;
+          for (std::size_t i = 0; i < P.fft.reduced_size(); ++i) P.ghat_img[i] *= filter[i];
+        P.img_hx = g.hx_m;
+        P.img_hy = g.hy_m;
+        P.img_hs = g.hs_m;
+        P.img_shift = z_shift;
+        P.img_filtered = filtered;
+        P.img_valid = true;
       }
       const double dt = seconds_since(tg);
       stats.green_s += dt;
@@ -702,13 +727,13 @@ void SpaceChargeSolver::Impl::solve(const SpaceChargeInput& in, const SpaceCharg
         phase[static_cast<std::size_t>(r)] = -norm * std::complex<double>(std::cos(arg), std::sin(arg));
       }
       phi_img.resize(nodes);
-      img.ghat = ghat_img;
+      img.ghat = P.ghat_img;
       img.phase = phase.data();
-      img.spectrum = spec_img;
+      img.spectrum = P.spec_img;
       img.phi = phi_img.data();
     }
     phi.resize(nodes);
-    fft.convolve(rho.data(), ghat.data(), spec, phi.data(), image ? &img : nullptr);
+    P.fft.convolve(rho.data(), ghat.data(), P.spec, phi.data(), image ? &img : nullptr);
     stats.fft_s += seconds_since(t0) - t_green_in_fft;
 
     // Interpolation to every active particle and probe (E' = -grad phi' by centred differences at the 8 nodes of its
@@ -823,7 +848,7 @@ SpaceChargeDeposit SpaceChargeSolver::deposit(const SpaceChargeInput& in) const 
   const auto e = extents(in, active, f.gamma);
   double h[3];
   fitting_spacing(impl_->cfg, e, h);
-  d.grid = make_grid(impl_->cfg, e, h, f);
+  d.grid = make_grid(impl_->cfg, impl_->cfg.nz, e, h, f);
   const double qabs = total_abs_charge(in, active);
   if (qabs == 0.0) return d;
   d.quanta_per_C = kQuantaTotal / qabs;

@@ -159,13 +159,14 @@ TEST(SpaceChargeConfigTable, ParsesAndRejects) {
     auto t = parse_toml_string(
         "nx = 16\nny = 24\nnz = 64\nimage_charge = false\nimage_charge_until_z_m = 0.05\nenergy_bins = 4\n"
         "interval_s = 2e-12\ngrid_slack = 0.1\nmax_bin_spread = 0.03\nfilter = \"lowpass\"\nfilter_passes = 2\n"
-        "filter_cutoff = 0.4\nfilter_axes = \"z\"\n",
+        "filter_cutoff = 0.4\nfilter_axes = \"z\"\nnz_cathode = 96\n",
         "sc.toml");
     ConfigTable table(t, "sc.toml");
     const auto c = SpaceChargeConfig::parse(table);
     EXPECT_EQ(c.nx, 16);
     EXPECT_EQ(c.ny, 24);
     EXPECT_EQ(c.nz, 64);
+    EXPECT_EQ(c.anchored_nz(), 96);
     EXPECT_FALSE(c.image_charge);
     EXPECT_DOUBLE_EQ(c.image_charge_until_z_m, 0.05);
     EXPECT_EQ(c.energy_bins, 4);
@@ -183,11 +184,13 @@ TEST(SpaceChargeConfigTable, ParsesAndRejects) {
     ConfigTable table(t, "sc.toml");
     const auto c = SpaceChargeConfig::parse(table);
     EXPECT_EQ(c.nx, 32);
+    EXPECT_EQ(c.anchored_nz(), 64);  // twice nz by default
     EXPECT_TRUE(c.image_charge);
     EXPECT_EQ(c.filter, physics::ChargeFilter::none);
   }
   const std::pair<const char*, const char*> bad[] = {{"nx = 4\n", "nx"},
                                                      {"nz = 10000\n", "nz"},
+                                                     {"nz_cathode = 4\n", "nz_cathode"},
                                                      {"energy_bins = 0\n", "energy_bins"},
                                                      {"image_charge_until_z_m = -1.0\n", "image_charge_until_z_m"},
                                                      {"interval_s = -1e-12\n", "interval_s"},

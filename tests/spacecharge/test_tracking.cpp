@@ -324,19 +324,53 @@ TEST(SpaceChargeTracking, TheFineEmissionCapNearTheLimitConvergesTheEmission) {
   EXPECT_LT(w_rule, w_coarse);
 }
 
+// The grid in the space-charge limit (SpaceChargeConfig::nz_cathode): at -20 deg the face field that returns a third
+// of the charge is decided in a thin layer at the cathode, so the anchored grid's cells along s decide the
+// emittance and beta at gun_exit, while the transverse cells do not (docs/convergence.md, "The space-charge limit and
+// the other gun cases"). Reference: the same case, seed and particles with 128 cells along s on the anchored grid
+// (doubling them again moves eps_n and beta at 5000 particles by 0.8% and 0.7%), so that sampling noise cancels.
+// The default (64, twice the free grid's 32) must be within 2.5% of it in eps_n and beta (the grid's share of the
+// 5% asked of a label) and nearer to it than 32 cells. Measured (2000 particles, seed 1): the default +0.25% in
+// eps_n and -1.0% in beta, 32 cells +3.4% and -5.2%.
+TEST(SpaceChargeTracking, TheAnchoredGridResolvesTheSpaceChargeLimit) {
+  auto settings = fast_settings(1.0, 1e-9, 2000);
+  settings.laser = "tophat:r=1.2mm";
+  settings.phase_deg = -20.0;
+  settings.screens = {"gun_exit"};
+  auto with_space_charge = [](const char* table) {
+    std::string text(fieldmaps::builtin_fast_toml());
+    text += std::string("\n[space_charge]\n") + table;
+    return fieldmaps::parse_beamline_toml(text, "fast+space_charge");
+  };
+  const auto ref = physics::simulate(with_space_charge("nz_cathode = 128\n"), settings);
+  const auto def = physics::simulate(fieldmaps::make_fast_beamline(), settings);
+  const auto coarse = physics::simulate(with_space_charge("nz_cathode = 32\n"), settings);
+  auto worst = [&](const physics::TrackResult& r, const char* what) {
+    const auto& a = screen(ref, "gun_exit");
+    const auto& b = screen(r, "gun_exit");
+    const double de = b.emit_nx_m / a.emit_nx_m - 1, db = b.beta_x_m / a.beta_x_m - 1;
+    std::printf("%s: eps_nx %+.3f%%, beta_x %+.3f%% from 128 cells along s\n", what, 100 * de, 100 * db);
+    return std::max(std::abs(de), std::abs(db));
+  };
+  const double w_default = worst(def, "default"), w_coarse = worst(coarse, "32 cells along s");
+  EXPECT_LT(w_default, 0.025);
+  EXPECT_LT(w_default, w_coarse);
+}
+
 // ---------------------------------------------------------------------------------------------------------------
 // The FAST nominal case, pinned: the defaults of `photoinj track` (built-in beamline, on crest, solenoid 1.0,
 // tophat r = 1.2 mm, 3 ps, 0.55 eV, 1 nC, 5000 quiet-start macroparticles, 32^3 grid, image charge on), seed 1.
 // Reference: the mean over seeds 1-5 of the same case (`photoinj track --screens gun_exit,cc2_exit --seed S
 // --json`, S = 1..5), x and y averaged, with the linear space-charge coupling at the 160 ps cap (docs/spacecharge.md,
 // "Coupling"; with the held field at the 40 ps cap, commit a362ab2, the gun_exit pin was 8.2719 um and 5.2001 m,
-// cc2_exit 1.9235 um and 20.849 m: the held field's interval error at the gun). Tolerances: about 3x the measured
-// seed-to-seed rms spread (another compiler or CPU rounds differently, and the chaotic many-body motion turns that
-// into what amounts to another sample, so the pin must admit the seed scatter): gun_exit emittance and beta 0.2%
-// (spread 0.054% and 0.046%), cc2_exit 2.5% (spread 0.84% and 0.81%): a change of a few per cent in the emittance after
-// CC2, or of a few tenths of a per cent at the gun, fails. The energy is the same for every seed to 1e-5; 0.05% is 2
-// keV at the gun and 23 keV after CC2. These are the 5000-particle values, not the converged beam (50000
-// particles: 8.20 um at the gun, 1.74 um and 22.2 m after CC2; the bias is shown in docs/convergence.md).
+// cc2_exit 1.9235 um and 20.849 m: the held field's interval error at the gun) and 64 cells along s on the
+// cathode-anchored grid (with 32, as the free grid, it was 8.4153 um and 5.0614 m, 1.9238 um and 20.841 m). Tolerances:
+// about 3x the measured seed-to-seed rms spread (another compiler or CPU rounds differently, and the chaotic many-body
+// motion turns that into what amounts to another sample, so the pin must admit the seed scatter): gun_exit emittance
+// and beta 0.2% (spread 0.054% and 0.046%), cc2_exit 2.5% (spread 0.84% and 0.81%): a change of a few per cent in the
+// emittance after CC2, or of a few tenths of a per cent at the gun, fails. The energy is the same for every seed to
+// 1e-5; 0.05% is 2 keV at the gun and 23 keV after CC2. These are the 5000-particle values, not the converged beam
+// (50000 particles: 8.20 um at the gun, 1.74 um and 22.2 m after CC2; the bias is shown in docs/convergence.md).
 TEST(SpaceChargeTracking, FastNominalIsPinnedAtTheGunAndAfterCc2) {
   TrackSettings ts;
   ts.seed = 1;
@@ -346,7 +380,7 @@ TEST(SpaceChargeTracking, FastNominalIsPinnedAtTheGunAndAfterCc2) {
     const char* screen;
     double energy_MeV, emit_n_um, beta_m, emit_beta_tolerance;
   };
-  const Pin pins[] = {{"gun_exit", 4.2559, 8.4153, 5.0614, 0.002}, {"cc2_exit", 45.878, 1.9238, 20.841, 0.025}};
+  const Pin pins[] = {{"gun_exit", 4.2560, 8.4534, 5.0334, 0.002}, {"cc2_exit", 45.879, 1.8897, 21.266, 0.025}};
   for (const auto& pin : pins) {
     const auto& s = screen(r, pin.screen);
     const double emit_um = 0.5e6 * (s.emit_nx_m + s.emit_ny_m), beta_m = 0.5 * (s.beta_x_m + s.beta_y_m);

@@ -31,7 +31,14 @@ namespace photoinj::physics {
 enum class ChargeFilter { none, binomial, compensated, lowpass };
 
 struct SpaceChargeConfig {
-  int nx = 32, ny = 32, nz = 32;        ///< grid cells in the rest frame
+  int nx = 32, ny = 32, nz = 32;  ///< grid cells in the rest frame
+  /// Cells along s while the grid is anchored at the cathode (emission and the first cells of flight); 0: 2 nz (at
+  /// most 512). In the space-charge limit the face field that returns charge is decided in a thin layer that nz =
+  /// 32 cells over the cathode-to-head span do not resolve: at -20 deg from crest ε_n at gun_exit is 5% high and β
+  /// 8% low on them (docs/convergence.md, "The space-charge limit and the other gun cases").
+  int nz_cathode = 0;
+  /// The anchored grid's cells along s: nz_cathode, or 2 nz (at most 512) when it is 0.
+  int anchored_nz() const { return nz_cathode > 0 ? nz_cathode : (2 * nz < 512 ? 2 * nz : 512); }
   bool image_charge = true;             ///< mirror bunch behind the cathode (z = 0)
   double image_charge_until_z_m = 0.1;  ///< image charge switched off once the bunch's mean z exceeds this, m
   int energy_bins = 1;                  ///< solve per energy bin when the spread demands it
