@@ -113,6 +113,13 @@ fieldmaps::Beamline fast_with_tracking(const char* tracking) {
   return fieldmaps::parse_beamline_toml(text, "fast+tracking");
 }
 
+/// The built-in FAST beamline with a [space_charge] table (TOML lines).
+fieldmaps::Beamline fast_with_space_charge(const char* space_charge) {
+  std::string text(fieldmaps::builtin_fast_toml());
+  text += std::string("\n[space_charge]\n") + space_charge;
+  return fieldmaps::parse_beamline_toml(text, "fast+space_charge");
+}
+
 // ---------------------------------------------------------------------------------------------------------------
 // FAST cases (built-in beamline, on crest, 3 ps, 0.55 eV, image charge on, quiet start, seed 1). The charge test
 // runs on the 0.6 mm hard edge, where space charge dominates at every charge tested, so the emittance orders with
@@ -290,6 +297,25 @@ TEST(SpaceChargeTracking, TheLinearCouplingIsNearerTheShortIntervalLimit) {
   EXPECT_LT(w_linear, w_held);
 }
 
+/// The space-charge-limited case of the two tests below: 2000 particles, tophat r = 1.2 mm, -20 deg, to gun_exit.
+TrackSettings limit_settings() {
+  auto settings = fast_settings(1.0, 1e-9, 2000);
+  settings.laser = "tophat:r=1.2mm";
+  settings.phase_deg = -20.0;
+  settings.screens = {"gun_exit"};
+  return settings;
+}
+
+/// The larger of |eps_nx| and |beta_x| relative deviation at gun_exit of `r` from `ref`, printed.
+double worst_at_gun_exit(const physics::TrackResult& ref, const physics::TrackResult& r, const char* what) {
+  const auto& a = screen(ref, "gun_exit");
+  const auto& b = screen(r, "gun_exit");
+  const double de = b.emit_nx_m / a.emit_nx_m - 1, db = b.beta_x_m / a.beta_x_m - 1;
+  std::printf("%s: eps_nx %+.3f%%, beta_x %+.3f%% from the reference; %.0f (reference %.0f) transmitted\n", what,
+              100 * de, 100 * db, b.n_particles, a.n_particles);
+  return std::max(std::abs(de), std::abs(db));
+}
+
 // The emission in the space-charge limit (tracking_config.hpp, sc_emission_limit_ratio): at -20 deg a third of the
 // charge returns to the cathode, where the net field hovers about zero and each interval's new charge moves it by a
 // large part of what is left; the returned charge and the emittance then converge only at intervals of a few
@@ -298,28 +324,18 @@ TEST(SpaceChargeTracking, TheLinearCouplingIsNearerTheShortIntervalLimit) {
 // noise cancels. The default (the fine cap only while the net field at the cathode is below a tenth of the applied)
 // must be within 2% of it in eps_n and beta at gun_exit (the schedule's share of the 5% asked of a label: another
 // compiler's rounding makes another chaotic realization, and the seeds' own scatter at the limit is 1-4%), and nearer
-// to it than the coarse cap alone. Measured (2000 particles, seed 1): the default +0.08% in eps_n, the coarse cap
-// alone -12.0% in beta; at 5000 particles, seeds 1-4, 0.30% and 10.5% (docs/spacecharge.md, "The emission interval
-// in the space-charge limit").
+// to it than the coarse cap alone. Measured (2000 particles, seed 1): the default +0.02% in eps_n, the coarse cap
+// alone -11.5% in beta (+0.08% and -12.0% with the anchored grid's former 32 cells along s, as the next figures); at
+// 5000 particles, seeds 1-4, 0.30% and 10.5% (docs/spacecharge.md, "The emission interval in the space-charge limit").
 TEST(SpaceChargeTracking, TheFineEmissionCapNearTheLimitConvergesTheEmission) {
-  auto settings = fast_settings(1.0, 1e-9, 2000);
-  settings.laser = "tophat:r=1.2mm";
-  settings.phase_deg = -20.0;
-  settings.screens = {"gun_exit"};
+  const auto settings = limit_settings();
   const auto ref = physics::simulate(
       fast_with_tracking("sc_emission_interval_s = 0.03125e-12\nsc_emission_limit_interval_s = 0.03125e-12\n"),
       settings);
   const auto rule = physics::simulate(fieldmaps::make_fast_beamline(), settings);
   const auto coarse = physics::simulate(fast_with_tracking("sc_emission_limit_interval_s = 0.25e-12\n"), settings);
-  auto worst = [&](const physics::TrackResult& r, const char* what) {
-    const auto& a = screen(ref, "gun_exit");
-    const auto& b = screen(r, "gun_exit");
-    const double de = b.emit_nx_m / a.emit_nx_m - 1, db = b.beta_x_m / a.beta_x_m - 1;
-    std::printf("%s: eps_nx %+.3f%%, beta_x %+.3f%% from the reference; %.0f (reference %.0f) transmitted\n", what,
-                100 * de, 100 * db, b.n_particles, a.n_particles);
-    return std::max(std::abs(de), std::abs(db));
-  };
-  const double w_rule = worst(rule, "default"), w_coarse = worst(coarse, "coarse cap alone");
+  const double w_rule = worst_at_gun_exit(ref, rule, "default"),
+               w_coarse = worst_at_gun_exit(ref, coarse, "coarse cap alone");
   EXPECT_LT(w_rule, 0.02);
   EXPECT_LT(w_rule, w_coarse);
 }
@@ -333,26 +349,12 @@ TEST(SpaceChargeTracking, TheFineEmissionCapNearTheLimitConvergesTheEmission) {
 // 5% asked of a label) and nearer to it than 32 cells. Measured (2000 particles, seed 1): the default +0.25% in
 // eps_n and -1.0% in beta, 32 cells +3.4% and -5.2%.
 TEST(SpaceChargeTracking, TheAnchoredGridResolvesTheSpaceChargeLimit) {
-  auto settings = fast_settings(1.0, 1e-9, 2000);
-  settings.laser = "tophat:r=1.2mm";
-  settings.phase_deg = -20.0;
-  settings.screens = {"gun_exit"};
-  auto with_space_charge = [](const char* table) {
-    std::string text(fieldmaps::builtin_fast_toml());
-    text += std::string("\n[space_charge]\n") + table;
-    return fieldmaps::parse_beamline_toml(text, "fast+space_charge");
-  };
-  const auto ref = physics::simulate(with_space_charge("nz_cathode = 128\n"), settings);
+  const auto settings = limit_settings();
+  const auto ref = physics::simulate(fast_with_space_charge("nz_cathode = 128\n"), settings);
   const auto def = physics::simulate(fieldmaps::make_fast_beamline(), settings);
-  const auto coarse = physics::simulate(with_space_charge("nz_cathode = 32\n"), settings);
-  auto worst = [&](const physics::TrackResult& r, const char* what) {
-    const auto& a = screen(ref, "gun_exit");
-    const auto& b = screen(r, "gun_exit");
-    const double de = b.emit_nx_m / a.emit_nx_m - 1, db = b.beta_x_m / a.beta_x_m - 1;
-    std::printf("%s: eps_nx %+.3f%%, beta_x %+.3f%% from 128 cells along s\n", what, 100 * de, 100 * db);
-    return std::max(std::abs(de), std::abs(db));
-  };
-  const double w_default = worst(def, "default"), w_coarse = worst(coarse, "32 cells along s");
+  const auto coarse = physics::simulate(fast_with_space_charge("nz_cathode = 32\n"), settings);
+  const double w_default = worst_at_gun_exit(ref, def, "default"),
+               w_coarse = worst_at_gun_exit(ref, coarse, "32 cells along s");
   EXPECT_LT(w_default, 0.025);
   EXPECT_LT(w_default, w_coarse);
 }
