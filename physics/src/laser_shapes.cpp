@@ -257,7 +257,12 @@ ShapedLaser family_member(const LaserFamily& f, std::size_t k, const std::array<
     if (it == f.ranges.end()) continue;
     const auto [lo, hi] = it->second;
     // hotspots: an integer uniform over floor(lo) .. floor(hi) (u < 1, so floor(hi) + 1 is never reached)
-    v[keys[d]] = keys[d] == "hotspots" ? std::floor(lo + u[d] * (std::floor(hi) - lo + 1.0)) : lo + u[d] * (hi - lo);
+    if (keys[d] == "hotspots")
+      v[keys[d]] = std::floor(lo + u[d] * (std::floor(hi) - lo + 1.0));
+    else if (f.log_scale.count(keys[d]) && lo > 0.0 && hi > lo)
+      v[keys[d]] = lo * std::exp(u[d] * std::log(hi / lo));
+    else
+      v[keys[d]] = lo + u[d] * (hi - lo);
   }
   const double phi = 2.0 * pi * u[keys.size()];
   ShapedLaser s;
@@ -298,6 +303,16 @@ std::vector<ShapedLaser> draw_family(const LaserFamily& f, const std::string& wh
                        "] is not a range [min, max] of finite numbers with min <= max");
   }
   if (!f.ranges.count("r_mm")) throw InputError(where + ": a laser family needs the range r_mm");
+  for (const std::string& key : f.log_scale) {
+    if (std::find(family_keys().begin(), family_keys().end(), key) == family_keys().end() || key == "hotspots")
+      throw InputError(where + ": log_scale: '" + key + "' is not a continuous range key of the family");
+    const auto it = f.ranges.find(key);
+    if (it == f.ranges.end())
+      throw InputError(where + ": log_scale: '" + key + "' has no range [min, max] to draw in the logarithm");
+    if (!(it->second.first > 0.0))
+      throw InputError(where + ": log_scale: " + key + " = [" + fmt(it->second.first) + ", " + fmt(it->second.second) +
+                       "] must have min > 0 to be drawn in the logarithm");
+  }
   if (f.pixel_m != 0.0 && !(f.pixel_m >= 1e-6 && f.pixel_m <= 1e-3))
     throw InputError(where + ": pixel_um = " + fmt(f.pixel_m * 1e6) + " is outside [1, 1000] um");
   std::vector<ShapedLaser> out;

@@ -350,6 +350,16 @@ ScanConfig parse_scan_text(std::string_view text, const std::string& source_name
       f.pixel_m = pixel_um * 1e-6;
       ft << ", pixel_um = " << format_double(pixel_um);
     }
+    if (fam.contains("log_scale")) {
+      for (const std::string& key : fam.array<std::string>("log_scale")) {
+        if (!fam.contains(key))
+          fam.fail("log_scale", "'" + key + "' is drawn in the logarithm, so it needs a range [min, max] here");
+        f.log_scale.insert(key);
+      }
+      std::string list;
+      for (const std::string& key : f.log_scale) list += (list.empty() ? "\"" : ", \"") + key + "\"";
+      ft << ", log_scale = [" << list << "]";
+    }
     fam.finish();  // an unknown range key names its line
     std::vector<physics::ShapedLaser> members;
     try {

@@ -3,6 +3,8 @@
 // (8/16-bit, non-square, background, threshold, HDF5), and the errors for bad specs and images without signal.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <filesystem>
 #include <random>
@@ -375,6 +377,42 @@ TEST(LaserFamily, MembersAreSeededInTheirRanges) {
   f.ranges.erase("sparkle");
   f.ranges["rings"] = {0.3, 0.1};
   EXPECT_THROW((void)draw_family(f, "test"), InputError);
+}
+
+// log_scale draws a key uniformly in its logarithm: for the coordinate u the order is min (max / min)^u exactly
+// (the definition), so on [1, 16] the coordinates 0.25, 0.5, 0.75 give orders 2, 4, 8 where the linear map gives
+// 4.75, 8.5, 12.25; the other keys keep the linear map; hotspots, a key without a range or min <= 0 is an error.
+TEST(LaserFamily, LogScaleDrawsAKeyUniformlyInItsLogarithm) {
+  LaserFamily f;
+  f.count = 1;
+  f.seed = 3;
+  f.ranges = {{"r_mm", {1.0, 2.0}}, {"order", {1.0, 16.0}}};
+  f.log_scale = {"order"};
+  const auto& keys = family_keys();
+  const auto at = [&](const char* key) {
+    return static_cast<std::size_t>(std::find(keys.begin(), keys.end(), key) - keys.begin());
+  };
+  for (const auto& [u, expect] : {std::pair{0.25, 2.0}, std::pair{0.5, 4.0}, std::pair{0.75, 8.0}}) {
+    std::array<double, kFamilyDimensions> c{};
+    c[at("order")] = u;
+    c[at("r_mm")] = u;
+    const ShapedLaser s = family_member(f, 0, c);
+    EXPECT_NEAR(s.order, expect, 1e-12 * expect) << u;
+    EXPECT_NEAR(s.radius_m, (1.0 + u) * 1e-3, 1e-15) << u;  // linear
+    LaserFamily lin = f;
+    lin.log_scale.clear();
+    EXPECT_NEAR(family_member(lin, 0, c).order, 1.0 + 15.0 * u, 1e-12) << u;
+  }
+  EXPECT_NO_THROW((void)draw_family(f, "test"));
+  for (const auto& bad : {std::string("hotspots"), std::string("speckle"), std::string("sparkle")}) {
+    LaserFamily g = f;
+    g.ranges["hotspots"] = {0, 2};
+    g.log_scale = {bad};
+    EXPECT_THROW((void)draw_family(g, "test"), InputError) << bad;
+  }
+  LaserFamily z = f;
+  z.ranges["order"] = {0.0, 16.0};
+  EXPECT_THROW((void)draw_family(z, "test"), InputError);
 }
 
 // A camera frame: the spot on a pedestal with read noise, 16 bit, read without background= (auto, from the frame's

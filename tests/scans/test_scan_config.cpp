@@ -339,6 +339,14 @@ speckle = [0.0, 0.2]
   } catch (const photoinj::InputError& e) {
     EXPECT_NE(std::string(e.what()).find("sparkle"), std::string::npos) << e.what();
   }
+  // log_scale: the members change, the resolved TOML records it and parses back to the same members; a key without
+  // a range here, or one whose range starts at 0, names log_scale.
+  const auto logged = parse_scan_text(text + "order = [1.0, 20.0]\nlog_scale = [\"order\"]\n", "fam.toml", "");
+  EXPECT_NE(logged.lasers, parse_scan_text(text + "order = [1.0, 20.0]\n", "fam.toml", "").lasers);
+  EXPECT_NE(logged.resolved_toml().find("log_scale = [\"order\"]"), std::string::npos) << logged.resolved_toml();
+  EXPECT_EQ(parse_scan_text(logged.resolved_toml(), "resolved", "").lasers, logged.lasers);
+  EXPECT_NE(error_of(text + "log_scale = [\"order\"]\n").find("log_scale"), std::string::npos);
+  EXPECT_NE(error_of(text + "log_scale = [\"speckle\"]\n").find("min > 0"), std::string::npos);
 }
 
 // A Latin hypercube puts exactly one point in each of the n equal strata of every dimension (McKay et al. 1979):

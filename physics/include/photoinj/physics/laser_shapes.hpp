@@ -21,6 +21,7 @@
 #include <array>
 #include <cstdint>
 #include <map>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -75,6 +76,10 @@ struct LaserFamily {
   /// The raster's pixel count sets an image's cost: 20 um instead of 10 um makes it about four times cheaper, and
   /// still resolves a spot whose finest structure (edge, grain, hot spot, ring period) is several pixels.
   double pixel_m = 0.0;
+  /// Keys drawn uniformly in the logarithm over their range (min > 0) instead of linearly: a parameter whose effect
+  /// goes with its ratio, such as the edge order (orders 1 to 2 change a spot as much as orders 10 to 20), gets as
+  /// many members per factor of two at either end. Any key of family_keys() but hotspots (an integer).
+  std::set<std::string> log_scale;
 };
 /// The range keys of a family and their units: r_mm, order, ellipticity, angle_deg, offset_mm (the centroid's
 /// distance from the axis, at a uniform direction), hotspots, hotspot_size_mm, hotspot_amp, rings, ring_period_mm,
@@ -84,11 +89,12 @@ const std::vector<std::string>& family_keys();
 /// direction of the centroid offset and the direction of the intensity gradient.
 inline constexpr std::size_t kFamilyDimensions = 18;
 /// Member k of a family from its coordinates u (each in [0, 1)): a range [min, max] maps u linearly (hotspots
-/// uniformly onto the integers floor(min) .. floor(max)); the member's own random structure (hot spots' places,
-/// speckle) is seeded by (family seed, k). What draw_family and a sampled scan (a Latin hypercube or Sobol' point
-/// per member) both call. The ranges are not checked here (draw_family checks them).
+/// uniformly onto the integers floor(min) .. floor(max); a key of log_scale to min (max / min)^u); the member's own
+/// random structure (hot spots' places, speckle) is seeded by (family seed, k). What draw_family and a sampled scan (a
+/// Latin hypercube or Sobol' point per member) both call. The ranges are not checked here (draw_family checks them).
 ShapedLaser family_member(const LaserFamily& family, std::size_t k, const std::array<double, kFamilyDimensions>& u);
-/// The members' parameters; InputError for an unknown key, min > max, or a range outside the parameter's domain.
+/// The members' parameters; InputError for an unknown key, min > max, a range outside the parameter's domain, or a
+/// log_scale key that is unknown, hotspots, without a range or with min <= 0.
 std::vector<ShapedLaser> draw_family(const LaserFamily& family, const std::string& where);
 
 }  // namespace photoinj::physics
