@@ -260,6 +260,23 @@ TEST(ScanConfig, ShippedScanFilesParseAndThePaperScansHaveThePaperSizes) {
       EXPECT_EQ(c.family_count, 1000u);
     } else if (e.path().filename() == "gun_wide_test.toml") {  // each point its own new member of the wide family
       expect_test_set_of(c, "gun_wide.toml", 400);
+    } else if (e.path().filename() == "gun_wide8.toml") {  // the wide family through an 8 mm image, order in log
+      EXPECT_EQ(c.n_points(), 4000u);
+      EXPECT_EQ(c.family_count, 1000u);
+      EXPECT_EQ(c.image.fov_m, 8e-3);
+      EXPECT_NE(c.resolved_toml().find("log_scale = [\"order\"]"), std::string::npos);
+    } else if (e.path().filename() == "gun_wide8_test.toml") {  // new members of that family
+      expect_test_set_of(c, "gun_wide8.toml", 400);
+      EXPECT_NE(c.resolved_toml().find("log_scale = [\"order\"]"), std::string::npos);
+    } else if (e.path().filename() == "gun_wide8_idealized_test.toml") {  // the nine x 40 through the 8 mm image
+      const ScanConfig five = parse_scan_file((dir / "gun_idealized_test.toml").string());
+      EXPECT_EQ(c.lasers, five.lasers);
+      ASSERT_EQ(c.n_points(), five.n_points());
+      for (std::size_t i = 0; i < c.n_points(); ++i) {
+        EXPECT_EQ(c.point(i).phase_deg, five.point(i).phase_deg);
+        EXPECT_EQ(c.point(i).solenoid, five.point(i).solenoid);
+      }
+      EXPECT_EQ(c.image.fov_m, parse_scan_file((dir / "gun_wide8.toml").string()).image.fov_m);
     } else if (e.path().filename() == "cc2_sampled_test.toml") {  // each point its own new member, whole beam
       expect_test_set_of(c, "cc2_sampled.toml", 200);
       EXPECT_EQ(c.energy_window, 0.0);

@@ -279,6 +279,7 @@ TEST(TrainConfigFile, ShippedRecipesParseWithThePaperSplits) {
                                                       {"gun_sampled", "none"},
                                                       {"gun_centroid", "none"},
                                                       {"gun_wide", "none"},
+                                                      {"gun_wide8", "none"},
                                                       {"gun_on_cc2_scan", "auto"},
                                                       {"cc2_paper_recipe", "none"},
                                                       {"cc2_heldout_distribution", "auto"},
@@ -301,8 +302,8 @@ TEST(TrainConfigFile, ShippedRecipesParseWithThePaperSplits) {
       // calibrate the ensemble's uncertainty on.
       EXPECT_EQ(c.split.validation.kind, SplitSize::Kind::Fraction);
       EXPECT_EQ(c.split.validation.value, 0.2);
-    } else if (name == "gun_sampled" || name == "gun_centroid" || name == "gun_wide") {
-      // The recipes for data/gun_sampled.h5 and data/gun_wide.h5 (4000 points of a spot family, tested on scans
+    } else if (name == "gun_sampled" || name == "gun_centroid" || name == "gun_wide" || name == "gun_wide8") {
+      // The recipes for data/gun_sampled.h5 and data/gun_wide*.h5 (4000 points of a spot family, tested on scans
       // apart): 400 random validation points, the paper's share of a dataset 2.5 times its size.
       EXPECT_EQ(c.split.validation.kind, SplitSize::Kind::Count);
       EXPECT_EQ(c.split.validation.value, 400);
