@@ -176,8 +176,25 @@ def main():
         for p in PARAMS:
             band[p].append(fb[p])
     band = {p: [float(np.percentile(v, 5)), float(np.percentile(v, 95))] for p, v in band.items()}
-    table = {"data": a.data, "pairs_from": a.pairs_from, "screen": a.screen, "particles": particles, "pairs": len(low), "ranges": ranges,
-             "floor": floor(low) if low else None, "floor_band_5_95": band}
+    # How heavy the noise's tail is: the median pair against the mean (for Gaussian noise median|d| = 0.67 sigma_d,
+    # mean|d| = 0.80 sigma_d, so their ratio is 0.85), and the share of sum|d| that the worst 5% of the pairs carry
+    # (about 16% for Gaussian noise). A few settings whose labels flip with the seed show as a median far below the
+    # mean and a share far above 16%.
+    def median(pairs):
+        return {p: float(np.median([abs(u[p] - v[p]) for u, v in pairs]) / math.sqrt(2)) for p in PARAMS}
+
+    def worst_share(pairs, fraction=0.05):
+        out = {}
+        for p in PARAMS:
+            d = np.sort([abs(u[p] - v[p]) for u, v in pairs])[::-1]
+            k = max(1, int(round(fraction * len(d))))
+            out[p] = float(d[:k].sum() / d.sum()) if d.sum() > 0 else 0.0
+        return out
+
+    table = {"data": a.data, "pairs_from": a.pairs_from, "screen": a.screen, "particles": particles,
+             "transmission_min": a.transmission_min, "pairs": len(low), "ranges": ranges,
+             "floor": floor(low) if low else None, "floor_band_5_95": band,
+             "median": median(low) if low else None, "worst_5pct_share": worst_share(low) if low else None}
     if a.particles_high:
         hi = {}
         for r in runs:
@@ -198,12 +215,13 @@ def main():
     if a.particles_high:
         print(f"(N={a.particles_high}: {table['high']['pairs']} points, two fresh runs each; n_particles scaled to "
               f"{particles} launched)")
-    print(f"{'param':<12} {'floor':>11} {'% range':>8} {'5-95% band':>14}" + (f" | N={a.particles_high}: {'floor':>9} {'% range':>8}"
-                                                          f" (N={particles} same pts)" if a.particles_high else ""))
+    print(f"{'param':<12} {'floor':>11} {'% range':>8} {'5-95% band':>14} {'median %':>9} {'worst 5%':>9}"
+          + (f" | N={a.particles_high}: {'floor':>9} {'% range':>8}" f" (N={particles} same pts)" if a.particles_high else ""))
     for p in PARAMS:
         fl = table["floor"][p]
         lo5, hi95 = (100 * v / ranges[p] for v in band[p])
-        line = f"{p:<12} {fl:11.4g} {100 * fl / ranges[p]:7.2f}% {lo5:6.2f}-{hi95:5.2f}%"
+        line = (f"{p:<12} {fl:11.4g} {100 * fl / ranges[p]:7.2f}% {lo5:6.2f}-{hi95:5.2f}% "
+                f"{100 * table['median'][p] / ranges[p]:8.3f}% {100 * table['worst_5pct_share'][p]:8.0f}%")
         if a.particles_high and table["high"]["floor"]:
             h, hl = table["high"]["floor"][p], table["high"]["floor_low_same_points"][p]
             line += f" | {h:16.4g} {100 * h / ranges[p]:7.2f}% ({100 * hl / ranges[p]:.2f}%)"
