@@ -15,7 +15,8 @@ laser, phase, solenoid, beamline, energy window), optionally also with more part
 The dataset's own label is one of the pair. With --particles-high N it also reports the floor at N particles
 (two fresh runs at N) so the 1/sqrt(N) scaling can be checked.
 
---reuse OUT.json recomputes the table from an earlier run's JSON without tracking again.
+--reuse OUT.json recomputes the table from an earlier run's JSON without tracking again: its runs of the points that
+pass the filter (with a stricter --transmission-min, the table of the stricter filter from the same runs).
 
 --pairs-from OTHER.h5 takes the second label of each pair from another scan of the same physics instead of
 tracking (e.g. examples/scans/cc2_fine.toml, whose grid holds every point of examples/scans/cc2_window.toml, with another seed):
@@ -142,12 +143,14 @@ def main():
     if a.pairs_from:
         runs, specs, pick_high, a.particles_high = pairs_from(f, a.pairs_from, a.screen, lasers, passed), [], [], 0
     elif a.reuse:
-        old = {(r["index"], r["particles"], r["seed"]): r for r in json.load(open(a.reuse))["runs"]}
-        missing = [sp for sp in specs if (int(sp[0]), sp[1], sp[2]) not in old]
-        if missing:
-            sys.exit(f"{a.reuse}: has no run for {len(missing)} of the {len(specs)} selected (point, N, seed); "
-                     "give the same --data, --points, --points-high, --particles-high and --seed")
-        runs = [old[(int(sp[0]), sp[1], sp[2])] for sp in specs]
+        # Every earlier run whose point passes this filter: the same selection with the same arguments, and with a
+        # stricter --transmission-min the subset of it that passes (a random sample of the stricter set too).
+        old = json.load(open(a.reuse))["runs"]
+        keep = set(int(i) for i in passed)
+        runs = [r for r in old if r["index"] in keep]
+        if not runs:
+            sys.exit(f"{a.reuse}: none of its runs is of a point of {a.data} that passes the filter")
+        print(f"{a.reuse}: {len(runs)} of its {len(old)} runs are of points that pass the filter", file=sys.stderr)
         specs = []
     with ThreadPoolExecutor(a.jobs) as ex:
         for k, r in enumerate(ex.map(job, specs)):
