@@ -105,6 +105,9 @@ class ErkStepper final : public Stepper {
   void reset(double tau, const double* y) override {
     std::copy(y, y + n_, y_.data());
     sundials::check(ERKStepReset(mem_.get(), tau, y_.get()), "ERKStepReset");
+    // ERKStepReset clears the stop time (arkInit's reset leaves tstopset false): without setting it again the
+    // integrator steps past the interval's end, and the state stored as the end's is one of a later time.
+    sundials::check(ERKStepSetStopTime(mem_.get(), tau_stop_), "ERKStepSetStopTime");
   }
   int step(double* y, double& tau) override {
     const int flag = ERKStepEvolve(mem_.get(), tau_stop_, y_.get(), &tau, ARK_ONE_STEP);
@@ -653,6 +656,11 @@ void GroupIntegrator::advance(std::vector<Member>& members, const AdvanceRequest
     const int flag = stepper_->step(y_.data(), tau);
     tau_prev_ = tau_prev;
     tau_now_ = tau;
+    // The members' states are stored as the interval end's (store_moving): a step past it would give them a later
+    // time's state under the end's time, a slip of up to a step (0.1 m of c t in a drift) in each particle's clock.
+    if (flag >= 0 && tau > tau_stop)
+      throw Error("GroupIntegrator: the integrator stepped past the interval's end (c t = " + std::to_string(tau) +
+                  " m > " + std::to_string(tau_stop) + " m)");
     if (flag < 0) {
       recover_from_failure(members, request, on_cross, state, flag, tau_prev);
       if (n > 1) return;  // the members went on one by one

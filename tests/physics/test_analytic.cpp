@@ -15,6 +15,7 @@
 #include "photoinj/fieldmaps/beamline.hpp"
 #include "photoinj/physics/autophase.hpp"
 #include "photoinj/physics/emission.hpp"
+#include "photoinj/physics/spacecharge.hpp"
 #include "photoinj/physics/tracker.hpp"
 
 using namespace photoinj;
@@ -185,6 +186,70 @@ TEST_P(AnalyticOrbit, CyclotronHelixInAUniformMagneticField) {
   }
   EXPECT_GT(omega * at.back().t, 20.0);  // several turns: the phase error is tested over many periods
   std::printf("%s: cyclotron helix, worst relative error %.2e (bound %.1e)\n", GetParam().name, worst, tol);
+}
+
+// Physics: the cyclotron helix of the test above, for particles integrated in groups over the space-charge
+// intervals, some of whose members leave the pipe inside an interval. A loss restarts the group's integrator there,
+// and the survivors' states are stored as those of the interval's end, so the integrator must still stop on that
+// end after the restart: stepping past it would store a later state under the end's time (a restart that dropped
+// the stop time slipped the survivors' clocks by up to a step). Reference: the analytic helix of each particle
+// (its start plus the helix of the test above). 64 particles at z = 0.2 m with u_z = 10 (beyond the cathode's image
+// and at gamma 10, so that the intervals are long, 100 ps, and a 2 T field's gyration sets the steps, several per
+// interval); every second one (so that every group of 16 loses members) with u_perp 1.5-2.5 (gyration diameter
+// 2.6-4.3 mm against the 2 mm pipe: lost within half a turn, at different steps); the others with u_perp 0.1
+// (0.17 mm), started on a 0.2 mm square, so that they stay inside and the bunch keeps a size. A charge of 1e-30 C per
+// particle, so that the solves and their intervals run and their fields (~1e-11 V/m) move nothing measurably.
+// Tolerances: t to 1e-7 relative (the default integrator's 1e-8 per advance, over the restarts of every interval); x
+// and y to 2e-5 of r_L (85 um), the default absolute tolerance on positions, 1e-9 m, being 1.2e-5 of it. A slip of one
+// step is of order 1e-3 in both.
+TEST(Analytic, LossesInsideASpaceChargeIntervalKeepTheSurvivorsClocks) {
+  const double B0 = 2.0, R = 2e-3, uz = 10.0, up = 0.1, z0 = 0.2;
+  auto b = uniform_beamline(Eigen::Vector3d::Zero(), Eigen::Vector3d(0, 0, B0));
+  b.aperture.z_m = {0.0, 10.0};
+  b.aperture.radius_m = {R, R};
+  Tracker tr(b, TrackingConfig{});
+  const int n = 64;
+  Bunch bunch;
+  for (int k = 0; k < n; ++k) {
+    Particle p = start(k % 2 == 0 ? up : 1.5 + 1.0 * k / n, 0.0, uz);
+    if (k % 2 == 0) {
+      p.x = 0.1e-3 * (k % 8 - 3.5) / 3.5;  // a 0.2 mm x 0.2 mm square of 4 x 8 points
+      p.y = 0.1e-3 * (k / 8 - 3.5) / 3.5;
+    }
+    p.z = z0;
+    p.weight_C = 1e-30;
+    bunch.push_back(p);
+  }
+  SpaceChargeSolver sc(SpaceChargeConfig{});
+  const TrackOutput out = tr.track(bunch, {{"a", 0.7}, {"b", 2.2}}, &sc);
+  const double gamma = std::sqrt(1 + up * up + uz * uz);
+  const double omega = c_m_per_s * c_m_per_s * B0 / (m_e_c2_eV * gamma);
+  const double rL = up * m_e_c2_eV / (c_m_per_s * B0), vz = c_m_per_s * uz / gamma;
+  double worst_t = 0.0, worst_r = 0.0;
+  int lost = 0;
+  for (int k = 0; k < n; ++k) {
+    const auto i = static_cast<std::size_t>(k);
+    if (k % 2 == 1) {
+      lost += out.final[i].status == Status::LostAperture ? 1 : 0;
+      continue;
+    }
+    for (std::size_t s = 0; s < 2; ++s) {
+      const Particle& a = out.at_screen[s][i];
+      ASSERT_TRUE(a.alive()) << k;
+      const double t = (a.z - z0) / vz, ph = omega * t;
+      worst_t = std::max(worst_t, std::abs(a.t - t) / t);
+      worst_r = std::max({worst_r, std::abs(a.x - bunch[i].x - rL * std::sin(ph)) / rL,
+                          std::abs(a.y - bunch[i].y - rL * (1 - std::cos(ph))) / rL});
+    }
+  }
+  std::printf(
+      "losses inside space-charge intervals: %d lost, %lld solves; survivors' worst relative error: t %.2e, "
+      "x and y %.2e of r_L\n",
+      lost, static_cast<long long>(out.stats.sc_solves), worst_t, worst_r);
+  EXPECT_EQ(lost, n / 2);
+  EXPECT_GT(out.stats.sc_solves, 2);
+  EXPECT_LT(worst_t, 1e-7);
+  EXPECT_LT(worst_r, 2e-5);
 }
 
 // Physics: a particle on a straight line x = (u_x/u_z) z leaves a beam pipe of radius R at z = R u_z/u_x. Reference:
