@@ -3,28 +3,30 @@
 # The paper-scale CC2 result (docs/results.md, "Table 3"), every step resumable, so that it can be run across
 # interruptions or machines: re-running it continues where it stopped and skips what is finished.
 #
-#   1. data:  (data/ holds cc2_fine.h5 and gun_small.h5, scanned with sampling = "random", which their scan files
-#             set; examples/scans/gun_fine.toml does not, so what this step scans anew from it samples a quiet start)
-#             examples/scans/cc2_fine.toml in two strided shards -> DATA/cc2_fine_s{0,1}of2.h5, merged into
-#             DATA/cc2_fine.h5 (4347 points, +-5% energy window at cc2_exit), and examples/scans/gun_fine.toml ->
-#             DATA/gun_fine.h5 (4599 points to gun_exit). `scan --resume` continues a shard (its journal keeps every finished
-#             point) and does nothing to a finished one.
+#   1. data:  (data/ holds cc2_fine.h5, scanned with a +-5% energy window at cc2_exit and pseudo-random emission,
+#             which its scan file then set; docs in data/README.md) when the CC2 dataset (--cc2, default
+#             DATA/cc2_fine.h5) is missing: examples/scans/cc2_fine.toml (now whole-beam labels and the quiet start)
+#             in two strided shards -> DATA/cc2_fine_s{0,1}of2.h5, merged into it (4347 points); and
+#             examples/scans/gun_fine.toml -> DATA/gun_fine.h5 (4599 points to gun_exit). `scan --resume` continues a
+#             shard (its journal keeps every finished point) and does nothing to a finished one.
 #   2. gun:   the five-member gun ensemble, examples/training/gun_ensemble.toml -> OUT/gun_mix_ens5.h5;
 #             with --gun small, examples/training/gun_small.toml on DATA/gun_small.h5 (examples/scans/gun_small.toml,
 #             1092 points, kept in git; scanned, ~8 min, only when missing) -> OUT/gun_small_ens5.h5 (~5 min)
 #   3. CC2:   for each seed, the five-member CC2 ensemble from the gun ensemble (--init-from), the committed recipe
 #             examples/training/cc2.toml (--recipe) ->
 #             OUT/cc2_ens5_seed<S>.h5; `train --resume` keeps the finished members of an interrupted ensemble.
-#             OUT/cc2_recipe.txt records the recipe's path and SHA-256: a later run with another recipe into the
-#             same OUT is refused (its finished models would be skipped as if they were the other recipe's).
+#             OUT/cc2_recipe.txt records the recipe's path and SHA-256 and the CC2 dataset's name: a later run with
+#             another recipe or dataset into the same OUT is refused (its finished models would be skipped as if they
+#             were the other's).
 #   4. table: evaluate --points-out for each seed and tools/analysis/paper_tables.py --table 3 over the seeds
 #             (validation MAE against the paper's Table 3, bootstrap band, how many seeds meet each target);
 #             Table 2 for the gun ensemble too, as context: it is the transfer start, not the gun result (that one,
 #             gun.toml tested on examples/scans/gun_heldout.toml, is in docs/results.md and the README).
 #
 # Usage: bash tools/reproduce_table3.sh [--data DIR] [--out DIR] [--seeds "1 2 3"] [--jobs N] [--until STEP]
-#                                       [--gun fine|small] [--init-from GUN.h5] [--recipe TRAIN.toml]
+#                                       [--gun fine|small] [--init-from GUN.h5] [--recipe TRAIN.toml] [--cc2 F.h5]
 #   --data DIR   datasets (default the repository's data/, which git keeps: docs in data/README.md)
+#   --cc2 F.h5   the CC2 dataset (default DIR/cc2_fine.h5), scanned there when missing
 #   --out DIR    models, tables and logs (default the repository's out/table3)
 #   --seeds      CC2 training seeds (default "1 2 3")
 #   --until STEP stop after step data, gun or cc2 (default: all four)
@@ -47,6 +49,7 @@ UNTIL=table
 INIT=
 GUN=fine
 RECIPE=$ROOT/examples/training/cc2.toml
+CC2=
 while [ $# -gt 0 ]; do
   case "$1" in
     --data) DATA=$2; shift 2 ;;
@@ -57,6 +60,7 @@ while [ $# -gt 0 ]; do
     --init-from) INIT=$2; shift 2 ;;
     --gun) GUN=$2; shift 2 ;;
     --recipe) RECIPE=$2; shift 2 ;;
+    --cc2) CC2=$2; shift 2 ;;
     *) echo "reproduce_table3.sh: unknown option '$1'" >&2; exit 2 ;;
   esac
 done
@@ -67,6 +71,7 @@ DATA=$(realpath -m "$DATA")
 RECIPE=$(realpath -m "$RECIPE")
 OUT=$(realpath -m "$OUT")
 [ -z "$INIT" ] || INIT=$(realpath -m "$INIT")
+CC2=$(realpath -m "${CC2:-$DATA/cc2_fine.h5}")
 cd "$ROOT"
 case "$UNTIL" in data|gun|cc2|table) ;; *) echo "reproduce_table3.sh: --until: data, gun, cc2 or table, not '$UNTIL'" >&2; exit 2 ;; esac
 case "$GUN" in fine|small) ;; *) echo "reproduce_table3.sh: --gun: fine or small, not '$GUN'" >&2; exit 2 ;; esac
@@ -76,9 +81,9 @@ mkdir -p "$DATA" "$OUT"
 log() { echo "[$(date -u +%FT%TZ)] $*" | tee -a "$OUT/reproduce.log" >&2; }
 log "photoinj $("$P" --version | head -1); data $DATA, out $OUT, seeds $SEEDS, jobs $JOBS, gun ${INIT:-$GUN}"
 
-recipe_id="$(basename "$RECIPE") $(sha256sum < "$RECIPE" | cut -d' ' -f1)"
+recipe_id="$(basename "$RECIPE") $(sha256sum < "$RECIPE" | cut -d' ' -f1) on $(basename "$CC2")"
 if [ -e "$OUT/cc2_recipe.txt" ] && [ "$(cat "$OUT/cc2_recipe.txt")" != "$recipe_id" ]; then
-  echo "reproduce_table3.sh: $OUT holds CC2 ensembles of another recipe ($(cat "$OUT/cc2_recipe.txt")); give another --out" >&2
+  echo "reproduce_table3.sh: $OUT holds CC2 ensembles of another recipe or dataset ($(cat "$OUT/cc2_recipe.txt")); give another --out" >&2
   exit 2
 fi
 if [ ! -e "$OUT/cc2_recipe.txt" ] && compgen -G "$OUT/cc2_ens5_seed*.h5*" > /dev/null; then
@@ -97,10 +102,10 @@ scan() {  # scan CONFIG OUT.h5 [--shard I/N]: fresh, or --resume of what is ther
 }
 
 # 1. data
-if [ ! -e "$DATA/cc2_fine.h5" ]; then
+if [ ! -e "$CC2" ]; then
   for s in 0 1; do scan examples/scans/cc2_fine.toml "$DATA/cc2_fine_s${s}of2.h5" --shard "$s/2"; done
-  log "merge -> $DATA/cc2_fine.h5"
-  "$P" merge "$DATA/cc2_fine_s0of2.h5" "$DATA/cc2_fine_s1of2.h5" --out "$DATA/cc2_fine.h5"
+  log "merge -> $CC2"
+  "$P" merge "$DATA/cc2_fine_s0of2.h5" "$DATA/cc2_fine_s1of2.h5" --out "$CC2"
 fi
 GUN_DATA=
 if [ -z "$INIT" ]; then
@@ -109,7 +114,7 @@ if [ -z "$INIT" ]; then
   if [ "$GUN" = fine ] || [ ! -e "$GUN_DATA" ] || [ -e "$GUN_DATA.journal" ]; then scan "examples/scans/gun_$GUN.toml" "$GUN_DATA"; fi
   "$P" describe "$GUN_DATA" > "$OUT/gun_${GUN}_table1.txt"
 fi
-"$P" describe "$DATA/cc2_fine.h5" > "$OUT/cc2_fine_table1.txt"
+"$P" describe "$CC2" > "$OUT/cc2_table1.txt"
 [ "$UNTIL" = data ] && exit 0
 
 train() {  # train OUT.h5 ARGS...: skipped when OUT.h5 exists (train writes it only when every member is done)
@@ -141,7 +146,7 @@ fi
 
 # 3. CC2, one ensemble per seed, all of one recipe
 for s in $SEEDS; do
-  train "$OUT/cc2_ens5_seed$s.h5" --data "$DATA/cc2_fine.h5" --screen cc2_exit --seed "$s" \
+  train "$OUT/cc2_ens5_seed$s.h5" --data "$CC2" --screen cc2_exit --seed "$s" \
     --init-from "$INIT" --config "$RECIPE"
 done
 [ "$UNTIL" = cc2 ] && exit 0
@@ -149,7 +154,7 @@ done
 # 4. table
 points=()
 for s in $SEEDS; do
-  "$P" evaluate --model "$OUT/cc2_ens5_seed$s.h5" --data "$DATA/cc2_fine.h5" \
+  "$P" evaluate --model "$OUT/cc2_ens5_seed$s.h5" --data "$CC2" \
     --points-out "$OUT/cc2_ens5_seed${s}_points.csv" > "$OUT/cc2_ens5_seed${s}_evaluate.txt"
   points+=("$OUT/cc2_ens5_seed${s}_points.csv")
 done

@@ -451,6 +451,23 @@ TEST_F(PipelineFixture, ReproduceTable3ResumesAndSkipsWhatIsFinished) {
   auto c5 = read_calls();
   EXPECT_EQ(count(c5, "scan "), 0);  // gun_small.h5 is there, finished: not scanned again
   EXPECT_EQ(count(c5, "train "), 1);
+  // --cc2 F.h5: the CC2 ensembles are trained and evaluated on F (there, so nothing of cc2_fine is scanned), and
+  // the same OUT with another CC2 dataset is refused.
+  const fs::path window = d / "data" / "cc2_fine_window.h5";
+  std::ofstream(window) << "";
+  const std::string on_window = "P=" + fake.string() + " bash " +
+                                (photoinj::testing::source_dir() / "tools/reproduce_table3.sh").string() +
+                                " --data " + (d / "data").string() + " --out " + (d / "out_window").string() +
+                                " --seeds '1 2' --jobs 1 --gun small --cc2 " + window.string();
+  auto sixth = run(on_window);
+  ASSERT_EQ(sixth.status, 0) << sixth.output;
+  auto c6 = read_calls();
+  EXPECT_EQ(count(c6, "cc2_fine.toml"), 0);
+  EXPECT_EQ(count(c6, "--data " + window.string()), 4);  // two trainings, two evaluations
+  auto swapped = run(on_window.substr(0, on_window.find(" --cc2 ")));
+  EXPECT_EQ(swapped.status, 2);
+  EXPECT_NE(swapped.output.find("dataset"), std::string::npos) << swapped.output;
+  (void)read_calls();
   auto bad = run(small + " --gun medium");
   EXPECT_EQ(bad.status, 2);
   EXPECT_NE(bad.output.find("--gun"), std::string::npos) << bad.output;
