@@ -178,13 +178,13 @@ TEST(SpaceChargeTracking, FastEmittanceHasAMinimumAgainstSolenoid) {
 // Physics: space charge grows the emittance with the bunch charge at a fixed solenoid on the 0.6 mm hard-edge spot,
 // where space charge dominates at every charge tested (at 1 nC over half the charge, at 0.5 nC a quarter, returns
 // to the cathode: the spot is beyond the emission limit). Reference: `photoinj track --laser tophat:r=0.6mm --charge
-// Q --particles 2000 --screens cc2_exit` (quiet start), measured 1.376, 1.739, 2.055 um at 0.1, 0.5, 1 nC, seed 1
-// (1 nC: 2.191 and 2.264 um with seeds 2 and 3, ratios to 0.1 nC 1.49, 1.59, 1.63x); 1.350, 1.426, 1.756 um
-// at 8000 particles (1.30x; 58.9% of the 1 nC returned, 58.4% at 2000). Before the macroparticles kept their own
-// image near the cathode the 1 nC run returned 53.7% at 2000 particles and reached 2.34 um, the ratio 1.71x (1.60x at
-// an earlier commit, when this was asked at 1.5x): much of that was the 2000-particle run's excess. Asked: the
-// ordering, and the 1 nC figure at least 1.3x the 0.1 nC one (the converged ratio; 13% below the lowest of the three
-// seeds at 2000, whose 1 nC spread is ~5%).
+// Q --particles 2000 --screens cc2_exit` (quiet start), measured 1.380, 1.482, 1.791 um at 0.1, 0.5, 1 nC, seed 1
+// (0.1 and 1 nC: 1.383 and 1.785 um with seed 2, 1.393 and 1.801 um with seed 3; ratios 1.30, 1.29, 1.29x; 62-63%
+// of the 1 nC returned). Before the integrator kept an interval's stop time after a loss, the survivors of the
+// returned charge's groups slipped in time and the 1 nC figure was 2.06-2.26 um (ratios 1.49-1.63x). Asked: the
+// ordering, and the 1 nC figure at least 1.2x the 0.1 nC one (the lowest of the three seeds' ratios, 1.29x, less
+// twice the seeds' spread of the 1 nC figure, 0.5%, and the 5% a compiler's other rounding may move a chaotic
+// realization at the limit).
 TEST(SpaceChargeTracking, FastEmittanceGrowsWithCharge) {
   const auto beamline = fieldmaps::make_fast_beamline();
   std::vector<double> emit;
@@ -196,7 +196,7 @@ TEST(SpaceChargeTracking, FastEmittanceGrowsWithCharge) {
   }
   EXPECT_LT(emit[0], emit[1]);
   EXPECT_LT(emit[1], emit[2]);
-  EXPECT_GT(emit[2], 1.3 * emit[0]);
+  EXPECT_GT(emit[2], 1.2 * emit[0]);
 }
 
 // Convergence of the coupling: the field of each solve enters the equations of motion over an interval of
@@ -316,28 +316,22 @@ double worst_at_gun_exit(const physics::TrackResult& ref, const physics::TrackRe
   return std::max(std::abs(de), std::abs(db));
 }
 
-// The emission in the space-charge limit (tracking_config.hpp, sc_emission_limit_ratio): at -20 deg a third of the
-// charge returns to the cathode, where the net field hovers about zero and each interval's new charge moves it by a
-// large part of what is left; the returned charge and the emittance then converge only at intervals of a few
-// hundredths of a picosecond. Reference: the same case, seed and particles with that fine cap over the whole
-// emission (0.03125 ps; halving it again changes eps_n at gun_exit by 0.1% at 20000 particles), so that sampling
-// noise cancels. The default (the fine cap only while the net field at the cathode is below a tenth of the applied)
+// The emission in the space-charge limit: at -20 deg a third of the charge returns to the cathode, where the net
+// field hovers about zero and each interval's new charge moves it by a large part of what is left. Reference: the
+// same case, seed and particles with a cap eight times finer over the whole emission (0.03125 ps; halving it again
+// changes eps_n at gun_exit by 0.1% at 20000 particles), so that sampling noise cancels. The default cap, 0.25 ps,
 // must be within 2% of it in eps_n and beta at gun_exit (the schedule's share of the 5% asked of a label: another
-// compiler's rounding makes another chaotic realization, and the seeds' own scatter at the limit is 1-4%), and nearer
-// to it than the coarse cap alone. Measured (2000 particles, seed 1): the default +0.02% in eps_n, the coarse cap
-// alone -11.5% in beta (+0.08% and -12.0% with the anchored grid's former 32 cells along s, as the next figures); at
-// 5000 particles, seeds 1-4, 0.30% and 10.5% (docs/spacecharge.md, "The emission interval in the space-charge limit").
-TEST(SpaceChargeTracking, TheFineEmissionCapNearTheLimitConvergesTheEmission) {
+// compiler's rounding makes another chaotic realization, and the seeds' own scatter at the limit is 1-4%). Measured
+// (2000 particles, seed 1): -0.30% in eps_n, +0.26% in beta; at 5000 particles, seeds 1-2, within 0.3%, and at -30
+// and -10 deg within 0.7% (docs/spacecharge.md, "The emission interval in the space-charge limit"). Before the
+// integrator kept an interval's stop time after a loss, the 0.25 ps cap was 10-12% off in beta here.
+TEST(SpaceChargeTracking, TheEmissionCapIsConvergedAtTheLimit) {
   const auto settings = limit_settings();
   const auto ref = physics::simulate(
       fast_with_tracking("sc_emission_interval_s = 0.03125e-12\nsc_emission_limit_interval_s = 0.03125e-12\n"),
       settings);
-  const auto rule = physics::simulate(fieldmaps::make_fast_beamline(), settings);
-  const auto coarse = physics::simulate(fast_with_tracking("sc_emission_limit_interval_s = 0.25e-12\n"), settings);
-  const double w_rule = worst_at_gun_exit(ref, rule, "default"),
-               w_coarse = worst_at_gun_exit(ref, coarse, "coarse cap alone");
-  EXPECT_LT(w_rule, 0.02);
-  EXPECT_LT(w_rule, w_coarse);
+  const auto cap = physics::simulate(fieldmaps::make_fast_beamline(), settings);
+  EXPECT_LT(worst_at_gun_exit(ref, cap, "the default 0.25 ps cap"), 0.02);
 }
 
 // The grid in the space-charge limit (SpaceChargeConfig::nz_cathode): at -20 deg the face field that returns a third
@@ -346,8 +340,8 @@ TEST(SpaceChargeTracking, TheFineEmissionCapNearTheLimitConvergesTheEmission) {
 // the other gun cases"). Reference: the same case, seed and particles with 128 cells along s on the anchored grid
 // (doubling them again moves eps_n and beta at 5000 particles by 0.8% and 0.7%), so that sampling noise cancels.
 // The default (64, twice the free grid's 32) must be within 2.5% of it in eps_n and beta (the grid's share of the
-// 5% asked of a label) and nearer to it than 32 cells. Measured (2000 particles, seed 1): the default +0.25% in
-// eps_n and -1.0% in beta, 32 cells +3.4% and -5.2%.
+// 5% asked of a label) and nearer to it than 32 cells. Measured (2000 particles, seed 1): the default +1.34% in
+// eps_n and -2.05% in beta, 32 cells +3.56% and -5.20%.
 TEST(SpaceChargeTracking, TheAnchoredGridResolvesTheSpaceChargeLimit) {
   const auto settings = limit_settings();
   const auto ref = physics::simulate(fast_with_space_charge("nz_cathode = 128\n"), settings);

@@ -74,13 +74,14 @@ struct TrackingConfig {
   double sc_interval_max_s = 160e-12;
   /// The interval's cap while particles are still being emitted, s (away from the space-charge limit: below).
   double sc_emission_interval_s = 0.25e-12;
-  /// Near the space-charge limit the emission needs finer intervals: while particles are still being emitted and the
-  /// net accelerating field at the cathode after a solve (applied plus space charge, over the emission points of the
+  /// A finer cap near the space-charge limit, off by default: while particles are still being emitted and the net
+  /// accelerating field at the cathode after a solve (applied plus space charge, over the emission points of the
   /// particles to leave within sc_emission_interval_s) is below sc_emission_limit_ratio of the applied field, the
   /// cap is sc_emission_limit_interval_s (docs/spacecharge.md, "The emission interval in the space-charge limit").
-  /// Equal caps switch it off.
+  /// Equal caps (the default) switch it off: the 0.25 ps cap is converged at the limit (within 0.7% of 0.03125 ps
+  /// at -30 to -10 deg).
   double sc_emission_limit_ratio = 0.1;
-  double sc_emission_limit_interval_s = 0.03125e-12;
+  double sc_emission_limit_interval_s = 0.25e-12;
   /// The field's variation over an interval: held constant, or extrapolated linearly from the last two solves.
   ScCoupling sc_coupling = ScCoupling::Linear;
   /// Auto-phasing: coarse scan over 360 deg with this many points, then Brent to phase_tolerance_deg.
