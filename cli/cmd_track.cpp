@@ -144,10 +144,11 @@ void setup(CLI::App& root) {
                   "ASTRA's ten-column distribution of the transmitted particles, reference particle first)")
       ->check(CLI::IsMember({"openpmd", "astra"}))
       ->capture_default_str();
-  cmd->add_option("--energy-window", a->s.energy_window,
-                  "Relative energy acceptance of the screen parameters, in [0, 1): only particles within this fraction "
-                  "of the median kinetic energy count (0, the default: the whole transmitted beam). Tracking is "
-                  "unchanged; it cuts the low-energy tail that otherwise dominates the rms emittance after CC2")
+  cmd->add_option(
+         "--energy-window", a->s.energy_window,
+         "Relative energy acceptance of the screen parameters, in [0, 1): only particles within this fraction "
+         "of the median kinetic energy count (0, the default: the whole transmitted beam). Tracking is "
+         "unchanged; it cuts particles far off the median energy, which can dominate a whole beam's rms emittance")
       ->capture_default_str();
   cmd->add_flag("--json", a->json, "Print one JSON object (settings, reference, screens, lost, wall_s) on stdout");
   cmd->callback([a] { run(*a); });

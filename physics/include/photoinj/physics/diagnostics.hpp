@@ -18,10 +18,9 @@ namespace photoinj::physics {
 /// particles whose kinetic energy is within energy_window x E_med of the median kinetic energy E_med of the
 /// transmitted particles count, in every parameter including n_particles and charge_C: the beam inside a relative
 /// energy acceptance of +-energy_window. The median (of the macroparticles, unweighted) is used because it does not
-/// move with the tail being cut. Why: after the capture cavities a few per cent of the particles, emitted near the
-/// space-charge limit and lagging the bunch, form a low-energy tail that dominates the rms emittance of the whole
-/// beam, and whether a few of them reach the screen changes the emittance by up to 5x from one emission seed to the
-/// next (docs/results.md, "Label noise at CC2").
+/// move with the tail being cut. Why: it is the beam a downstream line accepts, and a few particles far off the
+/// median energy (a low-energy tail after the capture cavities) can dominate the second moments of the whole beam
+/// (docs/results.md, "Label noise at CC2").
 BeamParameters beam_parameters(const Bunch& particles, const std::string& name, double z_m, double energy_window = 0.0);
 
 }  // namespace photoinj::physics
