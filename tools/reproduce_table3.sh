@@ -3,10 +3,10 @@
 # The paper-scale CC2 result (docs/results.md, "Table 3"), every step resumable, so that it can be run across
 # interruptions or machines: re-running it continues where it stopped and skips what is finished.
 #
-#   1. data:  (data/ holds cc2_fine.h5, scanned with a +-5% energy window at cc2_exit and pseudo-random emission,
-#             which its scan file then set; docs in data/README.md) when the CC2 dataset (--cc2, default
-#             DATA/cc2_fine.h5) is missing: examples/scans/cc2_fine.toml (now whole-beam labels and the quiet start)
-#             in two strided shards -> DATA/cc2_fine_s{0,1}of2.h5, merged into it (4347 points); and
+#   1. data:  (data/ holds cc2_fine.h5, whole-beam labels and the quiet start, and cc2_fine_window.h5, the earlier
+#             scan with a +-5% energy window at cc2_exit and pseudo-random emission; docs in data/README.md) when the
+#             CC2 dataset (--cc2, default DATA/cc2_fine.h5) is missing: examples/scans/cc2_fine.toml in two strided shards
+#             -> DATA/cc2_fine_s{0,1}of2.h5, merged into it (4347 points); and
 #             examples/scans/gun_fine.toml -> DATA/gun_fine.h5 (4599 points to gun_exit). `scan --resume` continues a
 #             shard (its journal keeps every finished point) and does nothing to a finished one.
 #   2. gun:   the five-member gun ensemble, examples/training/gun_ensemble.toml -> OUT/gun_mix_ens5.h5;

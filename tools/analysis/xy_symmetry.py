@@ -14,7 +14,7 @@ of one point (two iid labels: sqrt(2) times one's spread, as in label_noise.py);
 a model that ignored the turn would be told. For self-symmetric images the x label is compared with the y label.
 
 Usage:
-  /usr/bin/python3 tools/analysis/xy_symmetry.py --data data/cc2_fine.h5 --screen cc2_exit [--json OUT.json]
+  /usr/bin/python3 tools/analysis/xy_symmetry.py --data data/cc2_fine_window.h5 --screen cc2_exit [--json OUT.json]
 """
 import argparse
 import json
