@@ -43,13 +43,14 @@ def main():
     ap.add_argument("--out", default=None, help="folder for perf.data (default: a temporary one)")
     a = ap.parse_args()
     out = a.out or tempfile.mkdtemp(prefix="photoinj_profile_")
+    os.makedirs(out, exist_ok=True)
     data = os.path.join(out, "perf.data")
     env = dict(os.environ, OMP_NUM_THREADS="1")
     cmd = [a.photoinj, "--threads", "1", "track", "--space-charge", a.space_charge, "--screens", a.screens, "--json"]
     r = subprocess.run(["perf", "record", "-q", "-F", "2000", "-o", data, "--"] + cmd, env=env,
                        capture_output=True, text=True)
     if r.returncode != 0:
-        sys.exit(f"perf record failed: {r.stderr.strip()}")
+        sys.exit(f"perf record -o {data} failed (exit {r.returncode}): {(r.stderr or r.stdout).strip()}")
     rep = subprocess.run(["perf", "report", "-i", data, "--no-children", "--sort", "dso,sym", "--stdio", "-g", "none",
                           "--percent-limit", "0"], capture_output=True, text=True, check=True).stdout
     totals, tops = collections.Counter(), collections.defaultdict(list)
