@@ -5,8 +5,8 @@
 #
 #   1. data:  (data/ holds cc2_fine.h5, whole-beam labels and the quiet start, and cc2_fine_window.h5, the earlier
 #             scan with a +-5% energy window at cc2_exit and pseudo-random emission; docs in data/README.md) when the
-#             CC2 dataset (--cc2, default DATA/cc2_fine.h5) is missing: examples/scans/cc2_fine.toml in two strided shards
-#             -> DATA/cc2_fine_s{0,1}of2.h5, merged into it (4347 points); and
+#             CC2 dataset (--cc2, default DATA/cc2_fine.h5) is missing: examples/scans/cc2_fine.toml in two strided
+#             shards -> DATA/cc2_fine_s{0,1}of2.h5, merged into it (4347 points); and
 #             examples/scans/gun_fine.toml -> DATA/gun_fine.h5 (4599 points to gun_exit). `scan --resume` continues a
 #             shard (its journal keeps every finished point) and does nothing to a finished one.
 #   2. gun:   the five-member gun ensemble, examples/training/gun_ensemble.toml -> OUT/gun_mix_ens5.h5;
